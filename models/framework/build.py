@@ -1,0 +1,350 @@
+"""Build FMI 2.0 co-simulation FMUs from units, with pythonfmu's runtime.
+
+An FMU built here carries what it runs:
+
+- ``binaries/<platform>/<modelIdentifier>.so``: pythonfmu's FMI wrapper library;
+- ``resources/pythonfmu/``: pythonfmu's Python side (the same files for every FMU of one
+  pythonfmu version);
+- ``resources/vsm_<hash>/``: the unit's sources and the framework modules they import, copied
+  from the ``models`` package under a package name unique to this build;
+- ``resources/vs_<unit>_<hash>.py``: the entry module pythonfmu loads (named in
+  ``resources/slavemodule.txt``), also unique to the build.
+
+All pythonfmu FMUs in a process share one interpreter and ``sys.modules``; with these names two
+FMUs never run each other's code, even two builds of the same unit.
+
+The modelDescription is written from the unit's port table, not by pythonfmu: units and
+descriptions on every variable, ``initial="exact"`` start values on state outputs,
+``ModelStructure`` with the declared direct dependencies of each output. Every build is checked
+with fmpy's own validation. Builds are keyed by a SHA-256 of the sources they carry and reused
+while those are unchanged.
+"""
+from __future__ import annotations
+
+import ast
+import hashlib
+import importlib.util
+import json
+import os
+import shutil
+import sys
+import tempfile
+import uuid
+import zipfile
+from pathlib import Path
+from xml.etree.ElementTree import Element, SubElement, indent, tostring
+
+from .ports import UnitSpec
+
+BUILD_FORMAT = "valvesim-fmu-2"
+MODELS_ROOT = Path(__file__).resolve().parent.parent
+FRAMEWORK_FILES = ("__init__.py", "framework/__init__.py", "framework/ports.py",
+                   "framework/slave.py")
+_ZIP_DATE = (2020, 1, 1, 0, 0, 0)
+
+
+class BuildError(Exception):
+    """A unit could not be built into an FMU; the message says why."""
+
+
+def builtin_units(root: Path = MODELS_ROOT) -> list[str]:
+    """Names of the unit packages under ``root`` (each defines ``UNIT`` in its __init__)."""
+    names = []
+    for d in sorted(root.iterdir()):
+        init = d / "__init__.py"
+        if d.is_dir() and d.name != "framework" and init.is_file():
+            if "UNIT" in init.read_text():
+                names.append(d.name)
+    return names
+
+
+def default_fmu_dir() -> Path:
+    """Where built FMUs go: ``$VALVESIM_FMU_DIR``, else ``fmus/`` of the source checkout."""
+    env = os.environ.get("VALVESIM_FMU_DIR")
+    if env:
+        return Path(env)
+    checkout = MODELS_ROOT.parent / "fmus"
+    if checkout.is_dir() and os.access(checkout, os.W_OK):
+        return checkout
+    return Path.home() / ".cache" / "valvesim" / "fmus"
+
+
+# ------------------------------------------------------------------ sources and hash
+def _resolve_relative(root: Path, file: Path, level: int, module: str | None, names):
+    """Files that a relative import in ``file`` refers to, inside ``root``."""
+    pkg = file.parent
+    for _ in range(level - 1):
+        pkg = pkg.parent
+    if root not in (pkg, *pkg.parents):
+        raise BuildError(f"{file}: relative import leaves the models package")
+    base = pkg.joinpath(*module.split(".")) if module else pkg
+    found = []
+    candidates = [base.with_suffix(".py"), base / "__init__.py"]
+    if module is None or (base / "__init__.py").is_file():
+        candidates += [base / f"{n}.py" for n in names] + [base / n / "__init__.py" for n in names]
+    for c in candidates:
+        if c.is_file():
+            found.append(c)
+    if not found:
+        raise BuildError(f"{file}: cannot resolve relative import of {module or names}")
+    return found
+
+
+def unit_sources(unit: str, root: Path = MODELS_ROOT) -> list[Path]:
+    """The unit package's files and the closure of what they import from ``root``."""
+    unit_dir = root / unit
+    if not (unit_dir / "__init__.py").is_file():
+        raise BuildError(f"no unit {unit!r} under {root}; available: {builtin_units(root)}")
+    todo = sorted(unit_dir.glob("*.py")) + [root / f for f in FRAMEWORK_FILES]
+    seen: set[Path] = set()
+    while todo:
+        f = todo.pop()
+        if f in seen:
+            continue
+        seen.add(f)
+        for parent in f.parents:  # every package on the way holds an __init__
+            if parent == root.parent:
+                break
+            init = parent / "__init__.py"
+            if init.is_file() and init not in seen:
+                todo.append(init)
+        tree = ast.parse(f.read_text(), filename=str(f))
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and node.level > 0:
+                todo += _resolve_relative(root, f, node.level, node.module,
+                                          [a.name for a in node.names])
+            elif isinstance(node, (ast.Import, ast.ImportFrom)):
+                mods = [a.name for a in node.names] if isinstance(node, ast.Import) else [node.module]
+                for m in mods:
+                    if m and m.split(".")[0] in ("models", root.name):
+                        raise BuildError(f"{f}:{node.lineno}: absolute import of {m!r}; units "
+                                         "import their own package relatively (from ..x import y) "
+                                         "so that the FMU carries its code")
+    return sorted(seen)
+
+
+def source_hash(unit: str, root: Path = MODELS_ROOT) -> str:
+    import pythonfmu
+    h = hashlib.sha256()
+    h.update(f"{BUILD_FORMAT}\0{unit}\0pythonfmu {pythonfmu.__version__}\0".encode())
+    h.update(Path(__file__).read_bytes())  # the builder itself: entry template, XML writer
+    for f in unit_sources(unit, root):
+        h.update(f.relative_to(root).as_posix().encode() + b"\0")
+        h.update(f.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def built_hash(fmu: Path) -> str | None:
+    """The source hash an FMU was built from, or None if it is not one of ours."""
+    try:
+        with zipfile.ZipFile(fmu) as z:
+            return json.loads(z.read("resources/valvesim_build.json"))["hash"]
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile):
+        return None
+
+
+# ------------------------------------------------------------------ model description
+def _fmt(v, typ):
+    if typ == "Boolean":
+        return "true" if v else "false"
+    if typ == "Integer":
+        return str(int(v))
+    return repr(float(v))
+
+
+def model_description(spec: UnitSpec, model_identifier: str, guid: str) -> bytes:
+    """modelDescription.xml for ``spec`` (FMI 2.0, co-simulation)."""
+    import pythonfmu
+    root = Element("fmiModelDescription", {
+        "fmiVersion": "2.0", "modelName": spec.name, "guid": guid,
+        "description": spec.description, "author": spec.author,
+        "generationTool": f"valvesim ({BUILD_FORMAT}) with PythonFMU {pythonfmu.__version__}",
+        "variableNamingConvention": "structured", "numberOfEventIndicators": "0"})
+    SubElement(root, "CoSimulation", {
+        "modelIdentifier": model_identifier, "needsExecutionTool": "true",
+        "canHandleVariableCommunicationStepSize": "true", "canInterpolateInputs": "false",
+        "canBeInstantiatedOnlyOncePerProcess": "false", "canNotUseMemoryManagementFunctions": "true",
+        "canGetAndSetFMUstate": "false", "canSerializeFMUstate": "false"})
+    units = sorted({s.unit for s in spec.scalars() if s.port.type == "Real"})
+    ud = SubElement(root, "UnitDefinitions")
+    for u in units:
+        SubElement(ud, "Unit", {"name": u})
+    cats = SubElement(root, "LogCategories")
+    for name, desc in (("logStatusWarning", "messages with fmi2Warning status"),
+                       ("logStatusError", "messages with fmi2Error status"),
+                       ("logAll", "all messages")):
+        SubElement(cats, "Category", {"name": name, "description": desc})
+    SubElement(root, "DefaultExperiment", {"startTime": "0.0", "stepSize": repr(spec.default_step)})
+    mv = SubElement(root, "ModelVariables")
+    index = {}  # scalar name -> 1-based index in ModelVariables
+    calculated = []
+    for i, s in enumerate(spec.scalars(), start=1):
+        p = s.port
+        index[s.name] = i
+        attrs = {"name": s.name, "valueReference": str(s.vr), "causality": p.causality}
+        desc = p.description
+        if p.source:
+            desc = f"{desc} [source: {p.source}]" if desc else f"[source: {p.source}]"
+        if desc:
+            attrs["description"] = desc
+        continuous = p.type == "Real"
+        if p.causality == "parameter":
+            attrs["variability"] = "tunable" if p.tunable else "fixed"
+            attrs["initial"] = "exact"
+        elif p.causality == "input":
+            attrs["variability"] = "continuous" if continuous else "discrete"
+        else:
+            attrs["variability"] = "continuous" if continuous else "discrete"
+            if p.causality == "output" and p.depends_on:
+                attrs["initial"] = "calculated"
+                calculated.append(s)
+            else:
+                attrs["initial"] = "exact"
+        sv = SubElement(mv, "ScalarVariable", attrs)
+        tattrs = {}
+        if attrs.get("initial") != "calculated":
+            tattrs["start"] = _fmt(s.default, p.type)
+        if p.type == "Real":
+            tattrs["unit"] = s.unit
+        SubElement(sv, p.type, tattrs)
+    ms = SubElement(root, "ModelStructure")
+    outputs = [s for s in spec.scalars() if s.port.causality == "output"]
+
+    def deps(s):
+        names = [n for d in s.port.depends_on
+                 for n in next(p for p in spec.ports if p.name == d).scalar_names()]
+        return " ".join(str(index[n]) for n in names)
+
+    if outputs:
+        out = SubElement(ms, "Outputs")
+        for s in outputs:
+            d = deps(s)
+            a = {"index": str(index[s.name]), "dependencies": d}
+            if d:
+                a["dependenciesKind"] = " ".join(["dependent"] * len(d.split()))
+            SubElement(out, "Unknown", a)
+    if calculated:
+        iu = SubElement(ms, "InitialUnknowns")
+        for s in calculated:
+            SubElement(iu, "Unknown", {"index": str(index[s.name]), "dependencies": deps(s)})
+    indent(root)
+    return b'<?xml version="1.0" encoding="UTF-8"?>\n' + tostring(root, encoding="utf-8") + b"\n"
+
+
+# ------------------------------------------------------------------ staging and loading
+def _load_spec(staged_resources: Path, package: str, unit: str) -> UnitSpec:
+    """Import the staged copy under its build-unique name and return its UnitSpec."""
+    init = staged_resources / package / "__init__.py"
+    spec = importlib.util.spec_from_file_location(
+        package, init, submodule_search_locations=[str(init.parent)])
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[package] = mod
+    try:
+        spec.loader.exec_module(mod)
+        unit_mod = importlib.import_module(f"{package}.{unit}")
+        spec_obj = getattr(unit_mod, "UNIT", None)
+        # the staged copy has its own UnitSpec class: check by name, not identity
+        if type(spec_obj).__name__ != "UnitSpec":
+            raise BuildError(f"unit {unit}: its __init__ defines no UNIT = UnitSpec(...)")
+        return spec_obj
+    finally:
+        for name in [m for m in sys.modules if m == package or m.startswith(package + ".")]:
+            del sys.modules[name]
+
+
+ENTRY_TEMPLATE = '''"""FMU entry module generated by valvesim for unit {unit} (build {hash12})."""
+# pythonfmu's loader looks for the line "class NAME(Fmi2Slave):" in this file; the name
+# Fmi2Slave here is valvesim's generic slave, a subclass of pythonfmu's.
+from {package}.framework.slave import UnitSlave as Fmi2Slave
+from {package}.{unit} import UNIT
+
+# pythonfmu 0.7's loader (findClass in PySlaveInstance.cpp) executes this file again at every
+# instantiation, with this module's globals, and then releases one reference to those globals
+# that it never owned (PyModule_GetDict returns a borrowed reference). Without this line the
+# second instance of an FMU frees the module's namespace and the process crashes. Each
+# execution keeps one reference more, so the count never falls.
+globals().setdefault("_valvesim_refs", []).append(globals())
+
+
+class {ident}(Fmi2Slave):
+    unit = UNIT
+'''
+
+
+def build_fmu(unit: str, dest_dir: Path | None = None, root: Path = MODELS_ROOT,
+              force: bool = False) -> Path:
+    """Build ``unit`` into ``dest_dir/<unit>.fmu`` unless an up-to-date build is there.
+
+    Returns the FMU's path. Raises :class:`BuildError` with the reason on failure.
+    """
+    import pythonfmu
+    dest_dir = Path(dest_dir) if dest_dir is not None else default_fmu_dir()
+    digest = source_hash(unit, root)
+    target = dest_dir / f"{unit}.fmu"
+    if not force and target.is_file() and built_hash(target) == digest:
+        return target
+    h12 = digest[:12]
+    package = f"vsm_{h12}"
+    ident = f"vs_{unit}_{h12}"
+    guid = "{" + str(uuid.UUID(digest[:32])) + "}"
+    files: dict[str, bytes] = {}
+    for f in unit_sources(unit, root):
+        files[f"resources/{package}/{f.relative_to(root).as_posix()}"] = f.read_bytes()
+    pfmu = Path(pythonfmu.__file__).parent
+    for f in sorted(pfmu.glob("*.py")):
+        files[f"resources/pythonfmu/{f.name}"] = f.read_bytes()
+    files[f"resources/{ident}.py"] = ENTRY_TEMPLATE.format(
+        unit=unit, hash12=h12, package=package, ident=ident).encode()
+    files["resources/slavemodule.txt"] = ident.encode()
+    files["resources/valvesim_build.json"] = json.dumps(
+        {"unit": unit, "hash": digest, "format": BUILD_FORMAT,
+         "pythonfmu": pythonfmu.__version__, "package": package}, indent=1).encode()
+    binaries = sorted((pfmu / "resources" / "binaries").rglob("*"))
+    for b in binaries:
+        if b.is_file() and b.suffix in (".so", ".dll", ".dylib"):
+            plat = b.parent.name
+            files[f"binaries/{plat}/{ident}{b.suffix}"] = b.read_bytes()
+    with tempfile.TemporaryDirectory(prefix="valvesim_build_") as tmp:
+        res = Path(tmp)
+        for name, data in files.items():
+            if name.startswith("resources/"):
+                p = res / name
+                p.parent.mkdir(parents=True, exist_ok=True)
+                p.write_bytes(data)
+        try:
+            spec = _load_spec(res / "resources", package, unit)
+        except BuildError:
+            raise
+        except Exception as e:
+            raise BuildError(f"unit {unit}: importing its sources failed: {e}") from e
+    if spec.name != unit:
+        raise BuildError(f"unit package {unit!r} declares UnitSpec name {spec.name!r}; "
+                         "they must be the same")
+    files["modelDescription.xml"] = model_description(spec, ident, guid)
+    dest_dir.mkdir(parents=True, exist_ok=True)
+    fd, tmpname = tempfile.mkstemp(prefix=f".{unit}.", suffix=".fmu", dir=dest_dir)
+    os.close(fd)
+    with zipfile.ZipFile(tmpname, "w", zipfile.ZIP_DEFLATED) as z:
+        for name in sorted(files):
+            info = zipfile.ZipInfo(name, date_time=_ZIP_DATE)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            z.writestr(info, files[name])
+    problems = validate(Path(tmpname))
+    if problems:
+        os.unlink(tmpname)
+        raise BuildError(f"unit {unit}: the built FMU fails fmpy's validation: "
+                         + "; ".join(problems))
+    os.replace(tmpname, target)
+    return target
+
+
+def validate(fmu: Path) -> list[str]:
+    """fmpy's own model-description validation of an FMU: the list of problems found."""
+    from fmpy.validation import validate_fmu
+    return list(validate_fmu(str(fmu)))
+
+
+def build_all(dest_dir: Path | None = None, force: bool = False) -> dict[str, Path]:
+    """Build every built-in unit; returns unit name -> FMU path."""
+    return {u: build_fmu(u, dest_dir, force=force) for u in builtin_units()}

@@ -1,0 +1,189 @@
+"""Port tables: the one declaration of a unit's variables.
+
+A unit declares each variable once, with its causality, size, unit, description and default.
+From that table the framework derives the FMU's modelDescription, the batched getters and
+setters of the slave, and the ``valvesim info`` table. Nothing here knows about FMI calls.
+
+Vectors of size n become the structured scalar names ``x[1]`` .. ``x[n]`` (FMI 2.0's own
+``variableNamingConvention="structured"``); a vector of size 1 is the plain name ``x``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable, Iterator, Sequence
+
+CAUSALITIES = ("input", "output", "parameter", "local")
+TYPES = ("Real", "Integer", "Boolean")
+
+
+@dataclass(frozen=True)
+class Port:
+    """One declared variable (scalar or vector) of a unit.
+
+    Attributes
+    ----------
+    name : str
+        Identifier, ``[A-Za-z_][A-Za-z0-9_]*``.
+    causality : str
+        One of ``input``, ``output``, ``parameter``, ``local``.
+    size : int
+        Number of scalar elements (>= 1).
+    unit : tuple of str
+        One unit string per element (SI; ``"1"`` for dimensionless).
+    description : str
+        What the variable is, for people.
+    default : tuple
+        Start value per element.
+    type : str
+        ``Real``, ``Integer`` or ``Boolean``.
+    depends_on : tuple of str
+        For outputs only: the inputs this output depends on *directly* (within the same step).
+        Empty means the output is a function of the unit's state only (no feedthrough).
+    tunable : bool
+        For parameters only: may change between steps (scenario events may act on it).
+    source : str
+        Where the default value comes from (parameters), or "" .
+    """
+
+    name: str
+    causality: str
+    size: int
+    unit: tuple
+    description: str
+    default: tuple
+    type: str = "Real"
+    depends_on: tuple = ()
+    tunable: bool = False
+    source: str = ""
+
+    def __post_init__(self):
+        if not self.name.isidentifier():
+            raise ValueError(f"port name {self.name!r} is not an identifier")
+        if self.causality not in CAUSALITIES:
+            raise ValueError(f"port {self.name}: causality {self.causality!r} not in {CAUSALITIES}")
+        if self.type not in TYPES:
+            raise ValueError(f"port {self.name}: type {self.type!r} not in {TYPES}")
+        if self.size < 1:
+            raise ValueError(f"port {self.name}: size must be >= 1")
+        if len(self.unit) != self.size or len(self.default) != self.size:
+            raise ValueError(f"port {self.name}: unit and default need one entry per element")
+        if self.depends_on and self.causality != "output":
+            raise ValueError(f"port {self.name}: only outputs declare depends_on")
+
+    def scalar_names(self) -> list[str]:
+        """Structured scalar names of the elements, in order."""
+        if self.size == 1:
+            return [self.name]
+        return [f"{self.name}[{i}]" for i in range(1, self.size + 1)]
+
+
+def _per_element(value, size: int, what: str) -> tuple:
+    if isinstance(value, (list, tuple)):
+        if len(value) != size:
+            raise ValueError(f"{what}: {len(value)} entries for a port of size {size}")
+        return tuple(value)
+    return (value,) * size
+
+
+def _make(name, causality, size, unit, description, default, type, **kw) -> Port:
+    return Port(name=name, causality=causality, size=size,
+                unit=_per_element(unit, size, f"{name}.unit"), description=description,
+                default=_per_element(default, size, f"{name}.default"), type=type, **kw)
+
+
+def Input(name: str, size: int = 1, unit="1", description: str = "", default=0.0,
+          type: str = "Real") -> Port:
+    """An input: set by the master before every step of the unit."""
+    return _make(name, "input", size, unit, description, default, type)
+
+
+def Output(name: str, size: int = 1, unit="1", description: str = "", default=0.0,
+           type: str = "Real", depends_on: Sequence[str] = ()) -> Port:
+    """An output: read by the master after every step. ``default`` is its initial value;
+    ``depends_on`` names the inputs with direct feedthrough into it."""
+    return _make(name, "output", size, unit, description, default, type,
+                 depends_on=tuple(depends_on))
+
+
+def Param(name: str, size: int = 1, unit="1", description: str = "", default=0.0,
+          source: str = "", type: str = "Real", tunable: bool = False) -> Port:
+    """A parameter: fixed before initialisation (or tunable between steps if ``tunable``)."""
+    return _make(name, "parameter", size, unit, description, default, type,
+                 source=source, tunable=tunable)
+
+
+def Local(name: str, size: int = 1, unit="1", description: str = "", default=0.0,
+          type: str = "Real") -> Port:
+    """A local: internal, readable by the master (recorded, never connected)."""
+    return _make(name, "local", size, unit, description, default, type)
+
+
+@dataclass(frozen=True)
+class Scalar:
+    """One scalar variable of a unit, with its value reference."""
+
+    vr: int
+    name: str
+    port: Port
+    index: int  # element of the port, 0-based
+
+    @property
+    def unit(self) -> str:
+        return self.port.unit[self.index]
+
+    @property
+    def default(self):
+        return self.port.default[self.index]
+
+
+@dataclass(frozen=True)
+class UnitSpec:
+    """A model unit: a name, a port table and a core factory.
+
+    ``core`` is a class (or factory) called as ``core(params)`` with ``params`` a dict from
+    parameter name to a float (size 1) or a 1-D numpy array; the object it returns has
+    ``reset(start) -> outputs`` and ``step(t, dt, inputs) -> outputs``, where ``start`` and
+    ``inputs`` map port names to floats or arrays, and ``outputs`` maps output (and local)
+    port names to floats or arrays. A core may define ``tune(params)``, called when a tunable
+    parameter changed between steps.
+    """
+
+    name: str
+    description: str
+    ports: tuple
+    core: Callable
+    author: str = "valvesim developers"
+    default_step: float = 0.01
+    extra: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        names = [p.name for p in self.ports]
+        dup = {n for n in names if names.count(n) > 1}
+        if dup:
+            raise ValueError(f"unit {self.name}: duplicate ports {sorted(dup)}")
+        inputs = {p.name for p in self.ports if p.causality == "input"}
+        for p in self.ports:
+            missing = set(p.depends_on) - inputs
+            if missing:
+                raise ValueError(f"unit {self.name}: output {p.name} depends on unknown "
+                                 f"inputs {sorted(missing)}")
+
+    def ports_of(self, causality: str) -> list[Port]:
+        return [p for p in self.ports if p.causality == causality]
+
+    def scalars(self) -> Iterator[Scalar]:
+        """Every scalar variable in value-reference order (one vr space for all types)."""
+        vr = 0
+        for p in self.ports:
+            for i, n in enumerate(p.scalar_names()):
+                yield Scalar(vr=vr, name=n, port=p, index=i)
+                vr += 1
+
+    def info_rows(self) -> list[tuple]:
+        """(name, causality, type, size, unit, default, description) per port, for tables."""
+        rows = []
+        for p in self.ports:
+            unit = p.unit[0] if len(set(p.unit)) == 1 else ",".join(p.unit)
+            dflt = p.default[0] if len(set(p.default)) == 1 else list(p.default)
+            rows.append((p.name, p.causality, p.type, p.size, unit, dflt, p.description))
+        return rows

@@ -1,0 +1,27 @@
+"""Core of the lowpass unit: plain numpy, no FMI."""
+from __future__ import annotations
+
+import numpy as np
+
+
+class LowpassCore:
+    """y(t + dt) = y + (1 - exp(-dt/tau)) (u - y), u held over the step."""
+
+    def __init__(self, params):
+        tau = np.asarray(params["tau"], dtype=float)
+        if np.any(tau <= 0):
+            raise ValueError(f"tau must be positive, got {tau}")
+        self.tau = tau
+        self._gain = {}
+
+    def reset(self, start, inputs):
+        self.y = np.array(start["y"], dtype=float)
+        return {"y": self.y}
+
+    def step(self, t, dt, inputs):
+        g = self._gain.get(dt)
+        if g is None:
+            g = self._gain[dt] = -np.expm1(-dt / self.tau)
+        y = self.y
+        y += g * (inputs["u"] - y)
+        return {"y": y}

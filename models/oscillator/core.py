@@ -1,0 +1,53 @@
+"""Core of the oscillator unit: plain numpy, no FMI."""
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import expm
+
+
+def zoh_discretise(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold discretisation of x' = A x + B u over ``dt``.
+
+    Returns (Ad, Bd) with x(t + dt) = Ad x(t) + Bd u, from the exponential of the augmented
+    matrix [[A, B], [0, 0]] dt (Van Loan 1978).
+    """
+    n, m = B.shape
+    M = np.zeros((n + m, n + m))
+    M[:n, :n] = A
+    M[:n, n:] = B
+    E = expm(M * dt)
+    return E[:n, :n], E[:n, n:]
+
+
+class OscillatorCore:
+    """State (x, v); inputs (x_other, f_ext) held over each step."""
+
+    def __init__(self, params):
+        self.tune(params)
+
+    def tune(self, params):
+        m, k, c, kc = (params[n] for n in ("mass", "stiffness", "damping", "coupling"))
+        if m <= 0:
+            raise ValueError(f"mass must be positive, got {m}")
+        self.m, self.k, self.c, self.kc = m, k, c, kc
+        self.A = np.array([[0.0, 1.0], [-(k + kc) / m, -c / m]])
+        self.B = np.array([[0.0, 0.0], [kc / m, 1.0 / m]])
+        self._cache = {}
+
+    def _outputs(self, x_other):
+        x, v = self.s
+        return {"x": x, "v": v, "f_coupling": self.kc * (x_other - x),
+                "energy": 0.5 * self.m * v * v + 0.5 * self.k * x * x}
+
+    def reset(self, start, inputs):
+        self.s = np.array([start["x"], start["v"]], dtype=float)
+        return self._outputs(inputs["x_other"])
+
+    def step(self, t, dt, inputs):
+        d = self._cache.get(dt)
+        if d is None:
+            d = self._cache[dt] = zoh_discretise(self.A, self.B, dt)
+        Ad, Bd = d
+        u = np.array([inputs["x_other"], inputs["f_ext"]])
+        self.s = Ad @ self.s + Bd @ u
+        return self._outputs(inputs["x_other"])

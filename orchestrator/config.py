@@ -1,0 +1,316 @@
+"""System and scenario files (TOML): load into plain dataclasses, check every key and type.
+
+This stage knows the files' shape only; what needs the FMUs (variables, sizes, loops) is checked
+in :mod:`orchestrator.plan`. Every problem is collected, none stops the check early.
+"""
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .errors import Problems
+
+HERE = Path(__file__).resolve().parent
+SYSTEMS_DIR = HERE / "systems"
+SCENARIOS_DIR = HERE / "scenarios"
+ALGORITHMS = ("gauss-seidel", "jacobi")
+ACTIONS = ("override", "bias", "reset")
+SCENARIO_TOP_KEYS = ("seed", "duration", "stop_when", "description")
+
+
+@dataclass
+class UnitConfig:
+    name: str
+    fmu: str
+    step: float | None = None
+    parameters: dict = field(default_factory=dict)
+    start: dict = field(default_factory=dict)
+    description: str = ""
+
+
+@dataclass
+class SystemConfig:
+    path: Path
+    base_step: float
+    algorithm: str = "gauss-seidel"
+    order: list | None = None
+    units: dict = field(default_factory=dict)  # name -> UnitConfig, in file order
+    connections: list = field(default_factory=list)  # (from, to, key)
+    description: str = ""
+
+
+@dataclass
+class Event:
+    time: float
+    variable: str
+    action: str
+    value: object = None
+    duration: float | None = None
+    key: str = ""  # where it came from, for messages
+
+
+@dataclass
+class ScenarioConfig:
+    path: Path
+    system: str
+    duration: float
+    description: str = ""
+    seed: int = 0
+    stop_when: str | None = None
+    set: dict = field(default_factory=dict)  # "unit.var" -> value
+    set_origin: dict = field(default_factory=dict)  # "unit.var" -> file or "--set"
+    events: list = field(default_factory=list)
+    record_signals: list = field(default_factory=lambda: ["*"])
+    record_every: int = 1
+    metrics: dict = field(default_factory=dict)  # name -> "fn(unit.var)"
+    system_config: SystemConfig | None = None
+
+
+# ---------------------------------------------------------------------------- type checks
+def _is_number(v):
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _is_value(v):
+    if isinstance(v, list):
+        return len(v) > 0 and all(_is_number(x) or isinstance(x, bool) for x in v)
+    return _is_number(v) or isinstance(v, bool)
+
+
+_KINDS = {
+    "number": (_is_number, "a number"),
+    "positive": (lambda v: _is_number(v) and math.isfinite(v) and v > 0, "a number > 0"),
+    "nonneg": (lambda v: _is_number(v) and math.isfinite(v) and v >= 0, "a number >= 0"),
+    "int>=0": (lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 0,
+               "an integer >= 0"),
+    "int>=1": (lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 1,
+               "an integer >= 1"),
+    "str": (lambda v: isinstance(v, str), "a string"),
+    "strlist": (lambda v: isinstance(v, list) and all(isinstance(x, str) for x in v),
+                "an array of strings"),
+    "table": (lambda v: isinstance(v, dict), "a table"),
+    "tables": (lambda v: isinstance(v, list) and all(isinstance(x, dict) for x in v),
+               "an array of tables ([[...]])"),
+    "value": (_is_value, "a number, a boolean, or an array of them"),
+}
+
+
+def _check_table(problems: Problems, file, prefix: str, table: dict, schema: dict,
+                 required=()):
+    """Check keys and types of ``table`` against ``schema`` (key -> kind); returns a dict of
+    the keys that passed."""
+    ok = {}
+    for key, value in table.items():
+        where = f"{prefix}{key}"
+        if key not in schema:
+            problems.add(file, where, "unknown key", ", ".join(schema))
+            continue
+        test, text = _KINDS[schema[key]]
+        if not test(value):
+            problems.add(file, where, f"{value!r} is not {text}", text)
+            continue
+        ok[key] = value
+    for key in required:
+        if key not in table:
+            problems.add(file, f"{prefix}{key}", "missing (required)",
+                         _KINDS[schema[key]][1])
+    return ok
+
+
+def _check_values(problems, file, prefix, table):
+    out = {}
+    for k, v in table.items():
+        if not _is_value(v):
+            problems.add(file, f"{prefix}{k}", f"{v!r} is not a value", _KINDS["value"][1])
+        else:
+            out[k] = v
+    return out
+
+
+def read_toml(path: Path, problems: Problems) -> dict | None:
+    try:
+        with open(path, "rb") as f:
+            return tomllib.load(f)
+    except FileNotFoundError:
+        problems.add(path, "", "file not found")
+    except IsADirectoryError:
+        problems.add(path, "", "is a directory, not a TOML file")
+    except tomllib.TOMLDecodeError as e:
+        problems.add(path, "", f"not valid TOML: {e}")
+    except UnicodeDecodeError as e:
+        problems.add(path, "", f"not UTF-8 text: {e}")
+    return None
+
+
+# ---------------------------------------------------------------------------- system
+SYSTEM_SCHEMA = {"description": "str", "master": "table", "units": "table",
+                 "connections": "tables"}
+MASTER_SCHEMA = {"base_step": "positive", "algorithm": "str", "order": "strlist"}
+UNIT_SCHEMA = {"fmu": "str", "step": "positive", "parameters": "table", "start": "table",
+               "description": "str"}
+CONNECTION_SCHEMA = {"from": "str", "to": "str"}
+
+
+def load_system(path: Path, problems: Problems) -> SystemConfig | None:
+    path = Path(path)
+    data = read_toml(path, problems)
+    if data is None:
+        return None
+    top = _check_table(problems, path, "", data, SYSTEM_SCHEMA, required=("master", "units"))
+    master = _check_table(problems, path, "master.", top.get("master", {}), MASTER_SCHEMA,
+                          required=("base_step",) if "master" in top else ())
+    algorithm = master.get("algorithm", "gauss-seidel")
+    if algorithm not in ALGORITHMS:
+        problems.add(path, "master.algorithm", f"{algorithm!r} is not an algorithm",
+                     ", ".join(ALGORITHMS))
+    sys_cfg = SystemConfig(path=path, base_step=master.get("base_step", 0.01),
+                           algorithm=algorithm, order=master.get("order"),
+                           description=top.get("description", ""))
+    units = top.get("units", {})
+    if "units" in top and not units:
+        problems.add(path, "units", "no units declared", "[units.NAME] tables")
+    for name, u in units.items():
+        key = f"units.{name}"
+        if not isinstance(u, dict):
+            problems.add(path, key, f"{u!r} is not a table", "a [units.NAME] table")
+            continue
+        if not name.replace("_", "a").isalnum() or not name[0].isalpha():
+            problems.add(path, key, f"unit name {name!r} is not an identifier",
+                         "letters, digits and _, starting with a letter")
+        uc = _check_table(problems, path, key + ".", u, UNIT_SCHEMA, required=("fmu",))
+        sys_cfg.units[name] = UnitConfig(
+            name=name, fmu=uc.get("fmu", ""), step=uc.get("step"),
+            parameters=_check_values(problems, path, key + ".parameters.",
+                                     uc.get("parameters", {})),
+            start=_check_values(problems, path, key + ".start.", uc.get("start", {})),
+            description=uc.get("description", ""))
+    for i, c in enumerate(top.get("connections", [])):
+        key = f"connections[{i}]"
+        cc = _check_table(problems, path, key + ".", c, CONNECTION_SCHEMA,
+                          required=("from", "to"))
+        if "from" in cc and "to" in cc:
+            sys_cfg.connections.append((cc["from"], cc["to"], key))
+    return sys_cfg
+
+
+# ---------------------------------------------------------------------------- scenario
+SCENARIO_SCHEMA = {"system": "str", "description": "str", "seed": "int>=0",
+                   "duration": "positive", "stop_when": "str", "set": "table",
+                   "events": "tables", "record": "table", "metrics": "table"}
+EVENT_SCHEMA = {"time": "nonneg", "variable": "str", "action": "str", "value": "value",
+                "duration": "positive"}
+RECORD_SCHEMA = {"signals": "strlist", "every": "int>=1"}
+
+
+def load_scenario(path: Path, problems: Problems) -> ScenarioConfig | None:
+    path = Path(path)
+    data = read_toml(path, problems)
+    if data is None:
+        return None
+    top = _check_table(problems, path, "", data, SCENARIO_SCHEMA,
+                       required=("system", "duration"))
+    sc = ScenarioConfig(path=path, system=top.get("system", ""),
+                        duration=top.get("duration", 1.0),
+                        description=top.get("description", ""), seed=top.get("seed", 0),
+                        stop_when=top.get("stop_when"))
+    sc.set = _check_values(problems, path, "set.", top.get("set", {}))
+    sc.set_origin = {k: str(path) for k in sc.set}
+    for i, e in enumerate(top.get("events", [])):
+        key = f"events[{i}]"
+        ec = _check_table(problems, path, key + ".", e, EVENT_SCHEMA,
+                          required=("time", "variable", "action"))
+        action = ec.get("action")
+        if action is not None and action not in ACTIONS:
+            problems.add(path, key + ".action", f"{action!r} is not an action", ", ".join(ACTIONS))
+            continue
+        if action in ("override", "bias") and "value" not in ec:
+            problems.add(path, key + ".value", f"missing: action {action!r} needs a value",
+                         _KINDS["value"][1])
+            continue
+        if action == "reset" and ("value" in ec or "duration" in ec):
+            problems.add(path, key, "a reset takes neither value nor duration",
+                         "time, variable, action")
+            continue
+        if action == "bias" and isinstance(ec.get("value"), bool):
+            problems.add(path, key + ".value", "a bias cannot be a boolean", "a number")
+            continue
+        if {"time", "variable", "action"} <= set(ec):
+            sc.events.append(Event(time=float(ec["time"]), variable=ec["variable"],
+                                   action=action, value=ec.get("value"),
+                                   duration=ec.get("duration"), key=key))
+    rec = _check_table(problems, path, "record.", top.get("record", {}), RECORD_SCHEMA)
+    if "signals" in rec:
+        sc.record_signals = rec["signals"]
+    sc.record_every = rec.get("every", 1)
+    for name, expr in top.get("metrics", {}).items():
+        if not isinstance(expr, str):
+            problems.add(path, f"metrics.{name}", f"{expr!r} is not a string",
+                         'a reduction such as "max_abs(unit.variable)"')
+        else:
+            sc.metrics[name] = expr
+    return sc
+
+
+def parse_set_option(text: str, problems: Problems) -> tuple[str, object] | None:
+    """``unit.variable=value`` (or ``duration=20``) from the command line; the value is TOML."""
+    where = f"--set {text}"
+    if "=" not in text:
+        problems.add("command line", where, "no '=' in the override",
+                     "unit.variable=value or one of " + ", ".join(SCENARIO_TOP_KEYS) + "=value")
+        return None
+    key, raw = (s.strip() for s in text.split("=", 1))
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        if key in ("stop_when", "description"):
+            value = raw
+        else:
+            problems.add("command line", where, f"value {raw!r} is not a TOML value",
+                         "a number, true/false, an array [1.0, 2.0] or a quoted string")
+            return None
+    return key, value
+
+
+def apply_sets(sc: ScenarioConfig, sets: list[tuple[str, object]], problems: Problems):
+    """Apply ``--set`` overrides onto a loaded scenario (they win over the file's [set])."""
+    for key, value in sets:
+        where = f"--set {key}"
+        if key in SCENARIO_TOP_KEYS:
+            kind = {"seed": "int>=0", "duration": "positive", "stop_when": "str",
+                    "description": "str"}[key]
+            test, text = _KINDS[kind]
+            if not test(value):
+                problems.add("command line", where, f"{value!r} is not {text}", text)
+            else:
+                setattr(sc, key, value)
+        elif "." in key:
+            if not _is_value(value):
+                problems.add("command line", where, f"{value!r} is not a value",
+                             _KINDS["value"][1])
+            else:
+                sc.set[key] = value
+                sc.set_origin[key] = "command line (--set)"
+        else:
+            problems.add("command line", where, "not a unit.variable",
+                         "unit.variable=value or one of " + ", ".join(SCENARIO_TOP_KEYS))
+
+
+def builtin_names(directory: Path) -> list[str]:
+    return sorted(p.stem for p in directory.glob("*.toml"))
+
+
+def find_scenario(name_or_path: str) -> Path:
+    """A path as given if it exists (or looks like a path), else a built-in scenario's file."""
+    p = Path(name_or_path)
+    if p.suffix == ".toml" or p.exists() or "/" in name_or_path:
+        return p
+    return SCENARIOS_DIR / f"{name_or_path}.toml"
+
+
+def find_system(name_or_path: str, relative_to: Path) -> Path:
+    p = Path(name_or_path)
+    if p.suffix == ".toml" or "/" in name_or_path:
+        return p if p.is_absolute() else (relative_to.parent / p)
+    return SYSTEMS_DIR / f"{name_or_path}.toml"

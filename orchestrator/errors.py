@@ -1,0 +1,48 @@
+"""Errors the orchestrator reports to people: one line per problem, all problems at once."""
+from __future__ import annotations
+
+
+class Problem:
+    """One problem in an input file: ``FILE: KEY: what is wrong; allowed: ...``."""
+
+    __slots__ = ("file", "key", "what", "allowed")
+
+    def __init__(self, file, key: str, what: str, allowed: str = ""):
+        self.file, self.key, self.what, self.allowed = str(file), key, what, allowed
+
+    def __str__(self):
+        s = f"{self.file}: {self.key}: {self.what}" if self.key else f"{self.file}: {self.what}"
+        return s + (f"; allowed: {self.allowed}" if self.allowed else "")
+
+
+class ConfigError(Exception):
+    """Input files that cannot run; ``problems`` lists every problem found."""
+
+    def __init__(self, problems: list[Problem]):
+        self.problems = list(problems)
+        n = len(self.problems)
+        head = "1 problem" if n == 1 else f"{n} problems"
+        super().__init__(f"{head} found before the run:\n" +
+                         "\n".join(f"  {p}" for p in self.problems))
+
+
+class Problems(list):
+    """A collector: ``add(...)`` problems, then ``raise_if_any()``."""
+
+    def add(self, file, key, what, allowed=""):
+        self.append(Problem(file, key, what, allowed))
+
+    def raise_if_any(self):
+        if self:
+            raise ConfigError(self)
+
+
+def close_matches(word: str, choices, n: int = 8) -> str:
+    """A short 'allowed' text: the closest choices first, then a count of the rest."""
+    import difflib
+    choices = sorted(set(choices))
+    best = difflib.get_close_matches(word, choices, n=3, cutoff=0.5)
+    rest = [c for c in choices if c not in best]
+    shown = best + rest[: max(0, n - len(best))]
+    more = len(choices) - len(shown)
+    return ", ".join(shown) + (f" (and {more} more)" if more > 0 else "")

@@ -1,0 +1,184 @@
+"""Driving one FMI 2.0 co-simulation FMU instance with preallocated buffers.
+
+fmpy's :class:`fmpy.fmi2.FMU2Slave` loads the library and performs the start-up calls; the hot
+path (set inputs, doStep, get outputs) calls the library's functions directly with value
+references and values in preallocated ctypes/numpy buffers, because fmpy's convenience
+wrappers build new ctypes arrays on every call (about 8 to 12 us each, DESIGN section 8).
+"""
+from __future__ import annotations
+
+import ctypes
+import shutil
+import tempfile
+from ctypes import POINTER, byref, c_double, c_int, c_uint
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from fmpy import extract
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE,
+                       fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE)
+from fmpy import calloc, free
+
+STATUS = ("fmi2OK", "fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal", "fmi2Pending")
+CTYPE = {"Real": c_double, "Integer": c_int, "Boolean": c_int}
+NPTYPE = {"Real": np.float64, "Integer": np.int32, "Boolean": np.int32}
+
+
+class FMIError(Exception):
+    """An FMI call returned an error status (or an output was not finite)."""
+
+    def __init__(self, unit: str, function: str, status: int | str, time: float, detail: str = ""):
+        self.unit, self.function, self.time = unit, function, time
+        self.status = STATUS[status] if isinstance(status, int) and 0 <= status < 6 else str(status)
+        msg = f"unit '{unit}' returned {self.status} from {function} at t = {time!r} s"
+        if detail:
+            msg += f": {detail}"
+        super().__init__(msg)
+
+
+@dataclass
+class Buffer:
+    """Value references and values of one type, for one direction of one instance."""
+
+    type: str
+    names: list = field(default_factory=list)
+    vrs: list = field(default_factory=list)
+
+    def freeze(self):
+        self.n = len(self.vrs)
+        self.vr_array = (c_uint * self.n)(*self.vrs)
+        self.values = np.zeros(self.n, dtype=NPTYPE[self.type])
+        self.ptr = self.values.ctypes.data_as(POINTER(CTYPE[self.type]))
+        self.index = {nm: i for i, nm in enumerate(self.names)}
+        return self
+
+
+class Instance:
+    """One instantiated FMU: start-up sequence, buffered I/O and the raw hot-path calls.
+
+    Parameters
+    ----------
+    name : str
+        Instance name (the unit's name in the system).
+    fmu_path : Path
+        The ``.fmu`` file.
+    md : fmpy ModelDescription
+        Its model description, already read.
+    log : callable(unit, status, category, message)
+        Receives every message the FMU logs.
+    """
+
+    def __init__(self, name: str, fmu_path: Path, md, log, unzip_root: Path | None = None):
+        self.name = name
+        self.md = md
+        self._log = log
+        self._tmp = tempfile.mkdtemp(prefix=f"valvesim_{name}_", dir=unzip_root)
+        self.unzip_dir = extract(str(fmu_path), unzipdir=self._tmp)
+        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=self.unzip_dir,
+                             modelIdentifier=md.coSimulation.modelIdentifier,
+                             instanceName=name)
+        self._callbacks = fmi2CallbackFunctions()
+        self._logger = fmi2CallbackLoggerTYPE(self._on_log)
+        self._callbacks.logger = self._logger
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:  # fmpy's C helper formats the printf-style message before it reaches Python
+            from fmpy.logging import addLoggerProxy
+            addLoggerProxy(byref(self._callbacks))
+        except Exception:  # pragma: no cover - the helper ships with fmpy's wheels
+            pass
+        self.fmu.instantiate(callbacks=self._callbacks, loggingOn=False)
+        self.c = self.fmu.component
+        dll = self.fmu.dll
+        self._set = {"Real": dll.fmi2SetReal, "Integer": dll.fmi2SetInteger,
+                     "Boolean": dll.fmi2SetBoolean}
+        self._get = {"Real": dll.fmi2GetReal, "Integer": dll.fmi2GetInteger,
+                     "Boolean": dll.fmi2GetBoolean}
+        self._do_step = dll.fmi2DoStep
+        self.time = 0.0
+        self.freed = False
+
+    def _on_log(self, env, instance, status, category, message):
+        try:
+            self._log(self.name, status, (category or b"").decode("utf-8", "replace"),
+                      (message or b"").decode("utf-8", "replace"))
+        except Exception:  # never let logging raise through C
+            pass
+
+    # ------------------------------------------------------------------ checked calls
+    def check(self, function: str, status: int, time: float | None = None):
+        if status > 1:
+            raise FMIError(self.name, function, status, self.time if time is None else time)
+
+    def setup(self, start_time: float, stop_time: float | None):
+        self.time = start_time
+        self.check("fmi2SetupExperiment", self.fmu.setupExperiment(startTime=start_time,
+                                                                      stopTime=stop_time))
+
+    def set_values(self, typ: str, vrs: list, values: list, what: str = "set"):
+        if not vrs:
+            return
+        n = len(vrs)
+        vra = (c_uint * n)(*vrs)
+        if typ == "Real":
+            va = (c_double * n)(*[float(v) for v in values])
+        else:
+            va = (c_int * n)(*[int(v) for v in values])
+        self.check(f"fmi2Set{typ} ({what})", self._set[typ](self.c, vra, n, va))
+
+    def get_values(self, typ: str, vrs: list) -> list:
+        if not vrs:
+            return []
+        n = len(vrs)
+        vra = (c_uint * n)(*vrs)
+        va = (CTYPE[typ] * n)()
+        self.check(f"fmi2Get{typ}", self._get[typ](self.c, vra, n, va))
+        return list(va)
+
+    def enter_init(self):
+        self.check("fmi2EnterInitializationMode", self.fmu.enterInitializationMode())
+
+    def exit_init(self):
+        self.check("fmi2ExitInitializationMode", self.fmu.exitInitializationMode())
+
+    # ------------------------------------------------------------------ hot path
+    def write(self, buf: Buffer):
+        """Send a whole input buffer (one call)."""
+        if buf.n:
+            s = self._set[buf.type](self.c, buf.vr_array, buf.n, buf.ptr)
+            if s > 1:
+                raise FMIError(self.name, f"fmi2Set{buf.type}", s, self.time)
+
+    def read(self, buf: Buffer):
+        """Fill a whole output buffer (one call)."""
+        if buf.n:
+            s = self._get[buf.type](self.c, buf.vr_array, buf.n, buf.ptr)
+            if s > 1:
+                raise FMIError(self.name, f"fmi2Get{buf.type}", s, self.time)
+
+    def do_step(self, t: float, h: float):
+        self.time = t
+        s = self._do_step(self.c, t, h, 1)
+        if s > 1:
+            raise FMIError(self.name, "fmi2DoStep", s, t)
+
+    # ------------------------------------------------------------------ teardown
+    def terminate(self):
+        if self.freed:
+            return
+        try:
+            self.fmu.terminate()
+        finally:
+            self.free()
+
+    def free(self):
+        if self.freed:
+            return
+        self.freed = True
+        try:
+            self.fmu.freeInstance()
+        finally:
+            shutil.rmtree(self._tmp, ignore_errors=True)
+
+

@@ -1,0 +1,430 @@
+"""The co-simulation master: fixed base step, multi-rate units, Gauss-Seidel or Jacobi.
+
+Time is an integer step counter k, t = k * base_step. Per unit and due step: copy connections
+into its input buffers, apply input modifiers, set inputs (one call per type), doStep, get
+outputs (one call per type), apply output modifiers, check outputs are finite. Observers sample
+after each base step; the stop condition is checked there too. Event semantics follow libcosim:
+``override`` replaces a value, ``bias`` adds to the unmodified value, ``reset`` removes the
+modifier; an event fires at the first step start at or after its time.
+
+The master knows FMI and nothing else: no unit, signal or physics is special to it.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .fmi import Buffer, FMIError, Instance
+from .plan import Plan
+from .results import ResultsWriter
+
+TYPES = ("Real", "Integer", "Boolean")
+
+
+@dataclass
+class RunResult:
+    status: str
+    metrics: dict
+    out: Path
+    exit_code: int
+
+
+class _Unit:
+    """Run-time state of one unit: its instance, buffers, copies and modifiers."""
+
+    def __init__(self, name: str, ru, inst: Instance, base_step: float):
+        self.name = name
+        self.inst = inst
+        self.mult = ru.step_mult
+        self.h = ru.step_mult * base_step
+        vars_ = ru.vars.scalars.values()
+        self.inp = {t: Buffer(t) for t in TYPES}
+        self.out = {t: Buffer(t) for t in TYPES}
+        for v in vars_:
+            if v.type not in TYPES:
+                continue
+            if v.causality == "input":
+                b = self.inp[v.type]
+            elif v.causality == "output":
+                b = self.out[v.type]
+            else:
+                continue
+            b.names.append(v.name)
+            b.vrs.append(v.vr)
+        for b in (*self.inp.values(), *self.out.values()):
+            b.freeze()
+        self.writes = [b for b in self.inp.values() if b.n]
+        self.reads = [b for b in self.out.values() if b.n]
+        self.real_out = self.out["Real"].values
+        self.zeros = np.zeros(self.out["Real"].n)
+        self.copies: list = []
+        self.connected: set = set()  # (type, index) of inputs fed by connections
+        self.in_mods: dict = {}  # (type, index) -> (action, value)
+        self.out_mods: dict = {}
+        self.conn_mods: list = []  # modifiers on connected inputs, reapplied every step
+        self.out_mod_list: list = []
+        self.base_in: dict = {}
+        self.base_param: dict = {}
+
+    def where(self, var):
+        """(buffer, index) of an input or output scalar."""
+        side = self.inp if var.causality == "input" else self.out
+        b = side[var.type]
+        return b, b.index[var.name]
+
+    def refresh_modifier_lists(self):
+        self.conn_mods = [(self.inp[t].values, i, a, v) for (t, i), (a, v) in self.in_mods.items()
+                          if (t, i) in self.connected]
+        self.out_mod_list = [(self.out[t].values, i, a, v) for (t, i), (a, v)
+                             in self.out_mods.items()]
+
+
+def _copy_ops(units: dict, connections: list):
+    """Connections into per-destination copies, merged into slices where contiguous."""
+    pairs: dict = {}
+    for su, s, du, d in connections:
+        sb, si = units[su].where(s)
+        db, di = units[du].where(d)
+        units[du].connected.add((d.type, di))
+        pairs.setdefault((du, id(db), id(sb)), (db, sb, []))[2].append((di, si))
+    for (du, _, _), (db, sb, idx) in pairs.items():
+        idx.sort()
+        runs = []
+        for di, si in idx:
+            if runs and runs[-1][0] + runs[-1][2] == di and runs[-1][1] + runs[-1][2] == si:
+                runs[-1][2] += 1
+            else:
+                runs.append([di, si, 1])
+        for di, si, n in runs:
+            units[du].copies.append((db.values, slice(di, di + n), sb.values, slice(si, si + n)))
+
+
+def _apply(arr, i, action, value, base):
+    if action == "override":
+        arr[i] = value
+    elif action == "bias":
+        arr[i] = base + value
+    else:
+        arr[i] = base
+
+
+class Master:
+    """Runs one :class:`Plan` into a results folder."""
+
+    def __init__(self, plan: Plan, out: Path, progress: bool = True, unzip_root=None):
+        self.plan = plan
+        self.out = Path(out)
+        self.progress = progress
+        self.unzip_root = unzip_root
+        self.units: dict[str, _Unit] = {}
+        self.writer: ResultsWriter | None = None
+        self.k = 0
+
+    # ------------------------------------------------------------------ logging
+    def _fmu_log(self, unit, status, category, message):
+        if self.writer is not None:
+            u = self.units.get(unit)
+            t = u.inst.time if u is not None else 0.0
+            self.writer.log(t, unit, status, category, message)
+
+    def log(self, message: str):
+        if self.writer is not None:
+            self.writer.log(self.k * self.plan.base_step, "master", 0, "", message)
+
+    # ------------------------------------------------------------------ set-up
+    def _instantiate(self):
+        p = self.plan
+        for name, ru in p.units.items():
+            try:
+                inst = Instance(name, ru.fmu_path, ru.vars.md, self._fmu_log, self.unzip_root)
+            except FMIError:
+                raise
+            except Exception as e:
+                raise FMIError(name, "fmi2Instantiate", "failed", 0.0, str(e)) from e
+            self.units[name] = _Unit(name, ru, inst, p.base_step)
+        _copy_ops(self.units, p.connections)
+
+    def _recorder(self):
+        p = self.plan
+        gather = []  # (array, index) per column
+        int_cols = set()
+        self.extra = {}  # unit -> {type: Buffer} for recorded parameters and locals
+        for col in p.record:
+            uname, vname = col.split(".", 1)
+            u = self.units[uname]
+            v = p.units[uname].vars.scalars[vname]
+            if v.type != "Real":
+                int_cols.add(col)
+            if v.causality in ("input", "output"):
+                b, i = u.where(v)
+            else:
+                bufs = self.extra.setdefault(uname, {t: Buffer(t) for t in TYPES})
+                b = bufs[v.type]
+                b.names.append(v.name)
+                b.vrs.append(v.vr)
+                i = len(b.vrs) - 1
+            gather.append((b, i))
+        for bufs in self.extra.values():
+            for b in bufs.values():
+                b.freeze()
+        self.gather = [(b.values, i) for b, i in gather]
+        self.extra_reads = [(self.units[u].inst, b) for u, bufs in self.extra.items()
+                            for b in bufs.values() if b.n]
+        return int_cols
+
+    def _sample(self, t):
+        for inst, b in self.extra_reads:
+            inst.read(b)
+        self.writer.row(t, [arr.item(i) for arr, i in self.gather])
+
+    def _initialise(self):
+        p = self.plan
+        stop = p.n_steps * p.base_step
+        for u in self.units.values():
+            u.inst.setup(0.0, stop)
+        for name, values in p.start_values.items():
+            u = self.units[name]
+            by_type: dict = {}
+            for v, x in values:
+                by_type.setdefault(v.type, ([], []))
+                by_type[v.type][0].append(v.vr)
+                by_type[v.type][1].append(x)
+                if v.causality == "input":
+                    b, i = u.where(v)
+                    b.values[i] = x
+                if v.causality == "parameter":
+                    u.base_param[v.name] = x
+            for typ, (vrs, xs) in by_type.items():
+                u.inst.set_values(typ, vrs, xs, "start values")
+        # unconnected inputs keep their FMU start value unless set
+        for name, ru in p.units.items():
+            u = self.units[name]
+            given = {v.name for v, _ in p.start_values[name]}
+            for v in ru.vars.scalars.values():
+                if v.causality == "input" and v.name not in given and v.type in TYPES:
+                    b, i = u.where(v)
+                    if v.start is not None:
+                        b.values[i] = _parse_start(v)
+                if v.causality == "parameter" and v.name not in u.base_param and \
+                        v.start is not None and v.type in TYPES:
+                    u.base_param[v.name] = _parse_start(v)
+            for t in TYPES:
+                u.base_in[t] = u.inp[t].values.copy()
+        for u in self.units.values():
+            u.inst.enter_init()
+        for name in p.init_order:
+            u = self.units[name]
+            for dst, ds, src, ss in u.copies:
+                dst[ds] = src[ss]
+            for b in u.writes:
+                u.inst.write(b)
+            u.inst.exit_init()
+            for b in u.reads:
+                u.inst.read(b)
+            self._check_finite(u, 0.0)
+
+    def _check_finite(self, u: _Unit, t: float):
+        vals = u.real_out
+        if vals.size and not math.isfinite(vals.dot(u.zeros)):
+            bad = [n for n, x in zip(u.out["Real"].names, vals) if not math.isfinite(x)]
+            raise FMIError(u.name, "fmi2GetReal", "non-finite output", t,
+                           "not finite: " + ", ".join(bad))
+
+    # ------------------------------------------------------------------ events
+    def _fire(self, ev, t):
+        u = self.units[ev.unit]
+        self.log(f"event {ev.key}: {ev.action} {ev.source}"
+                 + (f" = {ev.value if len(ev.value) > 1 else ev.value[0]}" if ev.value else ""))
+        values = ev.value or [None] * len(ev.elements)
+        if ev.var.causality == "parameter":
+            xs = []
+            for v, x in zip(ev.elements, values):
+                base = u.base_param.get(v.name, 0.0)
+                xs.append(x if ev.action == "override" else
+                          base + x if ev.action == "bias" else base)
+            u.inst.set_values(ev.var.type, [v.vr for v in ev.elements], xs, f"event {ev.key}")
+            return
+        for v, x in zip(ev.elements, values):
+            b, i = u.where(v)
+            key = (v.type, i)
+            if v.causality == "input":
+                mods = u.in_mods
+            else:
+                mods = u.out_mods
+            if ev.action == "reset":
+                mods.pop(key, None)
+            else:
+                mods[key] = (ev.action, x)
+            if v.causality == "input" and key not in u.connected:
+                base = u.base_in[v.type][i]
+                _apply(b.values, i, ev.action, x, base)
+        u.refresh_modifier_lists()
+
+    # ------------------------------------------------------------------ run
+    def run(self) -> RunResult:
+        p = self.plan
+        h = p.base_step
+        wall0 = time.perf_counter()
+        status, failure, exit_code = "completed", None, 0
+        stop_time = None
+        bar = None
+        try:
+            self._instantiate()
+            int_cols = self._recorder()
+            self.writer = ResultsWriter(self.out, p, list(p.record), int_cols)
+            self.log(f"scenario {p.scenario.path}; system {p.system.path}; "
+                     f"{len(self.units)} units; {p.algorithm}; base step {h} s; "
+                     f"{p.n_steps} steps; seed {p.scenario.seed}")
+            self._initialise()
+            self._sample(0.0)
+            bar = _progress(p.n_steps, self.progress)
+            stop_time = self._loop(bar)
+            if stop_time is not None:
+                status = "stopped"
+        except KeyboardInterrupt:
+            status = f"interrupted at t = {self.k * h!r} s"
+            exit_code = 130
+        except FMIError as e:
+            status = f"failed: {e}"
+            failure = {"unit": e.unit, "time_s": e.time, "fmi_status": e.status,
+                       "function": e.function, "message": str(e)}
+            exit_code = 1
+        finally:
+            if bar is not None:
+                bar.close()
+            for u in self.units.values():
+                try:
+                    if failure is None:
+                        u.inst.terminate()
+                    else:
+                        u.inst.free()
+                except Exception:
+                    pass
+        wall = time.perf_counter() - wall0
+        metrics = {"status": status, "sim_time_s": self.k * h, "wall_time_s": wall,
+                   "steps": self.k, "base_step_s": h, "seed": p.scenario.seed,
+                   "algorithm": p.algorithm,
+                   "real_time_factor": (self.k * h / wall) if wall > 0 else None}
+        if stop_time is not None:
+            metrics["stop_time_s"] = stop_time
+            metrics["stop_when"] = p.scenario.stop_when
+        if failure is not None:
+            metrics["failure"] = failure
+        if self.writer is None:  # failed before the folder existed: make it now
+            self.writer = ResultsWriter(self.out, p, [], set())
+        if status != "completed":
+            self.log(status)
+        metrics.update(self.writer.reductions(p.metrics))
+        self.writer.write_metrics(metrics)
+        self.writer.close()
+        return RunResult(status, metrics, self.out, exit_code)
+
+    def _loop(self, bar):
+        p = self.plan
+        h = p.base_step
+        n = p.n_steps
+        every = p.scenario.record_every
+        order = [self.units[u] for u in p.order]
+        period = math.lcm(*[u.mult for u in order]) if order else 1
+        if period > 10000:
+            period = None
+        schedule = None
+        if period is not None:
+            schedule = [[u for u in order if j % u.mult == 0] for j in range(period)]
+        events = list(p.events)
+        ev_i = 0
+        next_ev = events[0].step if events else n + 1
+        stop_arr = stop_i = None
+        if p.stop_when is not None:
+            su, sv = p.stop_when
+            b, stop_i = self.units[su].where(sv)
+            stop_arr = b.values
+        jacobi = p.algorithm == "jacobi"
+        isfinite = math.isfinite
+        check = self._check_finite
+        tick = 0
+        for k in range(n):
+            self.k = k
+            t = k * h
+            while next_ev <= k:
+                self._fire(events[ev_i], t)
+                ev_i += 1
+                next_ev = events[ev_i].step if ev_i < len(events) else n + 1
+            due = schedule[k % period] if schedule is not None else \
+                [u for u in order if k % u.mult == 0]
+            if jacobi:
+                for u in due:
+                    for dst, ds, src, ss in u.copies:
+                        dst[ds] = src[ss]
+                    for arr, i, a, v in u.conn_mods:
+                        arr[i] = v if a == "override" else arr[i] + v
+                    for b in u.writes:
+                        u.inst.write(b)
+                for u in due:
+                    u.inst.do_step(t, u.h)
+                for u in due:
+                    for b in u.reads:
+                        u.inst.read(b)
+                    for arr, i, a, v in u.out_mod_list:
+                        arr[i] = v if a == "override" else arr[i] + v
+                    if not isfinite(u.real_out.dot(u.zeros)):
+                        check(u, t + u.h)
+            else:
+                for u in due:
+                    inst = u.inst
+                    for dst, ds, src, ss in u.copies:
+                        dst[ds] = src[ss]
+                    if u.conn_mods:
+                        for arr, i, a, v in u.conn_mods:
+                            arr[i] = v if a == "override" else arr[i] + v
+                    for b in u.writes:
+                        inst.write(b)
+                    inst.do_step(t, u.h)
+                    for b in u.reads:
+                        inst.read(b)
+                    if u.out_mod_list:
+                        for arr, i, a, v in u.out_mod_list:
+                            arr[i] = v if a == "override" else arr[i] + v
+                    if not isfinite(u.real_out.dot(u.zeros)):
+                        check(u, t + u.h)
+            k1 = k + 1
+            self.k = k1
+            if k1 % every == 0 or k1 == n:
+                self._sample(k1 * h)
+            if stop_arr is not None and stop_arr[stop_i]:
+                if k1 % every != 0 and k1 != n:
+                    self._sample(k1 * h)
+                self.log(f"stop condition {p.scenario.stop_when} true at t = {k1 * h!r} s")
+                return k1 * h
+            tick += 1
+            if tick == 256:
+                tick = 0
+                if bar is not None:
+                    bar.update(256)
+        return None
+
+
+def _parse_start(v):
+    s = v.start
+    if v.type == "Real":
+        return float(s)
+    if v.type == "Boolean":
+        return s in (True, "true", "1", 1)
+    return int(s)
+
+
+def _progress(total: int, enabled: bool):
+    if not enabled:
+        return None
+    from tqdm import tqdm
+    return tqdm(total=total, unit="step", delay=1.0, mininterval=0.5, file=sys.stderr,
+                leave=False, dynamic_ncols=True)
+
+
+def run_plan(plan: Plan, out: Path, progress: bool = True) -> RunResult:
+    return Master(plan, out, progress=progress).run()

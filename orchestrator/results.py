@@ -1,0 +1,169 @@
+"""The results folder of a run, written as the run goes so that a crash leaves a valid prefix.
+
+::
+
+    OUT/
+      scenario.toml   the resolved scenario (all overrides applied; reruns exactly)
+      system.toml     the resolved system it names
+      trace.csv       time and one column per recorded scalar, named unit.variable
+      metrics.json    sim_time_s, wall_time_s, steps, status, and the scenario's metrics
+      log.txt         the master's and the FMUs' log messages
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import tomlw
+
+STATUS_LABELS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
+
+
+def resolved_documents(plan) -> tuple[dict, dict]:
+    """(scenario, system) as plain dicts, every override applied and every path absolute."""
+    sc, sy = plan.scenario, plan.system
+    units = {}
+    for name, uc in sy.units.items():
+        ru = plan.units[name]
+        u = {"fmu": ru.builtin if ru.builtin else str(Path(ru.fmu_path).resolve())}
+        if uc.description:
+            u["description"] = uc.description
+        if uc.step is not None:
+            u["step"] = uc.step
+        if uc.parameters:
+            u["parameters"] = dict(uc.parameters)
+        if uc.start:
+            u["start"] = dict(uc.start)
+        units[name] = u
+    master = {"base_step": sy.base_step, "algorithm": sy.algorithm}
+    if sy.order is not None:
+        master["order"] = list(sy.order)
+    system = {}
+    if sy.description:
+        system["description"] = sy.description
+    system["master"] = master
+    system["units"] = units
+    if sy.connections:
+        system["connections"] = [{"from": a, "to": b} for a, b, _ in sy.connections]
+    scenario = {"system": "system.toml"}
+    if sc.description:
+        scenario["description"] = sc.description
+    scenario["seed"] = sc.seed
+    scenario["duration"] = sc.duration
+    if sc.stop_when:
+        scenario["stop_when"] = sc.stop_when
+    if sc.set:
+        scenario["set"] = dict(sc.set)
+    events = []
+    for e in sc.events:
+        d = {"time": e.time, "variable": e.variable, "action": e.action}
+        if e.value is not None:
+            d["value"] = e.value
+        if e.duration is not None:
+            d["duration"] = e.duration
+        events.append(d)
+    if events:
+        scenario["events"] = events
+    scenario["record"] = {"signals": list(sc.record_signals), "every": sc.record_every}
+    if sc.metrics:
+        scenario["metrics"] = dict(sc.metrics)
+    return scenario, system
+
+
+class ResultsWriter:
+    """Writes one results folder. Rows are buffered and flushed as whole lines."""
+
+    FLUSH_ROWS = 2000
+    FLUSH_SECONDS = 1.0
+
+    def __init__(self, out: Path, plan, columns: list[str], int_columns: set[str]):
+        self.out = Path(out)
+        self.out.mkdir(parents=True, exist_ok=True)
+        scenario, system = resolved_documents(plan)
+        (self.out / "scenario.toml").write_text(tomlw.dumps(scenario))
+        (self.out / "system.toml").write_text(tomlw.dumps(system))
+        self.columns = columns
+        self._fmt = [(lambda x: str(int(x))) if c in int_columns else repr for c in columns]
+        self._trace = open(self.out / "trace.csv", "w", newline="")
+        self._trace.write(",".join(["time"] + columns) + "\n")
+        self._trace.flush()
+        self._log = open(self.out / "log.txt", "w")
+        self._pending: list[str] = []
+        self._last_flush = time.monotonic()
+        self.times: list[float] = []
+        self.rows: list[list[float]] = []
+        self.plan = plan
+        self.write_metrics({"status": "running", "sim_time_s": 0.0, "wall_time_s": 0.0,
+                            "steps": 0})
+
+    def row(self, t: float, values: list):
+        self.times.append(t)
+        self.rows.append(values)
+        self._pending.append(",".join([repr(t)] + [f(x) for f, x in zip(self._fmt, values)]))
+        if len(self._pending) >= self.FLUSH_ROWS or \
+                time.monotonic() - self._last_flush > self.FLUSH_SECONDS:
+            self.flush()
+
+    def log(self, t: float, source: str, status: int | str, category: str, message: str):
+        label = STATUS_LABELS[status] if isinstance(status, int) and 0 <= status < 6 else status
+        cat = f" {category}:" if category else ""
+        text = message.rstrip("\n").replace("\n", "\n    ")
+        self._log.write(f"t={t:.6g} [{source}] [{label}]{cat} {text}\n")
+
+    def flush(self):
+        if self._pending:
+            self._trace.write("\n".join(self._pending) + "\n")
+            self._pending.clear()
+        self._trace.flush()
+        self._log.flush()
+        self._last_flush = time.monotonic()
+
+    def write_metrics(self, metrics: dict):
+        tmp = self.out / ".metrics.json.tmp"
+        tmp.write_text(json.dumps(metrics, indent=2, allow_nan=True) + "\n")
+        os.replace(tmp, self.out / "metrics.json")
+
+    def close(self):
+        self.flush()
+        self._trace.close()
+        self._log.close()
+
+    # ------------------------------------------------------------------ reductions
+    def reductions(self, metrics: dict) -> dict:
+        """The scenario's metrics (name -> (fn, signal)) over what was recorded."""
+        out = {}
+        if not self.rows:
+            return {name: None for name in metrics}
+        data = np.asarray(self.rows, dtype=float)
+        t = np.asarray(self.times)
+        for name, (fn, sig) in metrics.items():
+            x = data[:, self.columns.index(sig)]
+            out[name] = _reduce(fn, t, x)
+        return out
+
+
+def _reduce(fn: str, t: np.ndarray, x: np.ndarray) -> float:
+    if fn == "final":
+        v = x[-1]
+    elif fn == "initial":
+        v = x[0]
+    elif fn == "min":
+        v = x.min()
+    elif fn == "max":
+        v = x.max()
+    elif fn == "mean":
+        v = x.mean()
+    elif fn == "rms":
+        v = math.sqrt(float(np.mean(x * x)))
+    elif fn == "max_abs":
+        v = np.abs(x).max()
+    elif fn == "integral":
+        v = float(np.sum(0.5 * (x[1:] + x[:-1]) * np.diff(t))) if len(t) > 1 else 0.0
+    else:  # checked in plan
+        raise ValueError(fn)
+    return float(v)
