@@ -19,6 +19,7 @@ from fmpy import extract
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE,
                        fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE)
 from fmpy import calloc, free
+from fmpy.fmi1 import FMICallException
 
 STATUS = ("fmi2OK", "fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal", "fmi2Pending")
 CTYPE = {"Real": c_double, "Integer": c_int, "Boolean": c_int}
@@ -88,7 +89,7 @@ class Instance:
             addLoggerProxy(byref(self._callbacks))
         except Exception:  # pragma: no cover - the helper ships with fmpy's wheels
             pass
-        self.fmu.instantiate(callbacks=self._callbacks, loggingOn=False)
+        self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
         self.c = self.fmu.component
         dll = self.fmu.dll
         self._set = {"Real": dll.fmi2SetReal, "Integer": dll.fmi2SetInteger,
@@ -97,6 +98,7 @@ class Instance:
                      "Boolean": dll.fmi2GetBoolean}
         self._do_step = dll.fmi2DoStep
         self.time = 0.0
+        self.worst = 0  # the worst status any call returned
         self.freed = False
 
     def _on_log(self, env, instance, status, category, message):
@@ -109,12 +111,22 @@ class Instance:
     # ------------------------------------------------------------------ checked calls
     def check(self, function: str, status: int, time: float | None = None):
         if status > 1:
+            self.worst = max(self.worst, status)
             raise FMIError(self.name, function, status, self.time if time is None else time)
+
+    def _call(self, function: str, call):
+        """A start-up or teardown call through fmpy, its status checked (fmpy raises its own
+        exception on errors: it becomes an FMIError naming this unit)."""
+        try:
+            status = call()
+        except FMICallException as e:
+            status = e.status
+        self.check(function, status)
 
     def setup(self, start_time: float, stop_time: float | None):
         self.time = start_time
-        self.check("fmi2SetupExperiment", self.fmu.setupExperiment(startTime=start_time,
-                                                                      stopTime=stop_time))
+        self._call("fmi2SetupExperiment",
+                   lambda: self.fmu.setupExperiment(startTime=start_time, stopTime=stop_time))
 
     def set_values(self, typ: str, vrs: list, values: list, what: str = "set"):
         if not vrs:
@@ -137,10 +149,10 @@ class Instance:
         return list(va)
 
     def enter_init(self):
-        self.check("fmi2EnterInitializationMode", self.fmu.enterInitializationMode())
+        self._call("fmi2EnterInitializationMode", self.fmu.enterInitializationMode)
 
     def exit_init(self):
-        self.check("fmi2ExitInitializationMode", self.fmu.exitInitializationMode())
+        self._call("fmi2ExitInitializationMode", self.fmu.exitInitializationMode)
 
     # ------------------------------------------------------------------ hot path
     def write(self, buf: Buffer):
@@ -148,37 +160,38 @@ class Instance:
         if buf.n:
             s = self._set[buf.type](self.c, buf.vr_array, buf.n, buf.ptr)
             if s > 1:
-                raise FMIError(self.name, f"fmi2Set{buf.type}", s, self.time)
+                self.check(f"fmi2Set{buf.type}", s)
 
     def read(self, buf: Buffer):
         """Fill a whole output buffer (one call)."""
         if buf.n:
             s = self._get[buf.type](self.c, buf.vr_array, buf.n, buf.ptr)
             if s > 1:
-                raise FMIError(self.name, f"fmi2Get{buf.type}", s, self.time)
+                self.check(f"fmi2Get{buf.type}", s)
 
     def do_step(self, t: float, h: float):
         self.time = t
         s = self._do_step(self.c, t, h, 1)
         if s > 1:
-            raise FMIError(self.name, "fmi2DoStep", s, t)
+            self.check("fmi2DoStep", s, t)
 
     # ------------------------------------------------------------------ teardown
-    def terminate(self):
-        if self.freed:
-            return
-        try:
-            self.fmu.terminate()
-        finally:
-            self.free()
-
-    def free(self):
+    def close(self):
+        """Terminate and free after a good run; only free after fmi2Error; after fmi2Fatal
+        make no further call (FMI 2.0, section 2.1.3)."""
         if self.freed:
             return
         self.freed = True
         try:
-            self.fmu.freeInstance()
+            if self.worst < 3:
+                self._call("fmi2Terminate", self.fmu.terminate)
+        except FMIError:
+            pass
         finally:
-            shutil.rmtree(self._tmp, ignore_errors=True)
+            try:
+                if self.worst < 4:
+                    self.fmu.freeInstance()
+            finally:
+                shutil.rmtree(self._tmp, ignore_errors=True)
 
 

@@ -273,6 +273,7 @@ class Master:
         status, failure, exit_code = "completed", None, 0
         stop_time = None
         bar = None
+        loop_wall = 0.0
         try:
             self._instantiate()
             int_cols = self._recorder()
@@ -283,7 +284,11 @@ class Master:
             self._initialise()
             self._sample(0.0)
             bar = _progress(p.n_steps, self.progress)
-            stop_time = self._loop(bar)
+            loop0 = time.perf_counter()
+            try:
+                stop_time = self._loop(bar)
+            finally:
+                loop_wall = time.perf_counter() - loop0
             if stop_time is not None:
                 status = "stopped"
         except KeyboardInterrupt:
@@ -294,20 +299,22 @@ class Master:
             failure = {"unit": e.unit, "time_s": e.time, "fmi_status": e.status,
                        "function": e.function, "message": str(e)}
             exit_code = 1
+        except Exception as e:  # the run ends, its results are still written
+            status = f"failed: internal error at t = {self.k * h!r} s: {type(e).__name__}: {e}"
+            failure = {"unit": None, "time_s": self.k * h, "fmi_status": None,
+                       "function": None, "message": status}
+            exit_code = 1
         finally:
             if bar is not None:
                 bar.close()
             for u in self.units.values():
                 try:
-                    if failure is None:
-                        u.inst.terminate()
-                    else:
-                        u.inst.free()
+                    u.inst.close()
                 except Exception:
                     pass
         wall = time.perf_counter() - wall0
         metrics = {"status": status, "sim_time_s": self.k * h, "wall_time_s": wall,
-                   "steps": self.k, "base_step_s": h, "seed": p.scenario.seed,
+                   "steps": self.k, "loop_wall_time_s": loop_wall, "base_step_s": h, "seed": p.scenario.seed,
                    "algorithm": p.algorithm,
                    "real_time_factor": (self.k * h / wall) if wall > 0 else None}
         if stop_time is not None:

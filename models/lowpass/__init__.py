@@ -2,7 +2,8 @@
 
 Each step is exact for an input held over the step: y += (1 - exp(-dt / tau)) (u - y).
 Six inputs and six outputs in one vector port each: the benchmark's Python unit, and a
-lag any system can put on a signal.
+lag any system can put on a signal. ``settled`` turns true once every output is within
+``settle_tol`` of its input, a natural done-signal for a scenario's ``stop_when``.
 """
 from .core import LowpassCore
 from ..framework.ports import Input, Output, Param, UnitSpec
@@ -10,8 +11,11 @@ from ..framework.ports import Input, Output, Param, UnitSpec
 PORTS = (
     Input("u", 6, "1", "filter inputs"),
     Output("y", 6, "1", "filter outputs (state; start value is the initial output)"),
+    Output("settled", 1, "1", "every |u - y| below settle_tol", type="Boolean",
+           default=False, depends_on=("u",)),
     Param("tau", 6, "s", "time constants", default=0.2,
           source="chosen (UWSim thruster lag, DESIGN 4.1)"),
+    Param("settle_tol", 1, "1", "tolerance of the settled flag", default=1e-3, source="chosen"),
 )
 
 UNIT = UnitSpec(name="lowpass", description="six first-order lags, exact ZOH steps",

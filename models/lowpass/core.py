@@ -12,16 +12,21 @@ class LowpassCore:
         if np.any(tau <= 0):
             raise ValueError(f"tau must be positive, got {tau}")
         self.tau = tau
+        self.tol = float(params["settle_tol"])
         self._gain = {}
+
+    def _settled(self, u):
+        return bool(np.max(np.abs(u - self.y)) < self.tol)
 
     def reset(self, start, inputs):
         self.y = np.array(start["y"], dtype=float)
-        return {"y": self.y}
+        return {"y": self.y, "settled": self._settled(inputs["u"])}
 
     def step(self, t, dt, inputs):
         g = self._gain.get(dt)
         if g is None:
             g = self._gain[dt] = -np.expm1(-dt / self.tau)
         y = self.y
-        y += g * (inputs["u"] - y)
-        return {"y": y}
+        u = inputs["u"]
+        y += g * (u - y)
+        return {"y": y, "settled": self._settled(u)}

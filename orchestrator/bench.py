@@ -1,0 +1,163 @@
+"""Benchmarks: each prints its figure beside a baseline measured in the same run, and the ratio.
+
+``valvesim bench master``:
+
+1. master overhead per unit-step on the C test FMU (set inputs, doStep, get outputs, copy
+   connections, checks) against fmpy's bare ``FMU2Slave.setReal`` + ``doStep`` + ``getReal``
+   on the same FMU; budget: at most 1.5 times the baseline and at most 12 us;
+2. a Python unit with 6 inputs and 6 outputs (``lowpass``): one step through its FMU (set,
+   doStep, get, as the master makes them) against a direct call of its core; budget: at most
+   15 us more.
+
+Figures are medians over repeats; these machines are noisy, so every figure is measured beside
+its baseline, interleaved.
+"""
+from __future__ import annotations
+
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+MASTER_BUDGET_RATIO = 1.5
+MASTER_BUDGET_US = 12.0
+PYUNIT_BUDGET_US = 15.0
+
+
+def _ring_files(tmp: Path, fmu: Path, n_units: int, steps: int, base_step: float):
+    units = "\n".join(f'[units.m{i}]\nfmu = "{fmu}"\nparameters = {{ substeps = 1 }}\n'
+                      for i in range(n_units))
+    conns = "\n".join(f'[[connections]]\nfrom = "m{i}.x"\nto = "m{(i + 1) % n_units}.x_other"\n'
+                      for i in range(n_units))
+    (tmp / "ring.toml").write_text(f"[master]\nbase_step = {base_step}\n\n{units}\n{conns}")
+    (tmp / "ring_run.toml").write_text(
+        f'system = "ring.toml"\nduration = {steps * base_step}\n'
+        f'[set]\n"m0.x" = 0.1\n[record]\nsignals = ["m0.x"]\nevery = {steps}\n')
+    return tmp / "ring_run.toml"
+
+
+def bench_fmpy_baseline(fmu: Path, n: int) -> float:
+    """us per set+doStep+get through fmpy's FMU2Slave wrappers (the baseline)."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    md = read_model_description(str(fmu))
+    d = extract(str(fmu))
+    s = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier,
+                  instanceName="baseline")
+    s.instantiate()
+    s.setReal([9], [0.0])
+    s.setInteger([1], [1])
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    s.exitInitializationMode()
+    vin, vout, vals = [0, 1], [2, 3, 4], [0.0, 0.0]
+    h = 1e-3
+    t0 = time.perf_counter()
+    for k in range(n):
+        s.setReal(vin, vals)
+        s.doStep(k * h, h)
+        vals[0] = s.getReal(vout)[0]
+    dt = time.perf_counter() - t0
+    s.terminate()
+    s.freeInstance()
+    return dt / n * 1e6
+
+
+def bench_master(fmu: Path, n_units: int, steps: int) -> float:
+    """us per unit-step of the master's loop on a ring of C FMUs."""
+    from .api import load
+    from .master import Master
+    with tempfile.TemporaryDirectory(prefix="valvesim_bench_") as tmp:
+        scen = _ring_files(Path(tmp), fmu, n_units, steps, 1e-3)
+        plan = load(scen)
+        m = Master(plan, Path(tmp) / "out", progress=False)
+        r = m.run()
+        if r.status != "completed":
+            raise RuntimeError(f"benchmark run failed: {r.status}")
+        return r.metrics["loop_wall_time_s"] / (steps * n_units) * 1e6
+
+
+def bench_python_unit(n: int) -> tuple[float, float]:
+    """(us per FMU step, us per direct core step) of the lowpass unit (6 in, 6 out)."""
+    from fmpy import read_model_description
+    from models.framework.build import build_fmu
+    from models.lowpass.core import LowpassCore
+    from .fmi import Buffer, Instance
+    path = build_fmu("lowpass")
+    md = read_model_description(str(path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    inst = Instance("bench", path, md, lambda *a: None)
+    inst.setup(0.0, None)
+    inst.enter_init()
+    inst.exit_init()
+    names_u = [f"u[{i}]" for i in range(1, 7)]
+    names_y = [f"y[{i}]" for i in range(1, 7)]
+    bin_ = Buffer("Real", names_u, [vr[n_] for n_ in names_u]).freeze()
+    bout = Buffer("Real", names_y, [vr[n_] for n_ in names_y]).freeze()
+    bin_.values[:] = np.arange(1.0, 7.0)
+    h = 1e-2
+    t0 = time.perf_counter()
+    for k in range(n):
+        inst.write(bin_)
+        inst.do_step(k * h, h)
+        inst.read(bout)
+    fmu_us = (time.perf_counter() - t0) / n * 1e6
+    inst.close()
+    core = LowpassCore({"tau": np.full(6, 0.2), "settle_tol": 1e-3})
+    core.reset({"y": np.zeros(6)}, {"u": np.zeros(6)})
+    inputs = {"u": np.arange(1.0, 7.0)}
+    t0 = time.perf_counter()
+    for k in range(n):
+        core.step(k * h, h, inputs)
+    core_us = (time.perf_counter() - t0) / n * 1e6
+    return fmu_us, core_us
+
+
+def run_master_bench(quick: bool = False, out=sys.stdout) -> dict:
+    from .cfmu import build_c_fmu
+    repeats = 3 if quick else 7
+    n = 5000 if quick else 20000
+    with tempfile.TemporaryDirectory(prefix="valvesim_cfmu_") as tmp:
+        fmu = build_c_fmu("mass", Path(tmp))
+        base, ours, fmu_py, core_py = [], [], [], []
+        for _ in range(repeats):  # interleaved, so drift hits both alike
+            base.append(bench_fmpy_baseline(fmu, n))
+            ours.append(bench_master(fmu, 4, n // 4 * 2))
+            f, c = bench_python_unit(n // 4)
+            fmu_py.append(f)
+            core_py.append(c)
+    b, o = statistics.median(base), statistics.median(ours)
+    f, c = statistics.median(fmu_py), statistics.median(core_py)
+    res = {"master_us": o, "fmpy_baseline_us": b, "master_ratio": o / b,
+           "pyunit_fmu_us": f, "pyunit_core_us": c, "pyunit_extra_us": f - c,
+           "repeats": repeats}
+    ok1 = o / b <= MASTER_BUDGET_RATIO and o <= MASTER_BUDGET_US
+    ok2 = f - c <= PYUNIT_BUDGET_US
+    w = out.write
+    w(f"valvesim bench master  (median of {repeats} interleaved repeats)\n\n")
+    w(f"{'figure':<58}{'measured':>10}{'baseline':>10}{'ratio':>8}  budget\n")
+    w(f"{'master overhead per unit-step, C FMU ring of 4 [us]':<58}{o:>10.2f}{b:>10.2f}"
+      f"{o / b:>8.2f}  <= {MASTER_BUDGET_RATIO}x and <= {MASTER_BUDGET_US:g} us: "
+      f"{'ok' if ok1 else 'OVER'}\n")
+    w(f"{'  (baseline: fmpy FMU2Slave setReal + doStep + getReal)':<58}\n")
+    w(f"{'Python unit 6 in/6 out, one step via its FMU [us]':<58}{f:>10.2f}{c:>10.2f}"
+      f"{f / c:>8.2f}\n")
+    w(f"{'  extra over calling its core directly [us]':<58}{f - c:>10.2f}{'':>10}{'':>8}"
+      f"  <= {PYUNIT_BUDGET_US:g} us: {'ok' if ok2 else 'OVER'}\n")
+    res["within_budget"] = ok1 and ok2
+    return res
+
+
+BENCHMARKS = {"master": run_master_bench}
+
+
+def main(name: str, quick: bool = False) -> int:
+    if name not in BENCHMARKS:
+        print(f"valvesim: no benchmark {name!r}; allowed: {', '.join(BENCHMARKS)}",
+              file=sys.stderr)
+        return 2
+    BENCHMARKS[name](quick=quick)
+    return 0

@@ -1,0 +1,226 @@
+"""The ``valvesim`` command line.
+
+    valvesim run SCENARIO [--out DIR] [--set unit.var=value ...] [--quiet]
+    valvesim validate SCENARIO [--set ...]
+    valvesim build [UNIT ...] [--force] [--dest DIR]
+    valvesim info FMU_OR_UNIT_OR_SYSTEM
+    valvesim list
+    valvesim bench NAME [--quick]
+
+Bad input ends with one paragraph naming the file, the key and what is allowed, and exit code 2;
+a run that fails exits 1 (its results folder is still written), an interrupted run 130.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+EXIT_BAD_INPUT = 2
+
+
+def _fail(msg: str) -> int:
+    print(f"valvesim: {msg}", file=sys.stderr)
+    return EXIT_BAD_INPUT
+
+
+def cmd_run(args) -> int:
+    from .api import default_out, load
+    from .master import Master
+    plan = load(args.scenario, args.set)
+    out = Path(args.out) if args.out else default_out(plan)
+    if not args.quiet:
+        print(f"running {plan.scenario.path.name}: {len(plan.units)} units, "
+              f"{plan.n_steps} steps of {plan.base_step} s -> {out}", file=sys.stderr)
+    result = Master(plan, out, progress=not args.quiet).run()
+    m = result.metrics
+    print(f"status: {result.status}")
+    print(f"results: {out}")
+    print(f"simulated {m['sim_time_s']:.6g} s in {m['wall_time_s']:.3g} s wall "
+          f"({m['steps']} steps)")
+    for k, v in m.items():
+        if k not in ("status", "sim_time_s", "wall_time_s", "steps", "failure", "base_step_s",
+                     "seed", "algorithm", "real_time_factor", "loop_wall_time_s"):
+            print(f"  {k} = {v}")
+    return result.exit_code
+
+
+def cmd_validate(args) -> int:
+    from .api import load
+    plan = load(args.scenario, args.set)
+    n_conn = len(plan.connections)
+    print(f"{plan.scenario.path}: ok: {len(plan.units)} units ({', '.join(plan.order)}), "
+          f"{n_conn} scalar connections, {len(plan.events)} events, {plan.n_steps} steps of "
+          f"{plan.base_step} s ({plan.algorithm}), {len(plan.record)} recorded signals")
+    return 0
+
+
+def cmd_build(args) -> int:
+    from models.framework.build import build_fmu, builtin_units, source_hash, built_hash, \
+        default_fmu_dir
+    names = args.units or builtin_units()
+    unknown = [u for u in names if u not in builtin_units()]
+    if unknown:
+        return _fail(f"unknown unit(s) {', '.join(unknown)}; allowed: "
+                     + ", ".join(builtin_units()))
+    dest = Path(args.dest) if args.dest else default_fmu_dir()
+    for u in names:
+        target = dest / f"{u}.fmu"
+        fresh = target.is_file() and built_hash(target) == source_hash(u)
+        path = build_fmu(u, dest, force=args.force)
+        state = "up to date" if fresh and not args.force else "built, validated"
+        print(f"{u:<14} {path}  ({state})")
+    return 0
+
+
+def _fmu_table(md) -> list[tuple]:
+    from .plan import UnitVars
+    uv = UnitVars(md)
+    rows, done = [], set()
+    for name, v in uv.scalars.items():
+        if name in done:
+            continue
+        base = None
+        for b, elems in uv.vectors.items():
+            if name == elems[0]:
+                base = b
+        if base is not None:
+            elems = [uv.scalars[n] for n in uv.vectors[base]]
+            done.update(uv.vectors[base])
+            units = sorted({e.unit for e in elems})
+            starts = sorted({str(e.start) for e in elems})
+            rows.append((f"{base}[1..{len(elems)}]", v.causality, v.type,
+                         units[0] if len(units) == 1 else ",".join(units),
+                         starts[0] if len(starts) == 1 else "(varies)", v.description))
+        else:
+            done.add(name)
+            rows.append((name, v.causality, v.type, v.unit,
+                         "" if v.start is None else str(v.start), v.description))
+    order = {"input": 0, "output": 1, "parameter": 2, "local": 3}
+    rows.sort(key=lambda r: order.get(r[1], 4))
+    return rows
+
+
+def _print_table(rows, header):
+    widths = [max(len(str(r[i])) for r in rows + [header]) for i in range(len(header) - 1)]
+    fmt = "  ".join(f"{{:<{w}}}" for w in widths) + "  {}"
+    print(fmt.format(*header))
+    for r in rows:
+        print(fmt.format(*[str(x) for x in r]))
+
+
+def cmd_info(args) -> int:
+    from fmpy import read_model_description
+    from models.framework.build import build_fmu, builtin_units
+    from .config import SYSTEMS_DIR, builtin_names
+    target = args.target
+    p = Path(target)
+    header = ("name", "causality", "type", "unit", "start", "description")
+    if p.suffix == ".fmu" or target in builtin_units():
+        if p.suffix == ".fmu" and not p.is_file():
+            return _fail(f"{p}: FMU file not found")
+        path = p if p.suffix == ".fmu" else build_fmu(target)
+        md = read_model_description(str(path))
+        print(f"{md.modelName}: {md.description or ''}\n  {path} (FMI {md.fmiVersion}, "
+              f"{'co-simulation' if md.coSimulation else 'model exchange'})\n")
+        _print_table(_fmu_table(md), header)
+        return 0
+    sys_path = p if p.suffix == ".toml" else SYSTEMS_DIR / f"{target}.toml"
+    if not sys_path.is_file():
+        return _fail(f"{target!r} is neither an .fmu file, a built-in unit, nor a system file; "
+                     f"allowed: a .fmu path, a system .toml, a unit ({', '.join(builtin_units())})"
+                     f" or a built-in system ({', '.join(builtin_names(SYSTEMS_DIR))})")
+    from .config import ScenarioConfig
+    from .errors import Problems
+    from .plan import make_plan
+    from .config import load_system
+    problems = Problems()
+    sy = load_system(sys_path, problems)
+    problems.raise_if_any()
+    sc = ScenarioConfig(path=sys_path, system=str(sys_path), duration=sy.base_step,
+                        record_signals=[], system_config=sy)
+    plan = make_plan(sc, problems)
+    problems.raise_if_any()
+    print(f"system {sys_path}: {len(plan.units)} units, {plan.algorithm}, base step "
+          f"{plan.base_step} s, order {' -> '.join(plan.order)}")
+    for name, ru in plan.units.items():
+        print(f"\n[{name}] {ru.builtin or ru.fmu_path}, step {ru.step_mult * plan.base_step} s")
+        _print_table(_fmu_table(ru.vars.md), header)
+    print("\nconnections:")
+    for a, b, _ in sy.connections:
+        print(f"  {a} -> {b}")
+    return 0
+
+
+def cmd_list(args) -> int:
+    from models.framework.build import builtin_units
+    from .config import SCENARIOS_DIR, SYSTEMS_DIR, builtin_names
+    print("units:     " + ", ".join(builtin_units()))
+    print("systems:   " + ", ".join(builtin_names(SYSTEMS_DIR)))
+    print("scenarios: " + ", ".join(builtin_names(SCENARIOS_DIR)))
+    return 0
+
+
+def cmd_bench(args) -> int:
+    from . import bench
+    return bench.main(args.name, quick=args.quick)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="valvesim", description="valvesim: an FMI 2.0 "
+                                 "co-simulation of an AUV learning valve turning by demonstration")
+    sub = ap.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("run", help="run a scenario into a results folder")
+    p.add_argument("scenario", help="a scenario .toml file or a built-in scenario name")
+    p.add_argument("--out", help="results folder (default results/NAME-TIMESTAMP)")
+    p.add_argument("--set", action="append", default=[], metavar="UNIT.VAR=VALUE",
+                   help="override a parameter or start value (TOML value); repeatable")
+    p.add_argument("--quiet", action="store_true", help="no progress bar or summary on stderr")
+    p.set_defaults(func=cmd_run)
+    p = sub.add_parser("validate", help="check a scenario and its system without running")
+    p.add_argument("scenario")
+    p.add_argument("--set", action="append", default=[], metavar="UNIT.VAR=VALUE")
+    p.set_defaults(func=cmd_validate)
+    p = sub.add_parser("build", help="build the built-in units' FMUs (cached by source hash)")
+    p.add_argument("units", nargs="*", help="units to build (default: all)")
+    p.add_argument("--force", action="store_true", help="rebuild even if up to date")
+    p.add_argument("--dest", help="folder for the FMUs (default fmus/ or $VALVESIM_FMU_DIR)")
+    p.set_defaults(func=cmd_build)
+    p = sub.add_parser("info", help="table of an FMU's, unit's or system's ports with units")
+    p.add_argument("target", help="a .fmu file, a built-in unit, or a system file or name")
+    p.set_defaults(func=cmd_info)
+    p = sub.add_parser("list", help="list built-in units, systems and scenarios")
+    p.set_defaults(func=cmd_list)
+    p = sub.add_parser("bench", help="run a benchmark: it prints its figures beside a "
+                       "baseline measured in the same run, and the ratio")
+    p.add_argument("name", help="which benchmark: master")
+    p.add_argument("--quick", action="store_true", help="fewer repetitions")
+    p.set_defaults(func=cmd_bench)
+    return ap
+
+
+def main(argv=None) -> int:
+    from .errors import ConfigError
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except ConfigError as e:
+        print(f"valvesim: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("valvesim: interrupted", file=sys.stderr)
+        return 130
+    except Exception as e:
+        from models.framework.build import BuildError
+        from .cfmu import CompileError
+        if isinstance(e, (BuildError, CompileError, OSError)):
+            return _fail(str(e))
+        if os.environ.get("VALVESIM_DEBUG"):
+            raise
+        return _fail(f"internal error: {type(e).__name__}: {e} (set VALVESIM_DEBUG=1 for the "
+                     "traceback, and please report it)") or 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
