@@ -25,9 +25,11 @@ def load(scenario: str | Path, sets: list[str] | tuple = (), build_dir: Path | N
         problems.raise_if_any()
     sc = load_scenario(path, problems)
     parsed = [parse_set_option(s, problems) for s in sets]
-    if sc is not None:
-        apply_sets(sc, [p for p in parsed if p is not None], problems)
-    problems.raise_if_any()
+    if sc is None:
+        problems.raise_if_any()
+    apply_sets(sc, [p for p in parsed if p is not None], problems)
+    # go on to the variable checks even after problems of shape, so that every problem is
+    # reported at once (keys that failed their checks were left out of the loaded config)
     plan = make_plan(sc, problems, build_dir)
     problems.raise_if_any()
     return plan

@@ -5,6 +5,7 @@
     valvesim build [UNIT ...] [--force] [--dest DIR]
     valvesim info FMU_OR_UNIT_OR_SYSTEM
     valvesim list
+    valvesim plot RESULTS... [--signals GLOB ...] [--out PNG]
     valvesim bench NAME [--quick]
 
 Bad input ends with one paragraph naming the file, the key and what is allowed, and exit code 2;
@@ -162,6 +163,22 @@ def cmd_list(args) -> int:
     return 0
 
 
+def cmd_plot(args) -> int:
+    from analysis.traces import plot_signals
+    for f in args.results:
+        if not (Path(f) / "trace.csv").is_file():
+            return _fail(f"{f}: no trace.csv here; allowed: results folders written by "
+                         "'valvesim run'")
+    try:
+        fig = plot_signals(args.results, args.signals or ["*"])
+    except ValueError as e:
+        return _fail(str(e))
+    out = Path(args.out) if args.out else Path(args.results[0]) / "trace.png"
+    fig.savefig(out, dpi=100)
+    print(out)
+    return 0
+
+
 def cmd_bench(args) -> int:
     from . import bench
     return bench.main(args.name, quick=args.quick)
@@ -192,6 +209,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_info)
     p = sub.add_parser("list", help="list built-in units, systems and scenarios")
     p.set_defaults(func=cmd_list)
+    p = sub.add_parser("plot", help="plot recorded signals of results folders to a PNG")
+    p.add_argument("results", nargs="+", help="results folders (overlaid)")
+    p.add_argument("--signals", nargs="+", metavar="GLOB",
+                   help="signals to plot, globs over unit.variable (default: all)")
+    p.add_argument("--out", help="PNG file (default RESULTS/trace.png)")
+    p.set_defaults(func=cmd_plot)
     p = sub.add_parser("bench", help="run a benchmark: it prints its figures beside a "
                        "baseline measured in the same run, and the ratio")
     p.add_argument("name", help="which benchmark: master")

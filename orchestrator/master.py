@@ -124,6 +124,7 @@ class Master:
         self.units: dict[str, _Unit] = {}
         self.writer: ResultsWriter | None = None
         self.k = 0
+        self.interrupted = False
 
     # ------------------------------------------------------------------ logging
     def _fmu_log(self, unit, status, category, message):
@@ -285,10 +286,12 @@ class Master:
             self._sample(0.0)
             bar = _progress(p.n_steps, self.progress)
             loop0 = time.perf_counter()
+            previous = _catch_sigint(self)
             try:
                 stop_time = self._loop(bar)
             finally:
                 loop_wall = time.perf_counter() - loop0
+                _restore_sigint(previous)
             if stop_time is not None:
                 status = "stopped"
         except KeyboardInterrupt:
@@ -356,6 +359,8 @@ class Master:
         check = self._check_finite
         tick = 0
         for k in range(n):
+            if self.interrupted:
+                raise KeyboardInterrupt
             self.k = k
             t = k * h
             while next_ev <= k:
@@ -414,6 +419,25 @@ class Master:
                 if bar is not None:
                     bar.update(256)
         return None
+
+
+def _catch_sigint(master: Master):
+    """During the loop, Ctrl-C only sets a flag that the loop checks every base step: raised as
+    KeyboardInterrupt inside an FMU's Python code it would come back as fmi2Fatal."""
+    import signal
+    import threading
+    if threading.current_thread() is not threading.main_thread():
+        return None
+
+    def handler(signum, frame):
+        master.interrupted = True
+    return signal.signal(signal.SIGINT, handler)
+
+
+def _restore_sigint(previous):
+    import signal
+    if previous is not None:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _parse_start(v):

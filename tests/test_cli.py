@@ -1,0 +1,81 @@
+"""The command line: run, validate, info, list, build, bench; Ctrl-C keeps partial results."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from orchestrator.cli import main
+from conftest import read_trace
+
+
+def test_run_writes_the_results_folder_and_prints_a_summary(tmp_path, capsys):
+    out = tmp_path / "r"
+    assert main(["run", "two_mass", "--out", str(out), "--set", "duration=2.0", "--quiet"]) == 0
+    text = capsys.readouterr().out
+    assert "status: completed" in text and str(out) in text and "peak_x1_m = " in text
+    for f in ("scenario.toml", "system.toml", "trace.csv", "metrics.json", "log.txt"):
+        assert (out / f).is_file()
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["status"] == "completed" and m["steps"] == 2000 and m["sim_time_s"] == 2.0
+    assert m["wall_time_s"] > 0 and m["peak_x1_m"] == pytest.approx(0.1, abs=0.05)
+    tr = read_trace(out / "trace.csv")
+    assert tr["time"][-1] == 2.0 and len(tr["time"]) == 201  # every 10 base steps
+    assert main(["plot", str(out), "--signals", "mass*.x"]) == 0
+    assert (out / "trace.png").stat().st_size > 10_000
+    assert main(["plot", str(tmp_path)]) == 2
+
+
+def test_validate_info_list_build(capsys, c_fmu):
+    assert main(["validate", "two_mass"]) == 0
+    assert "ok: 2 units (mass1, mass2)" in capsys.readouterr().out
+    assert main(["info", "oscillator"]) == 0
+    out = capsys.readouterr().out
+    assert "x_other     input      Real  m" in out and "[source: chosen (unit benchmark)]" in out
+    assert main(["info", str(c_fmu)]) == 0
+    assert "fault_mode" in capsys.readouterr().out
+    assert main(["info", "two_mass"]) == 0
+    out = capsys.readouterr().out
+    assert "order mass1 -> mass2" in out and "mass1.x -> mass2.x_other" in out
+    assert main(["list"]) == 0
+    assert "scenarios: two_mass" in capsys.readouterr().out
+    assert main(["build"]) == 0
+    assert "up to date" in capsys.readouterr().out
+
+
+def test_bench_master_prints_figures_beside_their_baselines(capsys):
+    assert main(["bench", "master", "--quick"]) == 0
+    out = capsys.readouterr().out
+    assert "master overhead per unit-step" in out and "fmpy FMU2Slave" in out
+    assert "extra over calling its core directly" in out
+    assert main(["bench", "nothing"]) == 2
+
+
+def test_ctrl_c_flushes_the_partial_results(tmp_path):
+    out = tmp_path / "r"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "orchestrator.cli", "run", "two_mass", "--out", str(out),
+         "--set", "duration=100000.0", "--quiet"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        cwd=Path(__file__).resolve().parent.parent)
+    trace = out / "trace.csv"
+    deadline = time.time() + 60
+    while time.time() < deadline:  # wait until rows have been flushed
+        if trace.is_file() and trace.stat().st_size > 2000:
+            break
+        time.sleep(0.1)
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stderr
+    assert "Traceback" not in stderr
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["status"].startswith("interrupted at t = ")
+    tr = read_trace(trace)
+    assert len(tr["time"]) > 10 and tr["time"][-1] == pytest.approx(m["sim_time_s"], abs=0.01)
+    lines = trace.read_text().splitlines()
+    assert all(len(line.split(",")) == len(lines[0].split(",")) for line in lines)

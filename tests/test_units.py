@@ -1,0 +1,60 @@
+"""Unit cores against their analytic solutions (no FMI)."""
+import math
+
+import numpy as np
+import pytest
+
+from models.lowpass.core import LowpassCore
+from models.oscillator.core import OscillatorCore, zoh_discretise
+
+
+def test_lowpass_step_response_is_exact_at_every_sample():
+    tau = np.array([0.05, 0.1, 0.2, 0.5, 1.0, 2.0])
+    core = LowpassCore({"tau": tau, "settle_tol": 1e-3})
+    core.reset({"y": np.zeros(6)}, {"u": np.ones(6)})
+    u = {"u": np.ones(6)}
+    for k in range(1, 201):
+        y = core.step((k - 1) * 0.01, 0.01, u)["y"]
+    np.testing.assert_allclose(y, 1 - np.exp(-2.0 / tau), rtol=1e-13)
+    # with a varying step too: the step is exact for a held input
+    core.reset({"y": np.zeros(6)}, u)
+    for dt in (0.3, 0.01, 0.69, 1.0):
+        y = core.step(0.0, dt, u)["y"]
+    np.testing.assert_allclose(y, 1 - np.exp(-2.0 / tau), rtol=1e-13)
+
+
+def test_lowpass_refuses_non_positive_time_constants():
+    with pytest.raises(ValueError, match="tau must be positive"):
+        LowpassCore({"tau": np.array([1, 1, 0, 1, 1, 1.0]), "settle_tol": 1e-3})
+
+
+def test_zoh_discretisation_matches_the_closed_form():
+    w, dt = 3.0, 0.37
+    A = np.array([[0.0, 1.0], [-w * w, 0.0]])
+    B = np.array([[0.0], [1.0]])
+    Ad, Bd = zoh_discretise(A, B, dt)
+    c, s = math.cos(w * dt), math.sin(w * dt)
+    np.testing.assert_allclose(Ad, [[c, s / w], [-w * s, c]], atol=1e-14)
+    np.testing.assert_allclose(Bd[:, 0], [(1 - c) / w ** 2, s / w], atol=1e-14)
+
+
+def test_undamped_oscillator_conserves_energy_and_damped_one_loses_it():
+    p = {"mass": 2.0, "stiffness": 8.0, "damping": 0.0, "coupling": 0.0}
+    core = OscillatorCore(p)
+    core.reset({"x": 0.5, "v": 0.0}, {"x_other": 0.0, "f_ext": 0.0})
+    energies = [core.step(k * 0.05, 0.05, {"x_other": 0.0, "f_ext": 0.0})["energy"]
+                for k in range(400)]
+    np.testing.assert_allclose(energies, 0.5 * 8.0 * 0.25, rtol=1e-12)
+    core.tune({**p, "damping": 0.4})
+    e = [core.step(k * 0.05, 0.05, {"x_other": 0.0, "f_ext": 0.0})["energy"] for k in range(400)]
+    assert np.all(np.diff(e) <= 1e-15) and e[-1] < 0.05 * e[0]
+
+
+def test_oscillator_static_deflection_under_a_constant_force():
+    core = OscillatorCore({"mass": 1.0, "stiffness": 10.0, "damping": 3.0, "coupling": 5.0})
+    core.reset({"x": 0.0, "v": 0.0}, {"x_other": 0.3, "f_ext": 1.5})
+    for k in range(2000):
+        out = core.step(k * 0.01, 0.01, {"x_other": 0.3, "f_ext": 1.5})
+    # k x = k_c (x_other - x) + f  ->  x = (k_c x_other + f) / (k + k_c)
+    assert out["x"] == pytest.approx((5.0 * 0.3 + 1.5) / 15.0, rel=1e-12)
+    assert out["f_coupling"] == pytest.approx(5.0 * (0.3 - out["x"]), rel=1e-12)
