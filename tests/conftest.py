@@ -33,11 +33,6 @@ def write(tmp_path):
 
 
 def read_trace(path: Path) -> dict:
-    """trace.csv -> {column: numpy array}."""
-    import numpy as np
-    with open(path) as f:
-        header = f.readline().strip().split(",")
-    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    if data.size == 0:
-        data = np.zeros((0, len(header)))
-    return {h: data[:, i] for i, h in enumerate(header)}
+    """trace.csv -> {column: numpy array} (the analysis package's reader)."""
+    from analysis.traces import load_trace
+    return load_trace(Path(path).parent)

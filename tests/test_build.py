@@ -181,3 +181,31 @@ def test_fmu_carries_its_code_and_build_record(unit_fmus):
     assert "resources/pythonfmu/fmi2slave.py" in names
     assert not any("lowpass" in n for n in names)  # only the unit's own import closure
     assert rec["hash"] == source_hash("oscillator")
+
+
+def test_fmu_runs_in_a_c_master_with_libpython_preloaded(tmp_path, unit_fmus):
+    """A C master (tests/cmaster.c) loads the FMU's library with dlopen: with libpython
+    preloaded and the packages on PYTHONPATH, as the README says, it runs and exits cleanly."""
+    import os
+    import sysconfig
+    from orchestrator.cfmu import fmi_headers
+    exe = tmp_path / "cmaster"
+    src = Path(__file__).parent / "cmaster.c"
+    subprocess.run(["gcc", "-O1", f"-I{fmi_headers()}", str(src), "-o", str(exe), "-ldl"],
+                   check=True)
+    libpython = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("LDLIBRARY")
+    if not libpython.is_file():
+        pytest.skip(f"this Python has no shared libpython ({libpython})")
+    unz = tmp_path / "osc"
+    with zipfile.ZipFile(unit_fmus["oscillator"]) as z:
+        z.extractall(unz)
+    md = read_model_description(str(unit_fmus["oscillator"]))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    env = dict(os.environ, LD_PRELOAD=str(libpython),
+               PYTHONPATH=os.pathsep.join(sysconfig.get_paths()[k] for k in ("purelib", "platlib")))
+    lib = unz / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
+    r = subprocess.run([str(exe), str(lib), md.guid, (unz / "resources").as_uri(),
+                        str(vr["x"]), "100"], capture_output=True, text=True, env=env,
+                       timeout=120)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert float(r.stdout.strip()) == pytest.approx(0.1 * np.cos(np.sqrt(15.0)), abs=1e-13)

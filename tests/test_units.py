@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from models.lowpass.core import LowpassCore
-from models.oscillator.core import OscillatorCore, zoh_discretise
+from models.lti import expm, zoh_discretise
+from models.oscillator.core import OscillatorCore
 
 
 def test_lowpass_step_response_is_exact_at_every_sample():
@@ -36,6 +37,22 @@ def test_zoh_discretisation_matches_the_closed_form():
     c, s = math.cos(w * dt), math.sin(w * dt)
     np.testing.assert_allclose(Ad, [[c, s / w], [-w * s, c]], atol=1e-14)
     np.testing.assert_allclose(Bd[:, 0], [(1 - c) / w ** 2, s / w], atol=1e-14)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_expm_agrees_with_scipy(seed):
+    import scipy.linalg
+    rng = np.random.default_rng(seed)
+    # the units' steps have norms below 1; at norm ~100 (results ~1e29) eight squarings
+    # amplify rounding, and both implementations differ by ~1e-11 relative
+    for scale, rtol in ((1e-3, 1e-13), (0.3, 1e-13), (3.0, 1e-12), (40.0, 1e-9)):
+        M = rng.normal(size=(4, 4)) * scale
+        ref = scipy.linalg.expm(M)
+        np.testing.assert_allclose(expm(M), ref, rtol=rtol, atol=rtol * np.abs(ref).max())
+    # a defective matrix (critical damping: one repeated eigenvalue) is no special case
+    J = np.array([[-2.0, 1.0], [0.0, -2.0]])
+    np.testing.assert_allclose(expm(J * 0.7), np.exp(-1.4) * np.array([[1, 0.7], [0, 1]]),
+                               rtol=1e-14)
 
 
 def test_undamped_oscillator_conserves_energy_and_damped_one_loses_it():

@@ -259,11 +259,13 @@ from {package}.framework.slave import UnitSlave as Fmi2Slave
 from {package}.{unit} import UNIT
 
 # pythonfmu 0.7's loader (findClass in PySlaveInstance.cpp) executes this file again at every
-# instantiation, with this module's globals, and then releases one reference to those globals
-# that it never owned (PyModule_GetDict returns a borrowed reference). Without this line the
-# second instance of an FMU frees the module's namespace and the process crashes. Each
-# execution keeps one reference more, so the count never falls.
-globals().setdefault("_valvesim_refs", []).append(globals())
+# instantiation, with this module's globals and a fresh locals dict, and afterwards releases a
+# reference to the globals that it never took (PyModule_GetDict returns a borrowed reference).
+# Unbalanced, the second instance frees this module's namespace and the process crashes. The
+# re-execution (the only one where locals() is not globals()) takes that reference first.
+if locals() is not globals():
+    import ctypes as _ctypes
+    _ctypes.pythonapi.Py_IncRef(_ctypes.py_object(globals()))
 
 
 class {ident}(Fmi2Slave):

@@ -2,21 +2,8 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import expm
 
-
-def zoh_discretise(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact zero-order-hold discretisation of x' = A x + B u over ``dt``.
-
-    Returns (Ad, Bd) with x(t + dt) = Ad x(t) + Bd u, from the exponential of the augmented
-    matrix [[A, B], [0, 0]] dt (Van Loan 1978).
-    """
-    n, m = B.shape
-    M = np.zeros((n + m, n + m))
-    M[:n, :n] = A
-    M[:n, n:] = B
-    E = expm(M * dt)
-    return E[:n, :n], E[:n, n:]
+from ..lti import zoh_discretise
 
 
 class OscillatorCore:
