@@ -62,17 +62,19 @@ class UnitVars:
                         if sorted(g) == list(range(1, len(g) + 1)) and b not in self.scalars}
         inputs = [v.name for v in self.scalars.values() if v.causality == "input"]
         self.depends: dict[str, list[str]] = {}
-        by_index = {i: v.name for i, v in enumerate(md.modelVariables, start=1)}
         for u in md.outputs:
             name = u.variable.name
             if u.dependencies is None:  # FMI 2: no attribute means all inputs
                 self.depends[name] = list(inputs)
             else:
                 self.depends[name] = [d.name for d in u.dependencies if d.causality == "input"]
-        del by_index
 
-    def names(self):
-        return list(self.scalars) + list(self.vectors)
+    def names(self, causality: str | None = None) -> list[str]:
+        """Scalar and vector names, optionally only those of one causality."""
+        names = list(self.scalars) + list(self.vectors)
+        if causality is None:
+            return names
+        return [n for n in names if self.resolve(n)[0].causality == causality]
 
     def resolve(self, ref: str) -> list[Var] | None:
         """A scalar name or a whole vector's name -> its scalars, or None."""
@@ -320,18 +322,12 @@ def make_plan(sc: ScenarioConfig, problems: Problems, build_dir: Path | None = N
         if svs is None or dvs is None:
             continue
         bad = False
-        if any(v.causality != "output" for v in svs):
-            problems.add(sf, f"{ckey}.from", f"{src} is an {svs[0].causality}, not an output",
-                         "outputs of " + su + ": " + ", ".join(
-                             n for n in units[su].vars.names()
-                             if units[su].vars.resolve(n)[0].causality == "output"))
-            bad = True
-        if any(v.causality != "input" for v in dvs):
-            problems.add(sf, f"{ckey}.to", f"{dst} is an {dvs[0].causality}, not an input",
-                         "inputs of " + du + ": " + ", ".join(
-                             n for n in units[du].vars.names()
-                             if units[du].vars.resolve(n)[0].causality == "input"))
-            bad = True
+        for ref, vs, u, want, key in ((src, svs, su, "output", f"{ckey}.from"),
+                                      (dst, dvs, du, "input", f"{ckey}.to")):
+            if any(v.causality != want for v in vs):
+                problems.add(sf, key, f"{ref} is an {vs[0].causality}, not an {want}",
+                             f"{want}s of {u}: " + ", ".join(units[u].vars.names(want)))
+                bad = True
         if len(svs) != len(dvs):
             problems.add(sf, ckey, f"{src} has {len(svs)} elements, {dst} has {len(dvs)}",
                          "connections between variables of the same size (pick one element "

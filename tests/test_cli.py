@@ -79,3 +79,11 @@ def test_ctrl_c_flushes_the_partial_results(tmp_path):
     assert len(tr["time"]) > 10 and tr["time"][-1] == pytest.approx(m["sim_time_s"], abs=0.01)
     lines = trace.read_text().splitlines()
     assert all(len(line.split(",")) == len(lines[0].split(",")) for line in lines)
+
+
+def test_runs_longer_than_a_second_show_a_progress_bar(tmp_path, capsys):
+    assert main(["run", "two_mass", "--out", str(tmp_path / "r"), "--set", "duration=80.0"]) == 0
+    err = capsys.readouterr().err
+    assert "step/s" in err and "80000" in err  # tqdm's bar: rate and total
+    assert main(["run", "two_mass", "--out", str(tmp_path / "q"), "--set", "duration=1.0"]) == 0
+    assert "step/s" not in capsys.readouterr().err  # short runs print no bar
