@@ -7,7 +7,7 @@ wrappers build new ctypes arrays on every call (about 8 to 12 us each, DESIGN se
 """
 from __future__ import annotations
 
-import ctypes
+import itertools
 import shutil
 import tempfile
 from ctypes import POINTER, byref, c_double, c_int, c_uint
@@ -55,6 +55,31 @@ class Buffer:
         return self
 
 
+# fmpy's logger proxy (fmpy/logging, which formats the printf-style message) keeps ONE
+# process-wide pointer to the Python logger it forwards to. So there is one logger callback for
+# the whole process, never freed, and it dispatches by componentEnvironment to the instance that
+# registered it. (A callback per instance left that pointer dangling once its instance was
+# collected: the process crashed at the next FMU message, seen here.)
+_LOG_TARGETS: dict = {}
+_ENV_IDS = itertools.count(1)
+
+
+def _dispatch(env, instance, status, category, message):
+    target = _LOG_TARGETS.get(env or 0)
+    if target is None:
+        return
+    try:
+        target(status, (category or b"").decode("utf-8", "replace"),
+               (message or b"").decode("utf-8", "replace"))
+    except Exception:  # never let logging raise through C
+        pass
+
+
+_LOGGER = fmi2CallbackLoggerTYPE(_dispatch)
+_CALLOC = fmi2CallbackAllocateMemoryTYPE(calloc)
+_FREE = fmi2CallbackFreeMemoryTYPE(free)
+
+
 class Instance:
     """One instantiated FMU: start-up sequence, buffered I/O and the raw hot-path calls.
 
@@ -79,11 +104,13 @@ class Instance:
         self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=self.unzip_dir,
                              modelIdentifier=md.coSimulation.modelIdentifier,
                              instanceName=name)
+        self._env = next(_ENV_IDS)
+        _LOG_TARGETS[self._env] = self._on_log
         self._callbacks = fmi2CallbackFunctions()
-        self._logger = fmi2CallbackLoggerTYPE(self._on_log)
-        self._callbacks.logger = self._logger
-        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        self._callbacks.logger = _LOGGER
+        self._callbacks.allocateMemory = _CALLOC
+        self._callbacks.freeMemory = _FREE
+        self._callbacks.componentEnvironment = self._env
         try:  # fmpy's C helper formats the printf-style message before it reaches Python
             from fmpy.logging import addLoggerProxy
             addLoggerProxy(byref(self._callbacks))
@@ -101,12 +128,8 @@ class Instance:
         self.worst = 0  # the worst status any call returned
         self.freed = False
 
-    def _on_log(self, env, instance, status, category, message):
-        try:
-            self._log(self.name, status, (category or b"").decode("utf-8", "replace"),
-                      (message or b"").decode("utf-8", "replace"))
-        except Exception:  # never let logging raise through C
-            pass
+    def _on_log(self, status, category, message):
+        self._log(self.name, status, category, message)
 
     # ------------------------------------------------------------------ checked calls
     def check(self, function: str, status: int, time: float | None = None):
@@ -192,6 +215,7 @@ class Instance:
                 if self.worst < 4:
                     self.fmu.freeInstance()
             finally:
+                _LOG_TARGETS.pop(self._env, None)
                 shutil.rmtree(self._tmp, ignore_errors=True)
 
 

@@ -371,7 +371,9 @@ def test_fmi_error_mid_run_stops_with_unit_time_and_status_and_keeps_the_trace(
     assert m["failure"]["unit"] == "m1" and m["failure"]["time_s"] == 0.5
     assert m["failure"]["fmi_status"] == "fmi2Error"
     assert tr["time"][-1] == pytest.approx(0.5) and len(tr["time"]) == 51
-    assert "injected fault at t = 0.5 s" in (tmp_path / "out" / "log.txt").read_text()
+    # the message is the C unit's, though a Python unit was instantiated after it
+    assert "[m1] [ERROR] logStatusError: injected fault at t = 0.5 s" in \
+        (tmp_path / "out" / "log.txt").read_text()
     assert (tmp_path / "out" / "scenario.toml").is_file()
 
 

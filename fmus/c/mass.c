@@ -14,6 +14,7 @@
  *   5 mass  6 stiffness  7 damping  8 coupling  9 fault_time (parameters)
  *   Integer: 0 fault_mode, 1 substeps (parameters)
  */
+#define _POSIX_C_SOURCE 200809L /* strdup */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -30,7 +31,7 @@ typedef struct {
     double time;
     int initialised;
     const fmi2CallbackFunctions *cb;
-    fmi2String name;
+    char *name;
 } Mass;
 
 static const double R_START[NR] = {0, 0, 0, 0, 0, 1.0, 10.0, 0.0, 5.0, 0.0};
@@ -69,11 +70,14 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
     memcpy(m->r, R_START, sizeof(R_START));
     memcpy(m->i, I_START, sizeof(I_START));
     m->cb = cb;
-    m->name = name;
+    m->name = strdup(name ? name : "");  /* the master's string need not outlive this call */
     return m;
 }
 
-void fmi2FreeInstance(fmi2Component c) { free(c); }
+void fmi2FreeInstance(fmi2Component c) {
+    if (c) free(((Mass *)c)->name);
+    free(c);
+}
 
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDef, fmi2Real tol, fmi2Real t0,
                                fmi2Boolean stopDef, fmi2Real tStop) {
