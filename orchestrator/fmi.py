@@ -7,7 +7,9 @@ wrappers build new ctypes arrays on every call (about 8 to 12 us each, DESIGN se
 """
 from __future__ import annotations
 
+import atexit
 import itertools
+import os
 import shutil
 import tempfile
 from ctypes import POINTER, byref, c_double, c_int, c_uint
@@ -80,6 +82,32 @@ _CALLOC = fmi2CallbackAllocateMemoryTYPE(calloc)
 _FREE = fmi2CallbackFreeMemoryTYPE(free)
 
 
+# FMU libraries stay loaded until the process ends, and each FMU file is extracted once per
+# process: fmpy's freeInstance() also dlcloses the library, and unloading pythonfmu's C++
+# wrapper (it uses std::regex, hence locale facets registered from inside that library)
+# corrupted the heap at interpreter exit in about one test session in four (seen here, as
+# "corrupted double-linked list" after every test had passed). Instances of one FMU share its
+# extraction; pythonfmu rereads its resources at every instantiation, so they are removed only
+# at exit.
+_EXTRACTED: dict = {}
+
+
+def _extracted(fmu_path: Path, root=None) -> str:
+    st = os.stat(fmu_path)
+    key = (str(Path(fmu_path).resolve()), st.st_size, st.st_mtime_ns)
+    d = _EXTRACTED.get(key)
+    if d is None:
+        d = _EXTRACTED[key] = str(extract(str(fmu_path), unzipdir=tempfile.mkdtemp(
+            prefix=f"valvesim_{Path(fmu_path).stem}_", dir=root)))
+    return d
+
+
+@atexit.register
+def _remove_extractions():
+    for d in _EXTRACTED.values():
+        shutil.rmtree(d, ignore_errors=True)
+
+
 class Instance:
     """One instantiated FMU: start-up sequence, buffered I/O and the raw hot-path calls.
 
@@ -99,8 +127,7 @@ class Instance:
         self.name = name
         self.md = md
         self._log = log
-        self._tmp = tempfile.mkdtemp(prefix=f"valvesim_{name}_", dir=unzip_root)
-        self.unzip_dir = extract(str(fmu_path), unzipdir=self._tmp)
+        self.unzip_dir = _extracted(Path(fmu_path), unzip_root)
         self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=self.unzip_dir,
                              modelIdentifier=md.coSimulation.modelIdentifier,
                              instanceName=name)
@@ -212,10 +239,9 @@ class Instance:
             pass
         finally:
             try:
-                if self.worst < 4:
-                    self.fmu.freeInstance()
+                if self.worst < 4:  # the instance only: the library stays (see _EXTRACTED)
+                    self.fmu.fmi2FreeInstance(self.c)
             finally:
                 _LOG_TARGETS.pop(self._env, None)
-                shutil.rmtree(self._tmp, ignore_errors=True)
 
 
