@@ -245,5 +245,27 @@ def main(argv=None) -> int:
                      "traceback, and please report it)") or 1
 
 
+def hard_exit(code: int):
+    """End the process without the interpreter's teardown. Teardown after pythonfmu FMUs have
+    run corrupted the heap now and then, after all work was done (about one process in ten
+    here, "corrupted double-linked list"), turning exit code 0 into 134. So: run the atexit
+    handlers, flush, and leave. Results files are closed before this point."""
+    import atexit
+    try:
+        atexit._run_exitfuncs()
+    finally:
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except Exception:
+                pass
+        os._exit(code)
+
+
+def entry():
+    """The console script: ``valvesim ...``."""
+    hard_exit(main())
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()
