@@ -83,12 +83,11 @@ _FREE = fmi2CallbackFreeMemoryTYPE(free)
 
 
 # FMU libraries stay loaded until the process ends, and each FMU file is extracted once per
-# process: fmpy's freeInstance() also dlcloses the library, and unloading pythonfmu's C++
-# wrapper (it uses std::regex, hence locale facets registered from inside that library)
-# corrupted the heap at interpreter exit in about one test session in four (seen here, as
-# "corrupted double-linked list" after every test had passed). Instances of one FMU share its
-# extraction; pythonfmu rereads its resources at every instantiation, so they are removed only
-# at exit.
+# process (fmpy's freeInstance() would also dlclose the library). Instances of one FMU share
+# one extraction and one loaded library; pythonfmu rereads its resources at every
+# instantiation, so extractions are removed only at exit. (This was a suspect for the heap
+# corruption at interpreter exit described in orchestrator.cli.hard_exit; it did not remove
+# it, but unloading pythonfmu's C++ library while its interpreter state lives on is avoided.)
 _EXTRACTED: dict = {}
 
 
