@@ -144,7 +144,7 @@ class Master:
             try:
                 inst = Instance(name, ru.fmu_path, ru.vars.md, self._fmu_log, self.unzip_root)
             except FMIError:
-                raise
+                raise  # already names the unit and the call
             except Exception as e:
                 raise FMIError(name, "fmi2Instantiate", "failed", 0.0, str(e)) from e
             self.units[name] = _Unit(name, ru, inst, p.base_step)

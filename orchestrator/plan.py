@@ -254,7 +254,7 @@ def make_plan(sc: ScenarioConfig, problems: Problems, build_dir: Path | None = N
             mult = 1
         units[name] = ResolvedUnit(name, path, md_cache[path], mult, builtin)
 
-    def lookup(file, key, ref, want_unit=True):
+    def lookup(file, key, ref):
         u, var = _split_ref(ref)
         if u is None:
             problems.add(file, key, f"{ref!r} is not unit.variable", "unit.variable")

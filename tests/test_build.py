@@ -13,7 +13,7 @@ from fmpy import read_model_description
 
 from models.framework.build import (BuildError, build_fmu, builtin_units, built_hash,
                                     source_hash, validate, MODELS_ROOT)
-from orchestrator.fmi import Buffer, Instance
+from orchestrator.fmi import Instance
 
 
 @pytest.mark.parametrize("unit", builtin_units())
@@ -150,11 +150,8 @@ print("RESULT " + json.dumps(out))
 def test_fmu_runs_in_other_masters_without_valvesim(tmp_path, unit_fmus):
     """fmpy's simulate_fmu (and libcosim, where installed) run the FMU in a process where
     valvesim's packages cannot be imported: the FMU carries its own code."""
-    try:
-        import libcosimpy  # noqa: F401
-        which = "libcosim"
-    except ImportError:
-        which = "fmpy"
+    import importlib.util
+    which = "libcosim" if importlib.util.find_spec("libcosimpy") else "fmpy"
     fmu = tmp_path / "osc.fmu"
     shutil.copy(unit_fmus["oscillator"], fmu)  # not where valvesim keeps it
     script = tmp_path / "blocked.py"

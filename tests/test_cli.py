@@ -1,6 +1,5 @@
 """The command line: run, validate, info, list, build, bench; Ctrl-C keeps partial results."""
 import json
-import os
 import signal
 import subprocess
 import sys

@@ -2,7 +2,6 @@
 multi-rate stepping, Gauss-Seidel and Jacobi, start-up order, faults and determinism."""
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -273,7 +272,7 @@ def test_derived_order_respects_feedthrough_and_initial_outputs_are_consistent(w
     sc = write("scenario.toml", 'system = "system.toml"\nduration = 0.05\n')
     plan = load(sc)
     assert plan.order == ["first", "second"]  # second's f_coupling needs first's x
-    res = run(plan, out=tmp_path / "out")
+    assert run(plan, out=tmp_path / "out").status == "completed"
     tr = read_trace(tmp_path / "out" / "trace.csv")
     # start-up in that order: second's feedthrough output sees first's initial position
     assert tr["second.f_coupling"][0] == pytest.approx(5.0 * 0.2)
@@ -412,10 +411,12 @@ def test_same_scenario_and_seed_give_the_same_trace_bit_for_bit(tmp_path):
 
 
 def test_resolved_scenario_reruns_exactly(tmp_path):
-    a = run("two_mass", out=tmp_path / "a", sets=["duration=3.0", "mass1.mass=1.5"])
+    assert run("two_mass", out=tmp_path / "a",
+               sets=["duration=3.0", "mass1.mass=1.5"]).status == "completed"
     text = (tmp_path / "a" / "scenario.toml").read_text()
     assert '"mass1.mass" = 1.5' in text and "duration = 3.0" in text
-    b = run(tmp_path / "a" / "scenario.toml", out=tmp_path / "b")
+    assert run(tmp_path / "a" / "scenario.toml", out=tmp_path / "b").status == "completed"
     assert (tmp_path / "a" / "trace.csv").read_bytes() == (tmp_path / "b" / "trace.csv").read_bytes()
-    c = run("two_mass", out=tmp_path / "c", sets=["duration=3.0"])
+    # and the override mattered: without it the trace differs
+    assert run("two_mass", out=tmp_path / "c", sets=["duration=3.0"]).status == "completed"
     assert (tmp_path / "c" / "trace.csv").read_bytes() != (tmp_path / "a" / "trace.csv").read_bytes()

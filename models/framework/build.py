@@ -26,7 +26,6 @@ import hashlib
 import importlib.util
 import json
 import os
-import shutil
 import sys
 import tempfile
 import uuid
@@ -316,7 +315,7 @@ def build_fmu(unit: str, dest_dir: Path | None = None, root: Path = MODELS_ROOT,
         try:
             spec = _load_spec(res / "resources", package, unit)
         except BuildError:
-            raise
+            raise  # already says what is wrong
         except Exception as e:
             raise BuildError(f"unit {unit}: importing its sources failed: {e}") from e
     if spec.name != unit:
