@@ -21,7 +21,10 @@ from .errors import Problems, close_matches
 
 _ELEMENT = re.compile(r"^(?P<base>.+)\[(?P<i>\d+)\]$")
 REDUCTIONS = ("final", "initial", "min", "max", "mean", "rms", "max_abs", "integral")
-_METRIC = re.compile(r"^\s*(?P<fn>\w+)\(\s*(?P<sig>[^()\s]+)\s*\)\s*$")
+# reductions with a threshold argument: FN(unit.var, number)
+THRESHOLD_REDUCTIONS = ("recovery_time",)
+_METRIC = re.compile(r"^\s*(?P<fn>\w+)\(\s*(?P<sig>[^()\s,]+)\s*"
+                     r"(?:,\s*(?P<arg>[-+0-9.eE]+)\s*)?\)\s*$")
 
 
 @dataclass
@@ -124,7 +127,7 @@ class Plan:
     start_values: dict  # unit -> list of (Var, value)
     events: list  # PlannedEvent sorted by step
     record: list  # "unit.scalar" names
-    metrics: dict  # name -> (fn, "unit.scalar")
+    metrics: dict  # name -> (fn, "unit.scalar", threshold or None)
     stop_when: tuple | None  # (unit, Var)
     seeds: dict = field(default_factory=dict)
 
@@ -419,16 +422,27 @@ def make_plan(sc: ScenarioConfig, problems: Problems, build_dir: Path | None = N
     metrics = {}
     for name, expr in sc.metrics.items():
         m = _METRIC.match(expr)
-        if not m or m["fn"] not in REDUCTIONS:
+        fn = m["fn"] if m else None
+        arg = None
+        if m and m["arg"] is not None:
+            try:
+                arg = float(m["arg"])
+            except ValueError:
+                arg = None
+        ok = m is not None and ((fn in REDUCTIONS and m["arg"] is None)
+                                or (fn in THRESHOLD_REDUCTIONS and arg is not None and arg >= 0))
+        if not ok:
             problems.add(sc.path, f"metrics.{name}", f"{expr!r} is not a reduction",
-                         "FN(unit.variable) with FN one of " + ", ".join(REDUCTIONS))
+                         "FN(unit.variable) with FN one of " + ", ".join(REDUCTIONS) +
+                         "; or FN(unit.variable, THRESHOLD) with FN one of " +
+                         ", ".join(THRESHOLD_REDUCTIONS) + " and THRESHOLD >= 0")
             continue
         sig = m["sig"]
         if sig not in all_names:
             problems.add(sc.path, f"metrics.{name}", f"{sig!r} is not a scalar variable",
                          close_matches(sig, all_names, n=4))
             continue
-        metrics[name] = (m["fn"], sig)
+        metrics[name] = (fn, sig, arg)
         if sig not in record:
             record.append(sig)
 

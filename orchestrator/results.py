@@ -135,19 +135,32 @@ class ResultsWriter:
 
     # ------------------------------------------------------------------ reductions
     def reductions(self, metrics: dict) -> dict:
-        """The scenario's metrics (name -> (fn, signal)) over what was recorded."""
+        """The scenario's metrics (name -> (fn, signal, argument)) over what was recorded."""
         out = {}
         if not self.rows:
             return {name: None for name in metrics}
         data = np.asarray(self.rows, dtype=float)
         t = np.asarray(self.times)
-        for name, (fn, sig) in metrics.items():
+        for name, (fn, sig, arg) in metrics.items():
             x = data[:, self.columns.index(sig)]
-            out[name] = _reduce(fn, t, x)
+            out[name] = _reduce(fn, t, x, arg)
         return out
 
 
-def _reduce(fn: str, t: np.ndarray, x: np.ndarray) -> float:
+def recovery_time(t: np.ndarray, x: np.ndarray, threshold: float) -> float | None:
+    """Time from the first sample with |x| > threshold to the first sample after which |x|
+    stays within it: 0 if it never left, None if it had not come back by the end."""
+    out = np.flatnonzero(np.abs(x) > threshold)
+    if out.size == 0:
+        return 0.0
+    if out[-1] == len(x) - 1:
+        return None
+    return float(t[out[-1] + 1] - t[out[0]])
+
+
+def _reduce(fn: str, t: np.ndarray, x: np.ndarray, arg: float | None = None) -> float | None:
+    if fn == "recovery_time":
+        return recovery_time(t, x, arg)
     if fn == "final":
         v = x[-1]
     elif fn == "initial":

@@ -231,8 +231,9 @@ def model_description(spec: UnitSpec, model_identifier: str, guid: str) -> bytes
 
 
 # ------------------------------------------------------------------ staging and loading
-def _load_spec(staged_resources: Path, package: str, unit: str) -> UnitSpec:
-    """Import the staged copy under its build-unique name and return its UnitSpec."""
+def _load_spec(staged_resources: Path, package: str, unit: str):
+    """Import the staged copy under its build-unique name; return its UnitSpec and the
+    artifacts it makes (relative name inside the unit's folder -> bytes)."""
     init = staged_resources / package / "__init__.py"
     spec = importlib.util.spec_from_file_location(
         package, init, submodule_search_locations=[str(init.parent)])
@@ -245,7 +246,8 @@ def _load_spec(staged_resources: Path, package: str, unit: str) -> UnitSpec:
         # the staged copy has its own UnitSpec class: check by name, not identity
         if type(spec_obj).__name__ != "UnitSpec":
             raise BuildError(f"unit {unit}: its __init__ defines no UNIT = UnitSpec(...)")
-        return spec_obj
+        made = spec_obj.artifacts() if spec_obj.artifacts is not None else {}
+        return spec_obj, made
     finally:
         for name in [m for m in sys.modules if m == package or m.startswith(package + ".")]:
             del sys.modules[name]
@@ -313,14 +315,17 @@ def build_fmu(unit: str, dest_dir: Path | None = None, root: Path = MODELS_ROOT,
                 p.parent.mkdir(parents=True, exist_ok=True)
                 p.write_bytes(data)
         try:
-            spec = _load_spec(res / "resources", package, unit)
+            spec, made = _load_spec(res / "resources", package, unit)
         except BuildError:
             raise  # already says what is wrong
         except Exception as e:
-            raise BuildError(f"unit {unit}: importing its sources failed: {e}") from e
+            raise BuildError(f"unit {unit}: importing its sources or making its artifacts "
+                             f"failed: {e}") from e
     if spec.name != unit:
         raise BuildError(f"unit package {unit!r} declares UnitSpec name {spec.name!r}; "
                          "they must be the same")
+    for name, data in made.items():
+        files[f"resources/{package}/{unit}/{name}"] = data
     files["modelDescription.xml"] = model_description(spec, ident, guid)
     dest_dir.mkdir(parents=True, exist_ok=True)
     fd, tmpname = tempfile.mkstemp(prefix=f".{unit}.", suffix=".fmu", dir=dest_dir)

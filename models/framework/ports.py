@@ -9,7 +9,7 @@ Vectors of size n become the structured scalar names ``x[1]`` .. ``x[n]`` (FMI 2
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Callable, Iterator, Sequence
 
 CAUSALITIES = ("input", "output", "parameter", "local")
@@ -146,6 +146,10 @@ class UnitSpec:
     ``inputs`` map port names to floats or arrays, and ``outputs`` maps output (and local)
     port names to floats or arrays. A core may define ``tune(params)``, called when a tunable
     parameter changed between steps.
+
+    ``artifacts``, if given, is called at FMU build time and returns extra files for the FMU
+    (relative name -> bytes), placed in the unit's package folder among its sources: a
+    compiled kernel, for instance, so that the FMU needs no compiler.
     """
 
     name: str
@@ -154,7 +158,7 @@ class UnitSpec:
     core: Callable
     author: str = "valvesim developers"
     default_step: float = 0.01
-    extra: dict = field(default_factory=dict)
+    artifacts: Callable | None = None
 
     def __post_init__(self):
         names = [p.name for p in self.ports]

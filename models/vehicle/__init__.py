@@ -1,0 +1,52 @@
+"""The Girona500 vehicle: 6-DOF rigid body, five thrusters, water current, external wrench.
+
+Notation (Fossen): eta = [x, y, z, phi, theta, psi] (NED position m, ZYX Euler angles rad),
+nu = [u, v, w, p, q, r] (body velocity over ground, m/s and rad/s), T thrust per thruster (N),
+u normalised thruster setpoint in [-1, 1], v_c water velocity in the world frame (m/s).
+Thruster order: surge port, surge starboard, heave bow, heave stern, sway.
+
+The equations and every parameter with its source are in :mod:`models.girona500`; the step is
+RK4 with ``substeps`` substeps per unit step, compiled from a CasADi expression
+(:mod:`.symbolic`, :mod:`models.ckernel`), with the numpy reference as fall-back.
+"""
+from ..framework.ports import Input, Local, Output, Param, UnitSpec
+from ..girona500 import param_ports
+from .core import VehicleCore, kernel_artifacts
+
+_ETA_UNITS = ("m",) * 3 + ("rad",) * 3
+_NU_UNITS = ("m/s",) * 3 + ("rad/s",) * 3
+
+PORTS = (
+    Input("thrust_cmd", 5, "1", "normalised thruster setpoints in [-1, 1] (saturated beyond): "
+          "surge port, surge starboard, heave bow, heave stern, sway"),
+    Input("force_ext", 3, "N", "external force at the body origin, world (NED) frame; "
+          "scenario events apply perturbations here"),
+    Input("torque_ext", 3, "N.m", "external moment about the body origin, world (NED) frame"),
+    Output("eta", 6, _ETA_UNITS, "pose: NED position, ZYX Euler angles (yaw in [-pi, pi)); "
+           "the start value is the initial pose"),
+    Output("nu", 6, _NU_UNITS, "body velocity over ground; the start value is the initial one"),
+    Output("thrust", 5, "N", "actual thrust of each thruster (after lag and saturation)"),
+    Output("nu_dot", 6, ("m/s2",) * 3 + ("rad/s2",) * 3, "body acceleration at the step's end"),
+    Output("current", 3, "m/s", "water velocity, world frame (mean plus Gauss-Markov part)"),
+    Output("energy", 1, "J", "mechanical energy 1/2 nu^T M nu + U(eta); with no thrust and no "
+           "current it never increases"),
+    *param_ports(),
+    Param("current_on", 1, "1", "water current on (false: still water, as the paper's tank)",
+          default=False, type="Boolean", tunable=True, source="chosen"),
+    Param("current_mean", 3, "m/s", "mean water velocity, world frame",
+          default=(0.05, 0.0, 0.0), tunable=True, source="UWSim dynamics_g500.yaml"),
+    Param("current_sigma", 3, "m/s", "stationary standard deviation of the Gauss-Markov part",
+          default=(0.002, 0.001, 0.001), source="UWSim dynamics_g500.yaml"),
+    Param("current_time_constant", 1, "s", "correlation time of the Gauss-Markov part",
+          default=60.0, source="chosen (slow tidal fluctuation)"),
+    Param("substeps", 1, "1", "RK4 substeps per unit step", default=2, type="Integer",
+          source="chosen: error below 1e-9 m at a 0.01 s unit step (tests)"),
+    Param("seed", 1, "1", "seed of the current's random process", default=0, type="Integer",
+          source="scenario seed"),
+    Local("kernel", 1, "1", "1 if the compiled kernel runs, 0 for the numpy reference",
+          default=0, type="Integer"),
+)
+
+UNIT = UnitSpec(name="vehicle", description="Girona500 AUV: 6-DOF Fossen model, five thrusters, "
+                "water current, external wrench", ports=PORTS, core=VehicleCore,
+                default_step=0.01, artifacts=kernel_artifacts)

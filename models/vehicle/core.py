@@ -1,0 +1,119 @@
+"""Core of the vehicle unit: plain numpy plus the compiled step kernel, no FMI."""
+from __future__ import annotations
+
+import math
+from functools import partial
+from pathlib import Path
+
+import numpy as np
+
+from .. import ckernel
+from .. import girona500 as g500
+from .symbolic import step_function
+
+DEFAULT_SUBSTEPS = 2
+_SHIPPED = Path(__file__).resolve().parent  # an FMU ships its kernel next to this file
+
+
+def kernel_name(substeps: int) -> str:
+    return f"g500_step_s{substeps}"
+
+
+def kernel_artifacts() -> dict:
+    """The compiled step (default substeps) to ship inside the FMU."""
+    n = DEFAULT_SUBSTEPS
+    return ckernel.artifacts(kernel_name(n), partial(step_function, substeps=n))
+
+
+class VehicleCore:
+    """Girona500 truth model; one :meth:`step` integrates one unit step.
+
+    Parameters: the fields of :class:`models.girona500.G500` plus the current's and the
+    integrator's (see the port table). ``use_kernel=False`` forces the numpy reference.
+    """
+
+    def __init__(self, params, use_kernel: bool = True):
+        self.p = g500.G500.from_params(params)
+        self.substeps = int(params.get("substeps", DEFAULT_SUBSTEPS))
+        if self.substeps < 1:
+            raise ValueError(f"substeps must be >= 1, got {self.substeps}")
+        self.sigma_c = np.asarray(params.get("current_sigma", (0.0, 0.0, 0.0)), dtype=float)
+        self.T_c = float(params.get("current_time_constant", 60.0))
+        if np.any(self.sigma_c < 0) or self.T_c <= 0:
+            raise ValueError("current_sigma must be >= 0 and current_time_constant > 0")
+        self.rng = np.random.default_rng(int(params.get("seed", 0)))
+        self.tune(params)
+        self.kernel = None
+        if use_kernel:
+            n = self.substeps
+            self.kernel = ckernel.load(kernel_name(n), partial(step_function, substeps=n),
+                                       shipped_dir=_SHIPPED)
+        if self.kernel is not None:
+            k = self.kernel
+            self._x0, self._T0, self._u, self._vc, self._w, prm, self._dt = k.inputs
+            prm[:] = g500.kernel_vector(self.p)
+            x1, T1, nu_dot, energy = k.outputs
+            self._x1, self._T1 = x1, T1
+            self._out = {"eta": x1[:6], "nu": x1[6:], "thrust": T1, "nu_dot": nu_dot,
+                         "current": self._vc, "energy": 0.0}
+            self._energy = energy
+
+    def tune(self, params):
+        """Tunable parameters: the current's switch and mean."""
+        self.current_on = bool(params.get("current_on", False))
+        self.mean_c = np.asarray(params.get("current_mean", (0.0, 0.0, 0.0)), dtype=float)
+
+    # -------------------------------------------------------------------------- helpers
+    def _water(self, dt):
+        """Advance the Gauss-Markov part exactly over dt; the water velocity (world)."""
+        if not self.current_on:
+            return np.zeros(3)
+        if np.any(self.sigma_c > 0):
+            a = math.exp(-dt / self.T_c)
+            self.n_c = a * self.n_c + self.sigma_c * math.sqrt(1 - a * a) * \
+                self.rng.standard_normal(3)
+        return self.mean_c + self.n_c
+
+    def reset(self, start, inputs):
+        self.eta = np.array(start["eta"], dtype=float)
+        self.nu = np.array(start["nu"], dtype=float)
+        self.T = np.array(start["thrust"], dtype=float)
+        # the fluctuation starts from its stationary distribution (seeded)
+        self.n_c = self.sigma_c * self.rng.standard_normal(3)
+        v_c = self.mean_c + self.n_c if self.current_on else np.zeros(3)
+        tau = self.p.thruster_matrix() @ self.T + g500.body_wrench(
+            self.eta, np.concatenate([inputs["force_ext"], inputs["torque_ext"]]))
+        _, nu_dot = g500.derivative(self.p, self.eta, self.nu, tau, v_c)
+        out = {"eta": self.eta.copy(), "nu": self.nu.copy(), "thrust": self.T.copy(),
+               "nu_dot": nu_dot, "current": v_c, "energy": g500.energy(self.p, self.eta, self.nu),
+               "kernel": int(self.kernel is not None)}
+        if self.kernel is not None:
+            self._x0[:6] = self.eta
+            self._x0[6:] = self.nu
+            self._T0[:] = self.T
+        return out
+
+    def step(self, t, dt, inputs):
+        v_c = self._water(dt)
+        k = self.kernel
+        if k is None:
+            return self._step_reference(dt, inputs, v_c)
+        self._vc[:] = v_c
+        self._u[:] = inputs["thrust_cmd"]
+        w = self._w
+        w[:3] = inputs["force_ext"]
+        w[3:] = inputs["torque_ext"]
+        self._dt[0] = dt
+        k()
+        self._x0[:] = self._x1
+        self._T0[:] = self._T1
+        out = self._out
+        out["energy"] = self._energy.item()
+        return out
+
+    def _step_reference(self, dt, inputs, v_c):
+        w = np.concatenate([inputs["force_ext"], inputs["torque_ext"]])
+        self.eta, self.nu, self.T, nu_dot = g500.rk4_step(
+            self.p, self.eta, self.nu, self.T, inputs["thrust_cmd"], v_c, w, dt, self.substeps)
+        return {"eta": self.eta, "nu": self.nu, "thrust": self.T, "nu_dot": nu_dot,
+                "current": v_c, "energy": g500.energy(self.p, self.eta, self.nu)}
