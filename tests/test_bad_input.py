@@ -98,7 +98,7 @@ def test_the_good_files_load(write):
      "scenario.toml", "stop_when", "m.mass is not a scalar output", "a scalar output"),
     # the system named by the scenario
     (("scenario", 'system = "system.toml"', 'system = "missing.toml"'), "scenario.toml",
-     "system", "system 'missing.toml' not found", "a built-in system: two_mass"),
+     "system", "system 'missing.toml' not found", "a built-in system: g500, two_mass"),
     # not TOML at all
     (("system", "[master]", "[master"), "system.toml", "", "not valid TOML", ""),
 ])
@@ -194,4 +194,4 @@ def test_cli_prints_one_paragraph_without_traceback_and_exits_2(write, capsys):
     assert main(["info", "nothing.fmu"]) == 2
     assert "FMU file not found" in capsys.readouterr().err
     assert main(["build", "nounit"]) == 2
-    assert "unknown unit(s) nounit; allowed: lowpass, oscillator" in capsys.readouterr().err
+    assert "unknown unit(s) nounit; allowed: autopilot, lowpass, oscillator, vehicle" in capsys.readouterr().err

@@ -41,7 +41,7 @@ def test_validate_info_list_build(capsys, c_fmu):
     out = capsys.readouterr().out
     assert "order mass1 -> mass2" in out and "mass1.x -> mass2.x_other" in out
     assert main(["list"]) == 0
-    assert "scenarios: two_mass" in capsys.readouterr().out
+    assert "scenarios: station_keeping, two_mass" in capsys.readouterr().out
     assert main(["build"]) == 0
     assert "up to date" in capsys.readouterr().out
 

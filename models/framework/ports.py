@@ -12,6 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable, Iterator, Sequence
 
+import numpy as np
+
 CAUSALITIES = ("input", "output", "parameter", "local")
 TYPES = ("Real", "Integer", "Boolean")
 
@@ -182,6 +184,29 @@ class UnitSpec:
             for i, n in enumerate(p.scalar_names()):
                 yield Scalar(vr=vr, name=n, port=p, index=i)
                 vr += 1
+
+    def defaults(self, *causalities: str) -> dict:
+        """Default values of the ports of these causalities, as a core receives them: a float,
+        int or bool for size 1, a float array (Real) or a list otherwise."""
+        out = {}
+        for p in self.ports:
+            if p.causality not in causalities:
+                continue
+            if p.size == 1:
+                out[p.name] = p.default[0]
+            elif p.type == "Real":
+                out[p.name] = np.array(p.default, dtype=float)
+            else:
+                out[p.name] = list(p.default)
+        return out
+
+    def make_core(self, params=None, **kwargs):
+        """A core with the default parameters updated by ``params``, reset to the default
+        start values and inputs; returns (core, reset outputs)."""
+        values = self.defaults("parameter")
+        values.update(params or {})
+        core = self.core(values, **kwargs)
+        return core, core.reset(self.defaults("output", "local"), self.defaults("input"))
 
     def info_rows(self) -> list[tuple]:
         """(name, causality, type, size, unit, default, description) per port, for tables."""

@@ -1,0 +1,131 @@
+"""The Girona500 system through its FMUs: the issue's closed-loop figures, the built-in
+station_keeping scenario, FMU-core parity and determinism."""
+import json
+import math
+
+import numpy as np
+import pytest
+
+from models.autopilot import UNIT as AUTOPILOT
+from models.vehicle import UNIT as VEHICLE
+from orchestrator.api import run
+from conftest import read_trace
+
+PUSH = """
+[[events]]
+time = {t}
+variable = "vehicle.force_ext[2]"
+action = "override"
+value = 100.0
+duration = 1.0
+"""
+
+
+def scenario(write, duration, sets=None, events="", signals=("vehicle.eta", "vehicle.nu"),
+             every=1, seed=0):
+    lines = [f'system = "g500"', f"duration = {duration}", f"seed = {seed}", "[set]"]
+    lines += [f'"{k}" = {json.dumps(v) if not isinstance(v, bool) else str(v).lower()}'
+              for k, v in (sets or {}).items()]
+    lines.append(events)
+    lines += ["[record]", f"signals = {json.dumps(list(signals))}", f"every = {every}"]
+    return write("scenario.toml", "\n".join(lines))
+
+
+def go(write, tmp_path, duration, out="out", **kw):
+    res = run(scenario(write, duration, **kw), out=tmp_path / out)
+    assert res.status == "completed", res.metrics
+    return res, read_trace(tmp_path / out / "trace.csv")
+
+
+def position_error(tr):
+    return np.sqrt(tr["vehicle.eta[1]"] ** 2 + tr["vehicle.eta[2]"] ** 2
+                   + tr["vehicle.eta[3]"] ** 2)
+
+
+def test_surge_velocity_step_settles_within_5_s_with_under_10_percent_overshoot(write,
+                                                                                tmp_path):
+    _, tr = go(write, tmp_path, 15.0, sets={"autopilot.mode": 1, "autopilot.nu_d[1]": 0.2})
+    t, u = tr["time"], tr["vehicle.nu[1]"]
+    overshoot = (u.max() - 0.2) / 0.2
+    outside = np.flatnonzero(np.abs(u - 0.2) > 0.02 * 0.2)
+    settle = t[outside[-1] + 1]
+    assert overshoot < 0.10, overshoot
+    assert settle < 5.0, settle
+    assert abs(u[-1] - 0.2) < 1e-3
+
+
+@pytest.mark.parametrize("current", [0.0, 0.2], ids=["still-water", "current-0.2"])
+def test_sideways_push_of_100_n_for_1_s_is_recovered(write, tmp_path, current):
+    """Back within 5 cm of the set point within 10 s of the push; steady-state error < 1 cm."""
+    sets = {"vehicle.current_on": current > 0, "vehicle.current_mean[1]": current,
+            "vehicle.current_mean[2]": current / 2}
+    _, tr = go(write, tmp_path, 40.0, sets=sets, events=PUSH.format(t=10.0))
+    t, d = tr["time"], position_error(tr)
+    after = t >= 10.0
+    assert d[after].max() > 0.01  # the push does move it
+    outside = np.flatnonzero((np.abs(d) > 0.05) & after)
+    back = t[outside[-1] + 1] - 10.0 if outside.size else 0.0
+    assert back < 10.0
+    assert d[t >= 30.0].max() < 0.01
+    assert d[-1] < 0.01
+
+
+def test_anti_windup_keeps_a_saturating_pose_step_from_overshooting(write, tmp_path):
+    common = {"autopilot.eta_d[1]": 3.0, "autopilot.eta_d[3]": 1.0}
+    _, on = go(write, tmp_path, 40.0, out="on", sets=common,
+               signals=("vehicle.eta", "autopilot.saturation"))
+    _, off = go(write, tmp_path, 40.0, out="off", sets={**common, "autopilot.anti_windup": False},
+                signals=("vehicle.eta", "autopilot.saturation"))
+    assert on["autopilot.saturation"].min() < 0.1  # the step saturates the thrusters
+    over_on = on["vehicle.eta[1]"].max() - 3.0
+    over_off = off["vehicle.eta[1]"].max() - 3.0
+    assert over_on < 0.15 and over_off > 5 * over_on, (over_on, over_off)
+    assert abs(on["vehicle.eta[1]"][-1] - 3.0) < 0.01
+
+
+def test_station_keeping_scenario_reports_its_metrics(tmp_path):
+    res = run("station_keeping", out=tmp_path / "sk")
+    m = json.loads((tmp_path / "sk" / "metrics.json").read_text())
+    assert res.status == "completed"
+    assert 0.01 < m["max_deviation_m"] < 0.05
+    assert 0.0 < m["recovery_time_s"] < 10.0
+    assert m["final_position_error_m"] < 0.01
+    tr = read_trace(tmp_path / "sk" / "trace.csv")
+    assert tr["vehicle.force_ext[2]"].max() == 100.0
+
+
+def test_vehicle_and_autopilot_fmus_match_their_cores_bit_for_bit(write, tmp_path):
+    """The master's schedule replayed on the cores. Gauss-Seidel order from the declared
+    feedthrough: the vehicle (state outputs only) first, then the autopilot (every 5 base
+    steps) on the newest state; the traces agree exactly."""
+    _, tr = go(write, tmp_path, 3.0, events=PUSH.format(t=0.5),
+               sets={"autopilot.eta_d[1]": 0.3}, signals=("vehicle.eta", "vehicle.nu"))
+    v, vo = VEHICLE.make_core()
+    a, _ = AUTOPILOT.make_core()
+    ain = AUTOPILOT.defaults("input")
+    ain.update(mode=2, eta_d=np.array([0.3, 0, 0, 0]), eta=vo["eta"].copy(), nu=vo["nu"].copy())
+    ao = a.reset({}, ain)
+    vin = VEHICLE.defaults("input")
+    etas = [vo["eta"].copy()]
+    for k in range(300):
+        t = k * 0.01
+        vin["thrust_cmd"] = ao["thrust_cmd"].copy()
+        vin["force_ext"] = np.array([0.0, 100.0 if 0.5 - 1e-9 <= t < 1.5 - 1e-9 else 0.0, 0.0])
+        vo = v.step(t, 0.01, vin)
+        etas.append(vo["eta"].copy())
+        if k % 5 == 0:
+            ain["eta"], ain["nu"] = vo["eta"].copy(), vo["nu"].copy()
+            ao = a.step(t, 0.05, ain)
+    etas = np.array(etas)
+    for i in range(6):
+        np.testing.assert_array_equal(tr[f"vehicle.eta[{i + 1}]"], etas[:, i])
+
+
+def test_same_seed_same_trace_with_a_random_current(write, tmp_path):
+    sets = {"vehicle.current_on": True, "vehicle.current_sigma": [0.05, 0.05, 0.02],
+            "vehicle.current_time_constant": 2.0}
+    go(write, tmp_path, 5.0, out="a", sets=sets, seed=11)
+    go(write, tmp_path, 5.0, out="b", sets=sets, seed=11)
+    go(write, tmp_path, 5.0, out="c", sets=sets, seed=12)
+    a, b, c = ((tmp_path / x / "trace.csv").read_bytes() for x in "abc")
+    assert a == b and a != c
