@@ -147,15 +147,21 @@ class ResultsWriter:
         return out
 
 
-def recovery_time(t: np.ndarray, x: np.ndarray, threshold: float) -> float | None:
-    """Time from the first sample with |x| > threshold to the first sample after which |x|
-    stays within it: 0 if it never left, None if it had not come back by the end."""
+def recovery_time(t, x, threshold: float, since: float | None = None) -> float | None:
+    """Time until |x| is back within ``threshold`` for good: from the first sample outside it
+    (or from ``since``, counting only samples from then on) to the first sample after which
+    it stays inside. 0 if it never left, None if it had not come back by the end."""
+    t, x = np.asarray(t, dtype=float), np.asarray(x, dtype=float)
+    if since is not None:
+        keep = t >= since
+        t, x = t[keep], x[keep]
     out = np.flatnonzero(np.abs(x) > threshold)
     if out.size == 0:
         return 0.0
     if out[-1] == len(x) - 1:
         return None
-    return float(t[out[-1] + 1] - t[out[0]])
+    start = t[out[0]] if since is None else since
+    return float(t[out[-1] + 1] - start)
 
 
 def _reduce(fn: str, t: np.ndarray, x: np.ndarray, arg: float | None = None) -> float | None:

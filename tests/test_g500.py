@@ -8,7 +8,9 @@ import pytest
 
 from models.autopilot import UNIT as AUTOPILOT
 from models.vehicle import UNIT as VEHICLE
+from analysis.responses import position_error, step_figures
 from orchestrator.api import run
+from orchestrator.results import recovery_time
 from conftest import read_trace
 
 PUSH = """
@@ -37,20 +39,13 @@ def go(write, tmp_path, duration, out="out", **kw):
     return res, read_trace(tmp_path / out / "trace.csv")
 
 
-def position_error(tr):
-    return np.sqrt(tr["vehicle.eta[1]"] ** 2 + tr["vehicle.eta[2]"] ** 2
-                   + tr["vehicle.eta[3]"] ** 2)
-
-
 def test_surge_velocity_step_settles_within_5_s_with_under_10_percent_overshoot(write,
                                                                                 tmp_path):
     _, tr = go(write, tmp_path, 15.0, sets={"autopilot.mode": 1, "autopilot.nu_d[1]": 0.2})
     t, u = tr["time"], tr["vehicle.nu[1]"]
-    overshoot = (u.max() - 0.2) / 0.2
-    outside = np.flatnonzero(np.abs(u - 0.2) > 0.02 * 0.2)
-    settle = t[outside[-1] + 1]
-    assert overshoot < 0.10, overshoot
-    assert settle < 5.0, settle
+    f = step_figures(t, u, 0.2, band=0.02)
+    assert f.overshoot < 0.10, f
+    assert f.settling_time < 5.0, f
     assert abs(u[-1] - 0.2) < 1e-3
 
 
@@ -61,11 +56,8 @@ def test_sideways_push_of_100_n_for_1_s_is_recovered(write, tmp_path, current):
             "vehicle.current_mean[2]": current / 2}
     _, tr = go(write, tmp_path, 40.0, sets=sets, events=PUSH.format(t=10.0))
     t, d = tr["time"], position_error(tr)
-    after = t >= 10.0
-    assert d[after].max() > 0.01  # the push does move it
-    outside = np.flatnonzero((np.abs(d) > 0.05) & after)
-    back = t[outside[-1] + 1] - 10.0 if outside.size else 0.0
-    assert back < 10.0
+    assert d[t >= 10.0].max() > 0.01  # the push does move it
+    assert recovery_time(t, d, 0.05, since=10.0) < 10.0
     assert d[t >= 30.0].max() < 0.01
     assert d[-1] < 0.01
 
@@ -129,3 +121,54 @@ def test_same_seed_same_trace_with_a_random_current(write, tmp_path):
     go(write, tmp_path, 5.0, out="c", sets=sets, seed=12)
     a, b, c = ((tmp_path / x / "trace.csv").read_bytes() for x in "abc")
     assert a == b and a != c
+
+
+BLOCKED_VEHICLE = r'''
+import json, sys
+class Block:
+    def find_spec(self, name, path=None, target=None):
+        if name.split(".")[0] in ("models", "orchestrator", "analysis", "casadi"):
+            raise ImportError(f"{name} is blocked here")
+sys.meta_path.insert(0, Block())
+from fmpy import simulate_fmu
+r = simulate_fmu(sys.argv[1], start_values={"thrust_cmd[1]": 1.0, "thrust_cmd[2]": 0.5},
+                 stop_time=2.0, step_size=0.01, output_interval=0.01,
+                 output=["eta[1]", "eta[6]", "kernel"])
+print("RESULT " + json.dumps({"x": [float(v) for v in r["eta[1]"]],
+                              "psi": [float(v) for v in r["eta[6]"]],
+                              "kernel": [int(v) for v in r["kernel"]]}))
+'''
+
+
+def test_vehicle_fmu_ships_its_compiled_kernel_and_runs_without_casadi(tmp_path, unit_fmus):
+    """In a process without valvesim, without CasADi and with an empty kernel cache, fmpy runs
+    the vehicle FMU on the library it carries, with the numbers of the core."""
+    import os
+    import subprocess
+    import sys
+    import zipfile
+    with zipfile.ZipFile(unit_fmus["vehicle"]) as z:
+        names = z.namelist()
+    assert any(n.endswith("/vehicle/g500_step_s2.so") for n in names)
+    assert any(n.endswith("/vehicle/g500_step_s2.c") for n in names)
+    script = tmp_path / "blocked.py"
+    script.write_text(BLOCKED_VEHICLE)
+    env = dict(os.environ, VALVESIM_KERNEL_DIR=str(tmp_path / "empty"))
+    r = subprocess.run([sys.executable, str(script), str(unit_fmus["vehicle"])],
+                       capture_output=True, text=True, cwd=tmp_path, timeout=120, env=env)
+    assert r.returncode == 0, r.stderr[-2000:]
+    out = json.loads([x for x in r.stdout.splitlines() if x.startswith("RESULT ")][-1][7:])
+    assert set(out["kernel"]) == {1}
+    assert not (tmp_path / "empty").exists()
+    v, _ = VEHICLE.make_core()
+    vin = VEHICLE.defaults("input")
+    vin["thrust_cmd"] = np.array([1.0, 0.5, 0, 0, 0])
+    xs, psis = [0.0], [0.0]
+    for k in range(200):
+        o = v.step(k * 0.01, 0.01, vin)
+        xs.append(float(o["eta"][0]))
+        psis.append(float(o["eta"][5]))
+    # to rounding: fmpy's simulate_fmu makes its own step sizes (t_next - t, not 0.01 exactly)
+    np.testing.assert_allclose(out["x"], xs, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(out["psi"], psis, rtol=1e-12, atol=1e-15)
+    assert psis[-1] > 0.05  # the stronger port thruster turns it to starboard (yaw > 0)

@@ -1,0 +1,135 @@
+"""Step and perturbation responses: their figures of merit and plots.
+
+``python -m analysis.responses OUT`` runs the built-in ``surge_step`` and ``station_keeping``
+scenarios (the latter also in still water) into ``OUT/runs`` and draws ``OUT/surge_step.png``
+and ``OUT/station_keeping.png`` with the figures of issue 3 marked.
+"""
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from orchestrator.results import recovery_time
+
+
+@dataclass(frozen=True)
+class StepFigures:
+    overshoot: float        # (peak - target) / (target - initial), >= 0
+    settling_time: float    # s after t0 until the response stays within the band
+    rise_time: float        # s from 10 % to 90 % of the step
+
+
+def step_figures(t, y, target: float, t0: float = 0.0, band: float = 0.02) -> StepFigures:
+    """Figures of merit of a step response ``y(t)`` toward ``target`` applied at ``t0``; the
+    settling band is ``band`` times the step size."""
+    t, y = np.asarray(t, dtype=float), np.asarray(y, dtype=float)
+    sel = t >= t0
+    t, y = t[sel], y[sel]
+    y0 = y[0]
+    step = target - y0
+    if step == 0:
+        raise ValueError("the step has zero size")
+    rel = (y - y0) / step
+    outside = np.flatnonzero(np.abs(rel - 1.0) > band)
+    settle = 0.0 if outside.size == 0 else (
+        np.inf if outside[-1] == len(t) - 1 else t[outside[-1] + 1] - t0)
+    r10, r90 = np.argmax(rel >= 0.1), np.argmax(rel >= 0.9)
+    rise = t[r90] - t[r10] if rel.max() >= 0.9 else np.inf
+    return StepFigures(overshoot=max(0.0, rel.max() - 1.0), settling_time=float(settle),
+                       rise_time=float(rise))
+
+
+def position_error(tr: dict) -> np.ndarray:
+    """Distance of the vehicle from the origin (the station-keeping set point), m."""
+    return np.sqrt(sum(tr[f"vehicle.eta[{i}]"] ** 2 for i in (1, 2, 3)))
+
+
+def _plt():
+    import matplotlib
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def plot_surge_step(tr: dict, target: float = 0.2):
+    plt = _plt()
+    f = step_figures(tr["time"], tr["vehicle.nu[1]"], target)
+    fig, (a1, a2) = plt.subplots(2, 1, sharex=True, figsize=(8, 5.5))
+    t = tr["time"]
+    a1.plot(t, tr["vehicle.nu[1]"], label="surge u")
+    a1.axhline(target, color="k", lw=0.8)
+    a1.axhspan(target * 0.98, target * 1.02, color="g", alpha=0.15, label="2 % band")
+    a1.axhline(target * 1.1, color="r", ls=":", lw=0.8, label="10 % overshoot")
+    a1.axvline(5.0, color="r", ls=":", lw=0.8)
+    a1.set_ylabel("m/s")
+    a1.set_title(f"surge step 0.2 m/s: overshoot {100 * f.overshoot:.1f} %, settles (2 %) in "
+                 f"{f.settling_time:.2f} s, rise {f.rise_time:.2f} s")
+    a1.legend(fontsize=8)
+    for i, name in enumerate(("surge port", "surge stbd", "heave bow", "heave stern", "sway")):
+        a2.plot(t, tr[f"vehicle.thrust[{i + 1}]"], label=name)
+    a2.set_ylabel("thrust [N]")
+    a2.set_xlabel("time [s]")
+    a2.legend(fontsize=8, ncol=5)
+    for a in (a1, a2):
+        a.grid(True, alpha=0.3)
+    fig.tight_layout()
+    return fig, f
+
+
+def plot_station_keeping(runs: dict, t_push: float = 10.0):
+    """``runs``: label -> trace of a station-keeping run pushed at ``t_push``."""
+    plt = _plt()
+    fig, (a1, a2) = plt.subplots(2, 1, sharex=True, figsize=(8, 5.5))
+    for label, tr in runs.items():
+        t, d = tr["time"], position_error(tr)
+        back = recovery_time(t, d, 0.01, since=t_push)
+        back = "never" if back is None else f"{back:.2f} s"
+        a1.plot(t, 100 * d, label=f"{label}: peak {100 * d.max():.1f} cm, back within 1 cm "
+                f"for good {back} after the push, final {1000 * d[-1]:.3f} mm")
+        a2.plot(t, tr["vehicle.eta[2]"] * 100, label=f"{label}: y")
+    a1.axhline(5.0, color="r", ls=":", lw=0.8, label="5 cm")
+    a1.axhline(1.0, color="g", ls=":", lw=0.8, label="1 cm")
+    a1.axvspan(t_push, t_push + 1.0, color="orange", alpha=0.2, label="100 N push")
+    a1.set_ylabel("distance from set point [cm]")
+    a1.set_title("station keeping, sideways push of 100 N for 1 s")
+    a1.legend(fontsize=7)
+    a2.axvspan(t_push, t_push + 1.0, color="orange", alpha=0.2)
+    a2.set_ylabel("y [cm]")
+    a2.set_xlabel("time [s]")
+    a2.legend(fontsize=8)
+    for a in (a1, a2):
+        a.grid(True, alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
+def main(argv=None) -> int:
+    from orchestrator.api import run
+    from .traces import load_trace
+    argv = sys.argv[1:] if argv is None else argv
+    if len(argv) != 1:
+        print("usage: python -m analysis.responses OUT_FOLDER", file=sys.stderr)
+        return 2
+    out = Path(argv[0])
+    runs = out / "runs"
+    run("surge_step", out=runs / "surge_step")
+    fig, f = plot_surge_step(load_trace(runs / "surge_step"))
+    fig.savefig(out / "surge_step.png", dpi=90)
+    print(f"{out / 'surge_step.png'}: overshoot {100 * f.overshoot:.2f} %, settling "
+          f"{f.settling_time:.2f} s")
+    sk = {}
+    for label, sets in (("current 0.2 m/s", []), ("still water", ["vehicle.current_on=false"])):
+        folder = runs / ("station_keeping_" + label.split()[0])
+        run("station_keeping", out=folder, sets=sets)
+        sk[label] = load_trace(folder)
+    plot_station_keeping(sk).savefig(out / "station_keeping.png", dpi=90)
+    print(out / "station_keeping.png")
+    return 0
+
+
+if __name__ == "__main__":
+    from orchestrator.cli import hard_exit
+    hard_exit(main())  # no interpreter teardown after pythonfmu FMUs (see orchestrator.cli)
