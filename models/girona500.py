@@ -52,6 +52,9 @@ class G500:
 
     mass: float = _p(140.0, "kg", "rigid-body mass (dry, basic configuration)",
                      "Ribas et al. 2012 (IEEE/ASME T-Mech 17(1))")
+    size: tuple = _p((1.5, 1.0, 1.0), "m", "hull envelope (length, width, height); "
+                     "inertia_cg assumes the frame's mass spread over it",
+                     "Ribas et al. 2012; cola2 vehicle_info (length 1.5, width 1)")
     inertia_cg: tuple = _p((23.0, 26.5, 19.0), "kg.m2", "principal inertia about the CG",
                            "derived: Stonefish hull masses (" + STONEFISH + ") plus 30 kg of "
                            "frame over the 1.5 x 1 x 1 m envelope; UWSim's 8 kg m^2 is a sphere's")

@@ -41,7 +41,11 @@ def test_validate_info_list_build(capsys, c_fmu):
     out = capsys.readouterr().out
     assert "order mass1 -> mass2" in out and "mass1.x -> mass2.x_other" in out
     assert main(["list"]) == 0
-    assert "scenarios: station_keeping, two_mass" in capsys.readouterr().out
+    listed = capsys.readouterr().out
+    from orchestrator.config import SCENARIOS_DIR
+    files = sorted(f.stem for f in SCENARIOS_DIR.glob("*.toml"))
+    assert {"station_keeping", "surge_step", "two_mass"} <= set(files)
+    assert "scenarios: " + ", ".join(files) in listed
     assert main(["build"]) == 0
     assert "up to date" in capsys.readouterr().out
 

@@ -39,10 +39,14 @@ def go(write, tmp_path, duration, out="out", **kw):
     return res, read_trace(tmp_path / out / "trace.csv")
 
 
-def test_surge_velocity_step_settles_within_5_s_with_under_10_percent_overshoot(write,
-                                                                                tmp_path):
-    _, tr = go(write, tmp_path, 15.0, sets={"autopilot.mode": 1, "autopilot.nu_d[1]": 0.2})
-    t, u = tr["time"], tr["vehicle.nu[1]"]
+@pytest.mark.parametrize("dof, column", [(1, 1), (2, 2), (3, 3), (4, 6)],
+                         ids=["surge", "sway", "heave", "yaw-rate"])
+def test_velocity_steps_settle_within_5_s_with_under_10_percent_overshoot(write, tmp_path,
+                                                                         dof, column):
+    """A 0.2 m/s (or rad/s) step: settles to 2 % within 5 s, overshoot under 10 % (issue 3
+    asks it of surge; the other controlled DOFs meet it too)."""
+    _, tr = go(write, tmp_path, 15.0, sets={"autopilot.mode": 1, f"autopilot.nu_d[{dof}]": 0.2})
+    t, u = tr["time"], tr[f"vehicle.nu[{column}]"]
     f = step_figures(t, u, 0.2, band=0.02)
     assert f.overshoot < 0.10, f
     assert f.settling_time < 5.0, f
