@@ -153,15 +153,22 @@ class Instance:
         self.time = 0.0
         self.worst = 0  # the worst status any call returned
         self.freed = False
+        self.last_error = ""  # the gist of the last error the FMU logged, for the failure
 
     def _on_log(self, status, category, message):
+        if status >= 3:  # fmi2Error and worse: keep the exception's last line, say
+            lines = [ln.strip() for ln in message.splitlines() if ln.strip()]
+            generic = message.startswith("Fatal py exception encountered")  # pythonfmu's echo
+            if lines and not (generic and self.last_error):
+                self.last_error = lines[-1]
         self._log(self.name, status, category, message)
 
     # ------------------------------------------------------------------ checked calls
     def check(self, function: str, status: int, time: float | None = None):
         if status > 1:
             self.worst = max(self.worst, status)
-            raise FMIError(self.name, function, status, self.time if time is None else time)
+            raise FMIError(self.name, function, status, self.time if time is None else time,
+                           self.last_error)
 
     def _call(self, function: str, call):
         """A start-up or teardown call through fmpy, its status checked (fmpy raises its own

@@ -176,3 +176,12 @@ def test_vehicle_fmu_ships_its_compiled_kernel_and_runs_without_casadi(tmp_path,
     np.testing.assert_allclose(out["x"], xs, rtol=1e-12, atol=1e-15)
     np.testing.assert_allclose(out["psi"], psis, rtol=1e-12, atol=1e-15)
     assert psis[-1] > 0.05  # the stronger port thruster turns it to starboard (yaw > 0)
+
+
+def test_an_unphysical_parameter_fails_the_run_with_the_reason_in_its_status(tmp_path):
+    res = run("station_keeping", out=tmp_path / "bad", sets=["vehicle.mass=-1.0"])
+    assert res.exit_code == 1
+    assert res.status.startswith("failed: unit 'vehicle'")
+    assert res.status.endswith("ValueError: Girona500 parameters: mass must be > 0")
+    m = json.loads((tmp_path / "bad" / "metrics.json").read_text())
+    assert m["failure"]["function"] == "fmi2ExitInitializationMode"

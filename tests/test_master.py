@@ -364,7 +364,9 @@ def test_fmi_error_mid_run_stops_with_unit_time_and_status_and_keeps_the_trace(
     res, tr = run_files(write, tmp_path, C_ONE.format(cfmu=c_fmu, mode=1),
                         'system = "system.toml"\nduration = 2.0\n')
     assert res.exit_code == 1
-    assert res.status == "failed: unit 'm1' returned fmi2Error from fmi2DoStep at t = 0.5 s"
+    # the status ends with the last error the FMU logged
+    assert res.status == ("failed: unit 'm1' returned fmi2Error from fmi2DoStep at t = 0.5 s: "
+                          "injected fault at t = 0.5 s")
     m = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert m["status"] == res.status
     assert m["failure"]["unit"] == "m1" and m["failure"]["time_s"] == 0.5
@@ -397,7 +399,8 @@ def test_python_core_exception_is_an_fmi_error_with_its_message_in_the_log(write
     assert res.exit_code == 1
     # pythonfmu 0.7 turns every Python exception into fmi2Fatal
     assert res.status == ("failed: unit 'f' returned fmi2Fatal from "
-                          "fmi2ExitInitializationMode at t = 0.0 s")
+                          "fmi2ExitInitializationMode at t = 0.0 s: ValueError: tau must be "
+                          "positive, got [ 0.1  0.1 -0.1  0.1  0.1  0.1]")
     assert len(tr["time"]) == 0
     assert "tau must be positive" in (tmp_path / "out" / "log.txt").read_text()
 
