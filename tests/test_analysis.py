@@ -44,3 +44,16 @@ def test_recovery_time_counts_from_leaving_or_from_a_given_time():
     assert recovery_time(t, x, 1.0, since=1.0) == 5.0
     assert recovery_time(t, x, 5.0) == 0.0
     assert recovery_time(t, np.r_[x[:-1], 9.0], 1.0) is None
+
+
+def test_response_plots_draw_the_recorded_runs(tmp_path):
+    from analysis.responses import plot_station_keeping, plot_surge_step, position_error
+    run("station_keeping", out=tmp_path / "sk", sets=["duration=12.0"])
+    run("surge_step", out=tmp_path / "ss", sets=["duration=3.0"])
+    sk, ss = load_trace(tmp_path / "sk"), load_trace(tmp_path / "ss")
+    fig = plot_station_keeping({"a": sk})
+    line = fig.axes[0].get_lines()[0]
+    np.testing.assert_array_equal(line.get_ydata(), 100 * position_error(sk))
+    fig, f = plot_surge_step(ss)
+    np.testing.assert_array_equal(fig.axes[0].get_lines()[0].get_ydata(), ss["vehicle.nu[1]"])
+    assert f.overshoot < 0.1
