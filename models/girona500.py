@@ -30,20 +30,18 @@ tau_T T_dot = T_cmd - T on the thrust (so a step reaches 63 % at tau_T), and sat
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass
 
 import numpy as np
 
-from .framework.ports import Param
+from . import params as _params
 from .gnc import Rzyx, Smtrx, Tzyx, gvect, m2c, rigid_body_mass
 
 UWSIM = "UWSim dynamics_g500.yaml (uji-ros-pkg/underwater_simulation)"
 STONEFISH = "stonefish_ros data/scenarios/girona500_eca.scn"
 
 
-def _p(default, unit, description, source):
-    return field(default=default, metadata={"unit": unit, "description": description,
-                                            "source": source})
+_p = _params.sourced
 
 
 @dataclass(frozen=True)
@@ -157,29 +155,12 @@ class G500:
     @classmethod
     def from_params(cls, params: dict) -> "G500":
         """From a unit's parameter dict (floats and arrays); fields absent keep defaults."""
-        kw = {}
-        for f in fields(cls):
-            if f.name in params:
-                v = params[f.name]
-                kw[f.name] = tuple(float(x) for x in np.ravel(v)) if isinstance(f.default, tuple) \
-                    else float(v)
-        p = cls(**kw)
-        p.check()
-        return p
+        return _params.from_params(cls, params)
 
 
 def param_ports(exclude=()) -> list:
     """One Param port per field of :class:`G500` (the same names, units and sources)."""
-    ports = []
-    for f in fields(G500):
-        if f.name in exclude:
-            continue
-        md = f.metadata
-        size = len(f.default) if isinstance(f.default, tuple) else 1
-        unit = md["unit"].split(",") if "," in md["unit"] else md["unit"]
-        ports.append(Param(f.name, size, unit, md["description"], default=f.default,
-                           source=md["source"]))
-    return ports
+    return _params.param_ports(G500, exclude)
 
 
 # ---------------------------------------------------------------------- reference model

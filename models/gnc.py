@@ -43,6 +43,14 @@ def Rzyx(phi: float, theta: float, psi: float) -> np.ndarray:
         [-sth, cth * sphi, cth * cphi]])
 
 
+def euler_zyx(R) -> tuple[float, float, float]:
+    """ZYX Euler angles (phi, theta, psi) of a rotation matrix, the inverse of :func:`Rzyx`
+    (Fossen 2021, eq. 2.72 without the pitch singularity handling: theta in [-pi/2, pi/2])."""
+    R = np.asarray(R)
+    s = max(-1.0, min(1.0, float(-R[2, 0])))
+    return (math.atan2(R[2, 1], R[2, 2]), math.asin(s), math.atan2(R[1, 0], R[0, 0]))
+
+
 def Tzyx(phi: float, theta: float) -> np.ndarray:
     """Euler-angle rates from body rates, Theta_dot = T(Theta) w (Fossen 2021, eq. 2.41);
     singular at theta = +-pi/2."""

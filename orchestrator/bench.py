@@ -15,6 +15,14 @@
    kernel, against the same step of its numpy reference in the same run; budget: at most 60 us
    (issue 3). The figure includes everything the core does per step, not only the kernel call.
 
+``valvesim bench arm``:
+
+4. the ARM5E's analytic position IK (every solution within the limits) per call, against one
+   forward kinematics evaluation (``arm5e.fk``) in the same run; budget: at most 20 us;
+5. the CasADi feasibility NLP per call warm-started from joints 0.05 rad away from a solution,
+   against the same NLP started cold from the middle of the joint box; budget: at most 2 ms.
+   Targets alternate between reachable ones and ones beyond reach (half each).
+
 Figures are medians over repeats; these machines are noisy, so every figure is measured beside
 its baseline, interleaved.
 """
@@ -202,7 +210,57 @@ def run_vehicle_bench(quick: bool = False, out=sys.stdout) -> dict:
             "within_budget": ok, "repeats": repeats}
 
 
-BENCHMARKS = {"master": run_master_bench, "vehicle": run_vehicle_bench}
+IK_BUDGET_US = 20.0
+FEASIBILITY_BUDGET_MS = 2.0
+
+
+def _median_call(fn, args_list) -> float:
+    samples = []
+    for args in args_list:
+        t0 = time.perf_counter()
+        fn(*args)
+        samples.append(time.perf_counter() - t0)
+    return statistics.median(samples)
+
+
+def run_arm_bench(quick: bool = False, out=sys.stdout) -> dict:
+    from models import arm5e
+    p = arm5e.ARM5E()
+    rng = np.random.default_rng(0)
+    lo, hi = np.array(p.q_min), np.array(p.q_max)
+    n = 200 if quick else 2000
+    qs = rng.uniform(lo, hi, size=(n, 4))
+    targets = [arm5e.fk(p, q)[:3, 3] for q in qs]
+    feas = arm5e.Feasibility(p)
+    mid = 0.5 * (lo + hi)
+    nf = 50 if quick else 300
+    far = [t + 0.3 * t / np.linalg.norm(t) for t in targets[:nf]]  # beyond reach, mostly
+    warm = [((far[i] if i % 2 else targets[i]), np.clip(qs[i] + 0.05, lo, hi)) for i in range(nf)]
+    cold = [(t, mid) for t, _ in warm]
+    repeats = 3 if quick else 5
+    ik, fk, fw, fc = [], [], [], []
+    for _ in range(repeats):
+        ik.append(_median_call(lambda t: arm5e.ik_position(p, t), [(t,) for t in targets]))
+        fk.append(_median_call(lambda q: arm5e.fk(p, q), [(q,) for q in qs]))
+        fw.append(_median_call(feas, warm))
+        fc.append(_median_call(feas, cold))
+    ik_us, fk_us = statistics.median(ik) * 1e6, statistics.median(fk) * 1e6
+    fw_ms, fc_ms = statistics.median(fw) * 1e3, statistics.median(fc) * 1e3
+    ok1, ok2 = ik_us <= IK_BUDGET_US, fw_ms <= FEASIBILITY_BUDGET_MS
+    w = out.write
+    w(f"valvesim bench arm  (median per call, median of {repeats} interleaved repeats)\n\n")
+    w(f"{'figure':<58}{'measured':>10}{'baseline':>10}{'ratio':>8}  budget\n")
+    w(f"{'analytic position IK, all solutions [us]':<58}{ik_us:>10.2f}{fk_us:>10.2f}"
+      f"{ik_us / fk_us:>8.2f}  <= {IK_BUDGET_US:g} us: {'ok' if ok1 else 'OVER'}\n")
+    w(f"{'  (baseline: one forward kinematics, arm5e.fk)':<58}\n")
+    w(f"{'CasADi feasibility NLP, warm start [ms]':<58}{fw_ms:>10.3f}{fc_ms:>10.3f}"
+      f"{fw_ms / fc_ms:>8.2f}  <= {FEASIBILITY_BUDGET_MS:g} ms: {'ok' if ok2 else 'OVER'}\n")
+    w(f"{'  (baseline: the same NLP from the middle of the joint box)':<58}\n")
+    return {"ik_us": ik_us, "fk_us": fk_us, "feasibility_warm_ms": fw_ms,
+            "feasibility_cold_ms": fc_ms, "within_budget": ok1 and ok2, "repeats": repeats}
+
+
+BENCHMARKS = {"master": run_master_bench, "vehicle": run_vehicle_bench, "arm": run_arm_bench}
 
 
 def main(name: str, quick: bool = False) -> int:

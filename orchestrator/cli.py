@@ -217,7 +217,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_plot)
     p = sub.add_parser("bench", help="run a benchmark: it prints its figures beside a "
                        "baseline measured in the same run, and the ratio")
-    p.add_argument("name", help="which benchmark: master, vehicle")
+    p.add_argument("name", help="which benchmark: master, vehicle, arm")
     p.add_argument("--quick", action="store_true", help="fewer repetitions")
     p.set_defaults(func=cmd_bench)
     return ap

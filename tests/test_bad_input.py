@@ -4,9 +4,13 @@ import re
 
 import pytest
 
+from models.framework.build import builtin_units
 from orchestrator.api import load
 from orchestrator.cli import main
+from orchestrator.config import SYSTEMS_DIR, builtin_names
 from orchestrator.errors import ConfigError
+
+SYSTEM_NAMES = builtin_names(SYSTEMS_DIR)
 
 GOOD_SYSTEM = """
 [master]
@@ -98,7 +102,7 @@ def test_the_good_files_load(write):
      "scenario.toml", "stop_when", "m.mass is not a scalar output", "a scalar output"),
     # the system named by the scenario
     (("scenario", 'system = "system.toml"', 'system = "missing.toml"'), "scenario.toml",
-     "system", "system 'missing.toml' not found", "a built-in system: g500, two_mass"),
+     "system", "system 'missing.toml' not found", "a built-in system: " + ", ".join(SYSTEM_NAMES)),
     # not TOML at all
     (("system", "[master]", "[master"), "system.toml", "", "not valid TOML", ""),
 ])
@@ -194,4 +198,5 @@ def test_cli_prints_one_paragraph_without_traceback_and_exits_2(write, capsys):
     assert main(["info", "nothing.fmu"]) == 2
     assert "FMU file not found" in capsys.readouterr().err
     assert main(["build", "nounit"]) == 2
-    assert "unknown unit(s) nounit; allowed: autopilot, lowpass, oscillator, vehicle" in capsys.readouterr().err
+    assert "unknown unit(s) nounit; allowed: " + ", ".join(builtin_units()) \
+        in capsys.readouterr().err

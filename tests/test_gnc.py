@@ -90,3 +90,11 @@ def test_restoring_moment_rights_a_vehicle_with_cg_below_cb():
     g = gvect(W, 1.011 * W, 0.0, 0.0, (0, 0, 0.28), (0, 0, 0))
     # slightly buoyant: g[2] = B - W > 0, so the net force -g[2] points up (-z in NED)
     assert g[2] == pytest.approx(0.011 * W)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_euler_zyx_inverts_rzyx(seed):
+    from models.gnc import euler_zyx
+    rng = np.random.default_rng(seed)
+    ang = (rng.uniform(-3, 3), rng.uniform(-1.5, 1.5), rng.uniform(-3, 3))
+    np.testing.assert_allclose(euler_zyx(Rzyx(*ang)), ang, atol=1e-12)

@@ -1,0 +1,24 @@
+"""The ARM5E arm: four joint servos (slew, shoulder, elbow, wrist roll), the gripper's jaws, and
+the end-effector pose in the vehicle frame.
+
+Notation: q = [slew, shoulder, elbow, roll] (rad); X_BE the grasp-point frame in the vehicle
+(body) frame, given as x_be = [x, y, z, roll, pitch, yaw] (m, ZYX Euler angles in rad). The
+kinematics and every parameter with its source are in :mod:`models.arm5e`.
+"""
+from ..arm5e import param_ports
+from ..framework.ports import Input, Output, UnitSpec
+from .core import ArmCore
+
+PORTS = (
+    Input("q_cmd", 4, "rad", "commanded joints: slew, shoulder, elbow, roll (clamped to limits)"),
+    Input("gripper_cmd", 1, "rad", "commanded jaw opening (clamped to jaw_min..jaw_max)"),
+    Output("q", 4, "rad", "joint angles; the start value is the initial configuration"),
+    Output("q_dot", 4, "rad/s", "joint rates over the last step"),
+    Output("gripper", 1, "rad", "jaw opening; the start value is the initial one"),
+    Output("x_be", 6, ("m",) * 3 + ("rad",) * 3, "grasp point in the vehicle frame: position "
+           "and ZYX Euler angles of X_BE"),
+    *param_ports(),
+)
+
+UNIT = UnitSpec(name="arm", description="ARM5E arm: joint servos with rate limits, gripper, "
+                "forward kinematics X_BE", ports=PORTS, core=ArmCore, default_step=0.01)

@@ -1,0 +1,39 @@
+"""Core of the arm unit: joint servos and gripper, plain numpy, no FMI."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .. import arm5e
+
+
+class ArmCore:
+    """Each joint tracks its (clamped) command with a first-order response of time constant
+    tau, its rate limited to rate_max: over a step dq = clip((q_c - q)(1 - exp(-dt/tau)),
+    +-rate_max dt), exact while one of the two regimes holds for the whole step. The jaws move
+    toward their command at the constant rate of a full stroke per jaw_stroke_time."""
+
+    def __init__(self, params):
+        self.p = p = arm5e.ARM5E.from_params(params)
+        self.lo, self.hi = np.array(p.q_min), np.array(p.q_max)
+        self.rate = np.array(p.rate_max)
+        self.jaw_rate = (p.jaw_max - p.jaw_min) / p.jaw_stroke_time
+
+    def _outputs(self, q_dot):
+        return {"q": self.q.copy(), "q_dot": q_dot, "gripper": self.jaw,
+                "x_be": arm5e.pose_vector(arm5e.fk(self.p, self.q))}
+
+    def reset(self, start, inputs):
+        self.q = np.clip(np.array(start["q"], dtype=float), self.lo, self.hi)
+        self.jaw = min(max(float(start["gripper"]), self.p.jaw_min), self.p.jaw_max)
+        return self._outputs(np.zeros(4))
+
+    def step(self, t, dt, inputs):
+        q_c = np.clip(inputs["q_cmd"], self.lo, self.hi)
+        dq = (q_c - self.q) * -math.expm1(-dt / self.p.servo_time_constant)
+        dq = np.clip(dq, -self.rate * dt, self.rate * dt)
+        self.q = np.clip(self.q + dq, self.lo, self.hi)
+        j_c = min(max(float(inputs["gripper_cmd"]), self.p.jaw_min), self.p.jaw_max)
+        self.jaw += max(-self.jaw_rate * dt, min(self.jaw_rate * dt, j_c - self.jaw))
+        return self._outputs(dq / dt)

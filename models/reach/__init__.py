@@ -1,0 +1,43 @@
+"""Reach: the paper's hierarchical end-effector command (Fig. 6) on a world-frame target.
+
+Notation: ee_target = [x, y, z, roll, pitch, yaw] the grasp point's desired pose in the world
+(NED, ZYX Euler angles); eta the vehicle's pose, q the arm's joints. Each step the target is
+brought into the vehicle frame and :func:`models.hierarchy.hierarchical_command` decides: the
+arm alone (branch 0; the autopilot holds station where the arm took over, mode 2) or the wrist
+to the orientation, the arm at its nearest reachable configuration and the vehicle moving
+toward the target (branch 1; the autopilot under velocity control, mode 1). The later
+controller unit uses the same function.
+"""
+from ..arm5e import param_ports
+from ..framework.ports import Input, Output, Param, UnitSpec
+from .core import ReachCore
+
+_IN = ("ee_target", "eta", "q")
+
+PORTS = (
+    Input("ee_target", 6, ("m",) * 3 + ("rad",) * 3, "desired grasp-point pose, world frame "
+          "(position, ZYX Euler angles)"),
+    Input("eta", 6, ("m",) * 3 + ("rad",) * 3, "vehicle pose (navigation estimate, or truth)"),
+    Input("q", 4, "rad", "arm joints"),
+    Output("q_cmd", 4, "rad", "joint commands for the arm", depends_on=_IN),
+    Output("nu_d", 4, ("m/s", "m/s", "m/s", "rad/s"), "velocity request for the autopilot "
+           "(branch 1), else zero", depends_on=_IN),
+    Output("eta_d", 4, ("m", "m", "m", "rad"), "pose for the autopilot to hold (branch 0): where "
+           "the arm took over", depends_on=_IN),
+    Output("mode", 1, "1", "autopilot mode: 1 velocity (branch 1), 2 station keeping (branch 0)",
+           type="Integer", default=2, depends_on=_IN),
+    Output("branch", 1, "1", "0: the arm's IK reaches the target; 1: vehicle fallback",
+           type="Integer", depends_on=_IN),
+    Output("ee_error", 1, "m", "distance from the grasp point to the target", depends_on=_IN),
+    Output("residual", 3, "m", "target minus the nearest reachable point, vehicle frame (zero "
+           "in branch 0)", depends_on=_IN),
+    Param("gain", 1, "1/s", "velocity request per metre of residual (plus margin)", default=0.5,
+          source="chosen"),
+    Param("v_max", 1, "m/s", "largest velocity request", default=0.15, source="chosen"),
+    Param("margin", 1, "m", "how far inside the workspace the vehicle brings the target",
+          default=0.05, source="chosen"),
+    *param_ports(),
+)
+
+UNIT = UnitSpec(name="reach", description="hierarchical end-effector command (paper Fig. 6): "
+                "arm IK first, vehicle fallback", ports=PORTS, core=ReachCore, default_step=0.05)

@@ -1,0 +1,55 @@
+"""Core of the reach unit: the hierarchical command (models.hierarchy) on a world-frame target."""
+from __future__ import annotations
+
+import numpy as np
+
+from .. import arm5e
+from ..gnc import Rzyx
+from ..hierarchy import ARM, hierarchical_command
+
+MODE_VELOCITY, MODE_POSITION = 1, 2  # the autopilot's modes
+
+
+class ReachCore:
+    """Brings the grasp point to ``ee_target`` (world frame): the arm alone where it can; the
+    vehicle under velocity control toward the target where it cannot, then holding station
+    (the pose where the arm took over) while the arm finishes."""
+
+    def __init__(self, params):
+        self.p = arm5e.ARM5E.from_params(params)
+        self.gain = float(params["gain"])
+        self.v_max = float(params["v_max"])
+        self.margin = float(params["margin"])
+        if self.gain <= 0 or self.v_max <= 0 or self.margin < 0:
+            raise ValueError("gain and v_max must be > 0, margin >= 0")
+        self.feasibility = arm5e.Feasibility(self.p)
+
+    def reset(self, start, inputs):
+        self.branch = None
+        self.eta_d = np.zeros(4)
+        return self._command(inputs)
+
+    def step(self, t, dt, inputs):
+        return self._command(inputs)
+
+    def _command(self, inputs):
+        eta = np.asarray(inputs["eta"], dtype=float)
+        q = np.asarray(inputs["q"], dtype=float)
+        target = np.asarray(inputs["ee_target"], dtype=float)
+        R = Rzyx(eta[3], eta[4], eta[5])
+        pos_b = R.T @ (target[:3] - eta[:3])
+        R_db = R.T @ Rzyx(target[3], target[4], target[5])
+        cmd = hierarchical_command(self.p, self.feasibility, pos_b, R_db, q,
+                                   gain=self.gain, v_max=self.v_max, margin=self.margin)
+        if cmd.branch == ARM:
+            if self.branch != ARM:  # the arm takes over: hold the vehicle where it is
+                self.eta_d = np.array([eta[0], eta[1], eta[2], eta[5]])
+            mode = MODE_POSITION
+        else:
+            mode = MODE_VELOCITY
+        self.branch = cmd.branch
+        ee_world = eta[:3] + R @ arm5e.fk(self.p, q)[:3, 3]
+        return {"q_cmd": cmd.q_cmd, "nu_d": cmd.nu_request, "eta_d": self.eta_d.copy(),
+                "mode": mode, "branch": cmd.branch,
+                "ee_error": float(np.linalg.norm(ee_world - target[:3])),
+                "residual": cmd.residual}

@@ -1,0 +1,126 @@
+"""The arm unit: servo rate limits and first-order response, limits, gripper stroke, X_BE; and
+the reach system (vehicle + autopilot + arm + reach) through its FMUs."""
+import json
+import math
+
+import numpy as np
+import pytest
+
+from analysis.traces import load_trace
+from models import arm5e
+from models.arm import UNIT
+from orchestrator.api import run
+
+P = arm5e.ARM5E()
+
+
+def core(q0=(0.0, 0.5, 1.0, 0.0), jaw0=0.0):
+    c, _ = UNIT.make_core()
+    start = UNIT.defaults("output", "local")
+    start["q"], start["gripper"] = np.array(q0), jaw0
+    return c, c.reset(start, UNIT.defaults("input"))
+
+
+def test_a_large_step_moves_each_joint_at_its_rate_limit():
+    c, _ = core()
+    cmd = {"q_cmd": np.array([-1.0, 1.5, 2.0, 2.0]), "gripper_cmd": 0.0}
+    q = [c.step(k * 0.01, 0.01, cmd)["q"] for k in range(100)]
+    np.testing.assert_allclose(q[-1] - [0.0, 0.5, 1.0, 0.0], -np.array([1, -1, -1, -1]) *
+                               np.array(P.rate_max) * 1.0, atol=1e-12)
+
+
+def test_a_small_step_follows_the_first_order_response_exactly():
+    c, _ = core()
+    dq0 = 0.01  # (q_c - q) / tau = 0.1 rad/s < 0.3 rad/s: never rate limited
+    cmd = {"q_cmd": np.array([0.0, 0.5 + dq0, 1.0, 0.0]), "gripper_cmd": 0.0}
+    out = [c.step(k * 0.01, 0.01, cmd) for k in range(50)]
+    t = np.arange(1, 51) * 0.01
+    q2 = np.array([o["q"][1] for o in out])
+    np.testing.assert_allclose(q2, 0.5 + dq0 * (1 - np.exp(-t / P.servo_time_constant)),
+                               atol=1e-15)
+    np.testing.assert_allclose(out[0]["q_dot"][1], (q2[0] - 0.5) / 0.01, rtol=1e-12)
+
+
+def test_commands_beyond_the_limits_are_clamped_and_the_gripper_strokes_in_2_s():
+    c, _ = core(jaw0=P.jaw_min)
+    cmd = {"q_cmd": np.array([5.0, -5.0, 9.0, -9.0]), "gripper_cmd": 10.0}
+    for k in range(2000):
+        out = c.step(k * 0.01, 0.01, cmd)
+        if k == 99:
+            assert out["gripper"] == pytest.approx(P.jaw_min + (P.jaw_max - P.jaw_min) / 2)
+        if k == 199:
+            assert out["gripper"] == pytest.approx(P.jaw_max)
+    np.testing.assert_allclose(out["q"], [P.q_max[0], P.q_min[1], P.q_max[2], P.q_min[3]],
+                               atol=1e-15)
+    assert P.within_limits(out["q"], tol=0.0)
+    np.testing.assert_allclose(out["x_be"], arm5e.pose_vector(arm5e.fk(P, out["q"])))
+
+
+def test_x_be_is_the_forward_kinematics_of_the_joints():
+    c, out = core(q0=(-0.4, 1.1, 1.7, 0.6))
+    T = arm5e.pose_matrix(out["x_be"])
+    np.testing.assert_allclose(T, arm5e.fk(P, [-0.4, 1.1, 1.7, 0.6]), atol=1e-12)
+
+
+def test_arm_fmu_matches_its_core_bit_for_bit(write, tmp_path):
+    write("system.toml", """
+        [master]
+        base_step = 0.01
+        [units.arm]
+        fmu = "arm"
+        start = { "q[2]" = 0.5, "q[3]" = 1.0 }
+    """)
+    sc = write("scenario.toml", """
+        system = "system.toml"
+        duration = 3.0
+        [set]
+        "arm.q_cmd" = [-0.6, 1.2, 1.05, 1.0]
+        "arm.gripper_cmd" = 0.7
+        [record]
+        signals = ["arm.q", "arm.x_be", "arm.gripper"]
+    """)
+    run(sc, out=tmp_path / "out")
+    tr = load_trace(tmp_path / "out")
+    c, out = core(q0=(0.0, 0.5, 1.0, 0.0))
+    rows = [np.concatenate([out["q"], out["x_be"], [out["gripper"]]])]
+    cmd = {"q_cmd": np.array([-0.6, 1.2, 1.05, 1.0]), "gripper_cmd": 0.7}
+    for k in range(300):
+        o = c.step(k * 0.01, 0.01, cmd)
+        rows.append(np.concatenate([o["q"], o["x_be"], [o["gripper"]]]))
+    rows = np.array(rows)
+    names = [f"arm.q[{i}]" for i in range(1, 5)] + [f"arm.x_be[{i}]" for i in range(1, 7)] \
+        + ["arm.gripper"]
+    for j, n in enumerate(names):
+        np.testing.assert_array_equal(tr[n], rows[:, j], err_msg=n)
+
+
+# ----------------------------------------------------------------------------- system test
+def test_a_target_20_cm_beyond_reach_is_reached_through_the_vehicle_fallback(tmp_path):
+    res = run("reach_beyond", out=tmp_path / "rb")
+    assert res.status == "completed"
+    tr = load_trace(tmp_path / "rb")
+    m = json.loads((tmp_path / "rb" / "metrics.json").read_text())
+    t, branch = tr["time"], tr["reach.branch"]
+    # 20 cm beyond reach: the arm's IK has no solution at the start
+    target = np.array([1.218, 0.0, 0.8])
+    assert not arm5e.ik_position(P, target)
+    assert max(x for x in np.arange(0.6, 1.2, 1e-3) if arm5e.ik_position(P, (x, 0, 0.8))) \
+        == pytest.approx(1.018, abs=1.5e-3)
+    assert branch[0] == 1 and branch[-1] == 0
+    first_arm = t[np.argmax(branch == 0)]
+    assert 0.5 < first_arm < 10.0
+    # the grasp point in the world, from the vehicle's pose and the arm's X_BE (not from reach)
+    ee = []
+    for k in range(len(t)):
+        eta = [tr[f"vehicle.eta[{i}]"][k] for i in range(1, 7)]
+        x_be = [tr[f"arm.x_be[{i}]"][k] for i in range(1, 7)]
+        ee.append((arm5e.pose_matrix(eta) @ arm5e.pose_matrix(x_be))[:3, 3])
+    err = np.linalg.norm(np.array(ee) - target, axis=1)
+    # reach reports what it saw when it last stepped (20 Hz); at rest the two agree
+    assert abs(err[-1] - tr["reach.ee_error"][-1]) < 1e-6
+    within = np.flatnonzero(err > 0.01)
+    t_in = t[within[-1] + 1]
+    assert t_in < 15.0, t_in
+    assert err[-1] < 0.01 and m["final_ee_error_m"] < 0.01
+    assert tr["vehicle.eta[1]"][-1] > 0.15  # the vehicle did move toward the target
+    assert m["time_to_1cm_s"] == pytest.approx(t_in, abs=0.051)

@@ -1,0 +1,196 @@
+"""ARM5E kinematics: FK against an independent product of transforms, the Jacobian, the
+analytic IK's round trip and limits, the CasADi feasibility NLP, and the hierarchical command."""
+import math
+
+import numpy as np
+import pytest
+
+from models import arm5e
+from models.hierarchy import ARM, VEHICLE, hierarchical_command
+
+P = arm5e.ARM5E()
+LO, HI = np.array(P.q_min), np.array(P.q_max)
+
+
+@pytest.fixture(scope="module")
+def feas():
+    return arm5e.Feasibility(P)
+
+
+def Rz(t):
+    c, s = math.cos(t), math.sin(t)
+    return np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])
+
+
+def Rx(t):
+    c, s = math.cos(t), math.sin(t)
+    return np.array([[1.0, 0, 0, 0], [0, c, -s, 0], [0, s, c, 0], [0, 0, 0, 1]])
+
+
+def Tr(x, y, z):
+    T = np.eye(4)
+    T[:3, 3] = (x, y, z)
+    return T
+
+
+def fk_independent(q):
+    """Mount Tr(0.55, 0, 0.5) Rz(pi), then Rz(q + theta) Tz(d) Tx(a) Rx(alpha) per joint."""
+    T = Tr(*P.mount_position) @ Rz(P.mount_yaw)
+    for i in range(4):
+        T = T @ Rz(q[i] + P.dh_theta[i]) @ Tr(0, 0, P.dh_d[i]) @ Tr(P.dh_a[i], 0, 0) \
+            @ Rx(P.dh_alpha[i])
+    return T
+
+
+def random_q(rng, n):
+    return rng.uniform(LO, HI, size=(n, 4))
+
+
+def test_forward_kinematics_matches_an_independent_product_of_transforms():
+    rng = np.random.default_rng(0)
+    for q in random_q(rng, 300):
+        np.testing.assert_allclose(arm5e.fk(P, q), fk_independent(q), atol=1e-12)
+    # a configuration by hand: q = 0 folds the arm back (x < mount) and below the hull
+    T0 = arm5e.fk(P, np.zeros(4))
+    assert T0[0, 3] < P.mount_position[0] and T0[2, 3] > P.mount_position[2]
+    # the roll does not move the grasp point, and turns the jaws about the roll axis
+    a, b = arm5e.fk(P, [0.1, 0.5, 1.0, 0.0]), arm5e.fk(P, [0.1, 0.5, 1.0, 1.0])
+    np.testing.assert_allclose(a[:3, 3], b[:3, 3], atol=1e-15)
+    np.testing.assert_allclose(a[:3, 2], b[:3, 2], atol=1e-15)
+    assert a[:3, 0] @ b[:3, 0] == pytest.approx(math.cos(1.0), abs=1e-12)
+
+
+def test_jacobian_matches_finite_differences_of_the_forward_kinematics():
+    rng = np.random.default_rng(1)
+    h = 1e-6
+    for q in random_q(rng, 50):
+        J = arm5e.jacobian(P, q)
+        T = arm5e.fk(P, q)
+        for i in range(4):
+            dq = np.zeros(4)
+            dq[i] = h
+            Tp, Tm = arm5e.fk(P, q + dq), arm5e.fk(P, q - dq)
+            v = (Tp[:3, 3] - Tm[:3, 3]) / (2 * h)
+            dR = (Tp[:3, :3] - Tm[:3, :3]) / (2 * h) @ T[:3, :3].T  # S(omega)
+            w = np.array([dR[2, 1], dR[0, 2], dR[1, 0]])
+            np.testing.assert_allclose(J[:3, i], v, atol=1e-8)
+            np.testing.assert_allclose(J[3:, i], w, atol=1e-8)
+
+
+def test_ik_round_trip_on_1000_reachable_targets_within_limits():
+    rng = np.random.default_rng(2)
+    worst, counts = 0.0, []
+    for q in random_q(rng, 1000):
+        target = arm5e.fk(P, q)[:3, 3]
+        sols = arm5e.ik_position(P, target)
+        counts.append(len(sols))
+        assert sols, q
+        assert any(np.allclose(s, q[:3], atol=1e-7) for s in sols)
+        for s in sols:
+            assert P.within_limits((*s, 0.0), tol=0.0)
+            worst = max(worst, np.linalg.norm(arm5e.fk(P, (*s, 0.0))[:3, 3] - target))
+    assert worst < 1e-9, worst
+
+
+def test_ik_never_returns_a_solution_outside_the_limits_or_off_target():
+    rng = np.random.default_rng(3)
+    found = 0
+    for target in rng.uniform([-0.5, -1.2, -0.2], [1.6, 1.2, 1.6], size=(3000, 3)):
+        for s in arm5e.ik_position(P, target):
+            found += 1
+            assert P.within_limits((*s, 0.0), tol=0.0)
+            assert np.linalg.norm(arm5e.fk(P, (*s, 0.0))[:3, 3] - target) < 1e-9
+    assert found > 100  # the box does hold part of the workspace
+
+
+def test_wrist_roll_turns_the_jaws_to_the_projection_of_the_desired_axis():
+    rng = np.random.default_rng(4)
+    for q in random_q(rng, 50):
+        x_d = rng.normal(size=3)
+        q4 = arm5e.wrist_roll(P, q[:3], x_d)
+        T = arm5e.fk(P, (*q[:3], q4))
+        z = T[:3, 2]
+        proj = x_d - (x_d @ z) * z
+        np.testing.assert_allclose(T[:3, 0], proj / np.linalg.norm(proj), atol=1e-12)
+
+
+def brute_nearest(target, n=41):
+    """The nearest reachable point by a dense joint grid, refined around the best cell."""
+    best, bq = np.inf, None
+    lo, hi = LO[:3], HI[:3]
+    for _ in range(3):
+        grids = np.meshgrid(*[np.linspace(a, b, n) for a, b in zip(lo, hi)], indexing="ij")
+        qs = np.stack([g.ravel() for g in grids], axis=1)
+        for q in qs:
+            d = np.linalg.norm(arm5e.fk(P, (*q, 0.0))[:3, 3] - target)
+            if d < best:
+                best, bq = d, q
+        span = (hi - lo) / (n - 1)
+        lo, hi = np.maximum(LO[:3], bq - 2 * span), np.minimum(HI[:3], bq + 2 * span)
+    return best, arm5e.fk(P, (*bq, 0.0))[:3, 3]
+
+
+@pytest.mark.parametrize("target", [(1.25, 0.0, 0.8), (0.9, -0.9, 0.9), (1.0, 0.3, 1.6),
+                                    (0.3, 0.0, 0.3)])
+def test_casadi_reports_targets_beyond_reach_with_the_residual_toward_them(feas, target):
+    target = np.array(target)
+    assert not arm5e.ik_position(P, target)
+    r = feas(target, np.array([0.0, 0.8, 1.2, 0.0]))
+    assert not r.reachable and P.within_limits(r.q)
+    d_brute, nearest = brute_nearest(target, n=13)
+    assert r.distance <= d_brute + 1e-6
+    v = target - nearest
+    cos = r.residual @ v / np.linalg.norm(r.residual) / np.linalg.norm(v)
+    assert cos > 0.99, cos
+    np.testing.assert_allclose(r.residual, target - arm5e.fk(P, r.q)[:3, 3], atol=1e-12)
+
+
+def test_analytic_and_casadi_ik_agree_on_reachable_targets(feas):
+    rng = np.random.default_rng(5)
+    for q in random_q(rng, 200):
+        target = arm5e.fk(P, q)[:3, 3]
+        q0 = np.clip(q + rng.normal(size=4) * 0.3, LO, HI)
+        r = feas(target, q0)
+        assert r.reachable
+        sol = arm5e.nearest(arm5e.ik_position(P, target), r.q)
+        p_analytic = arm5e.fk(P, (*sol, 0.0))[:3, 3]
+        p_casadi = arm5e.fk(P, r.q)[:3, 3]
+        assert np.linalg.norm(p_analytic - p_casadi) < 1e-6
+
+
+def test_casadi_with_orientation_weight_recovers_the_roll(feas):
+    rng = np.random.default_rng(6)
+    for q in random_q(rng, 20):
+        T = arm5e.fk(P, q)
+        r = feas(T[:3, 3], np.clip(q + 0.2, LO, HI), R_d=T[:3, :3], w_orientation=0.1)
+        assert r.reachable
+        assert r.q[3] == pytest.approx(q[3], abs=1e-5)
+
+
+# ----------------------------------------------------------------------- hierarchical command
+def test_reachable_targets_take_the_arm_branch_with_the_nearest_solution(feas):
+    q = np.array([-0.2, 0.9, 1.4, 0.3])
+    T = arm5e.fk(P, q)
+    cmd = hierarchical_command(P, feas, T[:3, 3], T[:3, :3], q)
+    assert cmd.branch == ARM
+    np.testing.assert_allclose(cmd.q_cmd, q, atol=1e-9)
+    np.testing.assert_array_equal(cmd.nu_request, np.zeros(4))
+
+
+def test_unreachable_targets_take_the_vehicle_branch_toward_the_target(feas):
+    q = np.array([0.0, 1.0, 1.9, 0.0])
+    R_d = arm5e.pose_matrix([0, 0, 0, 0.0, 0.0, 0.7])[:3, :3]
+    for target, v_max in (((1.25, 0.0, 0.8), 0.15), ((3.0, 1.0, 0.8), 0.15), ((1.1, 0.1, 0.8), 1.0)):
+        target = np.array(target)
+        cmd = hierarchical_command(P, feas, target, R_d, q, gain=0.5, v_max=v_max, margin=0.05)
+        assert cmd.branch == VEHICLE
+        v = cmd.nu_request[:3]
+        assert np.linalg.norm(v) <= v_max + 1e-12 and cmd.nu_request[3] == 0.0
+        d = np.linalg.norm(cmd.residual)
+        expected = min(0.5 * (d + 0.05), v_max)
+        assert np.linalg.norm(v) == pytest.approx(expected, rel=1e-9)
+        assert v @ cmd.residual / np.linalg.norm(v) / d == pytest.approx(1.0, abs=1e-12)
+        # the arm is held at the nearest reachable configuration, the wrist turned toward R_d
+        np.testing.assert_allclose(target - arm5e.fk(P, cmd.q_cmd)[:3, 3], cmd.residual,
+                                   atol=1e-9)
+        assert cmd.q_cmd[3] == pytest.approx(arm5e.wrist_roll(P, cmd.q_cmd[:3], R_d[:, 0]))
