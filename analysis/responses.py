@@ -1,8 +1,9 @@
 """Step and perturbation responses: their figures of merit and plots.
 
-``python -m analysis.responses OUT`` runs the built-in ``surge_step`` and ``station_keeping``
-scenarios (the latter also in still water) into ``OUT/runs`` and draws ``OUT/surge_step.png``
-and ``OUT/station_keeping.png`` with the figures of issue 3 marked.
+``python -m analysis.responses OUT`` runs the built-in ``surge_step``, ``station_keeping`` (also
+in still water) and ``reach_beyond`` scenarios into ``OUT/runs`` and draws
+``OUT/surge_step.png``, ``OUT/station_keeping.png`` and ``OUT/reach_beyond.png`` with their
+figures of merit marked.
 """
 from __future__ import annotations
 
@@ -106,6 +107,37 @@ def plot_station_keeping(runs: dict, t_push: float = 10.0):
     return fig
 
 
+def plot_reach(tr: dict):
+    """The end-effector's distance to its target, the branch of the hierarchical command, the
+    vehicle's advance and the arm's joints, from a run of the ``g500_arm`` system."""
+    plt = _plt()
+    t = tr["time"]
+    fig, (a1, a2, a3) = plt.subplots(3, 1, sharex=True, figsize=(8, 7))
+    e = tr["reach.ee_error"]
+    back = recovery_time(t, e, 0.01)
+    a1.semilogy(t, np.maximum(e, 1e-6), label="grasp point to target")
+    a1.axhline(0.01, color="g", ls=":", lw=0.8, label="1 cm")
+    a1.set_ylabel("distance [m]")
+    a1.set_title("reach a target 20 cm beyond the arm: within 1 cm after "
+                 + ("never" if back is None else f"{back:.2f} s"))
+    b = tr["reach.branch"]
+    a1.fill_between(t, 1e-6, 1, where=b > 0.5, color="orange", alpha=0.2, step="post",
+                    label="branch 1: vehicle fallback")
+    a1.legend(fontsize=8)
+    a2.plot(t, tr["vehicle.eta[1]"], label="vehicle x [m]")
+    a2.plot(t, tr["vehicle.nu[1]"], label="vehicle u [m/s]")
+    a2.legend(fontsize=8)
+    for i, name in enumerate(("slew", "shoulder", "elbow", "roll")):
+        a3.plot(t, tr[f"arm.q[{i + 1}]"], label=name)
+    a3.set_ylabel("joints [rad]")
+    a3.set_xlabel("time [s]")
+    a3.legend(fontsize=8, ncol=4)
+    for a in (a1, a2, a3):
+        a.grid(True, alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
 def main(argv=None) -> int:
     from orchestrator.api import run
     from .traces import load_trace
@@ -127,6 +159,9 @@ def main(argv=None) -> int:
         sk[label] = load_trace(folder)
     plot_station_keeping(sk).savefig(out / "station_keeping.png", dpi=90)
     print(out / "station_keeping.png")
+    run("reach_beyond", out=runs / "reach_beyond")
+    plot_reach(load_trace(runs / "reach_beyond")).savefig(out / "reach_beyond.png", dpi=90)
+    print(out / "reach_beyond.png")
     return 0
 
 

@@ -198,15 +198,25 @@ def ik_position(p: ARM5E, target, tol: float = 1e-12) -> list:
     return out
 
 
-def wrist_roll(p: ARM5E, q123, x_axis_d) -> float:
+def wrist_roll(p: ARM5E, q123, x_axis_d, q4_now: float = 0.0,
+               period: float = math.pi) -> float:
     """The roll that turns the gripper's x axis nearest to ``x_axis_d`` (vehicle frame) about
-    the roll axis, clamped to the roll limits."""
+    the roll axis: of its equivalents modulo ``period`` within the limits, the one nearest to
+    the present roll ``q4_now``. The default period, pi, is the two-jaw gripper's symmetry (a
+    half turn gives the same grasp): from the middle of its range the wrist turns a quarter turn
+    at most to match an orientation; 2 pi tells the jaws apart."""
     T3 = chain(p, [q123[0], q123[1], q123[2], 0.0])[2]
     x3 = np.array([T3[r][0] for r in range(3)])
     y3 = np.array([T3[r][1] for r in range(3)])
     xd = np.asarray(x_axis_d, dtype=float)
     q4 = math.atan2(float(xd @ y3), float(xd @ x3))
-    return min(max(q4, p.q_min[3]), p.q_max[3])
+    lo, hi = p.q_min[3], p.q_max[3]
+    k0 = math.floor((lo - q4) / period)
+    options = [q4 + k * period for k in range(k0, k0 + int(math.ceil((hi - lo) / period)) + 2)]
+    options = [a for a in options if lo <= a <= hi]
+    if not options:
+        return min(max(q4, lo), hi)
+    return min(options, key=lambda a: abs(a - q4_now))
 
 
 def nearest(solutions, q) -> tuple | None:

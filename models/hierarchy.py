@@ -8,9 +8,14 @@ Given a desired end-effector pose in the vehicle frame and the arm's joints:
 2. otherwise turn the wrist roll straight to the desired orientation, hold the arm at the
    nearest reachable configuration (the CasADi feasibility NLP, warm-started at the present
    joints), and request a body velocity toward the target from the residual (branch
-   ``VEHICLE``): the vehicle covers what the arm cannot. The request aims ``margin`` beyond the
-   boundary of the workspace, so that the target ends inside the arm's reach rather than on its
-   edge, and is saturated at ``v_max``.
+   ``VEHICLE``): the vehicle covers what the arm cannot. The request, ``gain`` (d + margin)
+   along the residual, saturated at ``v_max``, does not vanish at the workspace's edge.
+
+Hysteresis: once on the vehicle branch, the command hands back to the arm only when the target
+lies ``margin`` inside the workspace along the way the vehicle was moving (the IK also solves
+the point ``margin`` beyond the target); until then the arm already tracks the target and the
+vehicle creeps on at ``gain * margin``. Without it the target would end on the edge of the
+workspace, where the smallest drift of the vehicle throws the command back and forth.
 """
 from __future__ import annotations
 
@@ -25,40 +30,52 @@ ARM, VEHICLE = 0, 1
 
 @dataclass
 class Command:
-    """Joint commands (4,), body velocity request [u, v, w, r] (4,), the branch taken, and the
-    residual target - FK(q_cmd) (3,, vehicle frame) of the position."""
+    """Joint commands (4,), body velocity request [u, v, w, r] (4,), the branch taken, the
+    residual target - FK(q_cmd) of the position (3,, vehicle frame) and, on the vehicle
+    branch, the unit direction of the vehicle's motion (3,; zero on the arm branch)."""
 
     q_cmd: np.ndarray
     nu_request: np.ndarray
     branch: int
     residual: np.ndarray
+    direction: np.ndarray
+
+
+def _velocity(distance: float, direction, gain: float, v_max: float, margin: float):
+    v = gain * (distance + margin) * np.asarray(direction)
+    speed = float(np.linalg.norm(v))
+    if speed > v_max:
+        v = v * (v_max / speed)
+    return np.array([v[0], v[1], v[2], 0.0])
 
 
 def hierarchical_command(p: ARM5E, feasibility: Feasibility, position_d, R_d, q,
-                         gain: float = 0.5, v_max: float = 0.15,
-                         margin: float = 0.05) -> Command:
+                         gain: float = 0.5, v_max: float = 0.15, margin: float = 0.05,
+                         previous: Command | None = None) -> Command:
     """The command for the desired grasp-point position ``position_d`` (3,) and orientation
-    ``R_d`` (3, 3), both in the vehicle frame, from the joints ``q`` (4,).
+    ``R_d`` (3, 3), both in the vehicle frame, from the joints ``q`` (4,); ``previous`` is the
+    last command (for the hysteresis), or None.
 
     gain (1/s), v_max (m/s) and margin (m) shape the vehicle's velocity request.
     """
     q = np.asarray(q, dtype=float)
+    position_d = np.asarray(position_d, dtype=float)
     x_d = np.asarray(R_d, dtype=float)[:, 0]
+    zero3 = np.zeros(3)
     sol = nearest(ik_position(p, position_d), q)
     if sol is not None:
-        q_cmd = np.array([*sol, wrist_roll(p, sol, x_d)])
-        return Command(q_cmd, np.zeros(4), ARM, np.zeros(3))
+        q_cmd = np.array([*sol, wrist_roll(p, sol, x_d, q[3])])
+        if previous is not None and previous.branch == VEHICLE and margin > 0:
+            u = previous.direction
+            if not ik_position(p, position_d + margin * u):  # on the edge: creep on
+                return Command(q_cmd, _velocity(0.0, u, gain, v_max, margin), VEHICLE,
+                               zero3, u.copy())
+        return Command(q_cmd, np.zeros(4), ARM, zero3, zero3)
     f = feasibility(position_d, q)
     q_cmd = f.q.copy()
-    q_cmd[3] = wrist_roll(p, q_cmd[:3], x_d)
+    q_cmd[3] = wrist_roll(p, q_cmd[:3], x_d, q[3])
     if f.reachable:  # on the workspace's edge, within the NLP's tolerance: the arm does it
-        return Command(q_cmd, np.zeros(4), ARM, f.residual)
-    d = f.distance
-    v = gain * (d + margin) * f.residual / d
-    speed = float(np.linalg.norm(v))
-    if speed > v_max:
-        v *= v_max / speed
-    return Command(q_cmd, np.array([v[0], v[1], v[2], 0.0]), VEHICLE, f.residual)
-
-
-__all__ = ["ARM", "VEHICLE", "Command", "hierarchical_command"]
+        return Command(q_cmd, np.zeros(4), ARM, f.residual, zero3)
+    u = f.residual / f.distance
+    return Command(q_cmd, _velocity(f.distance, u, gain, v_max, margin), VEHICLE, f.residual,
+                   u)

@@ -107,8 +107,9 @@ def test_a_target_20_cm_beyond_reach_is_reached_through_the_vehicle_fallback(tmp
     assert max(x for x in np.arange(0.6, 1.2, 1e-3) if arm5e.ik_position(P, (x, 0, 0.8))) \
         == pytest.approx(1.018, abs=1.5e-3)
     assert branch[0] == 1 and branch[-1] == 0
-    first_arm = t[np.argmax(branch == 0)]
-    assert 0.5 < first_arm < 10.0
+    switches = np.flatnonzero(np.diff(branch) != 0)
+    assert len(switches) == 1  # vehicle fallback, then the arm alone: no chattering
+    assert 0.5 < t[switches[0] + 1] < 10.0
     # the grasp point in the world, from the vehicle's pose and the arm's X_BE (not from reach)
     ee = []
     for k in range(len(t)):

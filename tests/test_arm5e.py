@@ -107,11 +107,21 @@ def test_wrist_roll_turns_the_jaws_to_the_projection_of_the_desired_axis():
     rng = np.random.default_rng(4)
     for q in random_q(rng, 50):
         x_d = rng.normal(size=3)
-        q4 = arm5e.wrist_roll(P, q[:3], x_d)
+        q4 = arm5e.wrist_roll(P, q[:3], x_d, period=2 * math.pi)
         T = arm5e.fk(P, (*q[:3], q4))
         z = T[:3, 2]
         proj = x_d - (x_d @ z) * z
         np.testing.assert_allclose(T[:3, 0], proj / np.linalg.norm(proj), atol=1e-12)
+        # of the equivalent rolls within the limits, the one nearest to where the wrist is;
+        # with the jaws' half-turn symmetry (the default), a quarter turn at most from 0
+        for now in (-3.0, 0.0, 3.0):
+            for period in (2 * math.pi, math.pi):
+                a = arm5e.wrist_roll(P, q[:3], x_d, now, period=period)
+                assert math.cos((a - q4) * 2 * math.pi / period) == pytest.approx(1.0, abs=1e-12)
+                same = [q4 + k * period for k in range(-3, 4)]
+                inside = [b for b in same if P.q_min[3] <= b <= P.q_max[3]]
+                assert abs(a - now) == pytest.approx(min(abs(b - now) for b in inside))
+        assert abs(arm5e.wrist_roll(P, q[:3], x_d, 0.0)) <= math.pi / 2 + 1e-12
 
 
 def brute_nearest(target, n=41):
@@ -193,4 +203,22 @@ def test_unreachable_targets_take_the_vehicle_branch_toward_the_target(feas):
         # the arm is held at the nearest reachable configuration, the wrist turned toward R_d
         np.testing.assert_allclose(target - arm5e.fk(P, cmd.q_cmd)[:3, 3], cmd.residual,
                                    atol=1e-9)
-        assert cmd.q_cmd[3] == pytest.approx(arm5e.wrist_roll(P, cmd.q_cmd[:3], R_d[:, 0]))
+        assert cmd.q_cmd[3] == pytest.approx(arm5e.wrist_roll(P, cmd.q_cmd[:3], R_d[:, 0],
+                                                              q[3]))
+
+
+def test_from_the_vehicle_branch_the_arm_takes_over_only_margin_inside_the_workspace(feas):
+    q = np.array([0.0, 1.0, 1.9, 0.0])
+    R = np.eye(3)
+    x_edge = max(x for x in np.arange(0.9, 1.1, 1e-4) if arm5e.ik_position(P, (x, 0, 0.8)))
+    moving = hierarchical_command(P, feas, (x_edge + 0.2, 0.0, 0.8), R, q)
+    assert moving.branch == VEHICLE and moving.direction[0] > 0.9
+    # just inside the edge: reachable, but not 5 cm inside along the way: creep on
+    edge = hierarchical_command(P, feas, (x_edge - 0.01, 0.0, 0.8), R, q, previous=moving)
+    assert edge.branch == VEHICLE
+    assert np.linalg.norm(edge.nu_request[:3]) == pytest.approx(0.5 * 0.05)
+    assert np.linalg.norm(arm5e.fk(P, edge.q_cmd)[:3, 3] - (x_edge - 0.01, 0, 0.8)) < 1e-9
+    # 10 cm inside: the arm alone; and without a vehicle branch before, the edge is the arm's
+    inside = hierarchical_command(P, feas, (x_edge - 0.1, 0.0, 0.8), R, q, previous=edge)
+    assert inside.branch == ARM and not inside.nu_request.any()
+    assert hierarchical_command(P, feas, (x_edge - 0.01, 0.0, 0.8), R, q).branch == ARM

@@ -26,6 +26,7 @@ class ReachCore:
 
     def reset(self, start, inputs):
         self.branch = None
+        self.last = None
         self.eta_d = np.zeros(4)
         return self._command(inputs)
 
@@ -40,7 +41,9 @@ class ReachCore:
         pos_b = R.T @ (target[:3] - eta[:3])
         R_db = R.T @ Rzyx(target[3], target[4], target[5])
         cmd = hierarchical_command(self.p, self.feasibility, pos_b, R_db, q,
-                                   gain=self.gain, v_max=self.v_max, margin=self.margin)
+                                   gain=self.gain, v_max=self.v_max, margin=self.margin,
+                                   previous=self.last)
+        self.last = cmd
         if cmd.branch == ARM:
             if self.branch != ARM:  # the arm takes over: hold the vehicle where it is
                 self.eta_d = np.array([eta[0], eta[1], eta[2], eta[5]])
