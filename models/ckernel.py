@@ -29,6 +29,7 @@ import numpy as np
 
 CFLAGS = ("-O2", "-shared", "-fPIC", "-fno-fast-math")
 _MEMO: dict = {}  # name -> library path, per process
+LAST_ERROR: dict = {}  # name -> why the last load() returned None
 
 
 class KernelError(Exception):
@@ -145,8 +146,8 @@ def build(name: str, make: Callable, dest: Path | None = None) -> tuple[Path, st
 
 def load(name: str, make: Callable, shipped_dir: Path | None = None) -> Kernel | None:
     """The kernel ``name``: shipped (``shipped_dir/<name>.so``), else built now (memoised per
-    process, cached on disk), else None when CasADi or a compiler is missing. ``name`` must
-    tell variants apart (one name, one function)."""
+    process, cached on disk), else None when CasADi or a compiler is missing (the reason is in
+    ``LAST_ERROR[name]``). ``name`` must tell variants apart (one name, one function)."""
     if shipped_dir is not None:
         lib = Path(shipped_dir) / f"{name}.so"
         if lib.is_file():
@@ -158,7 +159,8 @@ def load(name: str, make: Callable, shipped_dir: Path | None = None) -> Kernel |
     if path is None:
         try:
             path, _ = build(name, make)
-        except (ImportError, KernelError):
+        except (ImportError, KernelError) as e:
+            LAST_ERROR[name] = f"{type(e).__name__}: {e}"
             return None
         _MEMO[name] = path
     return Kernel(path, _function_name(name))

@@ -253,3 +253,16 @@ def test_every_parameter_of_design_4_1_is_a_port_with_unit_and_source():
 def test_unphysical_parameters_are_refused_with_the_reason(bad, what):
     with pytest.raises(ValueError, match=what):
         core(bad)
+
+
+def test_without_casadi_or_compiler_the_core_warns_and_runs_the_reference(monkeypatch):
+    from models import ckernel
+    monkeypatch.setattr(ckernel, "_MEMO", {})
+    monkeypatch.setenv("CC", "no-such-compiler-here")
+    monkeypatch.setenv("VALVESIM_KERNEL_DIR", "/nonexistent/valvesim-kernels")
+    with pytest.warns(RuntimeWarning, match="no C compiler found"):
+        c = core({"substeps": 3})
+    assert c.kernel is None
+    ref = core({"substeps": 3}, use_kernel=False)
+    inp = inputs(u=(0.5, 0.5, 0, 0, 0))
+    np.testing.assert_array_equal(run(c, 0.5, inp)["eta"], run(ref, 0.5, inp)["eta"])

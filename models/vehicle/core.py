@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 from functools import partial
 from pathlib import Path
 
@@ -48,6 +49,11 @@ class VehicleCore:
             n = self.substeps
             self.kernel = ckernel.load(kernel_name(n), partial(step_function, substeps=n),
                                        shipped_dir=_SHIPPED)
+            if self.kernel is None:
+                warnings.warn("vehicle: no compiled step kernel ("
+                              + ckernel.LAST_ERROR.get(kernel_name(n), "unknown reason")
+                              + "); the numpy reference runs instead, about 80 times slower",
+                              RuntimeWarning, stacklevel=2)
         if self.kernel is not None:
             k = self.kernel
             self._x0, self._T0, self._u, self._vc, self._w, prm, self._dt = k.inputs
