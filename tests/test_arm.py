@@ -125,3 +125,41 @@ def test_a_target_20_cm_beyond_reach_is_reached_through_the_vehicle_fallback(tmp
     assert err[-1] < 0.01 and m["final_ee_error_m"] < 0.01
     assert tr["vehicle.eta[1]"][-1] > 0.15  # the vehicle did move toward the target
     assert m["time_to_1cm_s"] == pytest.approx(t_in, abs=0.051)
+
+
+def test_reach_fmu_matches_its_core_bit_for_bit(write, tmp_path):
+    """The reach unit alone, its inputs held: the FMU's outputs equal the core's."""
+    from models.reach import UNIT as REACH
+    eta = [0.3, -0.2, 1.0, 0.02, -0.03, 0.4]
+    q = [-0.1, 1.1, 1.8, 0.2]
+    write("system.toml", """
+        [master]
+        base_step = 0.05
+        [units.reach]
+        fmu = "reach"
+    """)
+    for name, target in (("arm", None), ("vehicle", [2.5, 0.5, 1.6, 0.0, 0.0, 0.3])):
+        if target is None:  # a target the arm reaches from where it is
+            T = arm5e.pose_matrix(eta) @ arm5e.fk(P, [-0.2, 1.2, 1.6, 0.0])
+            target = [*T[:3, 3], 0.0, 0.0, 0.0]
+        sc = write(f"{name}.toml", f"""
+            system = "system.toml"
+            duration = 0.5
+            [set]
+            "reach.eta" = {eta}
+            "reach.q" = {q}
+            "reach.ee_target" = {list(map(float, target))}
+            [record]
+            signals = ["reach.*"]
+        """)
+        run(sc, out=tmp_path / name)
+        tr = load_trace(tmp_path / name)
+        c, _ = REACH.make_core()
+        inp = {"eta": np.array(eta), "q": np.array(q), "ee_target": np.array(target)}
+        outs = [c.reset({}, inp)] + [c.step(k * 0.05, 0.05, inp) for k in range(10)]
+        for key in ("q_cmd", "nu_d", "residual"):
+            for i in range(len(outs[0][key])):
+                np.testing.assert_array_equal(tr[f"reach.{key}[{i + 1}]"],
+                                              [o[key][i] for o in outs], err_msg=key)
+        np.testing.assert_array_equal(tr["reach.branch"], [o["branch"] for o in outs])
+        assert tr["reach.branch"][-1] == (0 if name == "arm" else 1)
