@@ -234,6 +234,12 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("valvesim: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader went away (valvesim info ... | head): quietly stop
+        try:
+            sys.stdout = open(os.devnull, "w")
+        except OSError:
+            pass
+        return 141
     except Exception as e:
         from models.framework.build import BuildError
         from .cfmu import CompileError

@@ -90,3 +90,16 @@ def test_runs_longer_than_a_second_show_a_progress_bar(tmp_path, capsys):
     assert "step/s" in err and "80000" in err  # tqdm's bar: rate and total
     assert main(["run", "two_mass", "--out", str(tmp_path / "q"), "--set", "duration=1.0"]) == 0
     assert "step/s" not in capsys.readouterr().err  # short runs print no bar
+
+
+def test_a_closed_pipe_ends_the_command_quietly(monkeypatch, capsys):
+    class ClosedPipe:
+        def write(self, text):
+            raise BrokenPipeError(32, "Broken pipe")
+
+        def flush(self):
+            pass
+
+    monkeypatch.setattr("sys.stdout", ClosedPipe())
+    assert main(["info", "g500_arm"]) == 141  # as `valvesim info g500_arm | head -1`
+    assert capsys.readouterr().err == ""
