@@ -119,3 +119,12 @@ def test_station_keeping_holds_the_restoring_surplus_with_feedforward():
     assert out["wrench_cmd"][2] == pytest.approx(P.buoyancy - P.weight, rel=1e-9)
     np.testing.assert_allclose(out["wrench_cmd"][[0, 1, 3]], 0.0, atol=1e-9)
     assert math.isclose(out["position_error"], 0.0, abs_tol=1e-15)
+
+
+@pytest.mark.parametrize("bad, what", [({"pose_tolerance": (0.05, 0.0, 0.05, 0.05)},
+                                        "pose_tolerance must be > 0"),
+                                       ({"allocation_weights": (1, 1, 0, 1, 1)},
+                                        "allocation_weights must be > 0")])
+def test_unusable_design_parameters_are_refused_with_the_reason(bad, what):
+    with pytest.raises(ValueError, match=what):
+        core(bad)

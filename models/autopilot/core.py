@@ -111,6 +111,10 @@ class AutopilotCore:
         self.Bc = self.B_thr[list(DOF)]
         self.wrench_max = wrench_max(p, self.B_pinv)
         self.anti_windup = bool(params["anti_windup"])
+        for name in ("pose_tolerance", "velocity_tolerance", "pose_integral_tolerance",
+                     "velocity_integral_tolerance"):
+            if np.any(np.asarray(params[name], dtype=float) <= 0):
+                raise ValueError(f"{name} must be > 0 (Bryson tolerances), got {params[name]}")
         A, B6 = linearise(p)
         Bu = B6 @ self.B_thr @ self.B_pinv
         tau_T = p.thruster_time_constant
