@@ -185,3 +185,36 @@ def test_an_unphysical_parameter_fails_the_run_with_the_reason_in_its_status(tmp
     assert res.status.endswith("ValueError: Girona500 parameters: mass must be > 0")
     m = json.loads((tmp_path / "bad" / "metrics.json").read_text())
     assert m["failure"]["function"] == "fmi2ExitInitializationMode"
+
+
+def test_two_vehicles_in_one_run_share_the_kernel_library_but_not_its_state(write, tmp_path):
+    write("system.toml", """
+        [master]
+        base_step = 0.01
+        [units.a]
+        fmu = "vehicle"
+        [units.b]
+        fmu = "vehicle"
+        start = { "eta[6]" = 1.0 }
+    """)
+    sc = write("scenario.toml", """
+        system = "system.toml"
+        duration = 2.0
+        [set]
+        "a.thrust_cmd" = [1.0, 0.2, 0.0, 0.0, 0.0]
+        "b.thrust_cmd" = [0.0, 0.0, -0.5, 0.5, 0.8]
+        [record]
+        signals = ["a.eta", "b.eta"]
+    """)
+    run(sc, out=tmp_path / "out")
+    tr = read_trace(tmp_path / "out" / "trace.csv")
+    for name, u, psi0 in (("a", [1.0, 0.2, 0, 0, 0], 0.0), ("b", [0, 0, -0.5, 0.5, 0.8], 1.0)):
+        v, _ = VEHICLE.make_core()
+        start = VEHICLE.defaults("output", "local")
+        start["eta"][5] = psi0
+        vin = VEHICLE.defaults("input")
+        vin["thrust_cmd"] = np.array(u)
+        etas = [v.reset(start, vin)["eta"].copy()]
+        etas += [v.step(k * 0.01, 0.01, vin)["eta"].copy() for k in range(200)]
+        for i in range(6):
+            np.testing.assert_array_equal(tr[f"{name}.eta[{i + 1}]"], np.array(etas)[:, i])
