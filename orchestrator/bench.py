@@ -130,7 +130,7 @@ def bench_python_unit(n: int) -> tuple[float, float]:
     return fmu_us, core_us
 
 
-def run_master_bench(quick: bool = False, out=sys.stdout) -> dict:
+def run_master_bench(quick: bool = False, out=None) -> dict:
     from .cfmu import build_c_fmu
     repeats = 3 if quick else 7
     n = 5000 if quick else 20000
@@ -150,7 +150,7 @@ def run_master_bench(quick: bool = False, out=sys.stdout) -> dict:
            "repeats": repeats}
     ok1 = o / b <= MASTER_BUDGET_RATIO and o <= MASTER_BUDGET_US
     ok2 = f - c <= PYUNIT_BUDGET_US
-    w = out.write
+    w = (out or sys.stdout).write
     w(f"valvesim bench master  (median of {repeats} interleaved repeats)\n\n")
     w(f"{'figure':<58}{'measured':>10}{'baseline':>10}{'ratio':>8}  budget\n")
     w(f"{'master overhead per unit-step, C FMU ring of 4 [us]':<58}{o:>10.2f}{b:>10.2f}"
@@ -189,7 +189,7 @@ def _time_steps(core, inputs, n: int, h: float = 0.01) -> float:
     return statistics.median(samples) * 1e6
 
 
-def run_vehicle_bench(quick: bool = False, out=sys.stdout) -> dict:
+def run_vehicle_bench(quick: bool = False, out=None) -> dict:
     repeats = 3 if quick else 7
     n_fast, n_ref = (2000, 50) if quick else (20000, 200)
     fast, ref = _vehicle_core(True), _vehicle_core(False)
@@ -199,7 +199,7 @@ def run_vehicle_bench(quick: bool = False, out=sys.stdout) -> dict:
         base.append(_time_steps(*ref, n_ref))
     o, b = statistics.median(ours), statistics.median(base)
     ok = o <= VEHICLE_BUDGET_US
-    w = out.write
+    w = (out or sys.stdout).write
     w(f"valvesim bench vehicle  (median step time, median of {repeats} interleaved repeats)\n\n")
     w(f"{'figure':<58}{'measured':>10}{'baseline':>10}{'ratio':>8}  budget\n")
     w(f"{'vehicle core step, compiled kernel, 2 RK4 substeps [us]':<58}{o:>10.2f}{b:>10.2f}"
@@ -223,7 +223,7 @@ def _median_call(fn, args_list) -> float:
     return statistics.median(samples)
 
 
-def run_arm_bench(quick: bool = False, out=sys.stdout) -> dict:
+def run_arm_bench(quick: bool = False, out=None) -> dict:
     from models import arm5e
     p = arm5e.ARM5E()
     rng = np.random.default_rng(0)
@@ -247,7 +247,7 @@ def run_arm_bench(quick: bool = False, out=sys.stdout) -> dict:
     ik_us, fk_us = statistics.median(ik) * 1e6, statistics.median(fk) * 1e6
     fw_ms, fc_ms = statistics.median(fw) * 1e3, statistics.median(fc) * 1e3
     ok1, ok2 = ik_us <= IK_BUDGET_US, fw_ms <= FEASIBILITY_BUDGET_MS
-    w = out.write
+    w = (out or sys.stdout).write
     w(f"valvesim bench arm  (median per call, median of {repeats} interleaved repeats)\n\n")
     w(f"{'figure':<58}{'measured':>10}{'baseline':>10}{'ratio':>8}  budget\n")
     w(f"{'analytic position IK, all solutions [us]':<58}{ik_us:>10.2f}{fk_us:>10.2f}"

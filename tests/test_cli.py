@@ -58,6 +58,22 @@ def test_bench_master_prints_figures_beside_their_baselines(capsys):
     assert main(["bench", "nothing"]) == 2
 
 
+@pytest.mark.parametrize("name, figures", [
+    ("vehicle", ["vehicle core step, compiled kernel", "the same step by the numpy reference"]),
+    ("arm", ["analytic position IK", "CasADi feasibility NLP, warm start",
+             "the same NLP from the middle of the joint box"])])
+def test_unit_benchmarks_print_their_figures_and_ratios(capsys, name, figures):
+    """Speed is not asserted here (benchmarks measure it): each figure is printed with a
+    baseline from the same run, a ratio and its budget."""
+    import re
+    assert main(["bench", name, "--quick"]) == 0
+    out = capsys.readouterr().out
+    for f in figures:
+        assert f in out
+    rows = [ln for ln in out.splitlines() if "budget" not in ln and re.search(r"<= [\d.]+", ln)]
+    assert rows and all(re.search(r"\s[\d.]+\s+[\d.]+\s+[\d.]+\s+<=", r) for r in rows)
+
+
 def test_ctrl_c_flushes_the_partial_results(tmp_path):
     out = tmp_path / "r"
     proc = subprocess.Popen(
