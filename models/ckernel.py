@@ -37,8 +37,19 @@ class KernelError(Exception):
 
 
 def kernel_dir() -> Path:
+    """``$VALVESIM_KERNEL_DIR``, else ``~/.cache/valvesim/kernels``; if that cannot be made
+    (a read-only home), a folder of this user's in the system's temporary directory."""
     env = os.environ.get("VALVESIM_KERNEL_DIR")
-    return Path(env) if env else Path.home() / ".cache" / "valvesim" / "kernels"
+    d = Path(env) if env else Path.home() / ".cache" / "valvesim" / "kernels"
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+        if os.access(d, os.W_OK):
+            return d
+    except OSError:
+        pass
+    d = Path(tempfile.gettempdir()) / f"valvesim-kernels-{os.getuid()}"
+    d.mkdir(parents=True, exist_ok=True)
+    return d
 
 
 def generate(fn, name: str) -> str:
@@ -159,7 +170,7 @@ def load(name: str, make: Callable, shipped_dir: Path | None = None) -> Kernel |
     if path is None:
         try:
             path, _ = build(name, make)
-        except (ImportError, KernelError) as e:
+        except (ImportError, KernelError, OSError) as e:
             LAST_ERROR[name] = f"{type(e).__name__}: {e}"
             return None
         _MEMO[name] = path

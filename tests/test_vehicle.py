@@ -266,3 +266,13 @@ def test_without_casadi_or_compiler_the_core_warns_and_runs_the_reference(monkey
     ref = core({"substeps": 3}, use_kernel=False)
     inp = inputs(u=(0.5, 0.5, 0, 0, 0))
     np.testing.assert_array_equal(run(c, 0.5, inp)["eta"], run(ref, 0.5, inp)["eta"])
+
+
+def test_an_unusable_kernel_folder_falls_back_to_the_temporary_directory(monkeypatch, tmp_path):
+    from models import ckernel
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder")
+    monkeypatch.setenv("VALVESIM_KERNEL_DIR", str(blocker / "kernels"))  # cannot be made
+    monkeypatch.setattr(ckernel.tempfile, "gettempdir", lambda: str(tmp_path))
+    d = ckernel.kernel_dir()
+    assert d.parent == tmp_path and d.name.startswith("valvesim-kernels-") and d.is_dir()
