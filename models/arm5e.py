@@ -35,7 +35,7 @@ _p = _params.sourced
 
 
 @dataclass(frozen=True)
-class ARM5E:
+class ARM5E(_params.Sourced):
     """ARM5E parameters (DESIGN 4.2); vectors are tuples in joint order."""
 
     dh_a: tuple = _p((0.08052, 0.44278, -0.083, 0.0), "m", "DH link lengths a_i", URDF)
@@ -73,10 +73,6 @@ class ARM5E:
             bad.append("DH, limit and rate vectors need 4 entries")
         if bad:
             raise ValueError("ARM5E parameters: " + "; ".join(bad))
-
-    @classmethod
-    def from_params(cls, params: dict) -> "ARM5E":
-        return _params.from_params(cls, params)
 
     # derived constants of the planar two-link problem
     @property
@@ -301,8 +297,3 @@ class Feasibility:
         d = float(np.linalg.norm(res))
         return Feasible(reachable=d <= self.tol, q=q, residual=res, distance=d,
                         iterations=iters)
-
-
-def param_ports() -> list:
-    """One Param port per field of :class:`ARM5E`."""
-    return _params.param_ports(ARM5E)

@@ -36,6 +36,7 @@ import numpy as np
 
 from . import params as _params
 from .gnc import Rzyx, Smtrx, Tzyx, gvect, m2c, rigid_body_mass
+from .integrators import rk4
 
 UWSIM = "UWSim dynamics_g500.yaml (uji-ros-pkg/underwater_simulation)"
 STONEFISH = "stonefish_ros data/scenarios/girona500_eca.scn"
@@ -45,7 +46,7 @@ _p = _params.sourced
 
 
 @dataclass(frozen=True)
-class G500:
+class G500(_params.Sourced):
     """Girona500 parameters (DESIGN 4.1). Vectors are tuples; see the module docstring."""
 
     mass: float = _p(140.0, "kg", "rigid-body mass (dry, basic configuration)",
@@ -152,16 +153,6 @@ class G500:
         if bad:
             raise ValueError("Girona500 parameters: " + "; ".join(bad))
 
-    @classmethod
-    def from_params(cls, params: dict) -> "G500":
-        """From a unit's parameter dict (floats and arrays); fields absent keep defaults."""
-        return _params.from_params(cls, params)
-
-
-def param_ports(exclude=()) -> list:
-    """One Param port per field of :class:`G500` (the same names, units and sources)."""
-    return _params.param_ports(G500, exclude)
-
 
 # ---------------------------------------------------------------------- reference model
 def restoring(p: G500, eta) -> np.ndarray:
@@ -236,8 +227,6 @@ def rk4_step(p: G500, eta, nu, T0, u_cmd, v_c, wrench_world, dt: float, substeps
     B_thr = p.thruster_matrix()
     tau_T = p.thruster_time_constant
     T_cmd = p.thrust(u_cmd)
-    h = dt / substeps
-    x = np.concatenate([eta, nu]).astype(float)
     T0 = np.asarray(T0, dtype=float)
 
     def f(s, x):
@@ -245,13 +234,7 @@ def rk4_step(p: G500, eta, nu, T0, u_cmd, v_c, wrench_world, dt: float, substeps
         ed, nd = derivative(p, x[:6], x[6:], tau, v_c, M_inv)
         return np.concatenate([ed, nd])
 
-    for i in range(substeps):
-        s = i * h
-        k1 = f(s, x)
-        k2 = f(s + h / 2, x + h / 2 * k1)
-        k3 = f(s + h / 2, x + h / 2 * k2)
-        k4 = f(s + h, x + h * k3)
-        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    x = rk4(f, np.concatenate([eta, nu]).astype(float), dt, substeps)
     nu_dot = f(dt, x)[6:]
     x[5] = wrap_angle(x[5])
     return x[:6], x[6:], thrust_after(T0, T_cmd, tau_T, dt), nu_dot
@@ -274,6 +257,6 @@ def kernel_vector(p: G500) -> np.ndarray:
     return out
 
 
-__all__ = ["G500", "param_ports", "restoring", "derivative", "energy", "potential_energy",
+__all__ = ["G500", "restoring", "derivative", "energy", "potential_energy",
            "rk4_step", "thrust_after", "wrap_angle", "body_wrench", "KERNEL_LAYOUT",
            "kernel_vector"]

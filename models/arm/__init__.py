@@ -5,7 +5,7 @@ Notation: q = [slew, shoulder, elbow, roll] (rad); X_BE the grasp-point frame in
 (body) frame, given as x_be = [x, y, z, roll, pitch, yaw] (m, ZYX Euler angles in rad). The
 kinematics and every parameter with its source are in :mod:`models.arm5e`.
 """
-from ..arm5e import param_ports
+from ..arm5e import ARM5E
 from ..framework.ports import Input, Output, UnitSpec
 from .core import ArmCore
 
@@ -17,7 +17,7 @@ PORTS = (
     Output("gripper", 1, "rad", "jaw opening; the start value is the initial one"),
     Output("x_be", 6, ("m",) * 3 + ("rad",) * 3, "grasp point in the vehicle frame: position "
            "and ZYX Euler angles of X_BE"),
-    *param_ports(),
+    *ARM5E.param_ports(),
 )
 
 UNIT = UnitSpec(name="arm", description="ARM5E arm: joint servos with rate limits, gripper, "

@@ -10,7 +10,7 @@ computed at initialisation from the parameters below (the same names and sources
 vehicle's); see :mod:`.core`.
 """
 from ..framework.ports import Input, Output, Param, UnitSpec
-from ..girona500 import param_ports
+from ..girona500 import G500
 from .core import AutopilotCore
 
 _IN = ("mode", "eta_d", "nu_d", "eta", "nu")
@@ -32,7 +32,7 @@ PORTS = (
     Output("pose_error", 4, ("m", "m", "m", "rad"), "eta - eta_d in x, y, z (world) and yaw",
            depends_on=_IN),
     Output("position_error", 1, "m", "distance from the pose to hold", depends_on=_IN),
-    *param_ports(),
+    *G500.param_ports(),
     Param("pose_tolerance", 4, ("m", "m", "m", "rad"), "Bryson tolerance of the pose error "
           "(x, y, z, yaw) in the station-keeping LQR", default=(0.05, 0.05, 0.05, 0.05),
           source="chosen: issue 3's recovery figures without saturating at 100 N"),

@@ -111,6 +111,8 @@ class AutopilotCore:
         self.Bc = self.B_thr[list(DOF)]
         self.wrench_max = wrench_max(p, self.B_pinv)
         self.anti_windup = bool(params["anti_windup"])
+        self.D_l = np.array(p.damping_linear)
+        self.D_q = np.array(p.damping_quadratic)
         for name in ("pose_tolerance", "velocity_tolerance", "pose_integral_tolerance",
                      "velocity_integral_tolerance"):
             if np.any(np.asarray(params[name], dtype=float) <= 0):
@@ -139,9 +141,8 @@ class AutopilotCore:
 
     def feedforward(self, eta, nu_ref):
         """Steady wrench [X, Y, Z, N] at the reference velocity: damping plus restoring."""
-        p = self.p
-        D = np.asarray(p.damping_linear) + np.asarray(p.damping_quadratic) * np.abs(nu_ref)
-        tau = D * nu_ref + g500.restoring(p, eta)
+        D = self.D_l + self.D_q * np.abs(nu_ref)
+        tau = D * nu_ref + g500.restoring(self.p, eta)
         return tau[list(DOF)]
 
     def reset(self, start, inputs):

@@ -8,7 +8,7 @@ to the orientation, the arm at its nearest reachable configuration and the vehic
 toward the target (branch 1; the autopilot under velocity control, mode 1). The later
 controller unit uses the same function.
 """
-from ..arm5e import param_ports
+from ..arm5e import ARM5E
 from ..framework.ports import Input, Output, Param, UnitSpec
 from .core import ReachCore
 
@@ -36,7 +36,7 @@ PORTS = (
     Param("v_max", 1, "m/s", "largest velocity request", default=0.15, source="chosen"),
     Param("margin", 1, "m", "how far inside the workspace the vehicle brings the target",
           default=0.05, source="chosen"),
-    *param_ports(),
+    *ARM5E.param_ports(),
 )
 
 UNIT = UnitSpec(name="reach", description="hierarchical end-effector command (paper Fig. 6): "

@@ -10,7 +10,7 @@ RK4 with ``substeps`` substeps per unit step, compiled from a CasADi expression
 (:mod:`.symbolic`, :mod:`models.ckernel`), with the numpy reference as fall-back.
 """
 from ..framework.ports import Input, Local, Output, Param, UnitSpec
-from ..girona500 import param_ports
+from ..girona500 import G500
 from .core import VehicleCore, kernel_artifacts
 
 _ETA_UNITS = ("m",) * 3 + ("rad",) * 3
@@ -30,7 +30,7 @@ PORTS = (
     Output("current", 3, "m/s", "water velocity, world frame (mean plus Gauss-Markov part)"),
     Output("energy", 1, "J", "mechanical energy 1/2 nu^T M nu + U(eta); with no thrust and no "
            "current it never increases"),
-    *param_ports(),
+    *G500.param_ports(),
     Param("current_on", 1, "1", "water current on (false: still water, as the paper's tank)",
           default=False, type="Boolean", tunable=True, source="chosen"),
     Param("current_mean", 3, "m/s", "mean water velocity, world frame",

@@ -7,6 +7,7 @@ when the kernel is generated (at FMU build time, or the first time a core is mad
 from __future__ import annotations
 
 from ..girona500 import KERNEL_LAYOUT
+from ..integrators import rk4
 
 
 def _unpack(ca, prm):
@@ -94,15 +95,7 @@ def step_function(fname: str, substeps: int):
                                                     ca.mtimes(Rt, w_ext[3:]))
         return _derivative(ca, P, x, tau, v_c)
 
-    h = dt / substeps
-    x = x0
-    for i in range(substeps):
-        s = i * h
-        k1 = f(s, x)
-        k2 = f(s + h / 2, x + h / 2 * k1)
-        k3 = f(s + h / 2, x + h / 2 * k2)
-        k4 = f(s + h, x + h * k3)
-        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    x = rk4(f, x0, dt, substeps)
     nu_dot = f(dt, x)[6:]
     two_pi = 2 * ca.pi
     psi = x[5] - two_pi * ca.floor((x[5] + ca.pi) / two_pi)
