@@ -19,10 +19,14 @@ class ArmCore:
         self.lo, self.hi = np.array(p.q_min), np.array(p.q_max)
         self.rate = np.array(p.rate_max)
         self.jaw_rate = (p.jaw_max - p.jaw_min) / p.jaw_stroke_time
+        self._x_be = self._q_fk = None
 
     def _outputs(self, q_dot):
-        return {"q": self.q.copy(), "q_dot": q_dot, "gripper": self.jaw,
-                "x_be": arm5e.pose_vector(arm5e.fk(self.p, self.q))}
+        if self._x_be is None or not np.array_equal(self.q, self._q_fk):
+            # forward kinematics only when the joints moved (an arm at rest costs nothing)
+            self._q_fk = self.q.copy()
+            self._x_be = arm5e.pose_vector(arm5e.fk(self.p, self.q))
+        return {"q": self.q.copy(), "q_dot": q_dot, "gripper": self.jaw, "x_be": self._x_be}
 
     def reset(self, start, inputs):
         self.q = np.clip(np.array(start["q"], dtype=float), self.lo, self.hi)
