@@ -9,22 +9,12 @@
    doStep, get, as the master makes them) against a direct call of its core; budget: at most
    15 us more.
 
-``valvesim bench vehicle``:
-
-3. one step of the vehicle's core (all RK4 substeps, thrust lag, current) with its compiled
-   kernel, against the same step of its numpy reference in the same run; budget: at most 60 us
-   (issue 3). The figure includes everything the core does per step, not only the kernel call.
-
-``valvesim bench arm``:
-
-4. the ARM5E's analytic position IK (every solution within the limits) per call, against one
-   forward kinematics evaluation (``arm5e.fk``) in the same run; budget: at most 20 us;
-5. the CasADi feasibility NLP per call warm-started from joints 0.05 rad away from a solution,
-   against the same NLP started cold from the middle of the joint box; budget: at most 2 ms.
-   Targets alternate between reachable ones and ones beyond reach (half each).
+The benchmarks of the units live beside them (``models/<unit>/bench.py``, see
+:mod:`models.registry`); ``valvesim bench NAME`` finds every one (:func:`find`).
 
 Figures are medians over repeats; these machines are noisy, so every figure is measured beside
-its baseline, interleaved.
+its baseline, interleaved. This benchmark measures the master itself: the lowpass unit it drives
+is the framework's test unit, no AUV.
 """
 from __future__ import annotations
 
@@ -35,6 +25,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+from models.framework.timing import Report
 
 MASTER_BUDGET_RATIO = 1.5
 MASTER_BUDGET_US = 12.0
@@ -150,123 +142,42 @@ def run_master_bench(quick: bool = False, out=None) -> dict:
            "repeats": repeats}
     ok1 = o / b <= MASTER_BUDGET_RATIO and o <= MASTER_BUDGET_US
     ok2 = f - c <= PYUNIT_BUDGET_US
-    w = (out or sys.stdout).write
-    w(f"valvesim bench master  (median of {repeats} interleaved repeats)\n\n")
-    w(f"{'figure':<58}{'measured':>10}{'baseline':>10}{'ratio':>8}  budget\n")
-    w(f"{'master overhead per unit-step, C FMU ring of 4 [us]':<58}{o:>10.2f}{b:>10.2f}"
-      f"{o / b:>8.2f}  <= {MASTER_BUDGET_RATIO}x and <= {MASTER_BUDGET_US:g} us: "
-      f"{'ok' if ok1 else 'OVER'}\n")
-    w(f"{'  (baseline: fmpy FMU2Slave setReal + doStep + getReal)':<58}\n")
-    w(f"{'Python unit 6 in/6 out, one step via its FMU [us]':<58}{f:>10.2f}{c:>10.2f}"
-      f"{f / c:>8.2f}\n")
-    w(f"{'  extra over calling its core directly [us]':<58}{f - c:>10.2f}{'':>10}{'':>8}"
-      f"  <= {PYUNIT_BUDGET_US:g} us: {'ok' if ok2 else 'OVER'}\n")
+    r = Report(f"valvesim bench master  (median of {repeats} interleaved repeats)", out)
+    r.row("master overhead per unit-step, C FMU ring of 4 [us]", o, b,
+          f"<= {MASTER_BUDGET_RATIO}x and <= {MASTER_BUDGET_US:g} us", ok1)
+    r.note("(baseline: fmpy FMU2Slave setReal + doStep + getReal)")
+    r.row("Python unit 6 in/6 out, one step via its FMU [us]", f, c)
+    r.row("  extra over calling its core directly [us]", f - c, None,
+          f"<= {PYUNIT_BUDGET_US:g} us", ok2)
     res["within_budget"] = ok1 and ok2
     return res
 
 
-VEHICLE_BUDGET_US = 60.0
+BENCHMARKS = {"master": run_master_bench}
 
 
-def _vehicle_core(use_kernel: bool):
-    from models.vehicle import UNIT
-    # the Gauss-Markov draw is part of the step
-    core, _ = UNIT.make_core({"current_on": True}, use_kernel=use_kernel)
-    if use_kernel and core.kernel is None:
-        raise RuntimeError("the vehicle's compiled kernel is not available (CasADi or gcc "
-                           "missing): nothing to benchmark")
-    inputs = {"thrust_cmd": np.array([0.6, 0.5, -0.3, 0.4, 0.2]),
-              "force_ext": np.array([0.0, 20.0, 0.0]), "torque_ext": np.zeros(3)}
-    return core, inputs
-
-
-def _time_steps(core, inputs, n: int, h: float = 0.01) -> float:
-    samples = []
-    for k in range(n):
-        t0 = time.perf_counter()
-        core.step(k * h, h, inputs)
-        samples.append(time.perf_counter() - t0)
-    return statistics.median(samples) * 1e6
-
-
-def run_vehicle_bench(quick: bool = False, out=None) -> dict:
-    repeats = 3 if quick else 7
-    n_fast, n_ref = (2000, 50) if quick else (20000, 200)
-    fast, ref = _vehicle_core(True), _vehicle_core(False)
-    ours, base = [], []
-    for _ in range(repeats):
-        ours.append(_time_steps(*fast, n_fast))
-        base.append(_time_steps(*ref, n_ref))
-    o, b = statistics.median(ours), statistics.median(base)
-    ok = o <= VEHICLE_BUDGET_US
-    w = (out or sys.stdout).write
-    w(f"valvesim bench vehicle  (median step time, median of {repeats} interleaved repeats)\n\n")
-    w(f"{'figure':<58}{'measured':>10}{'baseline':>10}{'ratio':>8}  budget\n")
-    w(f"{'vehicle core step, compiled kernel, 2 RK4 substeps [us]':<58}{o:>10.2f}{b:>10.2f}"
-      f"{o / b:>8.4f}  <= {VEHICLE_BUDGET_US:g} us: {'ok' if ok else 'OVER'}\n")
-    w(f"{'  (baseline: the same step by the numpy reference)':<58}\n")
-    w(f"{'  kernel library: ' + fast[0].kernel.path.name:<58}\n")
-    return {"vehicle_step_us": o, "numpy_reference_us": b, "ratio": o / b,
-            "within_budget": ok, "repeats": repeats}
-
-
-IK_BUDGET_US = 20.0
-FEASIBILITY_BUDGET_MS = 2.0
-
-
-def _median_call(fn, args_list) -> float:
-    samples = []
-    for args in args_list:
-        t0 = time.perf_counter()
-        fn(*args)
-        samples.append(time.perf_counter() - t0)
-    return statistics.median(samples)
-
-
-def run_arm_bench(quick: bool = False, out=None) -> dict:
-    from models import arm5e
-    p = arm5e.ARM5E()
-    rng = np.random.default_rng(0)
-    lo, hi = np.array(p.q_min), np.array(p.q_max)
-    n = 200 if quick else 2000
-    qs = rng.uniform(lo, hi, size=(n, 4))
-    targets = [arm5e.fk(p, q)[:3, 3] for q in qs]
-    feas = arm5e.Feasibility(p)
-    mid = 0.5 * (lo + hi)
-    nf = 50 if quick else 300
-    far = [t + 0.3 * t / np.linalg.norm(t) for t in targets[:nf]]  # beyond reach, mostly
-    warm = [((far[i] if i % 2 else targets[i]), np.clip(qs[i] + 0.05, lo, hi)) for i in range(nf)]
-    cold = [(t, mid) for t, _ in warm]
-    repeats = 3 if quick else 5
-    ik, fk, fw, fc = [], [], [], []
-    for _ in range(repeats):
-        ik.append(_median_call(lambda t: arm5e.ik_position(p, t), [(t,) for t in targets]))
-        fk.append(_median_call(lambda q: arm5e.fk(p, q), [(q,) for q in qs]))
-        fw.append(_median_call(feas, warm))
-        fc.append(_median_call(feas, cold))
-    ik_us, fk_us = statistics.median(ik) * 1e6, statistics.median(fk) * 1e6
-    fw_ms, fc_ms = statistics.median(fw) * 1e3, statistics.median(fc) * 1e3
-    ok1, ok2 = ik_us <= IK_BUDGET_US, fw_ms <= FEASIBILITY_BUDGET_MS
-    w = (out or sys.stdout).write
-    w(f"valvesim bench arm  (median per call, median of {repeats} interleaved repeats)\n\n")
-    w(f"{'figure':<58}{'measured':>10}{'baseline':>10}{'ratio':>8}  budget\n")
-    w(f"{'analytic position IK, all solutions [us]':<58}{ik_us:>10.2f}{fk_us:>10.2f}"
-      f"{ik_us / fk_us:>8.2f}  <= {IK_BUDGET_US:g} us: {'ok' if ok1 else 'OVER'}\n")
-    w(f"{'  (baseline: one forward kinematics, arm5e.fk)':<58}\n")
-    w(f"{'CasADi feasibility NLP, warm start [ms]':<58}{fw_ms:>10.3f}{fc_ms:>10.3f}"
-      f"{fw_ms / fc_ms:>8.2f}  <= {FEASIBILITY_BUDGET_MS:g} ms: {'ok' if ok2 else 'OVER'}\n")
-    w(f"{'  (baseline: the same NLP from the middle of the joint box)':<58}\n")
-    return {"ik_us": ik_us, "fk_us": fk_us, "feasibility_warm_ms": fw_ms,
-            "feasibility_cold_ms": fc_ms, "within_budget": ok1 and ok2, "repeats": repeats}
-
-
-BENCHMARKS = {"master": run_master_bench, "vehicle": run_vehicle_bench, "arm": run_arm_bench}
+def find() -> dict:
+    """Every registered benchmark: name -> function(quick=False, out=None). The master's own
+    (here), each registered unit's ``bench.py`` and the analysis package's, if they have one."""
+    import importlib
+    import importlib.util
+    from models.registry import UNITS
+    found = dict(BENCHMARKS)
+    for module in [f"models.{u}.bench" for u in UNITS] + ["analysis.bench"]:
+        try:
+            spec = importlib.util.find_spec(module)
+        except ModuleNotFoundError:
+            spec = None
+        if spec is not None:
+            found.update(importlib.import_module(module).BENCHMARKS)
+    return found
 
 
 def main(name: str, quick: bool = False) -> int:
-    if name not in BENCHMARKS:
-        print(f"valvesim: no benchmark {name!r}; allowed: {', '.join(BENCHMARKS)}",
+    found = find()
+    if name not in found:
+        print(f"valvesim: bench: no benchmark {name!r}; allowed: {', '.join(sorted(found))}",
               file=sys.stderr)
         return 2
-    BENCHMARKS[name](quick=quick)
+    found[name](quick=quick)
     return 0

@@ -5,7 +5,7 @@ Notation: q = [slew, shoulder, elbow, roll] (rad); X_BE the grasp-point frame in
 (body) frame, given as x_be = [x, y, z, roll, pitch, yaw] (m, ZYX Euler angles in rad). The
 kinematics and every parameter with its source are in :mod:`models.arm5e`.
 """
-from ..arm5e import ARM5E
+from ..lib.arm5e import ARM5E
 from ..framework.ports import Input, Output, UnitSpec
 from .core import ArmCore
 

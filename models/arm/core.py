@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 
-from .. import arm5e
+from ..lib import arm5e
 
 
 class ArmCore:

@@ -10,7 +10,7 @@ computed at initialisation from the parameters below (the same names and sources
 vehicle's); see :mod:`.core`.
 """
 from ..framework.ports import Input, Output, Param, UnitSpec
-from ..girona500 import G500
+from ..lib.girona500 import G500
 from .core import AutopilotCore
 
 _IN = ("mode", "eta_d", "nu_d", "eta", "nu")

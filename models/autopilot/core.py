@@ -24,8 +24,8 @@ import math
 
 import numpy as np
 
-from .. import girona500 as g500
-from ..gnc import ssa
+from ..lib import girona500 as g500
+from ..lib.gnc import ssa
 
 MODE_OFF, MODE_VELOCITY, MODE_POSITION = 0, 1, 2
 DOF = (0, 1, 2, 5)  # controlled DOFs in nu and tau: surge, sway, heave, yaw

@@ -46,15 +46,14 @@ class BuildError(Exception):
     """A unit could not be built into an FMU; the message says why."""
 
 
-def builtin_units(root: Path = MODELS_ROOT) -> list[str]:
-    """Names of the unit packages under ``root`` (each defines ``UNIT`` in its __init__)."""
-    names = []
-    for d in sorted(root.iterdir()):
-        init = d / "__init__.py"
-        if d.is_dir() and d.name != "framework" and init.is_file():
-            if "UNIT" in init.read_text():
-                names.append(d.name)
-    return names
+def builtin_units() -> list[str]:
+    """Names of the built-in units, from :mod:`models.registry`."""
+    from ..registry import UNITS
+    return list(UNITS)
+
+
+# files of a unit package that are tools, not part of the unit: never packaged into its FMU
+TOOL_FILES = ("bench.py",)
 
 
 def default_fmu_dir() -> Path:
@@ -93,8 +92,9 @@ def unit_sources(unit: str, root: Path = MODELS_ROOT) -> list[Path]:
     """The unit package's files and the closure of what they import from ``root``."""
     unit_dir = root / unit
     if not (unit_dir / "__init__.py").is_file():
-        raise BuildError(f"no unit {unit!r} under {root}; available: {builtin_units(root)}")
-    todo = sorted(unit_dir.glob("*.py")) + [root / f for f in FRAMEWORK_FILES]
+        raise BuildError(f"no unit {unit!r} under {root}; available: {builtin_units()}")
+    todo = sorted(f for f in unit_dir.glob("*.py") if f.name not in TOOL_FILES) + \
+        [root / f for f in FRAMEWORK_FILES]
     seen: set[Path] = set()
     while todo:
         f = todo.pop()

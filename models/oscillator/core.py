@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..lti import zoh_discretise
+from ..lib.lti import zoh_discretise
 
 
 class OscillatorCore:

@@ -8,7 +8,7 @@ to the orientation, the arm at its nearest reachable configuration and the vehic
 toward the target (branch 1; the autopilot under velocity control, mode 1). The later
 controller unit uses the same function.
 """
-from ..arm5e import ARM5E
+from ..lib.arm5e import ARM5E
 from ..framework.ports import Input, Output, Param, UnitSpec
 from .core import ReachCore
 

@@ -3,9 +3,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import arm5e
-from ..gnc import Rzyx
-from ..hierarchy import ARM, hierarchical_command
+from ..lib import arm5e
+from ..lib.gnc import Rzyx
+from ..lib.hierarchy import ARM, hierarchical_command
 
 MODE_VELOCITY, MODE_POSITION = 1, 2  # the autopilot's modes
 

@@ -10,7 +10,7 @@ RK4 with ``substeps`` substeps per unit step, compiled from a CasADi expression
 (:mod:`.symbolic`, :mod:`models.ckernel`), with the numpy reference as fall-back.
 """
 from ..framework.ports import Input, Local, Output, Param, UnitSpec
-from ..girona500 import G500
+from ..lib.girona500 import G500
 from .core import VehicleCore, kernel_artifacts
 
 _ETA_UNITS = ("m",) * 3 + ("rad",) * 3

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import ckernel
-from .. import girona500 as g500
+from ..lib import ckernel
+from ..lib import girona500 as g500
 from .symbolic import step_function
 
 DEFAULT_SUBSTEPS = 2

@@ -6,8 +6,8 @@ when the kernel is generated (at FMU build time, or the first time a core is mad
 """
 from __future__ import annotations
 
-from ..girona500 import KERNEL_LAYOUT
-from ..integrators import rk4
+from ..lib.girona500 import KERNEL_LAYOUT
+from ..lib.integrators import rk4
 
 
 def _unpack(ca, prm):

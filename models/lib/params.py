@@ -11,7 +11,7 @@ from dataclasses import field, fields
 
 import numpy as np
 
-from .framework.ports import Param
+from ..framework.ports import Param
 
 
 def sourced(default, unit: str, description: str, source: str):

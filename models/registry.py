@@ -1,0 +1,17 @@
+"""The registry of built-in units: each name is a package under ``models/`` whose
+``__init__`` defines ``UNIT = UnitSpec(...)``. A unit is added by writing its package and
+naming it here; nothing searches files for it.
+
+A unit package may also hold ``bench.py`` with ``BENCHMARKS = {name: function}``: ``valvesim
+bench NAME`` finds it there (the file is a tool and is not packaged into the FMU).
+"""
+from __future__ import annotations
+
+UNITS = (
+    "oscillator",   # mass-spring-damper with a coupling spring (co-simulation test case)
+    "lowpass",      # first-order low-pass filters (framework test case)
+    "vehicle",      # Girona500 6-DOF dynamics, thrusters, current
+    "autopilot",    # Girona500 LQR velocity and station-keeping control, allocation
+    "arm",          # ARM5E joint servos, gripper, forward kinematics
+    "reach",        # the hierarchical end-effector command (paper Fig. 6)
+)
