@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from analysis.traces import load_trace
-from models import arm5e
+from models.lib import arm5e
 from models.arm import UNIT
 from orchestrator.api import run
 

@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from models import girona500 as g500
+from models.lib import girona500 as g500
 from models.autopilot import UNIT
 from models.autopilot.core import DOF, allocation, linearise, wrench_max
 

@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from models.gnc import Hmtrx, Jeta, Rzyx, Smtrx, Tzyx, gvect, m2c, rigid_body_mass, ssa
+from models.lib.gnc import Hmtrx, Jeta, Rzyx, Smtrx, Tzyx, gvect, m2c, rigid_body_mass, ssa
 
 rng = np.random.default_rng(3)
 ANGLES = rng.uniform(-1.4, 1.4, size=(50, 3))
@@ -94,7 +94,7 @@ def test_restoring_moment_rights_a_vehicle_with_cg_below_cb():
 
 @pytest.mark.parametrize("seed", range(5))
 def test_euler_zyx_inverts_rzyx(seed):
-    from models.gnc import euler_zyx
+    from models.lib.gnc import euler_zyx
     rng = np.random.default_rng(seed)
     ang = (rng.uniform(-3, 3), rng.uniform(-1.5, 1.5), rng.uniform(-3, 3))
     np.testing.assert_allclose(euler_zyx(Rzyx(*ang)), ang, atol=1e-12)

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from models.lowpass.core import LowpassCore
-from models.lti import expm, zoh_discretise
+from models.lib.lti import expm, zoh_discretise
 from models.oscillator.core import OscillatorCore
 
 

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from models import girona500 as g500
+from models.lib import girona500 as g500
 from models.vehicle import UNIT
 
 P = g500.G500()
@@ -256,7 +256,7 @@ def test_unphysical_parameters_are_refused_with_the_reason(bad, what):
 
 
 def test_without_casadi_or_compiler_the_core_warns_and_runs_the_reference(monkeypatch):
-    from models import ckernel
+    from models.lib import ckernel
     monkeypatch.setattr(ckernel, "_MEMO", {})
     monkeypatch.setenv("CC", "no-such-compiler-here")
     monkeypatch.setenv("VALVESIM_KERNEL_DIR", "/nonexistent/valvesim-kernels")
@@ -269,7 +269,7 @@ def test_without_casadi_or_compiler_the_core_warns_and_runs_the_reference(monkey
 
 
 def test_an_unusable_kernel_folder_falls_back_to_the_temporary_directory(monkeypatch, tmp_path):
-    from models import ckernel
+    from models.lib import ckernel
     blocker = tmp_path / "a-file"
     blocker.write_text("not a folder")
     monkeypatch.setenv("VALVESIM_KERNEL_DIR", str(blocker / "kernels"))  # cannot be made
