@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from .fmi import Buffer, FMIError, Instance
-from .plan import Plan
+from .plan import Plan, parse_start
 from .results import ResultsWriter
 
 TYPES = ("Real", "Integer", "Boolean")
@@ -210,10 +210,10 @@ class Master:
                 if v.causality == "input" and v.name not in given and v.type in TYPES:
                     b, i = u.where(v)
                     if v.start is not None:
-                        b.values[i] = _parse_start(v)
+                        b.values[i] = parse_start(v)
                 if v.causality == "parameter" and v.name not in u.base_param and \
                         v.start is not None and v.type in TYPES:
-                    u.base_param[v.name] = _parse_start(v)
+                    u.base_param[v.name] = parse_start(v)
             for t in TYPES:
                 u.base_in[t] = u.inp[t].values.copy()
         for u in self.units.values():
@@ -334,6 +334,26 @@ class Master:
         self.writer.close()
         return RunResult(status, metrics, self.out, exit_code)
 
+    def _write_inputs(self, u: _Unit):
+        """Connections into the unit's input buffers, input modifiers, one set per type."""
+        for dst, ds, src, ss in u.copies:
+            dst[ds] = src[ss]
+        if u.conn_mods:
+            for arr, i, a, v in u.conn_mods:
+                arr[i] = v if a == "override" else arr[i] + v
+        for b in u.writes:
+            u.inst.write(b)
+
+    def _read_outputs(self, u: _Unit, t: float):
+        """One get per type, output modifiers, and the finite check of the Real outputs."""
+        for b in u.reads:
+            u.inst.read(b)
+        if u.out_mod_list:
+            for arr, i, a, v in u.out_mod_list:
+                arr[i] = v if a == "override" else arr[i] + v
+        if not math.isfinite(u.real_out.dot(u.zeros)):
+            self._check_finite(u, t + u.h)
+
     def _loop(self, bar):
         p = self.plan
         h = p.base_step
@@ -355,8 +375,7 @@ class Master:
             b, stop_i = self.units[su].where(sv)
             stop_arr = b.values
         jacobi = p.algorithm == "jacobi"
-        isfinite = math.isfinite
-        check = self._check_finite
+        write, read = self._write_inputs, self._read_outputs
         tick = 0
         for k in range(n):
             if self.interrupted:
@@ -369,41 +388,18 @@ class Master:
                 next_ev = events[ev_i].step if ev_i < len(events) else n + 1
             due = schedule[k % period] if schedule is not None else \
                 [u for u in order if k % u.mult == 0]
-            if jacobi:
+            if jacobi:  # every due unit's inputs from the previous step's outputs, then step
                 for u in due:
-                    for dst, ds, src, ss in u.copies:
-                        dst[ds] = src[ss]
-                    for arr, i, a, v in u.conn_mods:
-                        arr[i] = v if a == "override" else arr[i] + v
-                    for b in u.writes:
-                        u.inst.write(b)
+                    write(u)
                 for u in due:
                     u.inst.do_step(t, u.h)
                 for u in due:
-                    for b in u.reads:
-                        u.inst.read(b)
-                    for arr, i, a, v in u.out_mod_list:
-                        arr[i] = v if a == "override" else arr[i] + v
-                    if not isfinite(u.real_out.dot(u.zeros)):
-                        check(u, t + u.h)
-            else:
+                    read(u, t)
+            else:  # Gauss-Seidel: each unit sees what its predecessors produced this step
                 for u in due:
-                    inst = u.inst
-                    for dst, ds, src, ss in u.copies:
-                        dst[ds] = src[ss]
-                    if u.conn_mods:
-                        for arr, i, a, v in u.conn_mods:
-                            arr[i] = v if a == "override" else arr[i] + v
-                    for b in u.writes:
-                        inst.write(b)
-                    inst.do_step(t, u.h)
-                    for b in u.reads:
-                        inst.read(b)
-                    if u.out_mod_list:
-                        for arr, i, a, v in u.out_mod_list:
-                            arr[i] = v if a == "override" else arr[i] + v
-                    if not isfinite(u.real_out.dot(u.zeros)):
-                        check(u, t + u.h)
+                    write(u)
+                    u.inst.do_step(t, u.h)
+                    read(u, t)
             k1 = k + 1
             self.k = k1
             if k1 % every == 0 or k1 == n:
@@ -438,15 +434,6 @@ def _restore_sigint(previous):
     import signal
     if previous is not None:
         signal.signal(signal.SIGINT, previous)
-
-
-def _parse_start(v):
-    s = v.start
-    if v.type == "Real":
-        return float(s)
-    if v.type == "Boolean":
-        return s in (True, "true", "1", 1)
-    return int(s)
 
 
 def _progress(total: int, enabled: bool):

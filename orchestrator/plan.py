@@ -40,6 +40,29 @@ class Var:
     start: object
     unit: str
     description: str
+    min: float | int | None = None
+    max: float | int | None = None
+
+
+# fmi2Integer is a C int
+INT_MIN, INT_MAX = -2 ** 31, 2 ** 31 - 1
+# more base steps than this and k * base_step no longer counts every step exactly
+MAX_STEPS = 2 ** 53
+# the smallest positive normal double: a "min" of it means "> 0" (FMI's ranges are inclusive)
+_POSITIVE = 2.2250738585072014e-308
+
+
+def _bound(v, attr: str, typ: str):
+    """The variable's min or max (its own, else its declared type's), as a number or None."""
+    raw = getattr(v, attr, None)
+    if raw is None and v.declaredType is not None:
+        raw = getattr(v.declaredType, attr, None)
+    if raw is None:
+        return None
+    try:
+        return int(raw) if typ == "Integer" else float(raw)
+    except (TypeError, ValueError):
+        return None
 
 
 class UnitVars:
@@ -55,7 +78,8 @@ class UnitVars:
                               getattr(v.declaredType, "unit", None) else "")
             self.scalars[v.name] = Var(v.name, v.valueReference, v.type, v.causality,
                                        v.variability, v.initial, v.start, unit or "",
-                                       v.description or "")
+                                       v.description or "", _bound(v, "min", v.type),
+                                       _bound(v, "max", v.type))
         groups: dict[str, dict[int, str]] = {}
         for n in self.scalars:
             m = _ELEMENT.match(n)
@@ -130,6 +154,7 @@ class Plan:
     metrics: dict  # name -> (fn, "unit.scalar", threshold or None)
     stop_when: tuple | None  # (unit, Var)
     seeds: dict = field(default_factory=dict)
+    warnings: list = field(default_factory=list)  # texts for stderr and log.txt
 
 
 def _settable_before_init(v: Var) -> bool:
@@ -140,8 +165,59 @@ def _settable_before_init(v: Var) -> bool:
     return v.initial in ("exact", "approx")
 
 
+def range_text(v: Var) -> str:
+    """The range of a variable in words: "> 0", ">= 0", "0 to 2", "<= 1", or ""."""
+    lo = None if v.min is None else ("> 0" if v.min == _POSITIVE else f">= {v.min!r}")
+    if v.max is None:
+        return lo or ""
+    if v.min is not None and v.min != _POSITIVE:
+        return f"{v.min!r} to {v.max!r}"
+    return f"{lo} and <= {v.max!r}" if lo else f"<= {v.max!r}"
+
+
+def _check_scalar(v: Var, x) -> tuple[str, str] | None:
+    """Why ``x`` cannot be a value of ``v`` (what, allowed), or None if it can."""
+    if v.type == "Boolean":
+        return None if isinstance(x, bool) else (f"{v.name} is Boolean, got {x!r}",
+                                                 "true or false")
+    if isinstance(x, bool):
+        return f"{v.name} is {v.type}, got {x!r}", "a number"
+    if v.type == "Integer":
+        if isinstance(x, float) and not x.is_integer():
+            return f"{v.name} is Integer, got {x!r}", "an integer"
+        if isinstance(x, float) and not math.isfinite(x):
+            return f"{v.name} is Integer, got {x!r}", "an integer"
+        if not INT_MIN <= int(x) <= INT_MAX:
+            return (f"{v.name} is a 32-bit Integer, {_short(x)} does not fit",
+                    f"integers from {INT_MIN} to {INT_MAX}" +
+                    (f" ({range_text(v)})" if range_text(v) else ""))
+    if v.type == "Real":
+        try:
+            xf = float(x)
+        except OverflowError:
+            xf = math.inf
+        if not math.isfinite(xf):
+            return f"{v.name}: {_short(x)} is not a finite double", "a finite number"
+    lo, hi = v.min, v.max
+    if (lo is not None and x < lo) or (hi is not None and x > hi):
+        return (f"{_short(x)} is out of the range of {v.name} (its FMU's modelDescription "
+                "min/max)", range_text(v))
+    return None
+
+
+def _short(x, n: int = 40) -> str:
+    """repr(x), cut to ``n`` characters (a 100 kB value is not echoed whole)."""
+    return cut(repr(x), n)
+
+
+def cut(text: str, n: int = 80) -> str:
+    """``text`` cut to ``n`` characters, "..." marking the cut."""
+    return text if len(text) <= n else text[: n - 3] + "..."
+
+
 def _value_for(problems, file, key, vars_: list[Var], value, what="value"):
-    """Check that ``value`` fits the variable(s) (one scalar, or an array of their size)."""
+    """Check that ``value`` fits the variable(s) (one scalar, or an array of their size), their
+    type and their declared range; the values as a list, or None with the problem added."""
     if isinstance(value, list):
         if len(vars_) == 1:
             problems.add(file, key, f"an array of {len(value)} values for the scalar "
@@ -159,17 +235,9 @@ def _value_for(problems, file, key, vars_: list[Var], value, what="value"):
             return None
         values = [value]
     for v, x in zip(vars_, values):
-        if v.type == "Boolean" and not isinstance(x, bool):
-            problems.add(file, key, f"{v.name} is Boolean, got {x!r}", "true or false")
-            return None
-        if v.type == "Integer" and (isinstance(x, bool) or not float(x).is_integer()):
-            problems.add(file, key, f"{v.name} is Integer, got {x!r}", "an integer")
-            return None
-        if v.type == "Real" and isinstance(x, bool):
-            problems.add(file, key, f"{v.name} is Real, got {x!r}", "a number")
-            return None
-        if v.type == "Real" and not math.isfinite(x):
-            problems.add(file, key, f"{v.name}: {x!r} is not finite", "a finite number")
+        bad = _check_scalar(v, x)
+        if bad is not None:
+            problems.add(file, key, *bad)
             return None
     return values
 
@@ -219,14 +287,66 @@ def _resolve_fmu(sys_cfg: SystemConfig, name: str, ref: str, problems: Problems,
         return None, None
 
 
+class _Refs:
+    """Looks up ``unit.variable`` references among the resolved units, adding problems."""
+
+    def __init__(self, sys_cfg: SystemConfig, units: dict, problems: Problems):
+        self.sys_cfg, self.units, self.problems = sys_cfg, units, problems
+
+    def __call__(self, file, key, ref):
+        """(unit, [Var, ...]) of ``ref``, or (None, None) with the problem added."""
+        u, var = _split_ref(ref)
+        if u is None:
+            self.problems.add(file, key, f"{_short(ref)} is not unit.variable", "unit.variable")
+            return None, None
+        if u not in self.units:
+            if u not in self.sys_cfg.units:
+                self.problems.add(file, key, f"unknown unit {_short(u)} in {_short(ref, 80)}",
+                                  close_matches(u, self.sys_cfg.units))
+            return None, None  # a unit whose FMU failed: its own problem says so
+        vs = self.units[u].vars.resolve(var)
+        if vs is None:
+            self.problems.add(file, key, f"unit {u!r} has no variable {_short(var)}",
+                              close_matches(var, self.units[u].vars.names()))
+            return None, None
+        return u, vs
+
+
 def make_plan(sc: ScenarioConfig, problems: Problems, build_dir: Path | None = None) -> Plan | None:
-    """Check everything that needs the FMUs and return the run plan (or None with problems)."""
+    """Check everything that needs the FMUs and return the run plan (or None with problems).
+
+    Stages, each a function: the units' FMUs, the start values, the connections, the step
+    order, the duration, the events, the stop condition, the recording and metrics, the seeds.
+    """
     sys_cfg = sc.system_config or resolve_system(sc, problems)
     if sys_cfg is None:
         return None
     sc.system_config = sys_cfg
-    sf = sys_cfg.path
     h = sys_cfg.base_step
+    units = _resolve_units(sys_cfg, problems, build_dir)
+    refs = _Refs(sys_cfg, units, problems)
+    start_values = _start_values(sc, sys_cfg, units, refs, problems)
+    connections = _connections(sys_cfg, units, refs, problems)
+    order, init_order = _order(sys_cfg, units, connections, problems)
+    n_steps = _n_steps(sc, h, problems)
+    warnings: list[str] = []
+    events = _events(sc, h, n_steps, units, start_values, refs, problems, warnings)
+    stop = _stop_condition(sc, refs, problems)
+    record, metrics = _recording(sc, units, problems)
+    seeds = _seeds(sc, units, start_values)
+    if problems:
+        return None
+    return Plan(scenario=sc, system=sys_cfg, base_step=h, n_steps=n_steps,
+                units={n: units[n] for n in order}, order=order, init_order=init_order,
+                algorithm=sys_cfg.algorithm, connections=connections,
+                start_values={u: list(d.values()) for u, d in start_values.items()},
+                events=events, record=record, metrics=metrics, stop_when=stop, seeds=seeds,
+                warnings=warnings)
+
+
+def _resolve_units(sys_cfg: SystemConfig, problems: Problems, build_dir) -> dict:
+    """Each unit's FMU (built if built-in), its model description read and its step checked."""
+    sf, h = sys_cfg.path, sys_cfg.base_step
     units: dict[str, ResolvedUnit] = {}
     md_cache = {}
     for name, uc in sys_cfg.units.items():
@@ -236,18 +356,10 @@ def make_plan(sc: ScenarioConfig, problems: Problems, build_dir: Path | None = N
         if path is None:
             continue
         if path not in md_cache:
-            try:
-                md = read_model_description(str(path))
-            except Exception as e:  # a broken third-party FMU
-                problems.add(sf, f"units.{name}.fmu", f"cannot read {path}: {e}",
-                             "an FMI 2.0 co-simulation FMU")
+            vars_ = read_unit_vars(path, sf, f"units.{name}.fmu", problems)
+            if vars_ is None:
                 continue
-            if md.fmiVersion != "2.0" or md.coSimulation is None:
-                problems.add(sf, f"units.{name}.fmu", f"{path} is FMI {md.fmiVersion} "
-                             f"{'co-simulation' if md.coSimulation else 'model exchange'}",
-                             "FMI 2.0 co-simulation FMUs")
-                continue
-            md_cache[path] = UnitVars(md)
+            md_cache[path] = vars_
         step = uc.step if uc.step is not None else h
         ratio = step / h
         mult = round(ratio)
@@ -256,25 +368,36 @@ def make_plan(sc: ScenarioConfig, problems: Problems, build_dir: Path | None = N
                          f"of master.base_step = {h!r} s", f"k * {h!r} for k = 1, 2, ...")
             mult = 1
         units[name] = ResolvedUnit(name, path, md_cache[path], mult, builtin)
+    return units
 
-    def lookup(file, key, ref):
-        u, var = _split_ref(ref)
-        if u is None:
-            problems.add(file, key, f"{ref!r} is not unit.variable", "unit.variable")
-            return None, None
-        if u not in units:
-            if u not in sys_cfg.units:
-                problems.add(file, key, f"unknown unit {u!r} in {ref!r}",
-                             close_matches(u, sys_cfg.units))
-            return None, None
-        vs = units[u].vars.resolve(var)
-        if vs is None:
-            problems.add(file, key, f"unit {u!r} has no variable {var!r}",
-                         close_matches(var, units[u].vars.names()))
-            return None, None
-        return u, vs
 
-    # ---- parameters and start values (system file), then the scenario's [set]
+def read_unit_vars(path: Path, file, key: str, problems: Problems) -> UnitVars | None:
+    """The variables of the FMU at ``path``, or None with the problem (naming the FMU file and
+    what is wrong with it) added under ``file``: ``key``."""
+    try:
+        md = read_model_description(str(path))
+    except Exception as e:  # a broken third-party FMU: not a zip, no or bad XML, ...
+        problems.add(file, key, f"cannot read the FMU {path}: {type(e).__name__}: "
+                     f"{_short(str(e), 300)}", "an FMI 2.0 co-simulation FMU (a zip with a "
+                     "valid modelDescription.xml)")
+        return None
+    if md.fmiVersion != "2.0" or md.coSimulation is None:
+        problems.add(file, key, f"{path} is FMI {md.fmiVersion} "
+                     f"{'co-simulation' if md.coSimulation else 'model exchange'}",
+                     "FMI 2.0 co-simulation FMUs")
+        return None
+    try:
+        return UnitVars(md)
+    except Exception as e:
+        problems.add(file, key, f"the FMU {path} has an unusable model structure: "
+                     f"{type(e).__name__}: {_short(str(e), 300)}", "an FMI 2.0 co-simulation FMU")
+        return None
+
+
+def _start_values(sc, sys_cfg, units, refs, problems) -> dict:
+    """Parameters and start values of the system file, then the scenario's [set] and --set,
+    each checked against its variable (type, size, 32-bit range, modelDescription min/max)."""
+    sf = sys_cfg.path
     start_values: dict[str, dict] = {n: {} for n in units}
     for name, uc in sys_cfg.units.items():
         if name not in units:
@@ -284,17 +407,14 @@ def make_plan(sc: ScenarioConfig, problems: Problems, build_dir: Path | None = N
                 key = f"units.{name}.{label}.{var}"
                 vs = units[name].vars.resolve(var)
                 if vs is None:
-                    problems.add(sf, key, f"unit {name!r} has no variable {var!r}",
+                    problems.add(sf, key, f"unit {name!r} has no variable {_short(var)}",
                                  close_matches(var, units[name].vars.names()))
                     continue
                 if label == "parameters" and vs[0].causality != "parameter":
                     problems.add(sf, key, f"{var} is an {vs[0].causality}, not a parameter",
                                  "parameters; initial values go in start = {...}")
                     continue
-                if not all(_settable_before_init(v) for v in vs):
-                    problems.add(sf, key, f"{var} ({_dependency_text(vs[0])}, initial "
-                                 f"{vs[0].initial}) has no settable start value",
-                                 "parameters, inputs, and outputs with initial exact/approx")
+                if _not_settable(problems, sf, key, var, vs):
                     continue
                 vals = _value_for(problems, sf, key, vs, value)
                 if vals is not None:
@@ -302,26 +422,46 @@ def make_plan(sc: ScenarioConfig, problems: Problems, build_dir: Path | None = N
                         start_values[name][v.name] = (v, x)
     for ref, value in sc.set.items():
         origin = sc.set_origin.get(ref, str(sc.path))
-        key = f"set.{ref}" if origin == str(sc.path) else f"--set {ref}"
-        u, vs = lookup(origin, key, ref)
-        if vs is None:
-            continue
-        if not all(_settable_before_init(v) for v in vs):
-            problems.add(origin, key, f"{ref} ({_dependency_text(vs[0])}) cannot be set "
-                         "before the run", "parameters, inputs, and outputs with initial "
-                         "exact/approx; change it during the run with an event")
+        key = f"set.{cut(ref)}" if origin == str(sc.path) else f"--set {cut(ref)}"
+        u, vs = refs(origin, key, ref)
+        if vs is None or _not_settable(problems, origin, key, ref, vs):
             continue
         vals = _value_for(problems, origin, key, vs, value)
         if vals is not None:
             for v, x in zip(vs, vals):
                 start_values[u][v.name] = (v, x)
+    return start_values
 
-    # ---- connections
+
+_SETTABLE = "parameters, inputs, and outputs with initial exact/approx (states)"
+
+
+def _not_settable(problems, file, key, ref, vs) -> bool:
+    """True (with the problem added) if the variable has no start value to set."""
+    if all(_settable_before_init(v) for v in vs):
+        return False
+    v = vs[0]
+    if v.causality == "local":
+        what = f"{ref} is a local variable (computed inside the unit; it can be recorded, " \
+            "not set)"
+    elif v.causality == "output":
+        what = f"{ref} is an output computed at initialisation (initial {v.initial}), not a " \
+            "state with a start value"
+    else:
+        what = f"{ref} ({_dependency_text(v)}) cannot be set before the run"
+    problems.add(file, key, what, _SETTABLE)
+    return True
+
+
+def _connections(sys_cfg, units, refs, problems) -> list:
+    """Each connection checked (an output into an input of the same type and size, each input
+    fed once), as scalar pairs (src unit, src Var, dst unit, dst Var)."""
+    sf = sys_cfg.path
     connections = []
     fed = {}
     for src, dst, ckey in sys_cfg.connections:
-        su, svs = lookup(sf, f"{ckey}.from", src)
-        du, dvs = lookup(sf, f"{ckey}.to", dst)
+        su, svs = refs(sf, f"{ckey}.from", src)
+        du, dvs = refs(sf, f"{ckey}.to", dst)
         if svs is None or dvs is None:
             continue
         bad = False
@@ -349,16 +489,28 @@ def make_plan(sc: ScenarioConfig, problems: Problems, build_dir: Path | None = N
                 break
             fed[du, d.name] = ckey
             connections.append((su, s, du, d))
+    return connections
 
-    # ---- step order and algebraic loops
-    order, init_order = _order(sys_cfg, units, connections, problems)
 
-    # ---- duration and events
-    n_steps = max(1, math.ceil(sc.duration / h - 1e-9))
+def _n_steps(sc, h: float, problems) -> int:
+    """The number of base steps of the run; more than a double counts exactly is refused."""
+    n = sc.duration / h
+    if not n < MAX_STEPS:
+        problems.add(sc.path, "duration", f"{sc.duration!r} s at a base step of {h!r} s is "
+                     f"{n:.3g} steps, more than a double counts exactly (2^53)",
+                     f"a duration below {MAX_STEPS * h:.6g} s")
+        return 1
+    return max(1, math.ceil(n - 1e-9))
+
+
+def _events(sc, h, n_steps, units, start_values, refs, problems, warnings) -> list:
+    """The scenario's events as step indices (file order within a step), their variables and
+    values checked; an event after the end is a warning."""
     events = []
+    end = n_steps * h
     for ev in sc.events:
         where = ev.key
-        u, vs = lookup(sc.path, f"{where}.variable", ev.variable)
+        u, vs = refs(sc.path, f"{where}.variable", ev.variable)
         if vs is None:
             continue
         v0 = vs[0]
@@ -384,6 +536,15 @@ def make_plan(sc: ScenarioConfig, problems: Problems, build_dir: Path | None = N
             values = _value_for(problems, sc.path, f"{where}.value", vs, ev.value)
             if values is None:
                 continue
+            if ev.action == "bias" and v0.causality == "parameter":  # base + bias in range
+                base = [start_values[u].get(v.name, (v, parse_start(v)))[1] for v in vs]
+                if _value_for(problems, sc.path, f"{where}.value", vs,
+                              [b + x for b, x in zip(base, values)] if len(vs) > 1
+                              else base[0] + values[0]) is None:
+                    continue
+        if ev.time >= end:
+            warnings.append(f"{sc.path}: {where}.time: {ev.time!r} s is at or after the end "
+                            f"of the run ({end!r} s); the event never fires")
         step = math.ceil(ev.time / h - 1e-9)
         events.append(PlannedEvent(step, u, v0, vs, ev.action, values, where, ev.variable))
         if ev.duration is not None:
@@ -391,19 +552,38 @@ def make_plan(sc: ScenarioConfig, problems: Problems, build_dir: Path | None = N
             events.append(PlannedEvent(rstep, u, v0, vs, "reset", None,
                                        f"{where}.duration", ev.variable))
     events.sort(key=lambda e: e.step)  # stable: file order within a step
+    return events
 
-    # ---- stop condition
-    stop = None
-    if sc.stop_when:
-        u, vs = lookup(sc.path, "stop_when", sc.stop_when)
-        if vs is not None:
-            if len(vs) != 1 or vs[0].causality != "output":
-                problems.add(sc.path, "stop_when", f"{sc.stop_when} is not a scalar output",
-                             "a scalar output (Boolean, Integer or Real; true or non-zero stops)")
-            else:
-                stop = (u, vs[0])
 
-    # ---- recording and metrics
+def parse_start(v: Var):
+    """The start value a model description declares for ``v`` (0 when it declares none)."""
+    s = v.start
+    if s is None:
+        return False if v.type == "Boolean" else 0
+    if v.type == "Real":
+        return float(s)
+    if v.type == "Boolean":
+        return s in (True, "true", "1", 1)
+    return int(s)
+
+
+def _stop_condition(sc, refs, problems):
+    """(unit, Var) of ``stop_when``, a scalar output, or None."""
+    if not sc.stop_when:
+        return None
+    u, vs = refs(sc.path, "stop_when", sc.stop_when)
+    if vs is None:
+        return None
+    if len(vs) != 1 or vs[0].causality != "output":
+        problems.add(sc.path, "stop_when", f"{sc.stop_when} is not a scalar output",
+                     "a scalar output (Boolean, Integer or Real; true or non-zero stops)")
+        return None
+    return u, vs[0]
+
+
+def _recording(sc, units, problems) -> tuple[list, dict]:
+    """The recorded scalars ("unit.scalar", from the glob patterns) and the metrics (name ->
+    (fn, "unit.scalar", threshold or None)); a metric's signal is recorded too."""
     all_names = [f"{u}.{n}" for u, ru in units.items() for n, v in ru.vars.scalars.items()
                  if v.type in ("Real", "Integer", "Boolean")]
     record = []
@@ -415,7 +595,7 @@ def make_plan(sc: ScenarioConfig, problems: Problems, build_dir: Path | None = N
             if u in units and var in units[u].vars.vectors:
                 hits = [f"{u}.{n}" for n in units[u].vars.vectors[var]]
         if not hits and units:
-            problems.add(sc.path, f"record.signals[{i}]", f"{pat!r} matches no variable",
+            problems.add(sc.path, f"record.signals[{i}]", f"{_short(pat)} matches no variable",
                          "glob patterns (* and ?) over unit.variable, e.g. " +
                          close_matches(pat, all_names, n=4))
         record += [n for n in hits if n not in record]
@@ -432,37 +612,36 @@ def make_plan(sc: ScenarioConfig, problems: Problems, build_dir: Path | None = N
         ok = m is not None and ((fn in REDUCTIONS and m["arg"] is None)
                                 or (fn in THRESHOLD_REDUCTIONS and arg is not None and arg >= 0))
         if not ok:
-            problems.add(sc.path, f"metrics.{name}", f"{expr!r} is not a reduction",
+            problems.add(sc.path, f"metrics.{name}", f"{_short(expr)} is not a reduction",
                          "FN(unit.variable) with FN one of " + ", ".join(REDUCTIONS) +
                          "; or FN(unit.variable, THRESHOLD) with FN one of " +
                          ", ".join(THRESHOLD_REDUCTIONS) + " and THRESHOLD >= 0")
             continue
         sig = m["sig"]
         if sig not in all_names:
-            problems.add(sc.path, f"metrics.{name}", f"{sig!r} is not a scalar variable",
+            problems.add(sc.path, f"metrics.{name}", f"{_short(sig)} is not a scalar variable",
                          close_matches(sig, all_names, n=4))
             continue
         metrics[name] = (fn, sig, arg)
         if sig not in record:
             record.append(sig)
+    return record, metrics
 
-    # ---- per-unit seeds: a parameter named "seed" not set explicitly gets its own stream
+
+def _seeds(sc, units, start_values) -> dict:
+    """A unit parameter named "seed" not set explicitly gets its own stream, derived from the
+    scenario's seed and the unit's name (and within the parameter's range)."""
     seeds = {}
     for name, ru in units.items():
         v = ru.vars.scalars.get("seed")
         if v is not None and v.causality == "parameter" and v.type == "Integer" \
                 and "seed" not in start_values[name]:
             digest = hashlib.sha256(f"{sc.seed}:{name}".encode()).digest()
-            seeds[name] = int.from_bytes(digest[:4], "little") % (2 ** 31 - 1)
+            lo = max(v.min if v.min is not None else 0, 0)
+            hi = min(v.max if v.max is not None else INT_MAX, 2 ** 31 - 2)
+            seeds[name] = lo + int.from_bytes(digest[:4], "little") % (hi - lo + 1)
             start_values[name]["seed"] = (v, seeds[name])
-
-    if problems:
-        return None
-    return Plan(scenario=sc, system=sys_cfg, base_step=h, n_steps=n_steps,
-                units={n: units[n] for n in order}, order=order, init_order=init_order,
-                algorithm=sys_cfg.algorithm, connections=connections,
-                start_values={u: list(d.values()) for u, d in start_values.items()},
-                events=events, record=record, metrics=metrics, stop_when=stop, seeds=seeds)
+    return seeds
 
 
 def _order(sys_cfg: SystemConfig, units: dict, connections: list, problems: Problems):

@@ -9,7 +9,8 @@ import pytest
 from models.autopilot import UNIT as AUTOPILOT
 from models.vehicle import UNIT as VEHICLE
 from analysis.responses import position_error, step_figures
-from orchestrator.api import run
+from orchestrator.api import load, run
+from orchestrator.errors import ConfigError
 from orchestrator.results import recovery_time
 from conftest import read_trace
 
@@ -178,8 +179,24 @@ def test_vehicle_fmu_ships_its_compiled_kernel_and_runs_without_casadi(tmp_path,
     assert psis[-1] > 0.05  # the stronger port thruster turns it to starboard (yaw > 0)
 
 
-def test_an_unphysical_parameter_fails_the_run_with_the_reason_in_its_status(tmp_path):
-    res = run("station_keeping", out=tmp_path / "bad", sets=["vehicle.mass=-1.0"])
+def _with_start_value(plan, unit, name, value):
+    """The plan with one start value replaced after the checks (what a master without range
+    checks would send): the unit's own check is the second line of defence."""
+    plan.start_values[unit] = [(v, value if v.name == name else x)
+                               for v, x in plan.start_values[unit]]
+    if name not in {v.name for v, _ in plan.start_values[unit]}:
+        var = plan.units[unit].vars.scalars[name]
+        plan.start_values[unit].append((var, value))
+    return plan
+
+
+def test_an_unphysical_parameter_is_refused_before_the_run_and_by_the_unit_itself(tmp_path):
+    with pytest.raises(ConfigError) as e:
+        load("station_keeping", ["vehicle.mass=-1.0"])
+    assert "--set vehicle.mass: -1.0 is out of the range of mass" in str(e.value)
+    assert "allowed: > 0" in str(e.value)
+    plan = _with_start_value(load("station_keeping"), "vehicle", "mass", -1.0)
+    res = run(plan, out=tmp_path / "bad")
     assert res.exit_code == 1
     assert res.status.startswith("failed: unit 'vehicle'")
     assert res.status.endswith("ValueError: Girona500 parameters: mass must be > 0")

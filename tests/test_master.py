@@ -8,6 +8,7 @@ import pytest
 from scipy.linalg import expm
 
 from orchestrator.api import load, run
+from orchestrator.errors import ConfigError
 from conftest import read_trace
 
 
@@ -388,20 +389,26 @@ def test_nan_output_stops_the_run_naming_unit_variable_and_time(write, tmp_path,
 
 
 def test_python_core_exception_is_an_fmi_error_with_its_message_in_the_log(write, tmp_path):
-    system = """
+    write("system.toml", """
         [master]
         base_step = 0.01
         [units.f]
         fmu = "lowpass"
-        parameters = { tau = [0.1, 0.1, -0.1, 0.1, 0.1, 0.1] }
-    """
-    res, tr = run_files(write, tmp_path, system, 'system = "system.toml"\nduration = 1.0\n')
+    """)
+    sc = write("scenario.toml", 'system = "system.toml"\nduration = 1.0\n')
+    with pytest.raises(ConfigError, match=r"-0\.1 is out of the range of tau\[3\].*allowed: > 0"):
+        load(sc, ["f.tau=[0.1, 0.1, -0.1, 0.1, 0.1, 0.1]"])
+    # past the master's range check (as from a master without one), the core refuses it
+    plan = load(sc)
+    tau3 = plan.units["f"].vars.scalars["tau[3]"]
+    plan.start_values["f"].append((tau3, -0.1))
+    res = run(plan, out=tmp_path / "out")
     assert res.exit_code == 1
     # pythonfmu 0.7 turns every Python exception into fmi2Fatal
     assert res.status == ("failed: unit 'f' returned fmi2Fatal from "
                           "fmi2ExitInitializationMode at t = 0.0 s: ValueError: tau must be "
-                          "positive, got [ 0.1  0.1 -0.1  0.1  0.1  0.1]")
-    assert len(tr["time"]) == 0
+                          "positive, got [ 0.2  0.2 -0.1  0.2  0.2  0.2]")
+    assert len(read_trace(tmp_path / "out" / "trace.csv")["time"]) == 0
     assert "tau must be positive" in (tmp_path / "out" / "log.txt").read_text()
 
 

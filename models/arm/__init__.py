@@ -12,9 +12,10 @@ from .core import ArmCore
 PORTS = (
     Input("q_cmd", 4, "rad", "commanded joints: slew, shoulder, elbow, roll (clamped to limits)"),
     Input("gripper_cmd", 1, "rad", "commanded jaw opening (clamped to jaw_min..jaw_max)"),
-    Output("q", 4, "rad", "joint angles; the start value is the initial configuration"),
+    Output("q", 4, "rad", "joint angles; the start value is the initial configuration",
+           state=True),
     Output("q_dot", 4, "rad/s", "joint rates over the last step"),
-    Output("gripper", 1, "rad", "jaw opening; the start value is the initial one"),
+    Output("gripper", 1, "rad", "jaw opening; the start value is the initial one", state=True),
     Output("x_be", 6, ("m",) * 3 + ("rad",) * 3, "grasp point in the vehicle frame: position "
            "and ZYX Euler angles of X_BE"),
     *ARM5E.param_ports(),

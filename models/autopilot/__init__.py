@@ -9,7 +9,7 @@ The gains come from an LQR design (python-control) on the nominal model linearis
 computed at initialisation from the parameters below (the same names and sources as the
 vehicle's); see :mod:`.core`.
 """
-from ..framework.ports import Input, Output, Param, UnitSpec
+from ..framework.ports import POSITIVE, Input, Output, Param, UnitSpec
 from ..lib.girona500 import G500
 from .core import AutopilotCore
 
@@ -17,7 +17,7 @@ _IN = ("mode", "eta_d", "nu_d", "eta", "nu")
 
 PORTS = (
     Input("mode", 1, "1", "0 off (no thrust), 1 velocity control, 2 station keeping",
-          type="Integer", default=0),
+          type="Integer", default=0, min=0, max=2),
     Input("eta_d", 4, ("m", "m", "m", "rad"), "pose to hold: NED x, y, z and yaw"),
     Input("nu_d", 4, ("m/s", "m/s", "m/s", "rad/s"), "requested surge, sway, heave, yaw rate"),
     Input("eta", 6, ("m",) * 3 + ("rad",) * 3, "estimated pose (navigation, or the truth when "
@@ -35,17 +35,20 @@ PORTS = (
     *G500.param_ports(),
     Param("pose_tolerance", 4, ("m", "m", "m", "rad"), "Bryson tolerance of the pose error "
           "(x, y, z, yaw) in the station-keeping LQR", default=(0.05, 0.05, 0.05, 0.05),
-          source="chosen: issue 3's recovery figures without saturating at 100 N"),
+          source="chosen: issue 3's recovery figures without saturating at 100 N", min=POSITIVE),
     Param("velocity_tolerance", 6, ("m/s",) * 3 + ("rad/s",) * 3, "Bryson tolerance of the "
           "body velocity in both LQRs", default=(0.1, 0.1, 0.1, 0.5, 0.5, 0.1),
-          source="chosen"),
+          source="chosen", min=POSITIVE),
     Param("pose_integral_tolerance", 4, ("m.s", "m.s", "m.s", "rad.s"), "Bryson tolerance of "
-          "the integrated pose error", default=(0.1, 0.1, 0.1, 0.1), source="chosen"),
+          "the integrated pose error", default=(0.1, 0.1, 0.1, 0.1), source="chosen",
+          min=POSITIVE),
     Param("velocity_integral_tolerance", 4, ("m", "m", "m", "rad"), "Bryson tolerance of the "
           "integrated velocity error", default=(0.5, 0.5, 0.5, 0.5),
-          source="chosen: overshoot under 10 % on a 0.2 m/s surge step (issue 3)"),
+          source="chosen: overshoot under 10 % on a 0.2 m/s surge step (issue 3)",
+          min=POSITIVE),
     Param("allocation_weights", 5, "1", "weights W of the pseudo-inverse W^-1 B^T (B W^-1 "
-          "B^T)^-1; a larger weight spares that thruster", default=1.0, source="chosen"),
+          "B^T)^-1; a larger weight spares that thruster", default=1.0, source="chosen",
+          min=POSITIVE),
     Param("anti_windup", 1, "1", "conditional integration while the allocation saturates",
           default=True, type="Boolean", source="chosen"),
 )

@@ -194,17 +194,22 @@ def model_description(spec: UnitSpec, model_identifier: str, guid: str) -> bytes
             attrs["variability"] = "continuous" if continuous else "discrete"
         else:
             attrs["variability"] = "continuous" if continuous else "discrete"
-            if p.causality == "output" and p.depends_on:
-                attrs["initial"] = "calculated"
-                calculated.append(s)
-            else:
+            if p.state:  # its start value is the initial state
                 attrs["initial"] = "exact"
+            else:  # computed by the core at initialisation: nothing to set
+                attrs["initial"] = "calculated"
+                if p.causality == "output":
+                    calculated.append(s)
         sv = SubElement(mv, "ScalarVariable", attrs)
         tattrs = {}
         if attrs.get("initial") != "calculated":
             tattrs["start"] = _fmt(s.default, p.type)
         if p.type == "Real":
             tattrs["unit"] = s.unit
+        for bound in ("min", "max"):
+            values = getattr(p, bound)
+            if values is not None and values[s.index] is not None:
+                tattrs[bound] = _fmt(values[s.index], p.type)
         SubElement(sv, p.type, tattrs)
     ms = SubElement(root, "ModelStructure")
     outputs = [s for s in spec.scalars() if s.port.causality == "output"]
@@ -222,10 +227,13 @@ def model_description(spec: UnitSpec, model_identifier: str, guid: str) -> bytes
             if d:
                 a["dependenciesKind"] = " ".join(["dependent"] * len(d.split()))
             SubElement(out, "Unknown", a)
-    if calculated:
-        iu = SubElement(ms, "InitialUnknowns")
+    if calculated:  # those with feedthrough name their inputs; the others depend on the
+        iu = SubElement(ms, "InitialUnknowns")  # start values and parameters (no attribute)
         for s in calculated:
-            SubElement(iu, "Unknown", {"index": str(index[s.name]), "dependencies": deps(s)})
+            a = {"index": str(index[s.name])}
+            if s.port.depends_on:
+                a["dependencies"] = deps(s)
+            SubElement(iu, "Unknown", a)
     indent(root)
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + tostring(root, encoding="utf-8") + b"\n"
 

@@ -9,6 +9,7 @@ Vectors of size n become the structured scalar names ``x[1]`` .. ``x[n]`` (FMI 2
 """
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
 from typing import Callable, Iterator, Sequence
 
@@ -16,6 +17,10 @@ import numpy as np
 
 CAUSALITIES = ("input", "output", "parameter", "local")
 TYPES = ("Real", "Integer", "Boolean")
+# FMI's min and max are inclusive: "> 0" is declared as min = the smallest positive normal
+# double, which the master's range check words as "> 0"
+POSITIVE = sys.float_info.min
+INT32 = (-2 ** 31, 2 ** 31 - 1)  # fmi2Integer is a C int
 
 
 @dataclass(frozen=True)
@@ -45,6 +50,14 @@ class Port:
         For parameters only: may change between steps (scenario events may act on it).
     source : str
         Where the default value comes from (parameters), or "" .
+    min, max : tuple or None
+        Inclusive range per element (Real and Integer; None: unbounded), written into the
+        modelDescription as FMI's ``min`` and ``max``; masters check values against it before
+        the run. :data:`POSITIVE` as a minimum means "> 0".
+    state : bool
+        For outputs only: the start value is the unit's initial state (``initial="exact"``,
+        settable before the run); otherwise the output is computed at initialisation
+        (``initial="calculated"``, no start value to set).
     """
 
     name: str
@@ -57,6 +70,9 @@ class Port:
     depends_on: tuple = ()
     tunable: bool = False
     source: str = ""
+    min: tuple | None = None
+    max: tuple | None = None
+    state: bool = False
 
     def __post_init__(self):
         if not self.name.isidentifier():
@@ -71,6 +87,20 @@ class Port:
             raise ValueError(f"port {self.name}: unit and default need one entry per element")
         if self.depends_on and self.causality != "output":
             raise ValueError(f"port {self.name}: only outputs declare depends_on")
+        if self.state and (self.causality != "output" or self.depends_on):
+            raise ValueError(f"port {self.name}: only outputs without feedthrough are states")
+        for bound in (self.min, self.max):
+            if bound is not None and (self.type == "Boolean" or len(bound) != self.size):
+                raise ValueError(f"port {self.name}: min and max need one entry per element "
+                                 "and a Real or Integer port")
+        for i, x in enumerate(self.default):
+            lo = self.min[i] if self.min is not None else None
+            hi = self.max[i] if self.max is not None else None
+            if (lo is not None and x < lo) or (hi is not None and x > hi):
+                raise ValueError(f"port {self.name}: default {x!r} outside [{lo}, {hi}]")
+        if self.type == "Integer":
+            if any(not INT32[0] <= int(x) <= INT32[1] for x in self.default):
+                raise ValueError(f"port {self.name}: Integer default beyond 32 bits")
 
     def scalar_names(self) -> list[str]:
         """Structured scalar names of the elements, in order."""
@@ -79,7 +109,9 @@ class Port:
         return [f"{self.name}[{i}]" for i in range(1, self.size + 1)]
 
 
-def _per_element(value, size: int, what: str) -> tuple:
+def _per_element(value, size: int, what: str) -> tuple | None:
+    if value is None:
+        return None
     if isinstance(value, (list, tuple)):
         if len(value) != size:
             raise ValueError(f"{what}: {len(value)} entries for a port of size {size}")
@@ -87,30 +119,36 @@ def _per_element(value, size: int, what: str) -> tuple:
     return (value,) * size
 
 
-def _make(name, causality, size, unit, description, default, type, **kw) -> Port:
+def _make(name, causality, size, unit, description, default, type, min=None, max=None,
+          **kw) -> Port:
     return Port(name=name, causality=causality, size=size,
                 unit=_per_element(unit, size, f"{name}.unit"), description=description,
-                default=_per_element(default, size, f"{name}.default"), type=type, **kw)
+                default=_per_element(default, size, f"{name}.default"), type=type,
+                min=_per_element(min, size, f"{name}.min"),
+                max=_per_element(max, size, f"{name}.max"), **kw)
 
 
 def Input(name: str, size: int = 1, unit="1", description: str = "", default=0.0,
-          type: str = "Real") -> Port:
-    """An input: set by the master before every step of the unit."""
-    return _make(name, "input", size, unit, description, default, type)
+          type: str = "Real", min=None, max=None) -> Port:
+    """An input: set by the master before every step of the unit; ``min``/``max`` its range."""
+    return _make(name, "input", size, unit, description, default, type, min, max)
 
 
 def Output(name: str, size: int = 1, unit="1", description: str = "", default=0.0,
-           type: str = "Real", depends_on: Sequence[str] = ()) -> Port:
-    """An output: read by the master after every step. ``default`` is its initial value;
-    ``depends_on`` names the inputs with direct feedthrough into it."""
+           type: str = "Real", depends_on: Sequence[str] = (), state: bool = False) -> Port:
+    """An output: read by the master after every step. ``depends_on`` names the inputs with
+    direct feedthrough into it; ``state=True`` makes ``default`` (or a start value set before
+    the run) its initial value, otherwise the core computes it at initialisation."""
     return _make(name, "output", size, unit, description, default, type,
-                 depends_on=tuple(depends_on))
+                 depends_on=tuple(depends_on), state=state)
 
 
 def Param(name: str, size: int = 1, unit="1", description: str = "", default=0.0,
-          source: str = "", type: str = "Real", tunable: bool = False) -> Port:
-    """A parameter: fixed before initialisation (or tunable between steps if ``tunable``)."""
-    return _make(name, "parameter", size, unit, description, default, type,
+          source: str = "", type: str = "Real", tunable: bool = False, min=None,
+          max=None) -> Port:
+    """A parameter: fixed before initialisation (or tunable between steps if ``tunable``);
+    ``min``/``max`` its inclusive range (:data:`POSITIVE` for "> 0")."""
+    return _make(name, "parameter", size, unit, description, default, type, min, max,
                  source=source, tunable=tunable)
 
 

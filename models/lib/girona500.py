@@ -43,6 +43,7 @@ STONEFISH = "stonefish_ros data/scenarios/girona500_eca.scn"
 
 
 _p = _params.sourced
+_p_pos = _params.POSITIVE
 
 
 @dataclass(frozen=True)
@@ -50,31 +51,32 @@ class G500(_params.Sourced):
     """Girona500 parameters (DESIGN 4.1). Vectors are tuples; see the module docstring."""
 
     mass: float = _p(140.0, "kg", "rigid-body mass (dry, basic configuration)",
-                     "Ribas et al. 2012 (IEEE/ASME T-Mech 17(1))")
+                     "Ribas et al. 2012 (IEEE/ASME T-Mech 17(1))", min=_p_pos)
     size: tuple = _p((1.5, 1.0, 1.0), "m", "hull envelope (length, width, height); "
                      "inertia_cg assumes the frame's mass spread over it",
-                     "Ribas et al. 2012; cola2 vehicle_info (length 1.5, width 1)")
+                     "Ribas et al. 2012; cola2 vehicle_info (length 1.5, width 1)", min=_p_pos)
     inertia_cg: tuple = _p((23.0, 26.5, 19.0), "kg.m2", "principal inertia about the CG",
                            "derived: Stonefish hull masses (" + STONEFISH + ") plus 30 kg of "
-                           "frame over the 1.5 x 1 x 1 m envelope; UWSim's 8 kg m^2 is a sphere's")
+                           "frame over the 1.5 x 1 x 1 m envelope; UWSim's 8 kg m^2 is a sphere's",
+                           min=_p_pos)
     r_g: tuple = _p((0.0, 0.0, 0.28), "m", "centre of gravity in the body frame",
                     "derived from the Stonefish hull layout (" + STONEFISH + ")")
     r_b: tuple = _p((0.0, 0.0, 0.0), "m", "centre of buoyancy in the body frame",
                     "chosen: body origin at the CB")
     volume: float = _p(0.13804, "m3", "displaced volume (B = 1.011 W)",
-                       "derived from Stonefish's buoyant hulls (" + STONEFISH + ")")
-    rho: float = _p(1025.0, "kg/m3", "water density", "sea water")
-    gravity: float = _p(9.81, "m/s2", "gravitational acceleration", "standard")
+                       "derived from Stonefish's buoyant hulls (" + STONEFISH + ")", min=_p_pos)
+    rho: float = _p(1025.0, "kg/m3", "water density", "sea water", min=_p_pos)
+    gravity: float = _p(9.81, "m/s2", "gravitational acceleration", "standard", min=_p_pos)
     added_mass: tuple = _p((14.0, 142.0, 142.0, 30.0, 10.0, 10.0), "kg,kg,kg,kg.m2,kg.m2,kg.m2",
                            "diagonal added mass M_A",
                            "derived by strip theory on the three hulls (r = 0.13 m; lengths "
-                           "0.6, 1.0, 1.0 m), surge about 10 % of the displaced mass")
+                           "0.6, 1.0, 1.0 m), surge about 10 % of the displaced mass", min=0.0)
     damping_linear: tuple = _p((0.0, 0.0, 0.0, 130.0, 130.0, 130.0),
                                "N.s/m,N.s/m,N.s/m,N.m.s/rad,N.m.s/rad,N.m.s/rad",
-                               "linear damping D_l", UWSIM)
+                               "linear damping D_l", UWSIM, min=0.0)
     damping_quadratic: tuple = _p((148.0, 148.0, 148.0, 180.0, 180.0, 180.0),
                                   "kg/m,kg/m,kg/m,kg.m2,kg.m2,kg.m2",
-                                  "quadratic damping D_q", UWSIM)
+                                  "quadratic damping D_q", UWSIM, min=0.0)
     thruster_position: tuple = _p((-0.3297, -0.2587, -0.021, -0.3297, 0.2587, -0.021,
                                    0.5347, 0.0, -0.3137, -0.5827, 0.0, -0.3137,
                                    -0.0627, 0.0307, -0.021), "m",
@@ -82,11 +84,14 @@ class G500(_params.Sourced):
                                   "starboard, heave bow, heave stern, sway", STONEFISH)
     thruster_direction: tuple = _p((1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0,
                                     0.0, 0.0, 1.0, 0.0, 1.0, 0.0), "1",
-                                   "thrust directions (unit vectors) x 5, same order", STONEFISH)
-    thrust_coefficient: float = _p(6.835e-5, "N", "k_t of T = k_t n |n| (n = n_max u)", UWSIM)
-    n_max: float = _p(1500.0, "1", "n at full setpoint u = 1 (so T_max = 153.8 N)", UWSIM)
+                                   "thrust directions (unit vectors) x 5, same order", STONEFISH,
+                                   min=-1.0, max=1.0)
+    thrust_coefficient: float = _p(6.835e-5, "N", "k_t of T = k_t n |n| (n = n_max u)", UWSIM,
+                                   min=_p_pos)
+    n_max: float = _p(1500.0, "1", "n at full setpoint u = 1 (so T_max = 153.8 N)", UWSIM,
+                      min=_p_pos)
     thruster_time_constant: float = _p(0.2, "s", "first-order lag of the thrust",
-                                       "UWSim (Stonefish's newer model: 0.5 s)")
+                                       "UWSim (Stonefish's newer model: 0.5 s)", min=_p_pos)
 
     # ------------------------------------------------------------------ derived
     @property

@@ -11,14 +11,19 @@ from dataclasses import field, fields
 
 import numpy as np
 
-from ..framework.ports import Param
+from ..framework.ports import POSITIVE as _POSITIVE, Param
 
 
-def sourced(default, unit: str, description: str, source: str):
+# an inclusive minimum meaning "> 0" (FMI's min and max are inclusive)
+POSITIVE = _POSITIVE
+
+
+def sourced(default, unit: str, description: str, source: str, min=None, max=None):
     """A dataclass field with its unit ("a,b,c" for one unit per element), description and
-    source; vector defaults are tuples."""
+    source, and optionally its inclusive range (:data:`POSITIVE` for "> 0"), which the port
+    declares to masters; vector defaults are tuples."""
     return field(default=default, metadata={"unit": unit, "description": description,
-                                            "source": source})
+                                            "source": source, "min": min, "max": max})
 
 
 class Sourced:
@@ -52,5 +57,5 @@ class Sourced:
             size = len(f.default) if isinstance(f.default, tuple) else 1
             unit = md["unit"].split(",") if "," in md["unit"] else md["unit"]
             ports.append(Param(f.name, size, unit, md["description"], default=f.default,
-                               source=md["source"]))
+                               source=md["source"], min=md.get("min"), max=md.get("max")))
         return ports

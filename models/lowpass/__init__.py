@@ -6,16 +6,18 @@ lag any system can put on a signal. ``settled`` turns true once every output is 
 ``settle_tol`` of its input, a natural done-signal for a scenario's ``stop_when``.
 """
 from .core import LowpassCore
-from ..framework.ports import Input, Output, Param, UnitSpec
+from ..framework.ports import POSITIVE, Input, Output, Param, UnitSpec
 
 PORTS = (
     Input("u", 6, "1", "filter inputs"),
-    Output("y", 6, "1", "filter outputs (state; start value is the initial output)"),
+    Output("y", 6, "1", "filter outputs (state; start value is the initial output)",
+           state=True),
     Output("settled", 1, "1", "every |u - y| below settle_tol", type="Boolean",
            default=False, depends_on=("u",)),
     Param("tau", 6, "s", "time constants", default=0.2,
-          source="chosen (UWSim thruster lag, DESIGN 4.1)"),
-    Param("settle_tol", 1, "1", "tolerance of the settled flag", default=1e-3, source="chosen"),
+          source="chosen (UWSim thruster lag, DESIGN 4.1)", min=POSITIVE),
+    Param("settle_tol", 1, "1", "tolerance of the settled flag", default=1e-3, source="chosen",
+          min=0.0),
 )
 
 UNIT = UnitSpec(name="lowpass", description="six first-order lags, exact ZOH steps",

@@ -11,23 +11,26 @@ delivers them). The core integrates that step exactly (matrix exponential of the
 system), so any error in a coupled run is the coupling's, not the integrator's.
 """
 from .core import OscillatorCore
-from ..framework.ports import Input, Local, Output, Param, UnitSpec
+from ..framework.ports import POSITIVE, Input, Local, Output, Param, UnitSpec
 
 PORTS = (
     Input("x_other", 1, "m", "position of the coupled neighbour"),
     Input("f_ext", 1, "N", "external force on the mass"),
-    Output("x", 1, "m", "position of the mass (its start value is the initial position)"),
-    Output("v", 1, "m/s", "velocity of the mass (its start value is the initial velocity)"),
+    Output("x", 1, "m", "position of the mass (its start value is the initial position)",
+           state=True),
+    Output("v", 1, "m/s", "velocity of the mass (its start value is the initial velocity)",
+           state=True),
     Output("f_coupling", 1, "N", "force of the coupling spring on the mass, k_c (x_other - x)",
            depends_on=("x_other",)),
     Local("energy", 1, "J", "kinetic plus potential energy of the mass and its wall spring"),
-    Param("mass", 1, "kg", "mass", default=1.0, source="chosen (unit benchmark)"),
+    Param("mass", 1, "kg", "mass", default=1.0, source="chosen (unit benchmark)",
+          min=POSITIVE),
     Param("stiffness", 1, "N/m", "spring to the wall", default=10.0,
-          source="chosen (unit benchmark)"),
+          source="chosen (unit benchmark)", min=0.0),
     Param("damping", 1, "N s/m", "damper to the wall", default=0.0,
-          source="chosen (unit benchmark)", tunable=True),
+          source="chosen (unit benchmark)", tunable=True, min=0.0),
     Param("coupling", 1, "N/m", "coupling spring to the neighbour", default=5.0,
-          source="chosen (unit benchmark)"),
+          source="chosen (unit benchmark)", min=0.0),
 )
 
 UNIT = UnitSpec(

@@ -9,7 +9,7 @@ toward the target (branch 1; the autopilot under velocity control, mode 1). The 
 controller unit uses the same function.
 """
 from ..lib.arm5e import ARM5E
-from ..framework.ports import Input, Output, Param, UnitSpec
+from ..framework.ports import POSITIVE, Input, Output, Param, UnitSpec
 from .core import ReachCore
 
 _IN = ("ee_target", "eta", "q")
@@ -32,10 +32,11 @@ PORTS = (
     Output("residual", 3, "m", "target minus the nearest reachable point, vehicle frame (zero "
            "in branch 0)", depends_on=_IN),
     Param("gain", 1, "1/s", "velocity request per metre of residual (plus margin)", default=0.5,
-          source="chosen"),
-    Param("v_max", 1, "m/s", "largest velocity request", default=0.15, source="chosen"),
+          source="chosen", min=0.0),
+    Param("v_max", 1, "m/s", "largest velocity request", default=0.15, source="chosen",
+          min=POSITIVE),
     Param("margin", 1, "m", "how far inside the workspace the vehicle brings the target",
-          default=0.05, source="chosen"),
+          default=0.05, source="chosen", min=0.0),
     *ARM5E.param_ports(),
 )
 

@@ -9,7 +9,7 @@ The equations and every parameter with its source are in :mod:`models.girona500`
 RK4 with ``substeps`` substeps per unit step, compiled from a CasADi expression
 (:mod:`.symbolic`, :mod:`models.ckernel`), with the numpy reference as fall-back.
 """
-from ..framework.ports import Input, Local, Output, Param, UnitSpec
+from ..framework.ports import INT32, POSITIVE, Input, Local, Output, Param, UnitSpec
 from ..lib.girona500 import G500
 from .core import VehicleCore, kernel_artifacts
 
@@ -23,9 +23,11 @@ PORTS = (
           "scenario events apply perturbations here"),
     Input("torque_ext", 3, "N.m", "external moment about the body origin, world (NED) frame"),
     Output("eta", 6, _ETA_UNITS, "pose: NED position, ZYX Euler angles (yaw in [-pi, pi)); "
-           "the start value is the initial pose"),
-    Output("nu", 6, _NU_UNITS, "body velocity over ground; the start value is the initial one"),
-    Output("thrust", 5, "N", "actual thrust of each thruster (after lag and saturation)"),
+           "the start value is the initial pose", state=True),
+    Output("nu", 6, _NU_UNITS, "body velocity over ground; the start value is the initial one",
+           state=True),
+    Output("thrust", 5, "N", "actual thrust of each thruster (after lag and saturation); the start "
+           "value is the initial thrust", state=True),
     Output("nu_dot", 6, ("m/s2",) * 3 + ("rad/s2",) * 3, "body acceleration at the step's end"),
     Output("current", 3, "m/s", "water velocity, world frame (mean plus Gauss-Markov part)"),
     Output("energy", 1, "J", "mechanical energy 1/2 nu^T M nu + U(eta); with no thrust and no "
@@ -36,13 +38,13 @@ PORTS = (
     Param("current_mean", 3, "m/s", "mean water velocity, world frame",
           default=(0.05, 0.0, 0.0), tunable=True, source="UWSim dynamics_g500.yaml"),
     Param("current_sigma", 3, "m/s", "stationary standard deviation of the Gauss-Markov part",
-          default=(0.002, 0.001, 0.001), source="UWSim dynamics_g500.yaml"),
+          default=(0.002, 0.001, 0.001), source="UWSim dynamics_g500.yaml", min=0.0),
     Param("current_time_constant", 1, "s", "correlation time of the Gauss-Markov part",
-          default=60.0, source="chosen (slow tidal fluctuation)"),
+          default=60.0, source="chosen (slow tidal fluctuation)", min=POSITIVE),
     Param("substeps", 1, "1", "RK4 substeps per unit step", default=2, type="Integer",
-          source="chosen: error below 1e-9 m at a 0.01 s unit step (tests)"),
+          source="chosen: error below 1e-9 m at a 0.01 s unit step (tests)", min=1, max=1000),
     Param("seed", 1, "1", "seed of the current's random process", default=0, type="Integer",
-          source="scenario seed"),
+          source="scenario seed", min=0, max=INT32[1]),
     Local("kernel", 1, "1", "1 if the compiled kernel runs, 0 for the numpy reference",
           default=0, type="Integer"),
 )
