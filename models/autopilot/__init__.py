@@ -11,7 +11,7 @@ vehicle's); see :mod:`.core`.
 """
 from ..framework.ports import POSITIVE, Input, Output, Param, UnitSpec
 from ..lib.girona500 import G500
-from .core import AutopilotCore
+from .core import AutopilotCore, design_artifacts
 
 _IN = ("mode", "eta_d", "nu_d", "eta", "nu")
 
@@ -55,4 +55,5 @@ PORTS = (
 
 UNIT = UnitSpec(name="autopilot", description="Girona500 velocity and station-keeping LQR with "
                 "integral action, weighted pseudo-inverse thruster allocation",
-                ports=PORTS, core=AutopilotCore, default_step=0.05)
+                ports=PORTS, core=AutopilotCore, default_step=0.05,
+                artifacts=design_artifacts)

@@ -21,11 +21,15 @@ saturates. Saturation scales all thrusts by one factor, which keeps the wrench's
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 
+from ..lib import designcache
 from ..lib import girona500 as g500
 from ..lib.gnc import ssa
+
+_SHIPPED = Path(__file__).resolve().parent  # an FMU ships its default designs next to this file
 
 MODE_OFF, MODE_VELOCITY, MODE_POSITION = 0, 1, 2
 DOF = (0, 1, 2, 5)  # controlled DOFs in nu and tau: surge, sway, heave, yaw
@@ -71,9 +75,9 @@ def design(A, Bu, tau_T, keep, track, tol_state, tol_int, r_scale):
     keep: indices of x = [eta; nu] in the design state; track: indices (into x) whose errors
     are integrated; tol_state (len(keep)), tol_int (len(track)): Bryson tolerances (inf: not
     weighted); r_scale (4): wrench_max. Returns K (4, len(keep) + 4 + len(track)) for the state
-    [x_keep; tau_4; z].
+    [x_keep; tau_4; z]. The gain is looked up by the hash of (Aa, Ba, Q, R) first
+    (:mod:`models.lib.designcache`): python-control is imported only for a new design.
     """
-    import control
     n, m, ni = len(keep), 4, len(track)
     N = n + m + ni
     Aa = np.zeros((N, N))
@@ -87,8 +91,24 @@ def design(A, Bu, tau_T, keep, track, tol_state, tol_int, r_scale):
     q = np.concatenate([1.0 / np.asarray(tol_state, dtype=float) ** 2, np.zeros(m),
                         1.0 / np.asarray(tol_int, dtype=float) ** 2])
     R = np.diag(1.0 / np.asarray(r_scale, dtype=float) ** 2)
-    K, _, _ = control.lqr(Aa, Ba, np.diag(q), R)
-    return np.asarray(K)
+    Q = np.diag(q)
+    return designcache.cached("lqr", (Aa, Ba, Q, R), lambda: lqr_gain(Aa, Ba, Q, R),
+                              shipped_dir=_SHIPPED)
+
+
+def lqr_gain(A, B, Q, R) -> np.ndarray:
+    """python-control's continuous LQR gain K of u = -K x (the design tool, uncached)."""
+    import control
+    K, _, _ = control.lqr(A, B, Q, R)
+    return np.asarray(K, dtype=float)
+
+
+def design_artifacts() -> dict:
+    """``designs.json`` with the default parameters' gains, to ship inside the FMU."""
+    from . import UNIT
+    with designcache.recording() as entries:
+        UNIT.make_core()
+    return {designcache.SHIPPED: designcache.shipped_file(entries)}
 
 
 # indices into x = [eta; nu]
