@@ -4,55 +4,143 @@ from __future__ import annotations
 import csv
 import fnmatch
 import json
+import math
 from pathlib import Path
 
 import numpy as np
 
 
+class TraceError(ValueError):
+    """A results folder's file that cannot be read; the message names the file and the line."""
+
+
 def load_trace(folder: str | Path) -> dict[str, np.ndarray]:
-    """A results folder's ``trace.csv`` as {column name: values}, ``time`` included."""
+    """A results folder's ``trace.csv`` as {column name: values}, ``time`` included.
+
+    Raises :class:`TraceError` naming the file and what is wrong (no header, a row of another
+    length than the header, a value that is not a number)."""
     path = Path(folder) / "trace.csv"
-    with open(path, newline="") as f:
-        rows = list(csv.reader(f))
-    if not rows:
-        raise ValueError(f"{path}: empty file, no header")
+    try:
+        with open(path, newline="") as f:
+            text = f.read()
+        rows = list(csv.reader(text.splitlines()))
+    except OSError as e:
+        raise TraceError(f"{path}: cannot be read: {e.strerror}") from None
+    except (UnicodeDecodeError, csv.Error) as e:
+        raise TraceError(f"{path}: not a CSV text file: {e}") from None
+    if not rows or not rows[0]:
+        raise TraceError(f"{path}: empty file, no header")
     header, body = rows[0], rows[1:]
-    data = np.array(body, dtype=float).reshape(len(body), len(header))
+    if not text.endswith("\n"):
+        raise TraceError(f"{path}: line {len(rows)}: cut short (the file does not end with a "
+                         "line end: a truncated copy?)")
+    if header[0] != "time":
+        raise TraceError(f"{path}: line 1: the first column is {header[0][:40]!r}, not 'time'")
+    for i, r in enumerate(body, start=2):
+        if len(r) != len(header):
+            raise TraceError(f"{path}: line {i}: {len(r)} values, the header has {len(header)} "
+                             "columns (a truncated or edited file?)")
+    try:
+        data = np.array(body, dtype=float).reshape(len(body), len(header))
+    except ValueError:
+        for i, r in enumerate(body, start=2):
+            for name, x in zip(header, r):
+                try:
+                    float(x)
+                except ValueError:
+                    raise TraceError(f"{path}: line {i}: {name}: {x[:40]!r} is not a "
+                                     "number") from None
+        raise
     return {h: data[:, i] for i, h in enumerate(header)}
 
 
 def load_metrics(folder: str | Path) -> dict:
-    return json.loads((Path(folder) / "metrics.json").read_text())
+    path = Path(folder) / "metrics.json"
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError) as e:
+        raise TraceError(f"{path}: cannot be read: {e}") from None
 
 
-def plot_signals(folders, patterns=("*",), title: str | None = None):
-    """One axis per unit, every recorded signal matching ``patterns`` (globs over
-    ``unit.variable``), one line style per results folder."""
+def load_units(folder: str | Path) -> dict[str, str]:
+    """{column: physical unit} from the results folder's ``signals.json`` ({} if absent)."""
+    path = Path(folder) / "signals.json"
+    try:
+        return {k: v.get("unit", "") for k, v in json.loads(path.read_text()).items()}
+    except (OSError, ValueError, AttributeError):
+        return {}
+
+
+def _match(col: str, patterns) -> bool:
+    return any(fnmatch.fnmatchcase(col, p.replace("[", "[[]")) for p in patterns)
+
+
+def plot_signals(folders, patterns=("*",), title: str | None = None, with_notes: bool = False):
+    """Recorded signals matching ``patterns`` (globs over ``unit.variable``) of one or more
+    results folders: one panel per unit and physical unit (m, rad, N, m/s on axes of their
+    own), legends beside the panels, one line style per folder. A signal some folder lacks is
+    named in a note (on the figure, and returned with ``with_notes=True``) rather than dropped.
+
+    Returns the figure, or (figure, notes) with ``with_notes``."""
     import matplotlib
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
     if isinstance(folders, (str, Path)):
         folders = [folders]
     traces = [(Path(f), load_trace(f)) for f in folders]
-    cols = [c for c in traces[0][1] if c != "time" and any(fnmatch.fnmatchcase(c, p.replace(
-        "[", "[[]")) for p in patterns)]
+    units: dict[str, str] = {}
+    for f, _ in traces:
+        for k, v in load_units(f).items():
+            units.setdefault(k, v)
+    cols: list[str] = []
+    for _, tr in traces:
+        cols += [c for c in tr if c != "time" and _match(c, patterns) and c not in cols]
     if not cols:
+        recorded = sorted({c for _, tr in traces for c in tr if c != "time"})
         raise ValueError(f"no recorded signal matches {list(patterns)}; recorded: "
-                         + ", ".join(c for c in traces[0][1] if c != "time"))
-    units = sorted({c.split(".")[0] for c in cols}, key=[c.split(".")[0] for c in cols].index)
-    fig, axes = plt.subplots(len(units), 1, sharex=True, squeeze=False,
-                             figsize=(8, 2.4 * len(units) + 0.6))
-    for ax, unit in zip(axes[:, 0], units):
-        for (folder, tr), style in zip(traces, ("-", "--", ":", "-.")):
-            for c in (c for c in cols if c.split(".")[0] == unit and c in tr):
-                label = c if len(traces) == 1 else f"{c} ({folder.name})"
-                ax.plot(tr["time"], tr[c], style, label=label)
-        ax.set_ylabel(unit)
+                         + ", ".join(recorded[:30]) + (" ..." if len(recorded) > 30 else ""))
+    notes = []
+    for f, tr in traces:
+        missing = [c for c in cols if c not in tr]
+        if missing:
+            notes.append(f"{f.name} has no {', '.join(missing[:8])}"
+                         + (f" (and {len(missing) - 8} more)" if len(missing) > 8 else ""))
+    panels: dict[tuple, list] = {}
+    for c in cols:
+        panels.setdefault((c.split(".")[0], units.get(c, "")), []).append(c)
+    n = len(panels)
+    ncols = 1 if n <= 6 else 2
+    nrows = math.ceil(n / ncols)
+    fig, axes = plt.subplots(nrows, ncols, sharex=True, squeeze=False,
+                             figsize=(7.5 * ncols + 2.5 * ncols, 2.0 * nrows + 1.2))
+    styles = ("-", "--", ":", "-.")
+    for ax, ((unit, phys), pcols) in zip(axes.T.ravel(), panels.items()):
+        for j, c in enumerate(pcols):
+            color = f"C{j % 10}"
+            first = next(i for i, (_, tr) in enumerate(traces) if c in tr)
+            for i, (folder, tr) in enumerate(traces):
+                if c not in tr:
+                    continue
+                label = c.split(".", 1)[1] if i == first else None
+                ax.plot(tr["time"], tr[c], styles[i % len(styles)], color=color, lw=1.2,
+                        label=label)
+        ax.set_ylabel(f"{unit}\n[{phys}]" if phys else unit)
         ax.grid(True, alpha=0.3)
-        ax.legend(loc="upper right", fontsize=8)
-    axes[-1, 0].set_xlabel("time [s]")
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, frameon=False,
+                  ncol=1 if len(pcols) <= 8 else 2)
+    for ax in axes.T.ravel()[n:]:
+        ax.set_visible(False)
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
+    if len(traces) > 1:
+        key = "   ".join(f"{styles[i % len(styles)]}  {f.name}" for i, (f, _) in
+                         enumerate(traces))
+        fig.text(0.01, 0.005, "line styles: " + key, fontsize=8, ha="left", va="bottom")
+    if notes:
+        fig.text(0.99, 0.005, "note: " + "; ".join(notes), fontsize=7, ha="right",
+                 va="bottom", color="0.3")
     if title or len(traces) == 1:
         status = load_metrics(traces[0][0]).get("status", "") if len(traces) == 1 else ""
         fig.suptitle(title or f"{traces[0][0].name} ({status})")
-    fig.tight_layout()
-    return fig
+    fig.tight_layout(rect=(0, 0.03, 1, 1))
+    return (fig, notes) if with_notes else fig

@@ -19,6 +19,7 @@ import sys
 from pathlib import Path
 
 EXIT_BAD_INPUT = 2
+EXIT_INTERNAL = 1
 
 
 def _fail(msg: str) -> int:
@@ -27,24 +28,38 @@ def _fail(msg: str) -> int:
 
 
 def cmd_run(args) -> int:
-    from .api import default_out, load
+    from .api import check_sizes, default_out, load, prepare_out
     from .master import Master
     plan = load(args.scenario, args.set)
     out = Path(args.out) if args.out else default_out(plan)
+    check_sizes(plan, out)
+    prepare_out(out, args.force, option="--out" if args.out else "the default results folder")
     if not args.quiet:
+        for w in plan.warnings:
+            print(f"valvesim: warning: {w}", file=sys.stderr)
         print(f"running {plan.scenario.path.name}: {len(plan.units)} units, "
               f"{plan.n_steps} steps of {plan.base_step} s -> {out}", file=sys.stderr)
     result = Master(plan, out, progress=not args.quiet).run()
+    if args.quiet:
+        if result.exit_code not in (0, 130):
+            print(f"valvesim: {result.status} (results in {out})", file=sys.stderr)
+        return result.exit_code
     m = result.metrics
     print(f"status: {result.status}")
     print(f"results: {out}")
-    print(f"simulated {m['sim_time_s']:.6g} s in {m['wall_time_s']:.3g} s wall "
+    print(f"simulated {m['sim_time_s']:.6g} s in {m['wall_time_s']:.3g} s wall: start-up "
+          f"{m['startup_wall_time_s']:.3g} s, loop {m['loop_wall_time_s']:.3g} s "
           f"({m['steps']} steps)")
     for k, v in m.items():
-        if k not in ("status", "sim_time_s", "wall_time_s", "steps", "failure", "base_step_s",
-                     "seed", "algorithm", "real_time_factor", "loop_wall_time_s"):
+        if k not in SUMMARY_KEYS:
             print(f"  {k} = {v}")
     return result.exit_code
+
+
+# metrics.json keys the summary line already shows (or that only files need)
+SUMMARY_KEYS = ("status", "sim_time_s", "wall_time_s", "steps", "failure", "base_step_s",
+                "seed", "algorithm", "real_time_factor", "loop_wall_time_s",
+                "startup_wall_time_s", "process_startup_s")
 
 
 def cmd_validate(args) -> int:
@@ -59,17 +74,24 @@ def cmd_validate(args) -> int:
 
 def cmd_build(args) -> int:
     from models.framework.build import build_fmu, builtin_units, source_hash, built_hash, \
-        default_fmu_dir
+        fmu_dir_origin
     names = args.units or builtin_units()
     unknown = [u for u in names if u not in builtin_units()]
     if unknown:
         return _fail(f"unknown unit(s) {', '.join(unknown)}; allowed: "
                      + ", ".join(builtin_units()))
-    dest = Path(args.dest) if args.dest else default_fmu_dir()
+    if args.dest:
+        dest, origin = Path(args.dest), "--dest"
+    else:
+        dest, origin = fmu_dir_origin()
     for u in names:
         target = dest / f"{u}.fmu"
         fresh = target.is_file() and built_hash(target) == source_hash(u)
-        path = build_fmu(u, dest, force=args.force)
+        try:
+            path = build_fmu(u, dest, force=args.force)
+        except OSError as e:
+            return _fail(f"{origin} {dest}: cannot write the FMU of {u}: {e.strerror}"
+                         + (f": {e.filename}" if e.filename else ""))
         state = "up to date" if fresh and not args.force else "built, validated"
         print(f"{u:<14} {path}  ({state})")
     return 0
@@ -112,7 +134,6 @@ def _print_table(rows, header):
 
 
 def cmd_info(args) -> int:
-    from fmpy import read_model_description
     from models.framework.build import build_fmu, builtin_units
     from .config import SYSTEMS_DIR, builtin_names
     target = args.target
@@ -122,7 +143,12 @@ def cmd_info(args) -> int:
         if p.suffix == ".fmu" and not p.is_file():
             return _fail(f"{p}: FMU file not found")
         path = p if p.suffix == ".fmu" else build_fmu(target)
-        md = read_model_description(str(path))
+        from .errors import Problems
+        from .plan import read_unit_vars
+        problems = Problems()
+        uv = read_unit_vars(path, path, "", problems)
+        problems.raise_if_any()
+        md = uv.md
         print(f"{md.modelName}: {md.description or ''}\n  {path} (FMI {md.fmiVersion}, "
               f"{'co-simulation' if md.coSimulation else 'model exchange'})\n")
         _print_table(_fmu_table(md), header)
@@ -164,23 +190,41 @@ def cmd_list(args) -> int:
 
 
 def cmd_plot(args) -> int:
-    from analysis.traces import plot_signals
+    from analysis.traces import TraceError, plot_signals
     for f in args.results:
         if not (Path(f) / "trace.csv").is_file():
             return _fail(f"{f}: no trace.csv here; allowed: results folders written by "
                          "'valvesim run'")
+    if args.out:
+        out = Path(args.out)
+    elif len(args.results) == 1:
+        out = Path(args.results[0]) / "trace.png"
+    else:
+        return _fail("plot: several results folders and no --out; allowed: --out FILE.png "
+                     "(the figure of several runs belongs to none of them)")
+    if out.suffix.lower() not in (".png", ".pdf", ".svg"):
+        return _fail(f"--out {out}: not a .png, .pdf or .svg file name")
     try:
-        fig = plot_signals(args.results, args.signals or ["*"])
-    except ValueError as e:
+        fig, notes = plot_signals(args.results, args.signals or ["*"], with_notes=True)
+    except (TraceError, ValueError) as e:
         return _fail(str(e))
-    out = Path(args.out) if args.out else Path(args.results[0]) / "trace.png"
-    fig.savefig(out, dpi=100)
+    try:
+        fig.savefig(out, dpi=100)
+    except OSError as e:
+        return _fail(f"--out {out}: cannot write the figure: {e.strerror}")
+    for n in notes:
+        print(f"note: {n}", file=sys.stderr)
     print(out)
     return 0
 
 
 def cmd_bench(args) -> int:
     from . import bench
+    if args.list or not args.name:
+        for name, fn in sorted(bench.find().items()):
+            print(f"{name:<10} {fn.__module__}")
+        return 0 if args.list else _fail("bench: name a benchmark; allowed: "
+                                         + ", ".join(sorted(bench.find())))
     return bench.main(args.name, quick=args.quick)
 
 
@@ -193,7 +237,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="results folder (default results/NAME-TIMESTAMP)")
     p.add_argument("--set", action="append", default=[], metavar="UNIT.VAR=VALUE",
                    help="override a parameter or start value (TOML value); repeatable")
-    p.add_argument("--quiet", action="store_true", help="no progress bar or summary on stderr")
+    p.add_argument("--force", action="store_true", help="replace an earlier results folder at "
+                   "--out whole (a run never overwrites results otherwise)")
+    p.add_argument("--quiet", action="store_true", help="print nothing (a failure's status "
+                   "still goes to stderr); everything is in the results folder")
     p.set_defaults(func=cmd_run)
     p = sub.add_parser("validate", help="check a scenario and its system without running")
     p.add_argument("scenario")
@@ -213,11 +260,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("results", nargs="+", help="results folders (overlaid)")
     p.add_argument("--signals", nargs="+", metavar="GLOB",
                    help="signals to plot, globs over unit.variable (default: all)")
-    p.add_argument("--out", help="PNG file (default RESULTS/trace.png)")
+    p.add_argument("--out", help="figure file, .png, .pdf or .svg (default RESULTS/trace.png "
+                   "for one folder; required for several)")
     p.set_defaults(func=cmd_plot)
     p = sub.add_parser("bench", help="run a benchmark: it prints its figures beside a "
                        "baseline measured in the same run, and the ratio")
-    p.add_argument("name", help="which benchmark: master, vehicle, arm")
+    p.add_argument("name", help="which benchmark (valvesim bench --list shows them)", nargs="?")
+    p.add_argument("--list", action="store_true", help="list the benchmarks and where they live")
     p.add_argument("--quick", action="store_true", help="fewer repetitions")
     p.set_defaults(func=cmd_bench)
     return ap
@@ -243,12 +292,15 @@ def main(argv=None) -> int:
     except Exception as e:
         from models.framework.build import BuildError
         from .cfmu import CompileError
-        if isinstance(e, (BuildError, CompileError, OSError)):
+        if isinstance(e, (BuildError, CompileError)):
             return _fail(str(e))
+        if isinstance(e, OSError):  # the environment's, not ours: say which file
+            return _fail(f"{e.filename or 'I/O'}: {e.strerror or e}")
         if os.environ.get("VALVESIM_DEBUG"):
             raise
-        return _fail(f"internal error: {type(e).__name__}: {e} (set VALVESIM_DEBUG=1 for the "
-                     "traceback, and please report it)") or 1
+        print(f"valvesim: internal error: {type(e).__name__}: {str(e)[:2000]} (set "
+              "VALVESIM_DEBUG=1 for the traceback, and please report it)", file=sys.stderr)
+        return EXIT_INTERNAL
 
 
 def hard_exit(code: int):

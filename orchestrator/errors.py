@@ -7,12 +7,21 @@ class Problem:
 
     __slots__ = ("file", "key", "what", "allowed")
 
+    # no part of a message echoes a long input whole (a 100 kB variable name, say)
+    LIMITS = {"file": 300, "key": 160, "what": 600, "allowed": 600}
+
     def __init__(self, file, key: str, what: str, allowed: str = ""):
-        self.file, self.key, self.what, self.allowed = str(file), key, what, allowed
+        self.file, self.key, self.what, self.allowed = (
+            _cut(str(x), self.LIMITS[n]) for n, x in
+            (("file", file), ("key", key), ("what", what), ("allowed", allowed)))
 
     def __str__(self):
         s = f"{self.file}: {self.key}: {self.what}" if self.key else f"{self.file}: {self.what}"
         return s + (f"; allowed: {self.allowed}" if self.allowed else "")
+
+
+def _cut(text: str, n: int) -> str:
+    return text if len(text) <= n else text[: n - 3] + "..."
 
 
 class ConfigError(Exception):

@@ -12,6 +12,7 @@ The master knows FMI and nothing else: no unit, signal or physics is special to 
 from __future__ import annotations
 
 import math
+import os
 import sys
 import time
 from dataclasses import dataclass
@@ -148,6 +149,7 @@ class Master:
             except Exception as e:
                 raise FMIError(name, "fmi2Instantiate", "failed", 0.0, str(e)) from e
             self.units[name] = _Unit(name, ru, inst, p.base_step)
+            self._check_interrupt()
         _copy_ops(self.units, p.connections)
 
     def _recorder(self):
@@ -218,6 +220,7 @@ class Master:
                 u.base_in[t] = u.inp[t].values.copy()
         for u in self.units.values():
             u.inst.enter_init()
+            self._check_interrupt()
         for name in p.init_order:
             u = self.units[name]
             for dst, ds, src, ss in u.copies:
@@ -228,6 +231,7 @@ class Master:
             for b in u.reads:
                 u.inst.read(b)
             self._check_finite(u, 0.0)
+            self._check_interrupt()
 
     def _check_finite(self, u: _Unit, t: float):
         vals = u.real_out
@@ -274,7 +278,12 @@ class Master:
         status, failure, exit_code = "completed", None, 0
         stop_time = None
         bar = None
-        loop_wall = 0.0
+        loop_wall = startup_wall = 0.0
+        process_startup = None
+        # Ctrl-C from here on only sets a flag, checked between FMI calls: raised inside an
+        # FMU's Python code (the autopilot's design at start-up, say) it would come back as
+        # fmi2Fatal, a unit failure, instead of an interruption
+        previous = _catch_sigint(self)
         try:
             self._instantiate()
             int_cols = self._recorder()
@@ -282,32 +291,42 @@ class Master:
             self.log(f"scenario {p.scenario.path}; system {p.system.path}; "
                      f"{len(self.units)} units; {p.algorithm}; base step {h} s; "
                      f"{p.n_steps} steps; seed {p.scenario.seed}")
+            for w in p.warnings:
+                self.log(f"warning: {w}")
             self._initialise()
             self._sample(0.0)
+            self._check_interrupt()
             bar = _progress(p.n_steps, self.progress)
             loop0 = time.perf_counter()
-            previous = _catch_sigint(self)
+            startup_wall = loop0 - wall0
+            process_startup = process_age()
+            if bar is not None:
+                bar.set_postfix_str(f"start-up {startup_wall:.2f} s", refresh=False)
             try:
                 stop_time = self._loop(bar)
             finally:
                 loop_wall = time.perf_counter() - loop0
-                _restore_sigint(previous)
             if stop_time is not None:
                 status = "stopped"
         except KeyboardInterrupt:
             status = f"interrupted at t = {self.k * h!r} s"
             exit_code = 130
         except FMIError as e:
-            status = f"failed: {e}"
-            failure = {"unit": e.unit, "time_s": e.time, "fmi_status": e.status,
-                       "function": e.function, "message": str(e)}
-            exit_code = 1
+            if self.interrupted:  # a second Ctrl-C that reached an FMU's own code
+                status = f"interrupted at t = {self.k * h!r} s"
+                exit_code = 130
+            else:
+                status = f"failed: {e}"
+                failure = {"unit": e.unit, "time_s": e.time, "fmi_status": e.status,
+                           "function": e.function, "message": str(e)}
+                exit_code = 1
         except Exception as e:  # the run ends, its results are still written
             status = f"failed: internal error at t = {self.k * h!r} s: {type(e).__name__}: {e}"
             failure = {"unit": None, "time_s": self.k * h, "fmi_status": None,
                        "function": None, "message": status}
             exit_code = 1
         finally:
+            _restore_sigint(previous)
             if bar is not None:
                 bar.close()
             for u in self.units.values():
@@ -317,8 +336,9 @@ class Master:
                     pass
         wall = time.perf_counter() - wall0
         metrics = {"status": status, "sim_time_s": self.k * h, "wall_time_s": wall,
-                   "steps": self.k, "loop_wall_time_s": loop_wall, "base_step_s": h, "seed": p.scenario.seed,
-                   "algorithm": p.algorithm,
+                   "steps": self.k, "startup_wall_time_s": startup_wall,
+                   "loop_wall_time_s": loop_wall, "process_startup_s": process_startup,
+                   "base_step_s": h, "seed": p.scenario.seed, "algorithm": p.algorithm,
                    "real_time_factor": (self.k * h / wall) if wall > 0 else None}
         if stop_time is not None:
             metrics["stop_time_s"] = stop_time
@@ -327,12 +347,15 @@ class Master:
             metrics["failure"] = failure
         if self.writer is None:  # failed before the folder existed: make it now
             self.writer = ResultsWriter(self.out, p, [], set())
-        if status != "completed":
-            self.log(status)
         metrics.update(self.writer.reductions(p.metrics))
         self.writer.write_metrics(metrics)
+        self.log(f"status: {status}")
         self.writer.close()
         return RunResult(status, metrics, self.out, exit_code)
+
+    def _check_interrupt(self):
+        if self.interrupted:
+            raise KeyboardInterrupt
 
     def _write_inputs(self, u: _Unit):
         """Connections into the unit's input buffers, input modifiers, one set per type."""
@@ -418,14 +441,17 @@ class Master:
 
 
 def _catch_sigint(master: Master):
-    """During the loop, Ctrl-C only sets a flag that the loop checks every base step: raised as
-    KeyboardInterrupt inside an FMU's Python code it would come back as fmi2Fatal."""
+    """During the run, Ctrl-C only sets a flag that the master checks between FMI calls (every
+    base step in the loop): raised as KeyboardInterrupt inside an FMU's Python code it would
+    come back as fmi2Fatal. A second Ctrl-C interrupts at once (a call that hangs)."""
     import signal
     import threading
     if threading.current_thread() is not threading.main_thread():
         return None
 
     def handler(signum, frame):
+        if master.interrupted:
+            raise KeyboardInterrupt
         master.interrupted = True
     return signal.signal(signal.SIGINT, handler)
 
@@ -434,6 +460,18 @@ def _restore_sigint(previous):
     import signal
     if previous is not None:
         signal.signal(signal.SIGINT, previous)
+
+
+def process_age() -> float | None:
+    """Seconds since this process started (Linux /proc, 10 ms resolution), or None."""
+    try:
+        with open("/proc/self/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+        with open("/proc/uptime") as f:
+            uptime = float(f.read().split()[0])
+        return max(0.0, uptime - int(fields[19]) / os.sysconf("SC_CLK_TCK"))
+    except (OSError, ValueError, IndexError):
+        return None
 
 
 def _progress(total: int, enabled: bool):

@@ -284,7 +284,13 @@ def _resolve_fmu(sys_cfg: SystemConfig, name: str, ref: str, problems: Problems,
         return build_fmu(ref, build_dir), ref
     except BuildError as e:
         problems.add(sys_cfg.path, key, f"building unit {ref!r} failed: {e}")
-        return None, None
+    except OSError as e:
+        from models.framework.build import fmu_dir_origin
+        where, origin = (build_dir, "the build folder") if build_dir else fmu_dir_origin()
+        problems.add(sys_cfg.path, key, f"cannot write the FMU of unit {ref!r} into {origin} "
+                     f"{where}: {e.strerror}" + (f": {e.filename}" if e.filename else ""),
+                     "a folder you can write (set VALVESIM_FMU_DIR to choose another)")
+    return None, None
 
 
 class _Refs:

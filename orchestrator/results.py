@@ -7,7 +7,8 @@
       system.toml     the resolved system it names
       trace.csv       time and one column per recorded scalar, named unit.variable
       metrics.json    sim_time_s, wall_time_s, steps, status, and the scenario's metrics
-      log.txt         the master's and the FMUs' log messages
+      signals.json    per recorded column: physical unit, type, causality, description
+      log.txt         the master's and the FMUs' log messages, ending with the run's status
 """
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ import json
 import math
 import os
 import time
+from array import array
 from pathlib import Path
 
 import numpy as np
@@ -87,6 +89,13 @@ class ResultsWriter:
         scenario, system = resolved_documents(plan)
         (self.out / "scenario.toml").write_text(tomlw.dumps(scenario))
         (self.out / "system.toml").write_text(tomlw.dumps(system))
+        signals = {}
+        for c in columns:
+            u, v = c.split(".", 1)
+            var = plan.units[u].vars.scalars[v]
+            signals[c] = {"unit": var.unit, "type": var.type, "causality": var.causality,
+                          "description": var.description}
+        (self.out / "signals.json").write_text(json.dumps(signals, indent=1) + "\n")
         self.columns = columns
         self._fmt = [(lambda x: str(int(x))) if c in int_columns else repr for c in columns]
         self._trace = open(self.out / "trace.csv", "w", newline="")
@@ -95,15 +104,19 @@ class ResultsWriter:
         self._log = open(self.out / "log.txt", "w")
         self._pending: list[str] = []
         self._last_flush = time.monotonic()
-        self.times: list[float] = []
-        self.rows: list[list[float]] = []
+        # only what the metrics need stays in memory, as compact columns of doubles
+        needed = {sig for _, sig, _ in plan.metrics.values()} if columns else set()
+        self.kept = {c: array("d") for c in columns if c in needed}
+        self._kept = [(i, self.kept[c]) for i, c in enumerate(columns) if c in self.kept]
+        self.times = array("d")
         self.plan = plan
         self.write_metrics({"status": "running", "sim_time_s": 0.0, "wall_time_s": 0.0,
                             "steps": 0})
 
     def row(self, t: float, values: list):
         self.times.append(t)
-        self.rows.append(values)
+        for i, col in self._kept:
+            col.append(values[i])
         self._pending.append(",".join([repr(t)] + [f(x) for f, x in zip(self._fmt, values)]))
         if len(self._pending) >= self.FLUSH_ROWS or \
                 time.monotonic() - self._last_flush > self.FLUSH_SECONDS:
@@ -137,13 +150,11 @@ class ResultsWriter:
     def reductions(self, metrics: dict) -> dict:
         """The scenario's metrics (name -> (fn, signal, argument)) over what was recorded."""
         out = {}
-        if not self.rows:
+        if not self.times:
             return {name: None for name in metrics}
-        data = np.asarray(self.rows, dtype=float)
-        t = np.asarray(self.times)
+        t = np.frombuffer(self.times, dtype=float)
         for name, (fn, sig, arg) in metrics.items():
-            x = data[:, self.columns.index(sig)]
-            out[name] = _reduce(fn, t, x, arg)
+            out[name] = _reduce(fn, t, np.frombuffer(self.kept[sig], dtype=float), arg)
         return out
 
 

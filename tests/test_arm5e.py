@@ -1,12 +1,14 @@
-"""ARM5E kinematics: FK against an independent product of transforms, the Jacobian, the
-analytic IK's round trip and limits, the CasADi feasibility NLP, and the hierarchical command."""
+"""ARM5E kinematics: FK against an independent product of transforms and the closed form against
+the generic chain, the Jacobian, the analytic IK's round trip and limits, the CasADi feasibility
+NLP, and the hierarchical command."""
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 
-from models import arm5e
-from models.hierarchy import ARM, VEHICLE, hierarchical_command
+from models.lib import arm5e
+from models.lib.hierarchy import ARM, VEHICLE, hierarchical_command
 
 P = arm5e.ARM5E()
 LO, HI = np.array(P.q_min), np.array(P.q_max)
@@ -58,6 +60,45 @@ def test_forward_kinematics_matches_an_independent_product_of_transforms():
     np.testing.assert_allclose(a[:3, 3], b[:3, 3], atol=1e-15)
     np.testing.assert_allclose(a[:3, 2], b[:3, 2], atol=1e-15)
     assert a[:3, 0] @ b[:3, 0] == pytest.approx(math.cos(1.0), abs=1e-12)
+
+
+OTHER_ARMS = [
+    dataclasses.replace(P, mount_position=(-0.2, 0.35, 0.1)),
+    dataclasses.replace(P, dh_a=(0.12, 0.3, 0.05, 0.02), mount_yaw=0.4),
+    dataclasses.replace(P, dh_a=(-0.05, 0.6, -0.1, 0.07), dh_d=(0.04, -0.02, 0.03, 0.3),
+                        dh_alpha=(0.3, -0.7, 1.2, 0.5), dh_theta=(0.2, -0.4, 0.9, 1.3),
+                        mount_position=(0.1, -0.2, 0.7), mount_yaw=-2.0),
+]
+
+
+@pytest.mark.parametrize("p", [P] + OTHER_ARMS)
+def test_closed_form_fk_equals_the_generic_chain_within_and_beyond_the_limits(p):
+    rng = np.random.default_rng(11)
+    lo, hi = np.array(p.q_min), np.array(p.q_max)
+    inside = rng.uniform(lo, hi, size=(500, 4))
+    outside = rng.uniform(-3 * math.pi, 3 * math.pi, size=(500, 4))
+    outside = outside[[not p.within_limits(q) for q in outside]]
+    assert len(outside) > 400
+    for q in np.concatenate([inside, outside]):
+        T = arm5e.fk(p, q)
+        assert T.shape == (4, 4) and T.dtype == float
+        np.testing.assert_allclose(T, arm5e.fk_chain(p, q), rtol=0, atol=1e-12)
+    # lists, tuples and ints as numpy arrays; each call a fresh array
+    q = [1, -2, 0.5, 3]
+    np.testing.assert_allclose(arm5e.fk(p, q), arm5e.fk_chain(p, q), rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(arm5e.fk(p, tuple(q)), arm5e.fk(p, np.array(q, dtype=float)))
+    T = arm5e.fk(p, q)
+    T[:] = 0.0
+    assert arm5e.fk(p, q)[3, 3] == 1.0
+
+
+def test_closed_form_fk_follows_the_parameters_of_each_instance():
+    q = np.array([0.3, 0.7, 1.1, -0.4])
+    # interleaved calls on different (and on equal but distinct) instances: no stale constants
+    for _ in range(2):
+        for p in [P] + OTHER_ARMS + [dataclasses.replace(P)]:
+            np.testing.assert_allclose(arm5e.fk(p, q), arm5e.fk_chain(p, q), rtol=0, atol=1e-12)
+    assert not np.allclose(arm5e.fk(P, q), arm5e.fk(OTHER_ARMS[0], q))
 
 
 def test_jacobian_matches_finite_differences_of_the_forward_kinematics():
@@ -166,6 +207,39 @@ def test_analytic_and_casadi_ik_agree_on_reachable_targets(feas):
         p_analytic = arm5e.fk(P, (*sol, 0.0))[:3, 3]
         p_casadi = arm5e.fk(P, r.q)[:3, 3]
         assert np.linalg.norm(p_analytic - p_casadi) < 1e-6
+
+
+def test_reachable_targets_need_no_nlp_and_the_nlp_alone_agrees(feas):
+    rng = np.random.default_rng(12)
+    for q in random_q(rng, 100):
+        target = arm5e.fk(P, q)[:3, 3]
+        q0 = np.clip(q + rng.normal(size=4) * 0.3, LO, HI)
+        r = feas(target, q0)
+        assert r.reachable and r.iterations == 0 and r.distance < 1e-9
+        sol = arm5e.nearest(arm5e.ik_position(P, target), q0)
+        np.testing.assert_array_equal(r.q, [*sol, q0[3]])
+        np.testing.assert_allclose(r.residual, target - arm5e.fk(P, r.q)[:3, 3], atol=1e-15)
+        # the NLP itself (the answer before the shortcut) still reaches the target
+        n = feas.nlp(target, q0)
+        assert n.reachable and n.iterations > 0
+        assert np.linalg.norm(arm5e.fk(P, n.q)[:3, 3] - target) < 1e-6
+
+
+def test_beyond_reach_the_answer_does_not_depend_on_q0_and_is_never_farther_than_before(feas):
+    rng = np.random.default_rng(13)
+    box = rng.uniform([-0.6, -1.4, -0.4], [1.8, 1.4, 1.8], size=(400, 3))
+    targets = [t for t in box if not arm5e.ik_position(P, t)][:40]
+    assert len(targets) == 40
+    for t in targets:
+        q0s = [0.5 * (LO + HI), rng.uniform(LO, HI), rng.uniform(LO, HI)]
+        answers = [feas(t, q0) for q0 in q0s]
+        for a in answers:
+            assert not a.reachable and P.within_limits(a.q) and a.iterations > 0
+            np.testing.assert_array_equal(a.q, answers[0].q)
+            assert a.distance == answers[0].distance
+            np.testing.assert_allclose(a.residual, t - arm5e.fk(P, a.q)[:3, 3], atol=1e-15)
+        for q0 in q0s:  # the old call: a solve from q0 first, then the spread starts
+            assert answers[0].distance <= feas.nlp(t, q0).distance + 1e-9
 
 
 def test_casadi_with_orientation_weight_recovers_the_roll(feas):

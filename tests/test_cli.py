@@ -1,5 +1,6 @@
 """The command line: run, validate, info, list, build, bench; Ctrl-C keeps partial results."""
 import json
+import re
 import signal
 import subprocess
 import sys
@@ -14,9 +15,10 @@ from conftest import read_trace
 
 def test_run_writes_the_results_folder_and_prints_a_summary(tmp_path, capsys):
     out = tmp_path / "r"
-    assert main(["run", "two_mass", "--out", str(out), "--set", "duration=2.0", "--quiet"]) == 0
+    assert main(["run", "two_mass", "--out", str(out), "--set", "duration=2.0"]) == 0
     text = capsys.readouterr().out
     assert "status: completed" in text and str(out) in text and "peak_x1_m = " in text
+    assert re.search(r"start-up [\d.e-]+ s, loop [\d.e-]+ s", text)
     for f in ("scenario.toml", "system.toml", "trace.csv", "metrics.json", "log.txt"):
         assert (out / f).is_file()
     m = json.loads((out / "metrics.json").read_text())
@@ -27,6 +29,13 @@ def test_run_writes_the_results_folder_and_prints_a_summary(tmp_path, capsys):
     assert main(["plot", str(out), "--signals", "mass*.x"]) == 0
     assert (out / "trace.png").stat().st_size > 10_000
     assert main(["plot", str(tmp_path)]) == 2
+    capsys.readouterr()
+    # --quiet: nothing on stdout or stderr
+    assert main(["run", "two_mass", "--out", str(tmp_path / "q"), "--set", "duration=0.5",
+                 "--quiet"]) == 0
+    assert capsys.readouterr() == ("", "")
+    log = (tmp_path / "q" / "log.txt").read_text().splitlines()
+    assert log[-1].endswith("[master] [OK] status: completed")
 
 
 def test_validate_info_list_build(capsys, c_fmu):
@@ -60,8 +69,8 @@ def test_bench_master_prints_figures_beside_their_baselines(capsys):
 
 @pytest.mark.parametrize("name, figures", [
     ("vehicle", ["vehicle core step, compiled kernel", "the same step by the numpy reference"]),
-    ("arm", ["analytic position IK", "CasADi feasibility NLP, warm start",
-             "the same NLP from the middle of the joint box"])])
+    ("arm", ["forward kinematics, closed form", "the generic DH chain", "analytic position IK",
+             "reachable targets (analytic IK)", "targets beyond reach (NLP)"])])
 def test_unit_benchmarks_print_their_figures_and_ratios(capsys, name, figures):
     """Speed is not asserted here (benchmarks measure it): each figure is printed with a
     baseline from the same run, a ratio and its budget."""

@@ -1,10 +1,15 @@
 """``valvesim bench arm``:
 
-1. the ARM5E's analytic position IK (every solution within the limits) per call, against one
-   forward kinematics evaluation (``arm5e.fk``) in the same run; budget: at most 20 us;
-2. the CasADi feasibility NLP per call warm-started from joints 0.05 rad away from a solution,
-   against the same NLP started cold from the middle of the joint box; budget: at most 2 ms.
-   Targets alternate between reachable ones and ones beyond reach (half each).
+1. the ARM5E's forward kinematics (``arm5e.fk``, the closed form) per call, against the generic
+   DH chain on floats (``arm5e.fk_chain``, the fk before issue 11); budget: at most 5 us;
+2. the analytic position IK (every solution within the limits) per call, against one forward
+   kinematics evaluation (``arm5e.fk``) in the same run; budget: at most 20 us;
+3. the feasibility check (``arm5e.Feasibility``) per call, on reachable targets (the analytic
+   IK answers, no NLP) and on targets beyond reach (the NLP from five spread starts), each
+   against the call before issue 11 (``Feasibility.nlp`` with q0: a solve from joints 0.05 rad
+   away from a solution, the warm start, then the spread starts when it ends beyond ``tol``),
+   with the median SQP iterations of both; budget: at most 2 ms. Beside the call before issue
+   11 its own cold start (from the middle of the joint box): what the warm start gained.
 """
 from __future__ import annotations
 
@@ -15,6 +20,7 @@ import numpy as np
 from ..framework.timing import Report, median_call
 from ..lib import arm5e
 
+FK_BUDGET_US = 5.0
 IK_BUDGET_US = 20.0
 FEASIBILITY_BUDGET_MS = 2.0
 
@@ -27,31 +33,64 @@ def run_arm_bench(quick: bool = False, out=None) -> dict:
     qs = rng.uniform(lo, hi, size=(n, 4))
     targets = [arm5e.fk(p, q)[:3, 3] for q in qs]
     feas = arm5e.Feasibility(p)
-    mid = 0.5 * (lo + hi)
-    nf = 50 if quick else 300
-    far = [t + 0.3 * t / np.linalg.norm(t) for t in targets[:nf]]  # beyond reach, mostly
-    warm = [((far[i] if i % 2 else targets[i]), np.clip(qs[i] + 0.05, lo, hi)) for i in range(nf)]
-    cold = [(t, mid) for t, _ in warm]
+    nf = 25 if quick else 150
+    near = [np.clip(q + 0.05, lo, hi) for q in qs]
+    reach = [(targets[i], near[i]) for i in range(nf)]
+    beyond = [(t + 0.3 * t / np.linalg.norm(t), q0) for t, q0 in zip(targets, near)]
+    beyond = [(t, q0) for t, q0 in beyond if not arm5e.ik_position(p, t)][:nf]
     repeats = 3 if quick else 5
-    ik, fk, fw, fc = [], [], [], []
+    mid = 0.5 * (lo + hi)
+    reach_cold = [(t, mid) for t, _ in reach]
+    beyond_cold = [(t, mid) for t, _ in beyond]
+    fk, fc, ik, fr, fro, frc, fb, fbo, fbc = [], [], [], [], [], [], [], [], []
     for _ in range(repeats):
-        ik.append(median_call(lambda t: arm5e.ik_position(p, t), [(t,) for t in targets]))
         fk.append(median_call(lambda q: arm5e.fk(p, q), [(q,) for q in qs]))
-        fw.append(median_call(feas, warm))
-        fc.append(median_call(feas, cold))
-    ik_us, fk_us = statistics.median(ik) * 1e6, statistics.median(fk) * 1e6
-    fw_ms, fc_ms = statistics.median(fw) * 1e3, statistics.median(fc) * 1e3
-    ok1, ok2 = ik_us <= IK_BUDGET_US, fw_ms <= FEASIBILITY_BUDGET_MS
+        fc.append(median_call(lambda q: arm5e.fk_chain(p, q), [(q,) for q in qs]))
+        ik.append(median_call(lambda t: arm5e.ik_position(p, t), [(t,) for t in targets]))
+        fr.append(median_call(feas, reach))
+        fro.append(median_call(feas.nlp, reach))
+        frc.append(median_call(feas.nlp, reach_cold))
+        fb.append(median_call(feas, beyond))
+        fbo.append(median_call(feas.nlp, beyond))
+        fbc.append(median_call(feas.nlp, beyond_cold))
+    us = lambda v: statistics.median(v) * 1e6  # noqa: E731
+    ms = lambda v: statistics.median(v) * 1e3  # noqa: E731
+    fk_us, chain_us, ik_us = us(fk), us(fc), us(ik)
+    fr_ms, fro_ms, frc_ms = ms(fr), ms(fro), ms(frc)
+    fb_ms, fbo_ms, fbc_ms = ms(fb), ms(fbo), ms(fbc)
+    it = {name: float(np.median([f(*a).iterations for a in cases]))
+          for name, f, cases in (("reach", feas, reach), ("reach_old", feas.nlp, reach),
+                                 ("beyond", feas, beyond), ("beyond_old", feas.nlp, beyond))}
+    ok_fk, ok_ik = fk_us <= FK_BUDGET_US, ik_us <= IK_BUDGET_US
+    ok_fr, ok_fb = fr_ms <= FEASIBILITY_BUDGET_MS, fb_ms <= FEASIBILITY_BUDGET_MS
     r = Report(f"valvesim bench arm  (median per call, median of {repeats} interleaved repeats)",
                out)
+    r.row("forward kinematics, closed form [us]", fk_us, chain_us, f"<= {FK_BUDGET_US:g} us",
+          ok_fk)
+    r.note("(baseline: the generic DH chain on floats, arm5e.fk_chain, the fk before issue 11)")
     r.row("analytic position IK, all solutions [us]", ik_us, fk_us, f"<= {IK_BUDGET_US:g} us",
-          ok1)
-    r.note("(baseline: one forward kinematics, arm5e.fk)")
-    r.row("CasADi feasibility NLP, warm start [ms]", fw_ms, fc_ms,
-          f"<= {FEASIBILITY_BUDGET_MS:g} ms", ok2, digits=3)
-    r.note("(baseline: the same NLP from the middle of the joint box)")
-    return {"ik_us": ik_us, "fk_us": fk_us, "feasibility_warm_ms": fw_ms,
-            "feasibility_cold_ms": fc_ms, "within_budget": ok1 and ok2, "repeats": repeats}
+          ok_ik)
+    r.note("(baseline: one forward kinematics, arm5e.fk, the closed form)")
+    r.row(f"feasibility, {len(reach)} reachable targets (analytic IK) [ms]", fr_ms, fro_ms,
+          f"<= {FEASIBILITY_BUDGET_MS:g} ms", ok_fr, digits=3, ratio_digits=3)
+    r.row("  SQP iterations (median)", it["reach"], it["reach_old"], digits=1)
+    r.row("  before: warm start 0.05 rad away, vs cold [ms]", fro_ms, frc_ms, digits=3)
+    r.row(f"feasibility, {len(beyond)} targets beyond reach (NLP) [ms]", fb_ms, fbo_ms,
+          f"<= {FEASIBILITY_BUDGET_MS:g} ms", ok_fb, digits=3)
+    r.row("  SQP iterations (median)", it["beyond"], it["beyond_old"], digits=1)
+    r.row("  before: warm start 0.05 rad away, vs cold [ms]", fbo_ms, fbc_ms, digits=3)
+    r.note("(baselines: the call before issue 11, Feasibility.nlp(target, q0): the NLP from q0")
+    r.note(" 0.05 rad from a solution, then from five spread starts if it ends beyond tol, as it")
+    r.note(" always does beyond reach; its cold start: q0 the middle of the joint box. The warm")
+    r.note(" start is dropped: the analytic IK answers reachable targets, the spread starts")
+    r.note(" alone the others)")
+    return {"fk_us": fk_us, "fk_chain_us": chain_us, "ik_us": ik_us,
+            "feasibility_reachable_ms": fr_ms, "feasibility_reachable_before_ms": fro_ms,
+            "feasibility_reachable_before_cold_ms": frc_ms,
+            "feasibility_beyond_ms": fb_ms, "feasibility_beyond_before_ms": fbo_ms,
+            "feasibility_beyond_before_cold_ms": fbc_ms,
+            "iterations": it, "within_budget": ok_fk and ok_ik and ok_fr and ok_fb,
+            "repeats": repeats}
 
 
 BENCHMARKS = {"arm": run_arm_bench}

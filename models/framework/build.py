@@ -58,13 +58,19 @@ TOOL_FILES = ("bench.py",)
 
 def default_fmu_dir() -> Path:
     """Where built FMUs go: ``$VALVESIM_FMU_DIR``, else ``fmus/`` of the source checkout."""
+    return fmu_dir_origin()[0]
+
+
+def fmu_dir_origin() -> tuple[Path, str]:
+    """(the folder built FMUs go to, what chose it, for messages): ``$VALVESIM_FMU_DIR``, else
+    ``fmus/`` of the source checkout if writable, else ``~/.cache/valvesim/fmus``."""
     env = os.environ.get("VALVESIM_FMU_DIR")
     if env:
-        return Path(env)
+        return Path(env), "VALVESIM_FMU_DIR"
     checkout = MODELS_ROOT.parent / "fmus"
     if checkout.is_dir() and os.access(checkout, os.W_OK):
-        return checkout
-    return Path.home() / ".cache" / "valvesim" / "fmus"
+        return checkout, "the FMU folder"
+    return Path.home() / ".cache" / "valvesim" / "fmus", "the FMU folder"
 
 
 # ------------------------------------------------------------------ sources and hash
@@ -349,6 +355,7 @@ def build_fmu(unit: str, dest_dir: Path | None = None, root: Path = MODELS_ROOT,
         os.unlink(tmpname)
         raise BuildError(f"unit {unit}: the built FMU fails fmpy's validation: "
                          + "; ".join(problems))
+    os.chmod(tmpname, 0o644)  # mkstemp makes 0600: others may run what we build
     os.replace(tmpname, target)
     return target
 

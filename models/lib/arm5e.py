@@ -16,7 +16,9 @@ closed form (two elbow solutions per slew branch, up to four; those within the l
 The underactuated arm cannot choose the gripper's direction: the position fixes it.
 
 Frames are 4 x 4 homogeneous matrices as nested lists of scalars in :func:`chain`, so that the
-same code runs on floats and on CasADi symbols (the NLP of :class:`Feasibility`).
+same code runs on floats and on CasADi symbols (the NLP of :class:`Feasibility`). :func:`fk`, the
+one a controller calls every tick, is the same product multiplied out by hand into scalar math
+(about 3 us against about 40 us for the chain on floats, :func:`fk_chain`, its reference).
 """
 from __future__ import annotations
 
@@ -32,6 +34,7 @@ URDF = "uji-ros-pkg/underwater_simulation uwsim/data/scenes/g500ARM5.urdf (DH mo
 
 
 _p = _params.sourced
+_p_pos = _params.POSITIVE
 
 
 @dataclass(frozen=True)
@@ -48,12 +51,12 @@ class ARM5E(_params.Sourced):
     q_max: tuple = _p((0.5488, 1.58665, 2.15294, math.pi), "rad", "upper joint limits", URDF)
     rate_max: tuple = _p((0.3, 0.3, 0.3, 1.5), "rad/s", "joint rate limits",
                          "chosen (DESIGN 4.2; the PANDORA arm's URDF gives 0.05 to 0.08 rad/s "
-                         "for a slower arm)")
+                         "for a slower arm)", min=_p_pos)
     servo_time_constant: float = _p(0.1, "s", "first-order response of each joint servo",
-                                    "chosen")
+                                    "chosen", min=_p_pos)
     jaw_min: float = _p(-0.05816, "rad", "jaw opening, closed", URDF)
     jaw_max: float = _p(1.337696, "rad", "jaw opening, fully open", URDF)
-    jaw_stroke_time: float = _p(2.0, "s", "time for the full jaw stroke", "chosen (DESIGN 4.2)")
+    jaw_stroke_time: float = _p(2.0, "s", "time for the full jaw stroke", "chosen (DESIGN 4.2)", min=_p_pos)
     mount_position: tuple = _p((0.55, 0.0, 0.50), "m", "arm base in the vehicle frame",
                                "chosen: under the front of the hull (DESIGN 4.2)")
     mount_yaw: float = _p(math.pi, "rad", "arm base rotation Rz about the vehicle z axis",
@@ -119,9 +122,78 @@ def chain(p: ARM5E, q, cos=math.cos, sin=math.sin):
     return frames
 
 
-def fk(p: ARM5E, q) -> np.ndarray:
-    """X_BE: the end-effector (grasp point) frame in the vehicle frame, (4, 4)."""
+def fk_chain(p: ARM5E, q) -> np.ndarray:
+    """X_BE by the generic :func:`chain` on floats, (4, 4): the reference of :func:`fk`."""
     return np.array(chain(p, [float(x) for x in q])[-1], dtype=float)
+
+
+_FK_CONSTANTS: dict = {}  # id(p) -> (p, constants of fk); p kept so that the id stays its own
+
+
+def _fk_constants(p: ARM5E) -> tuple:
+    """What :func:`fk` needs of p alone: the joint offsets (the mount's yaw folded into the
+    first), a_i, d_i, cos and sin of alpha_i, the mount position. Cached per instance by id: a
+    lookup costs 0.05 us where hashing the dataclass (functools.lru_cache) costs 0.5 us."""
+    e = _FK_CONSTANTS.get(id(p))
+    if e is not None and e[0] is p:
+        return e[1]
+    a, al, d, th = p.dh_a, p.dh_alpha, p.dh_d, p.dh_theta
+    k = (float(th[0] + p.mount_yaw), float(th[1]), float(th[2]), float(th[3]),
+         *(float(x) for x in a), *(float(x) for x in d),
+         *(f(float(x)) for x in al for f in (math.cos, math.sin)),
+         *(float(x) for x in p.mount_position))
+    if len(_FK_CONSTANTS) >= 64:
+        _FK_CONSTANTS.clear()
+    _FK_CONSTANTS[id(p)] = (p, k)
+    return k
+
+
+def fk(p: ARM5E, q) -> np.ndarray:
+    """X_BE: the end-effector (grasp point) frame in the vehicle frame, (4, 4).
+
+    The product mount(p) T_1 T_2 T_3 T_4 of :func:`chain`, multiplied out: each DH transform
+    Rz(phi) Tz(d) Tx(a) Rx(alpha) acts on the columns (x, y, z, o) of the frame before it as
+    x' = c x + s y, u = c y - s x, o' = o + d z + a x', y' = ca u + sa z, z' = ca z - sa u; the
+    mount's Rz(yaw) merges with the first joint's Rz. Any DH values and mount; equal to
+    :func:`fk_chain` to rounding (tests)."""
+    e = _FK_CONSTANTS.get(id(p))
+    (t1, t2, t3, t4, a1, a2, a3, a4, d1, d2, d3, d4, ca1, sa1, ca2, sa2, ca3, sa3, ca4, sa4,
+     mx, my, mz) = e[1] if e is not None and e[0] is p else _fk_constants(p)
+    if type(q) is np.ndarray:
+        q = q.tolist()  # Python floats: arithmetic on numpy scalars costs several times more
+    cos, sin = math.cos, math.sin
+    # frame 1: Rz(yaw + q1 + theta1) Tz(d1) Tx(a1) Rx(alpha1) at the mount position
+    g = q[0] + t1
+    c, s = cos(g), sin(g)
+    xx, xy = c, s                                   # x1 = (c, s, 0)
+    yx, yy, yz = -ca1 * s, ca1 * c, sa1
+    zx, zy, zz = sa1 * s, -sa1 * c, ca1
+    ox, oy, oz = mx + a1 * c, my + a1 * s, mz + d1
+    # frame 2 (x1 has no z component)
+    g = q[1] + t2
+    c, s = cos(g), sin(g)
+    xx, xy, xz, ux, uy, uz = (c * xx + s * yx, c * xy + s * yy, s * yz,
+                              c * yx - s * xx, c * yy - s * xy, c * yz)
+    ox, oy, oz = ox + d2 * zx + a2 * xx, oy + d2 * zy + a2 * xy, oz + d2 * zz + a2 * xz
+    yx, yy, yz, zx, zy, zz = (ca2 * ux + sa2 * zx, ca2 * uy + sa2 * zy, ca2 * uz + sa2 * zz,
+                              ca2 * zx - sa2 * ux, ca2 * zy - sa2 * uy, ca2 * zz - sa2 * uz)
+    # frame 3
+    g = q[2] + t3
+    c, s = cos(g), sin(g)
+    xx, xy, xz, ux, uy, uz = (c * xx + s * yx, c * xy + s * yy, c * xz + s * yz,
+                              c * yx - s * xx, c * yy - s * xy, c * yz - s * xz)
+    ox, oy, oz = ox + d3 * zx + a3 * xx, oy + d3 * zy + a3 * xy, oz + d3 * zz + a3 * xz
+    yx, yy, yz, zx, zy, zz = (ca3 * ux + sa3 * zx, ca3 * uy + sa3 * zy, ca3 * uz + sa3 * zz,
+                              ca3 * zx - sa3 * ux, ca3 * zy - sa3 * uy, ca3 * zz - sa3 * uz)
+    # frame 4, the grasp point
+    g = q[3] + t4
+    c, s = cos(g), sin(g)
+    xx, xy, xz, ux, uy, uz = (c * xx + s * yx, c * xy + s * yy, c * xz + s * yz,
+                              c * yx - s * xx, c * yy - s * xy, c * yz - s * xz)
+    return np.array((xx, ca4 * ux + sa4 * zx, ca4 * zx - sa4 * ux, ox + d4 * zx + a4 * xx,
+                     xy, ca4 * uy + sa4 * zy, ca4 * zy - sa4 * uy, oy + d4 * zy + a4 * xy,
+                     xz, ca4 * uz + sa4 * zz, ca4 * zz - sa4 * uz, oz + d4 * zz + a4 * xz,
+                     0.0, 0.0, 0.0, 1.0), dtype=float).reshape(4, 4)
 
 
 def jacobian(p: ARM5E, q) -> np.ndarray:
@@ -226,7 +298,8 @@ def nearest(solutions, q) -> tuple | None:
 @dataclass
 class Feasible:
     """The answer of :class:`Feasibility`: whether the target is reachable, the nearest
-    reachable joints, and the residual target - FK(q) (vehicle frame, m)."""
+    reachable joints, the residual target - FK(q) (vehicle frame, m), its norm, and the SQP
+    iterations over all the solves (0: answered by the analytic IK, no NLP)."""
 
     reachable: bool
     q: np.ndarray
@@ -236,12 +309,28 @@ class Feasible:
 
 
 class Feasibility:
-    """min over q within the limits of |FK_pos(q) - p|^2 + w |R(q) - R_d|_F^2, by CasADi's SQP
-    (``sqpmethod`` with its ``qrqp`` QP solver), built once and reused with warm starts.
+    """The nearest reachable grasp point: min over q within the limits of
+    |FK_pos(q) - target|^2 + w |R(q) - R_d|_F^2.
 
-    A solve starts from the joints given (warm start); if it ends farther than ``tol`` from the
-    target it is repeated from a few spread starts and the best is kept, so a local minimum of
-    the folded arm does not pass for unreachability.
+    - Position only (w = 0) and a target the analytic IK reaches within the limits: of its
+      solutions the one nearest to ``q0``, with ``q0``'s roll (the position does not depend on
+      it); exact, and no NLP.
+    - Otherwise CasADi's SQP (``sqpmethod`` with its ``qrqp`` QP solver, built once), from five
+      spread starts in turn (the middle of the joint box first), keeping the best and stopping
+      at the first within ``tol``, so that a local minimum of the folded arm does not pass for
+      the nearest point. With an orientation weight (w > 0) one solve goes first: from the
+      analytic solution nearest to ``q0`` with the wrist rolled toward ``R_d`` when the
+      position is reachable, else from ``q0``.
+
+    For the position alone ``q0`` is no warm start of the NLP (issue 11; ``valvesim bench
+    arm``). From joints 0.05 rad from a solution a solve took 4 SQP iterations where the cold
+    one took 6 (a solve costs about 50 us at zero iterations, then about 20 us an iteration),
+    but a reachable target needs no NLP at all. Beyond reach a residual above ``tol`` is the
+    rule, so the spread starts always ran after the solve from ``q0`` and made the answer (over
+    1000 targets beyond reach a solve from a random ``q0`` never came nearer than they did, and
+    warm-starting the multipliers, lam_x0, saved no iterations): it cost one solve more. The
+    answer beyond reach does not depend on ``q0``. With w > 0 ``q0`` (or the analytic solution
+    nearest to it) is still the first start. :meth:`nlp` is the NLP alone, as before issue 11.
     """
 
     def __init__(self, p: ARM5E, tol: float = 1e-6):
@@ -273,27 +362,54 @@ class Feasibility:
         self.starts = [mid] + [mid + 0.35 * span * np.array(s) for s in
                                ((1, 1, 1, 0), (-1, 1, -1, 0), (1, -1, -1, 0), (-1, -1, 1, 0))]
 
+    @staticmethod
+    def _pvec(target, R_d, w_orientation):
+        Rd = np.eye(3) if R_d is None else np.asarray(R_d, dtype=float)
+        return np.concatenate([target, Rd.ravel(), [float(w_orientation)]])
+
     def _solve(self, x0, pvec):
         r = self.solver(x0=x0, p=pvec, lbx=self.lbx, ubx=self.ubx)
         q = np.array(r["x"], dtype=float).ravel()
         return q, int(self.solver.stats().get("iter_count", 0))
 
-    def __call__(self, target, q0, R_d=None, w_orientation: float = 0.0) -> Feasible:
-        target = np.asarray(target, dtype=float)
-        Rd = np.eye(3) if R_d is None else np.asarray(R_d, dtype=float)
-        pvec = np.concatenate([target, Rd.ravel(), [w_orientation]])
-        x0 = np.clip(np.asarray(q0, dtype=float), self.lbx, self.ubx)
-        q, iters = self._solve(x0, pvec)
-        res = target - np.array(self.fk_pos(q), dtype=float).ravel()
-        if np.linalg.norm(res) > self.tol:
-            for s in self.starts:
-                qs, it = self._solve(s, pvec)
-                iters += it
-                rs = target - np.array(self.fk_pos(qs), dtype=float).ravel()
-                if np.linalg.norm(rs) < np.linalg.norm(res) - 1e-12:
-                    q, res = qs, rs
-                if np.linalg.norm(res) <= self.tol:
-                    break
-        d = float(np.linalg.norm(res))
+    def _answer(self, target, q, iterations: int) -> Feasible:
+        res = target - fk(self.p, q)[:3, 3]
+        d = math.hypot(*res.tolist())
         return Feasible(reachable=d <= self.tol, q=q, residual=res, distance=d,
-                        iterations=iters)
+                        iterations=iterations)
+
+    def nlp(self, target, q0=None, R_d=None, w_orientation: float = 0.0) -> Feasible:
+        """The NLP alone, without the analytic shortcut: a solve from ``q0`` (clipped into the
+        limits) if given, then from the spread starts in turn until one ends within ``tol``;
+        the best kept. With ``q0`` given this is the answer before issue 11."""
+        target = np.asarray(target, dtype=float)
+        pvec = self._pvec(target, R_d, w_orientation)
+        first = [] if q0 is None else [np.clip(np.asarray(q0, dtype=float), self.lbx, self.ubx)]
+        best, iters = None, 0
+        for x0 in first + self.starts:
+            q, it = self._solve(x0, pvec)
+            iters += it
+            f = self._answer(target, q, iters)
+            if best is None or f.distance < best.distance - 1e-12:
+                best = f
+            if best.reachable:
+                break
+        best.iterations = iters
+        return best
+
+    def __call__(self, target, q0, R_d=None, w_orientation: float = 0.0) -> Feasible:
+        """The nearest reachable point to ``target`` (vehicle frame), from the joints ``q0``
+        (the present ones: of several exact solutions, the one nearest to them)."""
+        target = np.asarray(target, dtype=float)
+        q0 = np.clip(np.asarray(q0, dtype=float), self.lbx, self.ubx)
+        sol = nearest(ik_position(self.p, target), q0)
+        if w_orientation == 0.0:
+            if sol is not None:
+                f = self._answer(target, np.array([*sol, q0[3]]), 0)
+                if f.reachable:
+                    return f
+            return self.nlp(target, None)
+        if sol is not None:
+            x_d = (np.eye(3) if R_d is None else np.asarray(R_d, dtype=float))[:, 0]
+            q0 = np.array([*sol, wrist_roll(self.p, sol, x_d, q0[3], 2 * math.pi)])
+        return self.nlp(target, q0, R_d, w_orientation)

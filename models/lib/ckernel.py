@@ -83,6 +83,7 @@ def compile_source(source: str, name: str, dest: Path | None = None) -> Path:
         fd, tmpname = tempfile.mkstemp(prefix=f".{name}.", suffix=".so", dir=dest)
         os.close(fd)
         shutil.copyfile(out, tmpname)
+        os.chmod(tmpname, 0o755)  # mkstemp makes 0600: others may load what we compile
         os.replace(tmpname, lib)  # atomic: concurrent builders never see half a library
     return lib
 
