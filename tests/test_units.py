@@ -75,3 +75,73 @@ def test_oscillator_static_deflection_under_a_constant_force():
     # k x = k_c (x_other - x) + f  ->  x = (k_c x_other + f) / (k + k_c)
     assert out["x"] == pytest.approx((5.0 * 0.3 + 1.5) / 15.0, rel=1e-12)
     assert out["f_coupling"] == pytest.approx(5.0 * (0.3 - out["x"]), rel=1e-12)
+
+
+# ----------------------------------------------------------------------------- any master's step
+def _jitter_inputs(spec, seed: int):
+    """Inputs of a unit's core: Real ones small random values, Integer ones their maximum."""
+    rng = np.random.default_rng(seed)
+    inputs = spec.defaults("input")
+    for p in spec.ports_of("input"):
+        if p.type == "Real":
+            x = 0.1 * rng.standard_normal(p.size)
+            inputs[p.name] = x if p.size > 1 else float(x[0])
+        elif p.type == "Integer" and p.max is not None:
+            inputs[p.name] = p.max[0]
+    return inputs
+
+
+def _footprint(obj, seen=None, depth=0) -> int:
+    """Bytes of the Python containers and arrays a core holds (its attributes, their dicts,
+    lists, sets, tuples, arrays and objects of valvesim's own classes, recursively): what
+    grows when a core keeps something per step."""
+    import sys
+    seen = set() if seen is None else seen
+    if id(obj) in seen or depth > 8:
+        return 0
+    seen.add(id(obj))
+    n = sys.getsizeof(obj)
+    if isinstance(obj, np.ndarray):
+        return n
+    if isinstance(obj, dict):
+        return n + sum(_footprint(k, seen, depth + 1) + _footprint(v, seen, depth + 1)
+                       for k, v in obj.items())
+    if isinstance(obj, (list, tuple, set, frozenset)):
+        return n + sum(_footprint(x, seen, depth + 1) for x in obj)
+    if type(obj).__module__.startswith(("models.", "vsm_")):
+        attrs = getattr(obj, "__dict__", {})
+        slots = [getattr(obj, s) for s in getattr(type(obj), "__slots__", ())
+                 if hasattr(obj, s)]
+        return n + _footprint(attrs, seen, depth + 1) + _footprint(slots, seen, depth + 1)
+    return n
+
+
+@pytest.mark.parametrize("unit", __import__("models.registry", fromlist=["UNITS"]).UNITS)
+def test_every_unit_gives_the_same_results_with_a_jittering_step_and_bounded_memory(unit):
+    """libcosim passes each step as the difference of two double time points: the step jitters
+    by an ulp. Every unit must give what it gives with the steady step, and keep no state per
+    exact step size (its memory must not grow)."""
+    import importlib
+    spec = importlib.import_module(f"models.{unit}").UNIT
+    h, n = 0.01, 400
+    inputs = _jitter_inputs(spec, 3)
+    steady, _ = spec.make_core()
+    jitter, _ = spec.make_core()
+    steps = [((k + 1) * h - k * h, k * h) for k in range(n)]
+    assert len({dt for dt, _ in steps}) > 3  # the differences of doubles do jitter
+    for (dt, t), k in zip(steps, range(n)):
+        a = steady.step(k * h, h, inputs)
+        b = jitter.step(t, dt, inputs)
+    for name, x in a.items():
+        np.testing.assert_allclose(np.asarray(b[name], dtype=float),
+                                   np.asarray(x, dtype=float), rtol=1e-9, atol=1e-12,
+                                   err_msg=f"{unit}.{name}")
+    # a step a few ulps different at every step (2000 distinct sizes, all within 5e-13 of h)
+    drift = [h * (1.0 + k * 2.2e-16) for k in range(2200)]
+    for k in range(200):  # warm up
+        jitter.step(k * h, drift[k], inputs)
+    before = _footprint(jitter)
+    for k in range(200, 2200):
+        jitter.step(k * h, drift[k], inputs)
+    growth = _footprint(jitter) - before
+    assert growth < 20_000, f"{unit}: {growth} bytes more after 2000 jittering steps"

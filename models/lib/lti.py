@@ -39,3 +39,28 @@ def zoh_discretise(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray,
     M[:n, n:] = B
     E = expm(M * dt)
     return E[:n, :n], E[:n, n:]
+
+
+class PerStep:
+    """What a unit computes from its step size (a discretisation, a gain), kept for the last
+    step size only and reused for any step within ``rtol`` of it.
+
+    No unit may depend on an exact step: libcosim passes each step as the difference of two
+    double time points, so its step jitters by an ulp. Cached per exact ``dt`` that added an
+    entry (and a matrix exponential) at every step; this keeps one, and an ulp's difference in
+    the step changes a discretisation far below double precision.
+    """
+
+    __slots__ = ("make", "rtol", "dt", "value")
+
+    def __init__(self, make, rtol: float = 1e-9):
+        self.make, self.rtol = make, rtol
+        self.dt = None
+        self.value = None
+
+    def __call__(self, dt: float):
+        last = self.dt
+        if last is None or abs(dt - last) > self.rtol * last:
+            self.value = self.make(dt)
+            self.dt = dt
+        return self.value

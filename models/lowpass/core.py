@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..lib.lti import PerStep
+
 
 class LowpassCore:
     """y(t + dt) = y + (1 - exp(-dt/tau)) (u - y), u held over the step."""
@@ -13,7 +15,7 @@ class LowpassCore:
             raise ValueError(f"tau must be positive, got {tau}")
         self.tau = tau
         self.tol = float(params["settle_tol"])
-        self._gain = {}
+        self._gain = PerStep(lambda dt: -np.expm1(-dt / self.tau))
 
     def _settled(self, u):
         return bool(np.max(np.abs(u - self.y)) < self.tol)
@@ -23,9 +25,7 @@ class LowpassCore:
         return {"y": self.y, "settled": self._settled(inputs["u"])}
 
     def step(self, t, dt, inputs):
-        g = self._gain.get(dt)
-        if g is None:
-            g = self._gain[dt] = -np.expm1(-dt / self.tau)
+        g = self._gain(dt)
         y = self.y
         u = inputs["u"]
         y += g * (u - y)

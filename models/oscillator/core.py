@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..lib.lti import zoh_discretise
+from ..lib.lti import PerStep, zoh_discretise
 
 
 class OscillatorCore:
@@ -19,7 +19,7 @@ class OscillatorCore:
         self.m, self.k, self.c, self.kc = m, k, c, kc
         self.A = np.array([[0.0, 1.0], [-(k + kc) / m, -c / m]])
         self.B = np.array([[0.0, 0.0], [kc / m, 1.0 / m]])
-        self._cache = {}
+        self._zoh = PerStep(lambda dt: zoh_discretise(self.A, self.B, dt))
 
     def _outputs(self, x_other):
         x, v = self.s
@@ -31,10 +31,7 @@ class OscillatorCore:
         return self._outputs(inputs["x_other"])
 
     def step(self, t, dt, inputs):
-        d = self._cache.get(dt)
-        if d is None:
-            d = self._cache[dt] = zoh_discretise(self.A, self.B, dt)
-        Ad, Bd = d
+        Ad, Bd = self._zoh(dt)
         u = np.array([inputs["x_other"], inputs["f_ext"]])
         self.s = Ad @ self.s + Bd @ u
         return self._outputs(inputs["x_other"])
