@@ -75,7 +75,28 @@ def test_gains_come_from_the_parameters_and_stabilise_the_design_model(mode):
     a, heavy = core(), core({"mass": 200.0, "inertia_cg": (40.0, 45.0, 30.0)})
     Ka, Kh = getattr(a, mode), getattr(heavy, mode)
     assert Ka.shape == Kh.shape and not np.allclose(Ka, Kh, rtol=1e-3)
-    assert np.isfinite(Ka).all()
+    for ap in (a, heavy):  # each gain stabilises its own design model, with a margin
+        eig = np.linalg.eigvals(design_closed_loop(ap, mode))
+        assert eig.real.max() < -0.02, (mode, eig.real.max())
+        assert np.abs(eig).max() * UNIT.default_step < 1.0
+
+
+def design_closed_loop(ap, mode):
+    """A - B K of the mode's design model (plant, thruster lag, integrators), as in core.py."""
+    from models.autopilot.core import _POS, _POS_TRACK, _VEL, _VEL_TRACK
+    keep, track = (_POS, _POS_TRACK) if mode == "K_pos" else (_VEL, _VEL_TRACK)
+    A, Bu, tau_T = ap.A, ap.Bu, ap.p.thruster_time_constant
+    n, m, ni = len(keep), 4, len(track)
+    N = n + m + ni
+    Aa = np.zeros((N, N))
+    Aa[:n, :n] = A[np.ix_(keep, keep)]
+    Aa[:n, n:n + m] = Bu[keep]
+    Aa[n:n + m, n:n + m] = -np.eye(m) / tau_T
+    for i, j in enumerate(track):
+        Aa[n + m + i, keep.index(j)] = 1.0
+    Ba = np.zeros((N, m))
+    Ba[n:n + m] = np.eye(m) / tau_T
+    return Aa - Ba @ getattr(ap, mode)
 
 
 def test_closed_loop_of_the_linearised_plant_is_stable_with_the_position_gain():

@@ -1,6 +1,7 @@
 """FMU builds: fmpy validation, units and descriptions, dependencies, caching, isolation of
 builds in one process, and self-containment (other masters run them without valvesim)."""
 import json
+import math
 import shutil
 import subprocess
 import sys
@@ -110,13 +111,22 @@ def test_many_instances_of_one_fmu_in_one_process(unit_fmus):
     the generated entry module compensates (see build.py), so 40 instances must work."""
     fmu = unit_fmus["lowpass"]
     md = read_model_description(str(fmu))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
     insts = [Instance(f"i{k}", fmu, md, lambda *a: None) for k in range(40)]
-    for inst in insts:
+    u1, y1, tau1 = vr["u[1]"], vr["y[1]"], vr["tau[1]"]
+    for k, inst in enumerate(insts):  # each its own time constant, all alive at once
         inst.setup(0.0, None)
+        inst.set_values("Real", [tau1], [0.1 + 0.01 * k])
         inst.enter_init()
         inst.exit_init()
+    for k, inst in enumerate(insts):
+        inst.set_values("Real", [u1], [1.0])
         inst.do_step(0.0, 0.01)
+    for k, inst in enumerate(insts):
+        y = inst.get_values("Real", [y1])[0]
+        assert y == pytest.approx(-math.expm1(-0.01 / (0.1 + 0.01 * k)), rel=1e-14), k
         inst.close()
+    assert all(inst.freed for inst in insts)
 
 
 BLOCKED_RUN = r'''

@@ -6,8 +6,8 @@ import pytest
 
 from models.lib.gnc import Hmtrx, Jeta, Rzyx, Smtrx, Tzyx, gvect, m2c, rigid_body_mass, ssa
 
-rng = np.random.default_rng(3)
-ANGLES = rng.uniform(-1.4, 1.4, size=(50, 3))
+ANGLES = np.random.default_rng(3).uniform(-1.4, 1.4, size=(50, 3))  # fixed: the same inputs
+# whichever tests run, in whatever order; each test draws from its own seeded generator
 
 
 def test_ssa_maps_into_the_half_open_interval():
@@ -19,6 +19,7 @@ def test_ssa_maps_into_the_half_open_interval():
 
 
 def test_smtrx_is_the_cross_product():
+    rng = np.random.default_rng(21)
     for _ in range(20):
         a, b = rng.normal(size=3), rng.normal(size=3)
         np.testing.assert_allclose(Smtrx(a) @ b, np.cross(a, b), atol=1e-14)
@@ -40,7 +41,7 @@ def test_rzyx_is_a_rotation_equal_to_the_product_of_elementary_ones(phi, theta, 
 @pytest.mark.parametrize("phi, theta, psi", ANGLES[:20])
 def test_tzyx_integrates_body_rates_into_the_same_rotation(phi, theta, psi):
     """R_dot = R S(w) and Theta_dot = T w must describe the same motion."""
-    w = rng.normal(size=3)
+    w = np.random.default_rng(abs(hash((phi, theta, psi))) % 2 ** 32).normal(size=3)
     h = 1e-6
     th = np.array([phi, theta, psi])
     R = Rzyx(*th)
@@ -63,6 +64,7 @@ def test_jeta_moves_body_velocity_into_ned():
 def test_coriolis_is_skew_symmetric_and_does_no_work():
     M = rigid_body_mass(140.0, (0.0, 0.0, 0.28), np.diag([23.0, 26.5, 19.0]))
     M = M + np.diag([14.0, 142, 142, 30, 10, 10])
+    rng = np.random.default_rng(63)
     for _ in range(20):
         nu = rng.normal(size=6)
         C = m2c(M, nu)

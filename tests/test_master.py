@@ -52,37 +52,40 @@ to = "mass1.x_other"
 """
 
 
+def coupling_errors(write, tmp_path, c_fmu, algorithm, steps):
+    """Largest error of the coupled two-mass run against the analytic solution, per step."""
+    errors = []
+    for h in steps:
+        res, tr = run_files(write, tmp_path, TWO_MASS.format(h=h, alg=algorithm, cfmu=c_fmu),
+                            'system = "system.toml"\nduration = 5.0\n'
+                            '[record]\nsignals = ["mass1.x", "mass2.x"]\n',
+                            out=f"{algorithm}-h{h}")
+        assert res.status == "completed"
+        exact = two_mass_exact(tr["time"])
+        errors.append(max(np.abs(tr["mass1.x"] - exact[:, 0]).max(),
+                          np.abs(tr["mass2.x"] - exact[:, 1]).max()))
+    return errors
+
+
 @pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
 def test_c_and_python_units_coupled_converge_at_first_order(write, tmp_path, c_fmu, algorithm):
     """Zero-order-hold coupling of two exactly (or RK4-finely) integrated subsystems has a
     global error of O(h): halving the step halves the error."""
     steps = [0.04, 0.02, 0.01, 0.005]
-    errors = []
-    for h in steps:
-        res, tr = run_files(write, tmp_path, TWO_MASS.format(h=h, alg=algorithm, cfmu=c_fmu),
-                            'system = "system.toml"\nduration = 5.0\n'
-                            '[record]\nsignals = ["mass1.x", "mass2.x"]\n', out=f"h{h}")
-        assert res.status == "completed"
-        exact = two_mass_exact(tr["time"])
-        err = max(np.abs(tr["mass1.x"] - exact[:, 0]).max(),
-                  np.abs(tr["mass2.x"] - exact[:, 1]).max())
-        errors.append(err)
+    errors = coupling_errors(write, tmp_path, c_fmu, algorithm, steps)
     order = np.polyfit(np.log(steps), np.log(errors), 1)[0]
     assert 0.9 < order < 1.1, (errors, order)
     # at h = 5 ms, of the 0.1 m amplitude: measured 0.68 % (Gauss-Seidel), 1.58 % (Jacobi)
     assert errors[-1] < {"gauss-seidel": 1e-3, "jacobi": 2e-3}[algorithm]
-    CONVERGENCE[algorithm] = errors
 
 
-CONVERGENCE = {}
-
-
-def test_gauss_seidel_couples_more_accurately_than_jacobi():
+def test_gauss_seidel_couples_more_accurately_than_jacobi(write, tmp_path, c_fmu):
     """Gauss-Seidel hands the second unit the first one's new output: a smaller error
-    constant at the same order (runs after the two convergence tests)."""
-    if len(CONVERGENCE) < 2:
-        pytest.skip("needs both convergence runs in this session")
-    assert all(g < j for g, j in zip(CONVERGENCE["gauss-seidel"], CONVERGENCE["jacobi"]))
+    constant at the same order."""
+    steps = [0.02, 0.01]
+    gs = coupling_errors(write, tmp_path, c_fmu, "gauss-seidel", steps)
+    jac = coupling_errors(write, tmp_path, c_fmu, "jacobi", steps)
+    assert all(g < 0.6 * j for g, j in zip(gs, jac)), (gs, jac)
 
 
 # ----------------------------------------------------------------------------- events
