@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import tomlw
+import tomli_w
 
 STATUS_LABELS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
 
@@ -87,8 +87,8 @@ class ResultsWriter:
         self.out = Path(out)
         self.out.mkdir(parents=True, exist_ok=True)
         scenario, system = resolved_documents(plan)
-        (self.out / "scenario.toml").write_text(tomlw.dumps(scenario))
-        (self.out / "system.toml").write_text(tomlw.dumps(system))
+        (self.out / "scenario.toml").write_text(tomli_w.dumps(scenario))
+        (self.out / "system.toml").write_text(tomli_w.dumps(system))
         signals = {}
         for c in columns:
             u, v = c.split(".", 1)

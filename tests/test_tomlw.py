@@ -1,10 +1,11 @@
-"""The TOML writer: what it writes, tomllib reads back equal."""
+"""The TOML writer (tomli-w): what valvesim writes, tomllib reads back equal, floats to the
+bit; and the resolved files of a run rerun it exactly."""
 import math
 import tomllib
 
 import pytest
 
-from orchestrator import tomlw
+import tomli_w as tomlw
 
 DOCS = [
     {"a": 1, "b": -2.5e-300, "c": "quote \" and \\ backslash\nnewline\ttab", "d": True,
@@ -34,3 +35,15 @@ def test_floats_round_trip_to_the_bit():
 def test_unwritable_values_are_refused():
     with pytest.raises(TypeError):
         tomlw.dumps({"x": object()})
+
+
+def test_resolved_files_round_trip_and_rerun_the_run_bit_for_bit(tmp_path):
+    from orchestrator.api import run
+    a = run("station_keeping", out=tmp_path / "a", sets=["duration=2.0", "seed=99999",
+                                                         'description="quote \\" and é"'])
+    b = run(tmp_path / "a" / "scenario.toml", out=tmp_path / "b")
+    assert a.status == b.status == "completed"
+    for f in ("scenario.toml", "system.toml"):
+        doc = tomllib.loads((tmp_path / "a" / f).read_text())
+        assert tomllib.loads(tomlw.dumps(doc)) == doc
+    assert (tmp_path / "a" / "trace.csv").read_bytes() == (tmp_path / "b" / "trace.csv").read_bytes()
