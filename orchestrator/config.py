@@ -87,6 +87,8 @@ _KINDS = {
                "an integer >= 0"),
     "int>=1": (lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 1,
                "an integer >= 1"),
+    "seed": (lambda v: isinstance(v, int) and not isinstance(v, bool) and 0 <= v < 2 ** 63,
+             "an integer from 0 to 2^63 - 1"),
     "str": (lambda v: isinstance(v, str), "a string"),
     "strlist": (lambda v: isinstance(v, list) and all(isinstance(x, str) for x in v),
                 "an array of strings"),
@@ -196,7 +198,7 @@ def load_system(path: Path, problems: Problems) -> SystemConfig | None:
 
 
 # ---------------------------------------------------------------------------- scenario
-SCENARIO_SCHEMA = {"system": "str", "description": "str", "seed": "int>=0",
+SCENARIO_SCHEMA = {"system": "str", "description": "str", "seed": "seed",
                    "duration": "positive", "stop_when": "str", "set": "table",
                    "events": "tables", "record": "table", "metrics": "table"}
 EVENT_SCHEMA = {"time": "nonneg", "variable": "str", "action": "str", "value": "value",
@@ -278,7 +280,7 @@ def apply_sets(sc: ScenarioConfig, sets: list[tuple[str, object]], problems: Pro
     for key, value in sets:
         where = f"--set {key}"
         if key in SCENARIO_TOP_KEYS:
-            kind = {"seed": "int>=0", "duration": "positive", "stop_when": "str",
+            kind = {"seed": "seed", "duration": "positive", "stop_when": "str",
                     "description": "str"}[key]
             test, text = _KINDS[kind]
             if not test(value):

@@ -20,13 +20,13 @@
     <!-- 3 --><ScalarVariable name="x" valueReference="2" causality="output" variability="continuous" initial="exact" description="position of the mass"><Real start="0.0" unit="m"/></ScalarVariable>
     <!-- 4 --><ScalarVariable name="v" valueReference="3" causality="output" variability="continuous" initial="exact" description="velocity of the mass"><Real start="0.0" unit="m/s"/></ScalarVariable>
     <!-- 5 --><ScalarVariable name="f_coupling" valueReference="4" causality="output" variability="continuous" initial="calculated" description="coupling spring force on the mass"><Real unit="N"/></ScalarVariable>
-    <!-- 6 --><ScalarVariable name="mass" valueReference="5" causality="parameter" variability="fixed" initial="exact" description="mass"><Real start="1.0" unit="kg"/></ScalarVariable>
+    <!-- 6 --><ScalarVariable name="mass" valueReference="5" causality="parameter" variability="fixed" initial="exact" description="mass"><Real start="1.0" unit="kg" min="0.001"/></ScalarVariable>
     <!-- 7 --><ScalarVariable name="stiffness" valueReference="6" causality="parameter" variability="fixed" initial="exact" description="spring to the wall"><Real start="10.0" unit="N/m"/></ScalarVariable>
     <!-- 8 --><ScalarVariable name="damping" valueReference="7" causality="parameter" variability="tunable" initial="exact" description="damper to the wall"><Real start="0.0" unit="N s/m"/></ScalarVariable>
     <!-- 9 --><ScalarVariable name="coupling" valueReference="8" causality="parameter" variability="fixed" initial="exact" description="coupling spring"><Real start="5.0" unit="N/m"/></ScalarVariable>
     <!-- 10 --><ScalarVariable name="fault_time" valueReference="9" causality="parameter" variability="fixed" initial="exact" description="time from which the fault is injected"><Real start="0.0" unit="s"/></ScalarVariable>
     <!-- 11 --><ScalarVariable name="fault_mode" valueReference="0" causality="parameter" variability="fixed" initial="exact" description="0 none, 1 doStep returns fmi2Error, 2 outputs NaN"><Integer start="0"/></ScalarVariable>
-    <!-- 12 --><ScalarVariable name="substeps" valueReference="1" causality="parameter" variability="fixed" initial="exact" description="RK4 substeps per doStep"><Integer start="10"/></ScalarVariable>
+    <!-- 12 --><ScalarVariable name="substeps" valueReference="1" causality="parameter" variability="fixed" initial="exact" description="RK4 substeps per doStep"><Integer start="10" min="1" max="1000"/></ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>

@@ -1,0 +1,426 @@
+"""Robust everyday use (issue 11), one test per kind of bad input, each with several cases:
+values against what the variable can hold (declared ranges of any FMU, 32-bit Integers,
+finite doubles), variables that cannot be set, absurd sizes, results folders never
+overwritten, every message naming its origin, Ctrl-C at any moment."""
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from orchestrator.api import load, run
+from orchestrator.cli import main
+from orchestrator.errors import ConfigError
+
+REPO = Path(__file__).resolve().parent.parent
+
+SYSTEM = """
+[master]
+base_step = 0.01
+
+[units.f]
+fmu = "lowpass"
+
+[units.m]
+fmu = "oscillator"
+
+[units.c]
+fmu = "{cfmu}"
+parameters = {{ substeps = 2 }}
+
+[[connections]]
+from = "f.y[1]"
+to = "m.x_other"
+"""
+SCENARIO = 'system = "system.toml"\nduration = 1.0\n'
+
+
+@pytest.fixture
+def files(write, c_fmu):
+    """write the good system (lowpass f, oscillator m, the C test FMU c); returns a function
+    (scenario text) -> scenario path."""
+    write("system.toml", SYSTEM.format(cfmu=c_fmu))
+    return lambda text=SCENARIO: write("scenario.toml", text)
+
+
+def refused(scenario, sets=()) -> list[str]:
+    with pytest.raises(ConfigError) as e:
+        load(scenario, sets)
+    return [str(p) for p in e.value.problems]
+
+
+# ----------------------------------------------------------------------------- ranges
+@pytest.mark.parametrize("sets, key, what, allowed", [
+    (["m.mass=0.0"], "--set m.mass", "0.0 is out of the range of mass", "> 0"),
+    (["m.mass=-3"], "--set m.mass", "-3 is out of the range of mass", "> 0"),
+    (["m.stiffness=-1.0"], "--set m.stiffness", "-1.0 is out of the range", ">= 0.0"),
+    (["f.tau=[0.1, 0.1, 0.0, 0.1, 0.1, 0.1]"], "--set f.tau", "0.0 is out of the range of "
+     "tau[3]", "> 0"),
+    (["f.tau[6]=-0.5"], "--set f.tau[6]", "-0.5 is out of the range of tau[6]", "> 0"),
+    (["f.settle_tol=-1e-9"], "--set f.settle_tol", "-1e-09 is out of the range", ">= 0.0"),
+    # the C test FMU is not ours: its modelDescription's min and max are checked the same way
+    (["c.mass=0.0001"], "--set c.mass", "0.0001 is out of the range of mass", ">= 0.001"),
+    (["c.substeps=0"], "--set c.substeps", "0 is out of the range of substeps", "1 to 1000"),
+    (["c.substeps=5000"], "--set c.substeps", "5000 is out of the range", "1 to 1000"),
+])
+def test_values_outside_a_declared_range_are_refused_before_the_run(files, sets, key, what,
+                                                                   allowed):
+    problems = refused(files(), sets)
+    assert len(problems) == 1, problems
+    p = problems[0]
+    assert p.startswith(f"command line (--set): {key}: {what}"), p
+    assert p.endswith(f"; allowed: {allowed}"), p
+
+
+def test_ranges_are_checked_in_every_place_a_value_is_given(files, write, c_fmu):
+    """System parameters and start values, the scenario's [set], event values (override, and
+    a bias on top of the parameter's value): each refused with its own file and key."""
+    sy = write("system.toml", SYSTEM.format(cfmu=c_fmu).replace(
+        'fmu = "oscillator"', 'fmu = "oscillator"\nparameters = { mass = -1.0 }'))
+    sc = files(SCENARIO + '[set]\n"f.tau[2]" = -2.0\n'
+               '[[events]]\ntime = 0.5\nvariable = "m.damping"\naction = "override"\n'
+               'value = -0.1\n'
+               '[[events]]\ntime = 0.6\nvariable = "m.damping"\naction = "bias"\nvalue = -2.0\n'
+               '[[events]]\ntime = 0.7\nvariable = "m.damping"\naction = "bias"\nvalue = 2.0\n')
+    problems = refused(sc)
+    assert len(problems) == 4, problems
+    assert problems[0] == (f"{sy}: units.m.parameters.mass: -1.0 is out of the range of mass "
+                           "(its FMU's modelDescription min/max); allowed: > 0")
+    assert problems[1].startswith(f"{sc}: set.f.tau[2]: -2.0 is out of the range of tau[2]")
+    assert problems[2].startswith(f"{sc}: events[0].value: -0.1 is out of the range of "
+                                  "damping")
+    assert problems[3].startswith(f"{sc}: events[1].value: -2.0 is out of the range")
+    # a positive bias on the default damping 0.0 is fine (events[2] is not named)
+
+
+def test_the_paper_units_declare_their_ranges_in_the_model_description(unit_fmus):
+    """The examples of the issue: a mass of 0, a negative seed, an autopilot mode of 7."""
+    from fmpy import read_model_description
+    md = {u: {v.name: v for v in read_model_description(str(p)).modelVariables}
+          for u, p in unit_fmus.items()}
+    assert float(md["vehicle"]["mass"].min) > 0 and md["vehicle"]["mass"].max is None
+    assert (md["vehicle"]["seed"].min, md["vehicle"]["seed"].max) == ("0", "2147483647")
+    assert (md["autopilot"]["mode"].min, md["autopilot"]["mode"].max) == ("0", "2")
+    assert md["autopilot"]["pose_tolerance[1]"].min is not None
+    assert float(md["arm"]["rate_max[4]"].min) > 0
+    for sets, what, allowed in [(["vehicle.mass=0"], "0 is out of the range of mass", "> 0"),
+                                (["vehicle.seed=-1"], "-1 is out of the range of seed",
+                                 "0 to 2147483647"),
+                                (["autopilot.mode=7"], "7 is out of the range of mode", "0 to 2"),
+                                (["vehicle.substeps=0"], "0 is out of the range", "1 to 1000"),
+                                (["vehicle.thruster_direction[2]=1.5"], "1.5 is out of the "
+                                 "range", "-1.0 to 1.0")]:
+        problems = refused("station_keeping", sets)
+        assert len(problems) == 1 and what in problems[0], problems
+        assert problems[0].endswith(f"allowed: {allowed}"), problems
+    assert main(["validate", "station_keeping", "--set", "vehicle.mass=0"]) == 2
+
+
+# ----------------------------------------------------------------------------- what a variable holds
+@pytest.mark.parametrize("sets, what, allowed", [
+    (["c.fault_mode=99999999999"], "fault_mode is a 32-bit Integer, 99999999999 does not fit",
+     "integers from -2147483648 to 2147483647"),
+    (["c.fault_mode=-2147483649"], "does not fit", "integers from -2147483648"),
+    (["c.substeps=2.5"], "substeps is Integer, got 2.5", "an integer"),
+    (["c.substeps=true"], "substeps is Integer, got True", "a number"),
+    (["m.mass=" + "9" * 400], "mass: 999", "a finite number"),
+    (["m.mass=inf"], "is not a finite double", "a finite number"),
+    (["m.mass=nan"], "is not a finite double", "a finite number"),
+    (["m.mass=true"], "mass is Real, got True", "a number"),
+])
+def test_values_are_checked_against_what_the_variable_can_hold(files, sets, what, allowed):
+    problems = refused(files(), sets)
+    assert len(problems) == 1 and what in problems[0], problems
+    assert problems[0].split("; allowed: ")[1].startswith(allowed), problems
+
+
+def test_seeds_beyond_what_the_variable_holds_are_refused_not_wrapped():
+    problems = refused("station_keeping", ["vehicle.seed=99999999999"])
+    assert "seed is a 32-bit Integer, 99999999999 does not fit" in problems[0]
+    assert "allowed: integers from -2147483648 to 2147483647 (0 to 2147483647)" in problems[0]
+    # the scenario's own seed derives each unit's (any size up to 2^63 - 1) ...
+    plan = load("station_keeping", ["seed=99999999999"])
+    assert 0 <= plan.seeds["vehicle"] < 2 ** 31
+    assert plan.seeds["vehicle"] != load("station_keeping", ["seed=99999999998"]).seeds["vehicle"]
+    # ... and is refused beyond
+    for bad in ("seed=" + str(2 ** 63), "seed=-1", "seed=1.0"):
+        assert "an integer from 0 to 2^63 - 1" in refused("station_keeping", [bad])[0]
+
+
+@pytest.mark.parametrize("where, what", [
+    ("--set f.y_nothing=1", None),
+    ("--set m.energy=1.0", "m.energy is a local variable (computed inside the unit; it can be "
+     "recorded, not set)"),
+    ("--set m.f_coupling=1.0", "m.f_coupling is an output computed at initialisation (initial "
+     "calculated), not a state with a start value"),
+    ("--set c.f_coupling=1.0", "c.f_coupling is an output computed at initialisation (initial "
+     "calculated), not a state with a start value"),
+])
+def test_variables_without_a_start_value_cannot_be_set(files, where, what):
+    text = where.split(" ", 1)[1]
+    problems = refused(files(), [text])
+    assert len(problems) == 1, problems
+    if what is None:
+        assert "has no variable 'y_nothing'" in problems[0]
+    else:
+        assert problems[0] == (f"command line (--set): --set {text.split('=')[0]}: {what}; "
+                               "allowed: parameters, inputs, and outputs with initial "
+                               "exact/approx (states)")
+
+
+def test_locals_and_computed_outputs_are_not_settable_in_the_system_file_either(write, files):
+    write("system.toml", """
+        [master]
+        base_step = 0.01
+        [units.v]
+        fmu = "vehicle"
+        start = { kernel = 1, "nu_dot[1]" = 0.5, "eta[3]" = 2.0 }
+    """)
+    problems = refused(files())
+    assert len(problems) == 2, problems
+    assert "units.v.start.kernel: kernel is a local variable" in problems[0]
+    assert "units.v.start.nu_dot[1]: nu_dot[1] is an output computed at initialisation" \
+        in problems[1]
+    # eta is a state: its start value is the initial pose, and it is used
+    write("system.toml", "[master]\nbase_step = 0.01\n[units.v]\nfmu = \"vehicle\"\n"
+          "start = { \"eta[3]\" = 2.0 }\n")
+    sc = files('system = "system.toml"\nduration = 0.01\n')
+    res = run(sc, out=sc.parent / "r")
+    tr = json.loads((sc.parent / "r" / "metrics.json").read_text())
+    assert res.status == "completed" and tr["steps"] == 1
+
+
+# ----------------------------------------------------------------------------- absurd sizes
+def test_more_steps_than_a_double_counts_are_refused(files):
+    for sets in (["duration=1e300"], ["duration=9.1e13"]):  # 0.01 s steps: 9.1e15 > 2^53
+        p = refused(files(), sets)
+        assert len(p) == 1 and "more than a double counts exactly (2^53)" in p[0], p
+        assert p[0].startswith(f"{files()}: duration: "), p
+    assert load(files(), ["duration=1e6"]).n_steps == 10 ** 8  # large but exact: fine
+
+
+def test_a_trace_larger_than_the_free_disk_is_refused_before_anything_runs(tmp_path, capsys):
+    out = tmp_path / "r"
+    assert main(["run", "station_keeping", "--out", str(out), "--set", "duration=1e12"]) == 2
+    err = capsys.readouterr().err
+    assert "station_keeping.toml: duration: the trace would take about" in err
+    assert "free at" in err and "allowed: a shorter duration, a larger record.every" in err
+    assert not out.exists()  # nothing ran, nothing was made
+    with pytest.raises(ConfigError, match="the trace would take about"):
+        run("station_keeping", out=out, sets=["duration=1e12"])
+    # decimated enough, the same duration fits (and is then only refused for its steps? no:
+    # 1e14 steps are exact), so the check is about the bytes, not the duration
+    from orchestrator.api import check_sizes, projected_sizes
+    plan = load("station_keeping", ["duration=1e12"])
+    plan.scenario.record_every = 10 ** 12
+    trace, memory = projected_sizes(plan)
+    assert trace < 10 ** 6 and memory < 10 ** 6
+    check_sizes(plan, out)
+
+
+def test_an_event_after_the_end_is_a_warning_on_stderr_and_in_the_log(files, tmp_path, capsys):
+    sc = files(SCENARIO + '[[events]]\ntime = 5.0\nvariable = "m.f_ext"\naction = "override"\n'
+               'value = 1.0\n[[events]]\ntime = 1.0\nvariable = "m.f_ext"\naction = "reset"\n')
+    plan = load(sc)
+    assert len(plan.warnings) == 2
+    assert plan.warnings[0] == (f"{sc}: events[0].time: 5.0 s is at or after the end of the "
+                                "run (1.0 s); the event never fires")
+    assert main(["run", str(sc), "--out", str(tmp_path / "r")]) == 0
+    err = capsys.readouterr().err
+    assert "valvesim: warning: " + plan.warnings[0] in err
+    log = (tmp_path / "r" / "log.txt").read_text()
+    assert "warning: " + plan.warnings[1] in log
+
+
+# ----------------------------------------------------------------------------- results folders
+def test_a_run_never_overwrites_results_and_force_replaces_them_whole(files, tmp_path, capsys):
+    sc = str(files())
+    out = tmp_path / "r"
+    assert main(["run", sc, "--out", str(out), "--quiet"]) == 0
+    (out / "stale.txt").write_text("from an older run")
+    before = (out / "trace.csv").read_bytes()
+    assert main(["run", sc, "--out", str(out), "--set", "m.mass=2.0", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert f"--out {out}: exists and is not empty" in err and "--force" in err
+    assert (out / "trace.csv").read_bytes() == before and (out / "stale.txt").exists()
+    assert main(["run", sc, "--out", str(out), "--set", "m.mass=2.0", "--quiet", "--force"]) == 0
+    assert not (out / "stale.txt").exists()
+    assert (out / "trace.csv").read_bytes() != before
+    assert "m.mass" in (out / "scenario.toml").read_text()
+    # --force replaces only results folders; an empty folder needs no force
+    other = tmp_path / "mine"
+    other.mkdir()
+    (other / "thesis.tex").write_text("precious")
+    assert main(["run", sc, "--out", str(other), "--force", "--quiet"]) == 2
+    assert "is not a results folder" in capsys.readouterr().err
+    assert (other / "thesis.tex").read_text() == "precious"
+    (tmp_path / "empty").mkdir()
+    assert main(["run", sc, "--out", str(tmp_path / "empty"), "--quiet"]) == 0
+    # the API refuses the same way
+    with pytest.raises(ConfigError, match="exists and is not empty"):
+        run(sc, out=out)
+
+
+def test_an_out_that_cannot_be_a_folder_names_the_option_and_the_path(files, tmp_path, capsys):
+    f = tmp_path / "afile"
+    f.write_text("x")
+    for out, what in ((f, "exists and is not a folder"), (f / "sub", "cannot be written")):
+        assert main(["run", str(files()), "--out", str(out), "--quiet"]) == 2
+        err = capsys.readouterr().err
+        assert f"valvesim: 1 problem found before the run:\n  --out {out}: {what}" in err, err
+        assert "Traceback" not in err
+
+
+def test_plot_writes_where_out_says(files, tmp_path, capsys):
+    sc = str(files())
+    for name in ("a", "b"):
+        assert main(["run", sc, "--out", str(tmp_path / name), "--quiet"]) == 0
+    a, b = str(tmp_path / "a"), str(tmp_path / "b")
+    assert main(["plot", a, b]) == 2
+    assert "several results folders and no --out" in capsys.readouterr().err
+    assert main(["plot", a, b, "--out", str(tmp_path / "both.png")]) == 0
+    assert (tmp_path / "both.png").stat().st_size > 10_000
+    assert not (tmp_path / "a" / "trace.png").exists()
+    assert main(["plot", a, "--out", str(tmp_path / "nowhere" / "x.png")]) == 2
+    assert f"--out {tmp_path / 'nowhere' / 'x.png'}: cannot write the figure" \
+        in capsys.readouterr().err
+    assert main(["plot", a, "--out", str(tmp_path / "x.jpeg2000")]) == 2
+    assert "not a .png, .pdf or .svg" in capsys.readouterr().err
+
+
+# ----------------------------------------------------------------------------- origins
+def test_fmu_folder_problems_name_the_option_and_the_path(files, tmp_path, capsys, monkeypatch):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    assert main(["build", "lowpass", "--dest", str(blocker / "fmus")]) == 2
+    err = capsys.readouterr().err
+    assert f"--dest {blocker / 'fmus'}: cannot write the FMU of lowpass" in err
+    monkeypatch.setenv("VALVESIM_FMU_DIR", str(blocker / "fmus"))
+    assert main(["build", "oscillator"]) == 2
+    assert f"VALVESIM_FMU_DIR {blocker / 'fmus'}: cannot write" in capsys.readouterr().err
+    assert main(["run", str(files()), "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err
+    assert f"cannot write the FMU of unit 'lowpass' into VALVESIM_FMU_DIR {blocker / 'fmus'}" \
+        in err and "Traceback" not in err
+
+
+def test_a_broken_fmu_is_named_with_what_is_wrong(tmp_path, capsys, write, c_fmu):
+    bad = {"notzip.fmu": b"this is not a zip file",
+           "noxml.fmu": None, "badxml.fmu": b"<fmiModelDescription fmiVersion='2.0'"}
+    for name, xml in bad.items():
+        p = tmp_path / name
+        if name == "notzip.fmu":
+            p.write_bytes(xml)
+        else:
+            with zipfile.ZipFile(p, "w") as z:
+                z.writestr("readme.txt", "no model description")
+                if xml is not None:
+                    z.writestr("modelDescription.xml", xml)
+        assert main(["info", str(p)]) == 2
+        err = capsys.readouterr().err
+        assert f"cannot read the FMU {p}" in err and "internal error" not in err, err
+        write("sys2.toml", f'[master]\nbase_step = 0.01\n[units.x]\nfmu = "{p}"\n')
+        sc = write("sc2.toml", 'system = "sys2.toml"\nduration = 1.0\n')
+        assert main(["validate", str(sc)]) == 2
+        assert f"units.x.fmu: cannot read the FMU {p}" in capsys.readouterr().err
+
+
+def test_a_truncated_trace_is_named_by_plot(files, tmp_path, capsys):
+    out = tmp_path / "r"
+    assert main(["run", str(files()), "--out", str(out), "--quiet"]) == 0
+    trace = out / "trace.csv"
+    trace.write_bytes(trace.read_bytes()[:-7])
+    assert main(["plot", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert re.search(rf"{re.escape(str(trace))}: line \d+: cut short", err), err
+
+
+def test_a_huge_name_is_not_echoed_whole(files, write, tmp_path, capsys):
+    name = "x" * 100_000
+    for sets in ([f"m.{name}=1.0"], [f"{name}.mass=1.0"], [f"{name}=1"]):
+        with pytest.raises(ConfigError) as e:
+            load(files(), sets)
+        assert len(str(e.value)) < 3000, len(str(e.value))
+    sc = files(SCENARIO + f'{name} = 1\n[record]\nsignals = ["{name}"]\n')
+    assert main(["validate", str(sc)]) == 2
+    err = capsys.readouterr().err
+    assert len(err) < 3000 and "unknown key" in err and "matches no variable" in err
+
+
+def test_a_real_internal_error_exits_1_without_a_traceback(monkeypatch, capsys):
+    import orchestrator.cli as cli
+    monkeypatch.setattr(cli, "cmd_list", lambda args: 1 / 0)
+    assert main(["list"]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("valvesim: internal error: ZeroDivisionError: division by zero")
+    assert "Traceback" not in err
+
+
+def test_built_fmus_kernels_and_designs_are_readable_by_others(tmp_path, monkeypatch):
+    import numpy as np
+    from models.framework.build import build_fmu
+    from models.lib import ckernel, designcache
+    old = os.umask(0o022)
+    try:
+        fmu = build_fmu("lowpass", tmp_path / "fmus", force=True)
+        assert fmu.stat().st_mode & 0o777 == 0o644
+        lib = ckernel.compile_source("int valvesim_perm(void) { return 1; }\n", "perm",
+                                     tmp_path / "kernels")
+        assert lib.stat().st_mode & 0o777 == 0o755
+        monkeypatch.setenv("VALVESIM_KERNEL_DIR", str(tmp_path / "kernels"))
+        designcache.cached("test", (np.eye(2),), lambda: np.ones(2))
+        (entry,) = designcache.cache_dir().glob("*.json")
+        assert entry.stat().st_mode & 0o777 == 0o644
+    finally:
+        os.umask(old)
+
+
+# ----------------------------------------------------------------------------- Ctrl-C at any moment
+def _interrupt_when(proc, ready, timeout=60.0):
+    deadline = time.time() + timeout
+    while time.time() < deadline and not ready():
+        if proc.poll() is not None:
+            break
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGINT)
+    return proc.communicate(timeout=60)
+
+
+def test_ctrl_c_during_start_up_exits_130_with_what_exists(tmp_path):
+    """The autopilot designs its LQR at initialisation (a new design: python-control is
+    imported and run, about a second): Ctrl-C then is an interruption, not a unit failure."""
+    out = tmp_path / "r"
+    env = dict(os.environ, VALVESIM_KERNEL_DIR=str(tmp_path / "cache"))
+    # a design no cache holds: the start-up takes python-control's import and the LQR solve
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "orchestrator.cli", "run", "station_keeping", "--out", str(out),
+         "--set", "autopilot.pose_tolerance=[0.051, 0.05, 0.05, 0.05]", "--quiet"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO, env=env)
+    log = out / "log.txt"
+    # metrics.json appears (status "running") once the FMUs are instantiated, just before the
+    # initialisation in which the autopilot designs its gains
+    _, stderr = _interrupt_when(proc, lambda: (out / "metrics.json").is_file())
+    assert proc.returncode == 130, stderr
+    assert "Traceback" not in stderr
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["status"] == "interrupted at t = 0.0 s" and m["steps"] == 0
+    assert log.read_text().splitlines()[-1].endswith("status: interrupted at t = 0.0 s")
+
+
+def test_ctrl_c_before_the_run_exits_130(tmp_path):
+    """During the checks and the FMU builds (no results folder yet): 130, nothing half made."""
+    env = dict(os.environ, VALVESIM_FMU_DIR=str(tmp_path / "fmus"))  # builds to do
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "orchestrator.cli", "validate", "station_keeping"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO, env=env)
+    time.sleep(1.0)
+    _, stderr = _interrupt_when(proc, lambda: True)
+    assert proc.returncode == 130, stderr
+    assert "Traceback" not in stderr
+    assert not list((tmp_path / "fmus").glob("*.fmu.*"))  # no partial build left visible
