@@ -47,8 +47,10 @@ def cmd_run(args) -> int:
     m = result.metrics
     print(f"status: {result.status}")
     print(f"results: {out}")
+    since = (f" ({m['process_startup_s']:.2f} s from the process's start)"
+             if m.get("process_startup_s") is not None else "")
     print(f"simulated {m['sim_time_s']:.6g} s in {m['wall_time_s']:.3g} s wall: start-up "
-          f"{m['startup_wall_time_s']:.3g} s, loop {m['loop_wall_time_s']:.3g} s "
+          f"{m['startup_wall_time_s']:.3g} s{since}, loop {m['loop_wall_time_s']:.3g} s "
           f"({m['steps']} steps)")
     for k, v in m.items():
         if k not in SUMMARY_KEYS:
