@@ -110,10 +110,11 @@ def check_sizes(plan: Plan, out: Path) -> None:
     where = str(plan.scenario.path)
     allowed = "a shorter duration, a larger record.every, or fewer record.signals"
     if trace > free:
+        rows = plan.n_steps // plan.scenario.record_every + 2
         raise ConfigError([Problem(where, "duration", f"the trace would take about "
-                                   f"{_size(trace)} ({plan.n_steps // plan.scenario.record_every + 2}"
-                                   f" rows of {len(plan.record) + 1} columns), more than the "
-                                   f"{_size(free)} free at {out}", allowed)])
+                                   f"{_size(trace)} ({rows} rows of {len(plan.record) + 1} "
+                                   f"columns), more than the {_size(free)} free at {out}",
+                                   allowed)])
     avail = _available_memory()
     if avail is not None and memory > avail // 2:
         raise ConfigError([Problem(where, "duration", f"the metrics would hold about "

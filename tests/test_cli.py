@@ -18,7 +18,8 @@ def test_run_writes_the_results_folder_and_prints_a_summary(tmp_path, capsys):
     assert main(["run", "two_mass", "--out", str(out), "--set", "duration=2.0"]) == 0
     text = capsys.readouterr().out
     assert "status: completed" in text and str(out) in text and "peak_x1_m = " in text
-    assert re.search(r"start-up [\d.e-]+ s, loop [\d.e-]+ s", text)
+    assert re.search(r"start-up [\d.e-]+ s \([\d.]+ s from the process.s start\), loop [\d.e-]+ s",
+                     text), text
     for f in ("scenario.toml", "system.toml", "trace.csv", "metrics.json", "log.txt"):
         assert (out / f).is_file()
     m = json.loads((out / "metrics.json").read_text())

@@ -3,7 +3,7 @@ the end-effector pose in the vehicle frame.
 
 Notation: q = [slew, shoulder, elbow, roll] (rad); X_BE the grasp-point frame in the vehicle
 (body) frame, given as x_be = [x, y, z, roll, pitch, yaw] (m, ZYX Euler angles in rad). The
-kinematics and every parameter with its source are in :mod:`models.arm5e`.
+kinematics and every parameter with its source are in :mod:`models.lib.arm5e`.
 """
 from ..lib.arm5e import ARM5E
 from ..framework.ports import Input, Output, UnitSpec

@@ -2,7 +2,7 @@
 
 Design (at initialisation, from the nominal vehicle parameters):
 
-1. The reference model of :mod:`models.girona500` is linearised about hover (eta = 0, nu = 0,
+1. The reference model of :mod:`models.lib.girona500` is linearised about hover (eta = 0, nu = 0,
    the restoring force balanced) by central differences: x_dot = A x + B tau, x = [eta; nu].
 2. The thruster allocation of the controlled DOFs [X, Y, Z, N] is the weighted pseudo-inverse
    B_c^+ = W^-1 B_c^T (B_c W^-1 B_c^T)^-1 of their rows of the allocation matrix; the plant

@@ -56,7 +56,8 @@ class ARM5E(_params.Sourced):
                                     "chosen", min=_p_pos)
     jaw_min: float = _p(-0.05816, "rad", "jaw opening, closed", URDF)
     jaw_max: float = _p(1.337696, "rad", "jaw opening, fully open", URDF)
-    jaw_stroke_time: float = _p(2.0, "s", "time for the full jaw stroke", "chosen (DESIGN 4.2)", min=_p_pos)
+    jaw_stroke_time: float = _p(2.0, "s", "time for the full jaw stroke", "chosen (DESIGN 4.2)",
+                                min=_p_pos)
     mount_position: tuple = _p((0.55, 0.0, 0.50), "m", "arm base in the vehicle frame",
                                "chosen: under the front of the hull (DESIGN 4.2)")
     mount_yaw: float = _p(math.pi, "rad", "arm base rotation Rz about the vehicle z axis",

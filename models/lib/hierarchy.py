@@ -7,8 +7,8 @@ Given a desired end-effector pose in the vehicle frame and the arm's joints:
    (branch ``ARM``): the arm, the more precise system, does it alone;
 2. otherwise turn the wrist roll straight to the desired orientation, hold the arm at the
    nearest reachable configuration (the CasADi feasibility NLP from five spread starts, see
-   :class:`models.lib.arm5e.Feasibility`), and request a body velocity toward the target from the residual (branch
-   ``VEHICLE``): the vehicle covers what the arm cannot. The request, ``gain`` (d + margin)
+   :class:`models.lib.arm5e.Feasibility`), and request a body velocity toward the target from
+   the residual (branch ``VEHICLE``): the vehicle covers what the arm cannot. The request, ``gain`` (d + margin)
    along the residual, saturated at ``v_max``, does not vanish at the workspace's edge.
 
 Hysteresis: once on the vehicle branch, the command hands back to the arm only when the target

@@ -2,7 +2,7 @@
 
 Notation: ee_target = [x, y, z, roll, pitch, yaw] the grasp point's desired pose in the world
 (NED, ZYX Euler angles); eta the vehicle's pose, q the arm's joints. Each step the target is
-brought into the vehicle frame and :func:`models.hierarchy.hierarchical_command` decides: the
+brought into the vehicle frame and :func:`models.lib.hierarchy.hierarchical_command` decides: the
 arm alone (branch 0; the autopilot holds station where the arm took over, mode 2) or the wrist
 to the orientation, the arm at its nearest reachable configuration and the vehicle moving
 toward the target (branch 1; the autopilot under velocity control, mode 1). The later

@@ -1,4 +1,5 @@
-"""Core of the reach unit: the hierarchical command (models.hierarchy) on a world-frame target."""
+"""Core of the reach unit: the hierarchical command (models.lib.hierarchy) on a world-frame
+target."""
 from __future__ import annotations
 
 import numpy as np

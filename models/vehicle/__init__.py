@@ -5,9 +5,9 @@ nu = [u, v, w, p, q, r] (body velocity over ground, m/s and rad/s), T thrust per
 u normalised thruster setpoint in [-1, 1], v_c water velocity in the world frame (m/s).
 Thruster order: surge port, surge starboard, heave bow, heave stern, sway.
 
-The equations and every parameter with its source are in :mod:`models.girona500`; the step is
+The equations and every parameter with its source are in :mod:`models.lib.girona500`; the step is
 RK4 with ``substeps`` substeps per unit step, compiled from a CasADi expression
-(:mod:`.symbolic`, :mod:`models.ckernel`), with the numpy reference as fall-back.
+(:mod:`.symbolic`, :mod:`models.lib.ckernel`), with the numpy reference as fall-back.
 """
 from ..framework.ports import INT32, POSITIVE, Input, Local, Output, Param, UnitSpec
 from ..lib.girona500 import G500

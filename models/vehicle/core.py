@@ -29,7 +29,7 @@ def kernel_artifacts() -> dict:
 class VehicleCore:
     """Girona500 truth model; one :meth:`step` integrates one unit step.
 
-    Parameters: the fields of :class:`models.girona500.G500` plus the current's and the
+    Parameters: the fields of :class:`models.lib.girona500.G500` plus the current's and the
     integrator's (see the port table). ``use_kernel=False`` forces the numpy reference.
     """
 

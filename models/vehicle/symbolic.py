@@ -1,6 +1,6 @@
-"""The vehicle's step as a CasADi expression, for the compiled kernel (``models.ckernel``).
+"""The vehicle's step as a CasADi expression, for the compiled kernel (``models.lib.ckernel``).
 
-The same equations as the numpy reference :func:`models.girona500.rk4_step`, written once more
+The same equations as the numpy reference :func:`models.lib.girona500.rk4_step`, written once more
 with CasADi's SX symbols; the tests hold the two to agree to rounding. CasADi is imported only
 when the kernel is generated (at FMU build time, or the first time a core is made here).
 """
