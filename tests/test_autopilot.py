@@ -82,20 +82,10 @@ def test_gains_come_from_the_parameters_and_stabilise_the_design_model(mode):
 
 
 def design_closed_loop(ap, mode):
-    """A - B K of the mode's design model (plant, thruster lag, integrators), as in core.py."""
-    from models.autopilot.core import _POS, _POS_TRACK, _VEL, _VEL_TRACK
+    """A - B K of the mode's design model (plant, thruster lag, integrators)."""
+    from models.autopilot.core import _POS, _POS_TRACK, _VEL, _VEL_TRACK, design_model
     keep, track = (_POS, _POS_TRACK) if mode == "K_pos" else (_VEL, _VEL_TRACK)
-    A, Bu, tau_T = ap.A, ap.Bu, ap.p.thruster_time_constant
-    n, m, ni = len(keep), 4, len(track)
-    N = n + m + ni
-    Aa = np.zeros((N, N))
-    Aa[:n, :n] = A[np.ix_(keep, keep)]
-    Aa[:n, n:n + m] = Bu[keep]
-    Aa[n:n + m, n:n + m] = -np.eye(m) / tau_T
-    for i, j in enumerate(track):
-        Aa[n + m + i, keep.index(j)] = 1.0
-    Ba = np.zeros((N, m))
-    Ba[n:n + m] = np.eye(m) / tau_T
+    Aa, Ba = design_model(ap.A, ap.Bu, ap.p.thruster_time_constant, keep, track)
     return Aa - Ba @ getattr(ap, mode)
 
 

@@ -78,6 +78,18 @@ def design(A, Bu, tau_T, keep, track, tol_state, tol_int, r_scale):
     [x_keep; tau_4; z]. The gain is looked up by the hash of (Aa, Ba, Q, R) first
     (:mod:`models.lib.designcache`): python-control is imported only for a new design.
     """
+    Aa, Ba = design_model(A, Bu, tau_T, keep, track)
+    q = np.concatenate([1.0 / np.asarray(tol_state, dtype=float) ** 2, np.zeros(4),
+                        1.0 / np.asarray(tol_int, dtype=float) ** 2])
+    R = np.diag(1.0 / np.asarray(r_scale, dtype=float) ** 2)
+    Q = np.diag(q)
+    return designcache.cached("lqr", (Aa, Ba, Q, R), lambda: lqr_gain(Aa, Ba, Q, R),
+                              shipped_dir=_SHIPPED)
+
+
+def design_model(A, Bu, tau_T, keep, track):
+    """(Aa, Ba) of the design model: the plant's ``keep`` states, the thruster lag on the four
+    wrench components and the integrators of the ``track`` errors; state [x_keep; tau_4; z]."""
     n, m, ni = len(keep), 4, len(track)
     N = n + m + ni
     Aa = np.zeros((N, N))
@@ -88,12 +100,7 @@ def design(A, Bu, tau_T, keep, track, tol_state, tol_int, r_scale):
         Aa[n + m + i, keep.index(j)] = 1.0
     Ba = np.zeros((N, m))
     Ba[n:n + m] = np.eye(m) / tau_T
-    q = np.concatenate([1.0 / np.asarray(tol_state, dtype=float) ** 2, np.zeros(m),
-                        1.0 / np.asarray(tol_int, dtype=float) ** 2])
-    R = np.diag(1.0 / np.asarray(r_scale, dtype=float) ** 2)
-    Q = np.diag(q)
-    return designcache.cached("lqr", (Aa, Ba, Q, R), lambda: lqr_gain(Aa, Ba, Q, R),
-                              shipped_dir=_SHIPPED)
+    return Aa, Ba
 
 
 def lqr_gain(A, B, Q, R) -> np.ndarray:
