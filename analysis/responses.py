@@ -166,5 +166,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    from orchestrator.cli import hard_exit
-    hard_exit(main())  # no interpreter teardown after pythonfmu FMUs (see orchestrator.cli)
+    sys.exit(main())

@@ -305,26 +305,26 @@ def main(argv=None) -> int:
         return EXIT_INTERNAL
 
 
-def hard_exit(code: int):
-    """End the process without the interpreter's teardown. Teardown after pythonfmu FMUs have
-    run corrupted the heap now and then, after all work was done (about one process in ten
-    here, "corrupted double-linked list"), turning exit code 0 into 134. So: run the atexit
-    handlers, flush, and leave. Results files are closed before this point."""
-    import atexit
+def _silence_stdout():
+    """Point stdout at /dev/null, so that the interpreter's last flush cannot fail."""
     try:
-        atexit._run_exitfuncs()
-    finally:
-        for stream in (sys.stdout, sys.stderr):
-            try:
-                stream.flush()
-            except Exception:
-                pass
-        os._exit(code)
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):
+        pass
 
 
 def entry():
-    """The console script: ``valvesim ...``."""
-    hard_exit(main())
+    """The console script: ``valvesim ...``. Ends through the interpreter's normal teardown
+    (the heap corruption that once made it leave with os._exit was pythonfmu's, and is
+    prevented in orchestrator.fmi.release_pythonfmu_state)."""
+    code = main()
+    try:
+        sys.stdout.flush()
+    except BrokenPipeError:
+        _silence_stdout()
+        code = 141
+    sys.exit(code)
 
 
 if __name__ == "__main__":

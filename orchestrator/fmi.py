@@ -23,6 +23,8 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE,
 from fmpy import calloc, free
 from fmpy.fmi1 import FMICallException
 
+from models.framework.teardown import release_pythonfmu_state
+
 STATUS = ("fmi2OK", "fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal", "fmi2Pending")
 CTYPE = {"Real": c_double, "Integer": c_int, "Boolean": c_int}
 NPTYPE = {"Real": np.float64, "Integer": np.int32, "Boolean": np.int32}
@@ -82,12 +84,10 @@ _CALLOC = fmi2CallbackAllocateMemoryTYPE(calloc)
 _FREE = fmi2CallbackFreeMemoryTYPE(free)
 
 
-# FMU libraries stay loaded until the process ends, and each FMU file is extracted once per
-# process (fmpy's freeInstance() would also dlclose the library). Instances of one FMU share
-# one extraction and one loaded library; pythonfmu rereads its resources at every
-# instantiation, so extractions are removed only at exit. (This was a suspect for the heap
-# corruption at interpreter exit described in orchestrator.cli.hard_exit; it did not remove
-# it, but unloading pythonfmu's C++ library while its interpreter state lives on is avoided.)
+# Each FMU file is extracted once per process: instances of one FMU share one extraction and
+# one loaded library (pythonfmu's library cannot be unloaded anyway: its STB_GNU_UNIQUE symbols
+# make it NODELETE), and pythonfmu rereads its resources at every instantiation, so extractions
+# are removed only at exit.
 _EXTRACTED: dict = {}
 
 
@@ -105,6 +105,12 @@ def _extracted(fmu_path: Path, root=None) -> str:
 def _remove_extractions():
     for d in _EXTRACTED.values():
         shutil.rmtree(d, ignore_errors=True)
+
+
+# pythonfmu's libraries must release their state before the process exits: see
+# models.framework.teardown (each of our FMUs also registers this in Python hosts; here it
+# covers any pythonfmu FMU, ours or not, loaded by this process)
+atexit.register(release_pythonfmu_state)
 
 
 class Instance:
@@ -245,7 +251,7 @@ class Instance:
             pass
         finally:
             try:
-                if self.worst < 4:  # the instance only: the library stays (see _EXTRACTED)
+                if self.worst < 4:  # the instance only: the library stays loaded
                     self.fmu.fmi2FreeInstance(self.c)
             finally:
                 _LOG_TARGETS.pop(self._env, None)

@@ -41,5 +41,10 @@ int main(int argc, char **argv) {
     printf("%.17g\n", x);
     fmi2Terminate(c);
     fmi2FreeInstance(c);
+    /* pythonfmu 0.7: release its state (and the interpreter it started) now, while everything
+       is alive; left to its unload at exit() it writes into freed memory (see
+       models/framework/teardown.py) */
+    void (*release)(void) = (void (*)(void))dlsym(h, "finalizePythonInterpreter");
+    if (release) release();
     return 0;
 }

@@ -36,18 +36,3 @@ def read_trace(path: Path) -> dict:
     """trace.csv -> {column: numpy array} (the analysis package's reader)."""
     from analysis.traces import load_trace
     return load_trace(Path(path).parent)
-
-
-def pytest_sessionfinish(session, exitstatus):
-    session.config._valvesim_exitstatus = int(exitstatus)
-
-
-@pytest.hookimpl(trylast=True)
-def pytest_unconfigure(config):
-    """Leave without the interpreter's teardown, as the valvesim command does (see
-    orchestrator.cli.hard_exit): after pythonfmu FMUs have run in a process, that teardown
-    corrupted the heap now and then, after every test had passed."""
-    status = getattr(config, "_valvesim_exitstatus", None)
-    if status is not None:
-        from orchestrator.cli import hard_exit
-        hard_exit(status)

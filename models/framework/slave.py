@@ -18,6 +18,7 @@ from pythonfmu import Fmi2Slave as _PythonFmuSlave
 from pythonfmu.enums import Fmi2Status
 
 from .ports import UnitSpec
+from .teardown import register_in_python_host
 
 
 class UnitSlave(_PythonFmuSlave):
@@ -27,6 +28,7 @@ class UnitSlave(_PythonFmuSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        register_in_python_host()  # pythonfmu's state released before exit (see teardown.py)
         spec = self.unit
         self.modelName = spec.name
         self.description = spec.description
