@@ -130,12 +130,16 @@ def plot_signals(folders, patterns=("*",), title: str | None = None, with_notes:
                   ncol=1 if len(pcols) <= 8 else 2)
     for ax in axes.T.ravel()[n:]:
         ax.set_visible(False)
-    for ax in axes[-1]:
-        ax.set_xlabel("time [s]")
-    if len(traces) > 1:
-        key = "   ".join(f"{styles[i % len(styles)]}  {f.name}" for i, (f, _) in
-                         enumerate(traces))
-        fig.text(0.01, 0.005, "line styles: " + key, fontsize=8, ha="left", va="bottom")
+    for col in axes.T:  # the lowest panel of each column carries the time axis
+        last = [ax for ax in col if ax.get_visible()][-1]
+        last.xaxis.set_tick_params(labelbottom=True)
+        last.set_xlabel("time [s]")
+    if len(traces) > 1:  # which line style is which folder: a legend of its own
+        from matplotlib.lines import Line2D
+        handles = [Line2D([], [], color="0.2", ls=styles[i % len(styles)], label=f.name)
+                   for i, (f, _) in enumerate(traces)]
+        fig.legend(handles=handles, loc="lower left", ncol=min(4, len(handles)), fontsize=8,
+                   frameon=False, bbox_to_anchor=(0.0, 0.0))
     if notes:
         fig.text(0.99, 0.005, "note: " + "; ".join(notes), fontsize=7, ha="right",
                  va="bottom", color="0.3")
