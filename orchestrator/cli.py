@@ -67,6 +67,8 @@ SUMMARY_KEYS = ("status", "sim_time_s", "wall_time_s", "steps", "failure", "base
 def cmd_validate(args) -> int:
     from .api import load
     plan = load(args.scenario, args.set)
+    for w in plan.warnings:
+        print(f"valvesim: warning: {w}", file=sys.stderr)
     n_conn = len(plan.connections)
     print(f"{plan.scenario.path}: ok: {len(plan.units)} units ({', '.join(plan.order)}), "
           f"{n_conn} scalar connections, {len(plan.events)} events, {plan.n_steps} steps of "

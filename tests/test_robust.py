@@ -231,6 +231,8 @@ def test_an_event_after_the_end_is_a_warning_on_stderr_and_in_the_log(files, tmp
     assert len(plan.warnings) == 2
     assert plan.warnings[0] == (f"{sc}: events[0].time: 5.0 s is at or after the end of the "
                                 "run (1.0 s); the event never fires")
+    assert main(["validate", str(sc)]) == 0
+    assert "valvesim: warning: " + plan.warnings[0] in capsys.readouterr().err
     assert main(["run", str(sc), "--out", str(tmp_path / "r")]) == 0
     err = capsys.readouterr().err
     assert "valvesim: warning: " + plan.warnings[0] in err
