@@ -1,6 +1,7 @@
 """Entry points for code: load a scenario into a checked plan, and run it."""
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import time
@@ -12,8 +13,12 @@ from .errors import ConfigError, Problem, Problems
 from .master import Master, RunResult
 from .plan import Plan, make_plan
 
-# files a results folder holds: only such a folder (or an empty one) is replaced by force
-RESULTS_FILES = ("metrics.json", "scenario.toml", "trace.csv")
+# what a run writes into its results folder: only a folder that holds nothing else is replaced
+# by force; CLAIM is made first, exclusively, so that two runs never share a folder
+CLAIM = ".valvesim-run"
+RESULTS_FILES = ("scenario.toml", "system.toml", "trace.csv", "metrics.json", "log.txt",
+                 "signals.json", "trace.png", ".metrics.json.tmp", CLAIM)
+RESULTS_MARKERS = ("metrics.json", "scenario.toml", "trace.csv")
 # bytes per recorded value in trace.csv (a shortest round-trip double and its comma, at most
 # 25; 20 is typical of the signals here) and in memory (the metrics' columns)
 TRACE_BYTES_PER_VALUE = 20
@@ -45,54 +50,110 @@ def load(scenario: str | Path, sets: list[str] | tuple = (), build_dir: Path | N
 
 
 def default_out(plan: Plan) -> Path:
+    """``results/NAME-TIMESTAMP`` (with ``-2``, ``-3``, ... if taken): a folder no run has."""
     stamp = time.strftime("%Y%m%d-%H%M%S")
     base = Path("results") / f"{plan.scenario.path.stem}-{stamp}"
     out, i = base, 1
-    while out.exists():
+    while out.exists() or out.is_symlink():
         i += 1
         out = base.with_name(f"{base.name}-{i}")
     return out
 
 
-def _refuse(where: str, what: str, allowed: str = ""):
-    raise ConfigError([Problem(where, "", what, allowed)])
+class FolderTaken(ConfigError):
+    """Another run claimed the results folder first."""
+
+
+def _refuse(where: str, what: str, allowed: str = "", kind=ConfigError):
+    raise kind([Problem(where, "", what, allowed)])
+
+
+def claim_out(plan: Plan, out: Path | None, force: bool = False,
+              option: str = "--out") -> Path:
+    """The results folder of a run, claimed for it: ``out`` (see :func:`prepare_out`), or the
+    default folder, the next free name if another run took one at the same moment."""
+    if out is not None:
+        prepare_out(out, force, option)
+        return Path(out)
+    for _ in range(100):
+        out = default_out(plan)
+        try:
+            prepare_out(out, False, "the default results folder")
+            return out
+        except FolderTaken:
+            continue
+    prepare_out(default_out(plan), False, "the default results folder")  # says why
+    return out
 
 
 def prepare_out(out: Path, force: bool = False, option: str = "--out") -> None:
-    """Check that the results folder ``out`` may be written: new, or empty, or (with
-    ``force``) an earlier results folder, which is then removed whole (no stale file stays).
-    Raises ConfigError naming ``option`` and the path."""
+    """Claim the results folder ``out`` for one run: new, or empty, or (with ``force``) an
+    earlier results folder holding only what runs write and no run still writing, whose files
+    are then removed (no stale file stays). The claim (``.valvesim-run``, made exclusively) keeps
+    two runs out of one folder. Raises ConfigError naming ``option`` and the path."""
     out = Path(out)
     where = f"{option} {out}"
+    try:
+        _prepare(out, force, where)
+    except OSError as e:
+        _refuse(where, f"cannot be written: {e.strerror or e}", "a folder you can write")
+
+
+def _prepare(out: Path, force: bool, where: str) -> None:
+    if out.is_symlink():
+        _refuse(where, "is a symbolic link" + ("" if out.exists() else " to nothing"),
+                "a new or empty folder (not a link)")
     if out.exists() and not out.is_dir():
         _refuse(where, "exists and is not a folder", "a new or empty folder")
     if out.is_dir():
-        try:
-            entries = [e.name for e in os.scandir(out)]
-        except OSError as e:
-            _refuse(where, f"cannot be read: {e.strerror}", "a folder you can write")
+        entries = sorted(os.listdir(out))
         if entries:
             if not force:
                 _refuse(where, f"exists and is not empty ({len(entries)} entries): a run never "
-                        "overwrites results", f"a new or empty folder, or {option} with --force "
-                        "to replace an earlier results folder whole")
-            if not any(f in entries for f in RESULTS_FILES):
-                _refuse(where, "is not a results folder (no metrics.json, scenario.toml or "
-                        "trace.csv): --force replaces only results folders",
-                        "a new or empty folder, or an earlier results folder")
-            try:
-                shutil.rmtree(out)
-            except OSError as e:
-                _refuse(where, f"cannot be replaced: {e.strerror}: {e.filename}",
-                        "a folder you can write")
-    try:
+                        "overwrites results", "a new or empty folder, or --force to replace an "
+                        "earlier results folder whole")
+            foreign = [e for e in entries if e not in RESULTS_FILES]
+            if foreign or not set(entries) & set(RESULTS_MARKERS):
+                _refuse(where, "is not a results folder" + (
+                    f" (it holds {', '.join(repr(e) for e in foreign[:3])}"
+                    f"{' and more' if len(foreign) > 3 else ''}, which no run writes)" if foreign
+                    else " (no metrics.json, scenario.toml or trace.csv)") +
+                    ": --force replaces only results folders",
+                    "a new or empty folder, or an earlier results folder")
+            pid = _writer_alive(out)
+            if pid is not None:
+                _refuse(where, f"a run (process {pid}) is still writing here",
+                        "another folder, or wait for that run to end", FolderTaken)
+            for e in entries:  # files only, known by name: never the folder itself
+                (out / e).unlink()
+    else:
         out.mkdir(parents=True, exist_ok=True)
-        probe = out / ".valvesim-write-test"
-        probe.write_bytes(b"")
-        probe.unlink()
-    except OSError as e:
-        _refuse(where, f"cannot be written: {e.strerror}" +
-                (f": {e.filename}" if e.filename else ""), "a folder you can write")
+    try:
+        fd = os.open(out / CLAIM, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+    except FileExistsError:
+        _refuse(where, "another run claimed this folder at the same moment",
+                "another folder", FolderTaken)
+    with os.fdopen(fd, "w") as f:
+        f.write(f"{os.getpid()} {time.strftime('%Y-%m-%dT%H:%M:%S')}\n")
+
+
+def _writer_alive(out: Path) -> int | None:
+    """The process id of a run still writing into ``out`` (its claim names a live process and
+    its metrics say running), else None."""
+    try:
+        pid = int((out / CLAIM).read_text().split()[0])
+        status = json.loads((out / "metrics.json").read_text()).get("status")
+    except (OSError, ValueError, IndexError, AttributeError):
+        return None
+    if status != "running" or pid == os.getpid():
+        return None
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return None
+    except PermissionError:
+        return pid
+    return pid
 
 
 def projected_sizes(plan: Plan) -> tuple[int, int]:
@@ -124,7 +185,12 @@ def check_sizes(plan: Plan, out: Path) -> None:
 
 def _existing(p: Path) -> Path:
     p = p.absolute()
-    while not p.exists():
+    while True:
+        try:
+            if p.exists() or p == p.parent:
+                break
+        except OSError:  # a name too long, say: the folder it would be in
+            pass
         p = p.parent
     return p
 
@@ -151,7 +217,6 @@ def run(scenario: str | Path | Plan, out: Path | None = None, sets=(), progress:
     ``out`` must be new or empty; ``force=True`` replaces an earlier results folder whole.
     Raises ConfigError for bad input (nothing has run then)."""
     plan = scenario if isinstance(scenario, Plan) else load(scenario, sets, build_dir)
-    out = Path(out) if out is not None else default_out(plan)
-    check_sizes(plan, out)
-    prepare_out(out, force, option="out")
+    check_sizes(plan, Path(out) if out is not None else Path("results"))
+    out = claim_out(plan, Path(out) if out is not None else None, force, option="out")
     return Master(plan, out, progress=progress).run()

@@ -176,7 +176,8 @@ def find() -> dict:
 def main(name: str, quick: bool = False) -> int:
     found = find()
     if name not in found:
-        print(f"valvesim: bench: no benchmark {name!r}; allowed: {', '.join(sorted(found))}",
+        shown = name if len(name) <= 60 else name[:57] + "..."
+        print(f"valvesim: bench: no benchmark {shown!r}; allowed: {', '.join(sorted(found))}",
               file=sys.stderr)
         return 2
     found[name](quick=quick)

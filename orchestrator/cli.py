@@ -22,18 +22,25 @@ EXIT_BAD_INPUT = 2
 EXIT_INTERNAL = 1
 
 
+def _cut(text: str, n: int = 1000) -> str:
+    """A message part cut to ``n`` characters (no input is echoed whole: a 100 kB name)."""
+    return text if len(text) <= n else text[: n - 3] + "..."
+
+
 def _fail(msg: str) -> int:
-    print(f"valvesim: {msg}", file=sys.stderr)
+    print(f"valvesim: {_cut(msg)}", file=sys.stderr)
     return EXIT_BAD_INPUT
 
 
 def cmd_run(args) -> int:
-    from .api import check_sizes, default_out, load, prepare_out
+    from .api import check_sizes, claim_out, load
+    from .interrupts import interrupt_pending
     from .master import Master
     plan = load(args.scenario, args.set)
-    out = Path(args.out) if args.out else default_out(plan)
-    check_sizes(plan, out)
-    prepare_out(out, args.force, option="--out" if args.out else "the default results folder")
+    if interrupt_pending():  # a Ctrl-C that Python swallowed during the checks
+        raise KeyboardInterrupt
+    check_sizes(plan, Path(args.out) if args.out else Path("results"))
+    out = claim_out(plan, Path(args.out) if args.out else None, args.force)
     if not args.quiet:
         for w in plan.warnings:
             print(f"valvesim: warning: {w}", file=sys.stderr)
@@ -82,7 +89,7 @@ def cmd_build(args) -> int:
     names = args.units or builtin_units()
     unknown = [u for u in names if u not in builtin_units()]
     if unknown:
-        return _fail(f"unknown unit(s) {', '.join(unknown)}; allowed: "
+        return _fail(f"unknown unit(s) {', '.join(_cut(u, 60) for u in unknown)}; allowed: "
                      + ", ".join(builtin_units()))
     if args.dest:
         dest, origin = Path(args.dest), "--dest"
@@ -90,12 +97,13 @@ def cmd_build(args) -> int:
         dest, origin = fmu_dir_origin()
     for u in names:
         target = dest / f"{u}.fmu"
-        fresh = target.is_file() and built_hash(target) == source_hash(u)
         try:
+            fresh = target.is_file() and built_hash(target) == source_hash(u)
             path = build_fmu(u, dest, force=args.force)
         except OSError as e:
-            return _fail(f"{origin} {dest}: cannot write the FMU of {u}: {e.strerror}"
-                         + (f": {e.filename}" if e.filename else ""))
+            return _fail(f"{origin} {_cut(str(dest), 300)}: cannot write the FMU of {u}: "
+                         f"{e.strerror}"
+                         + (f": {_cut(str(e.filename), 300)}" if e.filename else ""))
         state = "up to date" if fresh and not args.force else "built, validated"
         print(f"{u:<14} {path}  ({state})")
     return 0
@@ -145,7 +153,7 @@ def cmd_info(args) -> int:
     header = ("name", "causality", "type", "unit", "start", "description")
     if p.suffix == ".fmu" or target in builtin_units():
         if p.suffix == ".fmu" and not p.is_file():
-            return _fail(f"{p}: FMU file not found")
+            return _fail(f"{_cut(str(p), 300)}: FMU file not found")
         path = p if p.suffix == ".fmu" else build_fmu(target)
         from .errors import Problems
         from .plan import read_unit_vars
@@ -159,7 +167,7 @@ def cmd_info(args) -> int:
         return 0
     sys_path = p if p.suffix == ".toml" else SYSTEMS_DIR / f"{target}.toml"
     if not sys_path.is_file():
-        return _fail(f"{target!r} is neither an .fmu file, a built-in unit, nor a system file; "
+        return _fail(f"{_cut(target, 200)!r} is neither an .fmu file, a built-in unit, nor a system file; "
                      f"allowed: a .fmu path, a system .toml, a unit ({', '.join(builtin_units())})"
                      f" or a built-in system ({', '.join(builtin_names(SYSTEMS_DIR))})")
     from .config import ScenarioConfig
@@ -197,7 +205,7 @@ def cmd_plot(args) -> int:
     from analysis.traces import TraceError, plot_signals
     for f in args.results:
         if not (Path(f) / "trace.csv").is_file():
-            return _fail(f"{f}: no trace.csv here; allowed: results folders written by "
+            return _fail(f"{_cut(str(f), 300)}: no trace.csv here; allowed: results folders written by "
                          "'valvesim run'")
     if args.out:
         out = Path(args.out)
@@ -229,7 +237,12 @@ def cmd_bench(args) -> int:
             print(f"{name:<10} {fn.__module__}")
         return 0 if args.list else _fail("bench: name a benchmark; allowed: "
                                          + ", ".join(sorted(bench.find())))
-    return bench.main(args.name, quick=args.quick)
+    try:
+        return bench.main(args.name, quick=args.quick)
+    except RuntimeError as e:  # CasADi wraps a Ctrl-C inside its solvers
+        if "KeyboardInterrupt" in str(e):
+            raise KeyboardInterrupt from None
+        raise
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -278,11 +291,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     from .errors import ConfigError
+    from .interrupts import catch_early_interrupts
     args = build_parser().parse_args(argv)
+    previous = catch_early_interrupts()
     try:
         return args.func(args)
     except ConfigError as e:
-        print(f"valvesim: {e}", file=sys.stderr)
+        print(f"valvesim: {_cut(str(e), 20000)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("valvesim: interrupted", file=sys.stderr)
@@ -299,12 +314,16 @@ def main(argv=None) -> int:
         if isinstance(e, (BuildError, CompileError)):
             return _fail(str(e))
         if isinstance(e, OSError):  # the environment's, not ours: say which file
-            return _fail(f"{e.filename or 'I/O'}: {e.strerror or e}")
+            return _fail(f"{_cut(str(e.filename or 'I/O'), 300)}: {e.strerror or e}")
         if os.environ.get("VALVESIM_DEBUG"):
             raise
-        print(f"valvesim: internal error: {type(e).__name__}: {str(e)[:2000]} (set "
+        print(f"valvesim: internal error: {type(e).__name__}: {_cut(str(e))} (set "
               "VALVESIM_DEBUG=1 for the traceback, and please report it)", file=sys.stderr)
         return EXIT_INTERNAL
+    finally:
+        if previous is not None:
+            import signal
+            signal.signal(signal.SIGINT, previous)
 
 
 def _silence_stdout():

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from .fmi import Buffer, FMIError, Instance
+from .interrupts import interrupt_pending
 from .plan import Plan, parse_start
 from .results import ResultsWriter
 
@@ -125,7 +126,7 @@ class Master:
         self.units: dict[str, _Unit] = {}
         self.writer: ResultsWriter | None = None
         self.k = 0
-        self.interrupted = False
+        self.interrupted = 0  # the signal (SIGINT, SIGTERM) that asked the run to end
 
     # ------------------------------------------------------------------ logging
     def _fmu_log(self, unit, status, category, message):
@@ -157,6 +158,7 @@ class Master:
         gather = []  # (array, index) per column
         int_cols = set()
         self.extra = {}  # unit -> {type: Buffer} for recorded parameters and locals
+        self.sampled_to = -1  # the step of the last row written
         for col in p.record:
             uname, vname = col.split(".", 1)
             u = self.units[uname]
@@ -181,6 +183,7 @@ class Master:
         return int_cols
 
     def _sample(self, t):
+        self.sampled_to = self.k
         for inst, b in self.extra_reads:
             inst.read(b)
         self.writer.row(t, [arr.item(i) for arr, i in self.gather])
@@ -308,20 +311,20 @@ class Master:
                 loop_wall = time.perf_counter() - loop0
             if stop_time is not None:
                 status = "stopped"
-        except KeyboardInterrupt:
-            status = f"interrupted at t = {self.k * h!r} s"
-            exit_code = 130
+        except KeyboardInterrupt as e:
+            status, exit_code = self._ended_by_signal()
+            if isinstance(e, _Stop) and self.writer is not None and self.sampled_to < self.k:
+                self._sample(self.k * h)  # between steps: every output is at t = k h
         except FMIError as e:
             if self.interrupted:  # a second Ctrl-C that reached an FMU's own code
-                status = f"interrupted at t = {self.k * h!r} s"
-                exit_code = 130
+                status, exit_code = self._ended_by_signal()
             else:
                 status = f"failed: {e}"
                 failure = {"unit": e.unit, "time_s": e.time, "fmi_status": e.status,
                            "function": e.function, "message": str(e)}
                 exit_code = 1
         except Exception as e:  # the run ends, its results are still written
-            status = f"failed: internal error at t = {self.k * h!r} s: {type(e).__name__}: {e}"
+            status = f"failed: internal error at t = {_time_text(self.k * h)} s: {type(e).__name__}: {e}"
             failure = {"unit": None, "time_s": self.k * h, "fmi_status": None,
                        "function": None, "message": status}
             exit_code = 1
@@ -355,7 +358,15 @@ class Master:
 
     def _check_interrupt(self):
         if self.interrupted:
-            raise KeyboardInterrupt
+            raise _Stop
+
+    def _ended_by_signal(self) -> tuple[str, int]:
+        """(status, exit code) of a run ended by Ctrl-C (130) or SIGTERM (143)."""
+        import signal
+        t = _time_text(self.k * self.plan.base_step)
+        if self.interrupted == signal.SIGTERM:
+            return f"terminated at t = {t} s (SIGTERM)", 143
+        return f"interrupted at t = {t} s", 130
 
     def _write_inputs(self, u: _Unit):
         """Connections into the unit's input buffers, input modifiers, one set per type."""
@@ -402,7 +413,7 @@ class Master:
         tick = 0
         for k in range(n):
             if self.interrupted:
-                raise KeyboardInterrupt
+                raise _Stop
             self.k = k
             t = k * h
             while next_ev <= k:
@@ -440,10 +451,15 @@ class Master:
         return None
 
 
+class _Stop(KeyboardInterrupt):
+    """Raised by the master itself between FMI calls, once a signal asked the run to end."""
+
+
 def _catch_sigint(master: Master):
-    """During the run, Ctrl-C only sets a flag that the master checks between FMI calls (every
-    base step in the loop): raised as KeyboardInterrupt inside an FMU's Python code it would
-    come back as fmi2Fatal. A second Ctrl-C interrupts at once (a call that hangs)."""
+    """During the run, Ctrl-C (and SIGTERM) only set a flag that the master checks between FMI
+    calls (every base step in the loop): raised as KeyboardInterrupt inside an FMU's Python code
+    it would come back as fmi2Fatal. A second Ctrl-C interrupts at once (a call that hangs).
+    Returns the previous handlers."""
     import signal
     import threading
     if threading.current_thread() is not threading.main_thread():
@@ -452,14 +468,21 @@ def _catch_sigint(master: Master):
     def handler(signum, frame):
         if master.interrupted:
             raise KeyboardInterrupt
-        master.interrupted = True
-    return signal.signal(signal.SIGINT, handler)
+        master.interrupted = signum
+    if interrupt_pending():
+        master.interrupted = signal.SIGINT
+    return {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
 
 
 def _restore_sigint(previous):
     import signal
-    if previous is not None:
-        signal.signal(signal.SIGINT, previous)
+    for sig, handler in (previous or {}).items():
+        signal.signal(sig, handler)
+
+
+def _time_text(t: float) -> str:
+    """A time for people: k h rounded to 1e-9 s (4.81, not 4.8100000000000005)."""
+    return repr(round(t, 9))
 
 
 def process_age() -> float | None:

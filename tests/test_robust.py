@@ -245,19 +245,26 @@ def test_a_run_never_overwrites_results_and_force_replaces_them_whole(files, tmp
     sc = str(files())
     out = tmp_path / "r"
     assert main(["run", sc, "--out", str(out), "--quiet"]) == 0
-    (out / "stale.txt").write_text("from an older run")
+    assert main(["plot", str(out)]) == 0  # trace.png: stale once the run is replaced
+    capsys.readouterr()
     before = (out / "trace.csv").read_bytes()
     assert main(["run", sc, "--out", str(out), "--set", "m.mass=2.0", "--quiet"]) == 2
     err = capsys.readouterr().err
     assert f"--out {out}: exists and is not empty" in err and "--force" in err
-    assert (out / "trace.csv").read_bytes() == before and (out / "stale.txt").exists()
+    assert (out / "trace.csv").read_bytes() == before and (out / "trace.png").exists()
     assert main(["run", sc, "--out", str(out), "--set", "m.mass=2.0", "--quiet", "--force"]) == 0
-    assert not (out / "stale.txt").exists()
+    assert not (out / "trace.png").exists()
     assert (out / "trace.csv").read_bytes() != before
     assert "m.mass" in (out / "scenario.toml").read_text()
-    # --force replaces only results folders; an empty folder needs no force
+    # --force replaces only results folders: nothing in them that no run writes
+    (out / "notes.md").write_text("mine")
+    assert main(["run", sc, "--out", str(out), "--force", "--quiet"]) == 2
+    assert "is not a results folder (it holds 'notes.md', which no run writes)" \
+        in capsys.readouterr().err
+    assert (out / "notes.md").read_text() == "mine" and (out / "trace.csv").exists()
     other = tmp_path / "mine"
     other.mkdir()
+    (other / "scenario.toml").write_text("my own file")  # a marker, but with foreign files
     (other / "thesis.tex").write_text("precious")
     assert main(["run", sc, "--out", str(other), "--force", "--quiet"]) == 2
     assert "is not a results folder" in capsys.readouterr().err
@@ -266,7 +273,52 @@ def test_a_run_never_overwrites_results_and_force_replaces_them_whole(files, tmp
     assert main(["run", sc, "--out", str(tmp_path / "empty"), "--quiet"]) == 0
     # the API refuses the same way
     with pytest.raises(ConfigError, match="exists and is not empty"):
-        run(sc, out=out)
+        run(sc, out=tmp_path / "empty")
+
+
+def test_force_in_the_results_folder_itself_and_links(files, tmp_path, capsys, monkeypatch):
+    sc = str(files())
+    out = tmp_path / "r"
+    assert main(["run", sc, "--out", str(out), "--quiet"]) == 0
+    monkeypatch.chdir(out)
+    assert main(["run", sc, "--out", ".", "--force", "--quiet"]) == 0  # files, not the folder
+    assert (out / "trace.csv").is_file() and (out / ".valvesim-run").is_file()
+    link = tmp_path / "link"
+    link.symlink_to(out)
+    assert main(["run", sc, "--out", str(link), "--force", "--quiet"]) == 2
+    assert f"--out {link}: is a symbolic link;" in capsys.readouterr().err
+    dangling = tmp_path / "dangling"
+    dangling.symlink_to(tmp_path / "gone")
+    assert main(["run", sc, "--out", str(dangling), "--quiet"]) == 2
+    assert "is a symbolic link to nothing" in capsys.readouterr().err
+
+
+def test_two_runs_never_share_a_results_folder(files, tmp_path):
+    """Concurrent runs into one --out: one wins, the other is refused (exit 2); concurrent runs
+    to the default folder each get their own; --force never replaces a folder being written."""
+    sc = files('system = "system.toml"\nduration = 3.0\n')
+    cmd = [sys.executable, "-m", "orchestrator.cli", "run", str(sc), "--quiet"]
+    out = tmp_path / "same"
+    procs = [subprocess.Popen(cmd + ["--out", str(out)], cwd=tmp_path, stderr=subprocess.PIPE,
+                              text=True) for _ in range(3)]
+    codes = sorted(p.wait(timeout=120) for p in procs)
+    assert codes == [0, 2, 2], codes
+    procs = [subprocess.Popen(cmd, cwd=tmp_path, stderr=subprocess.PIPE, text=True)
+             for _ in range(3)]
+    assert [p.wait(timeout=120) for p in procs] == [0, 0, 0]
+    folders = list((tmp_path / "results").iterdir())
+    assert len(folders) == 3 and all((f / "trace.csv").is_file() for f in folders)
+    slow = subprocess.Popen(cmd + ["--out", str(tmp_path / "slow"), "--set", "duration=60.0"],
+                            cwd=tmp_path, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 60
+    while time.time() < deadline and not (tmp_path / "slow" / "metrics.json").is_file():
+        time.sleep(0.05)
+    r = subprocess.run(cmd + ["--out", str(tmp_path / "slow"), "--force"], cwd=tmp_path,
+                       capture_output=True, text=True, timeout=120)
+    slow.send_signal(signal.SIGINT)
+    slow.wait(timeout=60)
+    assert r.returncode == 2 and f"(process {slow.pid}) is still writing here" in r.stderr, \
+        r.stderr
 
 
 def test_an_out_that_cannot_be_a_folder_names_the_option_and_the_path(files, tmp_path, capsys):

@@ -1,0 +1,29 @@
+"""Ctrl-C before the run: remembered as well as raised (see :func:`catch_early_interrupts`).
+During the run the master has handlers of its own (:mod:`orchestrator.master`)."""
+from __future__ import annotations
+
+import signal
+import threading
+
+# before the run (checks, builds), Ctrl-C raises KeyboardInterrupt as usual; it is remembered
+# too, because Python only prints a KeyboardInterrupt raised inside some callbacks (the import
+# machinery's module locks) and goes on: a run must not start after a Ctrl-C it swallowed
+_EARLY = {"pending": False}
+
+
+def catch_early_interrupts():
+    """Install the handler of the time before the run (the CLI does at its start); returns the
+    previous handler, or None off the main thread."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    _EARLY["pending"] = False
+
+    def handler(signum, frame):
+        _EARLY["pending"] = True
+        raise KeyboardInterrupt
+    return signal.signal(signal.SIGINT, handler)
+
+
+def interrupt_pending() -> bool:
+    """A Ctrl-C came before the run (perhaps swallowed on its way)."""
+    return _EARLY["pending"]
