@@ -139,30 +139,54 @@ def plot_reach(tr: dict):
 
 
 def main(argv=None) -> int:
-    from orchestrator.api import run
-    from .traces import load_trace
+    """Regenerate the figures into OUT; their runs go to OUT/runs, replaced on every call (they
+    are this command's own results folders)."""
+    from orchestrator.errors import ConfigError
     argv = sys.argv[1:] if argv is None else argv
     if len(argv) != 1:
         print("usage: python -m analysis.responses OUT_FOLDER", file=sys.stderr)
         return 2
     out = Path(argv[0])
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        _figures(out)
+    except ConfigError as e:
+        print(f"analysis.responses: {e}", file=sys.stderr)
+        return 2
+    except OSError as e:
+        print(f"analysis.responses: OUT {out}: {e.strerror or e}"
+              + (f": {e.filename}" if e.filename else ""), file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("analysis.responses: interrupted", file=sys.stderr)
+        return 130
+    return 0
+
+
+def _figures(out: Path):
+    from orchestrator.api import run
+    from .traces import load_trace
     runs = out / "runs"
-    run("surge_step", out=runs / "surge_step")
-    fig, f = plot_surge_step(load_trace(runs / "surge_step"))
+
+    def run_into(name, folder, sets=()):
+        r = run(name, out=folder, sets=sets, force=True)
+        if r.status != "completed":
+            raise RuntimeError(f"{name} did not complete: {r.status}")
+        return load_trace(folder)
+
+    fig, f = plot_surge_step(run_into("surge_step", runs / "surge_step"))
     fig.savefig(out / "surge_step.png", dpi=90)
     print(f"{out / 'surge_step.png'}: overshoot {100 * f.overshoot:.2f} %, settling "
           f"{f.settling_time:.2f} s")
     sk = {}
     for label, sets in (("current 0.2 m/s", []), ("still water", ["vehicle.current_on=false"])):
-        folder = runs / ("station_keeping_" + label.split()[0])
-        run("station_keeping", out=folder, sets=sets)
-        sk[label] = load_trace(folder)
+        sk[label] = run_into("station_keeping", runs / ("station_keeping_" + label.split()[0]),
+                             sets)
     plot_station_keeping(sk).savefig(out / "station_keeping.png", dpi=90)
     print(out / "station_keeping.png")
-    run("reach_beyond", out=runs / "reach_beyond")
-    plot_reach(load_trace(runs / "reach_beyond")).savefig(out / "reach_beyond.png", dpi=90)
+    plot_reach(run_into("reach_beyond", runs / "reach_beyond")).savefig(
+        out / "reach_beyond.png", dpi=90)
     print(out / "reach_beyond.png")
-    return 0
 
 
 if __name__ == "__main__":

@@ -62,13 +62,34 @@ def load_metrics(folder: str | Path) -> dict:
         raise TraceError(f"{path}: cannot be read: {e}") from None
 
 
-def load_units(folder: str | Path) -> dict[str, str]:
-    """{column: physical unit} from the results folder's ``signals.json`` ({} if absent)."""
+def load_units(folder: str | Path, notes: list | None = None) -> dict[str, str]:
+    """{column: physical unit} from the results folder's ``signals.json`` ({} if absent or
+    unreadable, which is added to ``notes``)."""
     path = Path(folder) / "signals.json"
+    if not path.exists():
+        return {}
     try:
         return {k: v.get("unit", "") for k, v in json.loads(path.read_text()).items()}
-    except (OSError, ValueError, AttributeError):
+    except (OSError, ValueError, AttributeError) as e:
+        if notes is not None:
+            notes.append(f"{path} is unreadable ({type(e).__name__}): panels not split by unit")
         return {}
+
+
+def _labels(folders) -> list[str]:
+    """Short names that tell the folders apart: the folder's name, or as many trailing parts
+    of its path as it takes."""
+    parts = [Path(f).absolute().parts for f in folders]
+    for n in range(1, max(len(p) for p in parts) + 1):
+        names = ["/".join(p[-n:]) for p in parts]
+        if len(set(names)) == len(names):
+            return names
+    return [str(f) for f in folders]
+
+
+# one line style per folder (the colour is the signal's)
+_STYLES = ("-", "--", ":", "-.", (0, (5, 1)), (0, (3, 1, 1, 1, 1, 1)), (0, (1, 3)),
+           (0, (8, 3, 2, 3)))
 
 
 def _match(col: str, patterns) -> bool:
@@ -88,9 +109,11 @@ def plot_signals(folders, patterns=("*",), title: str | None = None, with_notes:
     if isinstance(folders, (str, Path)):
         folders = [folders]
     traces = [(Path(f), load_trace(f)) for f in folders]
+    names = _labels([f for f, _ in traces])
+    notes = []
     units: dict[str, str] = {}
     for f, _ in traces:
-        for k, v in load_units(f).items():
+        for k, v in load_units(f, notes).items():
             units.setdefault(k, v)
     cols: list[str] = []
     for _, tr in traces:
@@ -99,12 +122,15 @@ def plot_signals(folders, patterns=("*",), title: str | None = None, with_notes:
         recorded = sorted({c for _, tr in traces for c in tr if c != "time"})
         raise ValueError(f"no recorded signal matches {list(patterns)}; recorded: "
                          + ", ".join(recorded[:30]) + (" ..." if len(recorded) > 30 else ""))
-    notes = []
-    for f, tr in traces:
+    for name, (f, tr) in zip(names, traces):
         missing = [c for c in cols if c not in tr]
         if missing:
-            notes.append(f"{f.name} has no {', '.join(missing[:8])}"
+            notes.append(f"{name} has no {', '.join(missing[:8])}"
                          + (f" (and {len(missing) - 8} more)" if len(missing) > 8 else ""))
+        if len(tr["time"]) == 0:
+            notes.append(f"{name} has no rows (its run ended before the first sample)")
+    if len(traces) > len(_STYLES):
+        notes.append(f"{len(traces)} folders: line styles repeat after {len(_STYLES)}")
     panels: dict[tuple, list] = {}
     for c in cols:
         panels.setdefault((c.split(".")[0], units.get(c, "")), []).append(c)
@@ -113,7 +139,7 @@ def plot_signals(folders, patterns=("*",), title: str | None = None, with_notes:
     nrows = math.ceil(n / ncols)
     fig, axes = plt.subplots(nrows, ncols, sharex=True, squeeze=False,
                              figsize=(7.5 * ncols + 2.5 * ncols, 2.0 * nrows + 1.2))
-    styles = ("-", "--", ":", "-.")
+    styles = _STYLES
     for ax, ((unit, phys), pcols) in zip(axes.T.ravel(), panels.items()):
         for j, c in enumerate(pcols):
             color = f"C{j % 10}"
@@ -122,7 +148,12 @@ def plot_signals(folders, patterns=("*",), title: str | None = None, with_notes:
                 if c not in tr:
                     continue
                 label = c.split(".", 1)[1] if i == first else None
-                ax.plot(tr["time"], tr[c], styles[i % len(styles)], color=color, lw=1.2,
+                y = np.where(np.isfinite(tr[c]), tr[c], np.nan)  # inf cannot be drawn
+                y[np.abs(y) > 1e300] = np.nan
+                if np.isnan(y).sum() > np.isnan(tr[c]).sum():
+                    notes.append(f"{names[i]}: {c} has values beyond 1e300 or infinite, "
+                                 "not drawn")
+                ax.plot(tr["time"], y, ls=styles[i % len(styles)], color=color, lw=1.2,
                         label=label)
         ax.set_ylabel(f"{unit}\n[{phys}]" if phys else unit)
         ax.grid(True, alpha=0.3)
@@ -136,8 +167,8 @@ def plot_signals(folders, patterns=("*",), title: str | None = None, with_notes:
         last.set_xlabel("time [s]")
     if len(traces) > 1:  # which line style is which folder: a legend of its own
         from matplotlib.lines import Line2D
-        handles = [Line2D([], [], color="0.2", ls=styles[i % len(styles)], label=f.name)
-                   for i, (f, _) in enumerate(traces)]
+        handles = [Line2D([], [], color="0.2", ls=styles[i % len(styles)], label=name)
+                   for i, name in enumerate(names)]
         fig.legend(handles=handles, loc="lower left", ncol=min(4, len(handles)), fontsize=8,
                    frameon=False, bbox_to_anchor=(0.0, 0.0))
     if notes:

@@ -73,7 +73,9 @@ SUMMARY_KEYS = ("status", "sim_time_s", "wall_time_s", "steps", "failure", "base
 
 def cmd_validate(args) -> int:
     from .api import load
+    from .api import check_sizes
     plan = load(args.scenario, args.set)
+    check_sizes(plan, Path("results"))  # where a run would write by default
     for w in plan.warnings:
         print(f"valvesim: warning: {w}", file=sys.stderr)
     n_conn = len(plan.connections)
@@ -154,7 +156,13 @@ def cmd_info(args) -> int:
     if p.suffix == ".fmu" or target in builtin_units():
         if p.suffix == ".fmu" and not p.is_file():
             return _fail(f"{_cut(str(p), 300)}: FMU file not found")
-        path = p if p.suffix == ".fmu" else build_fmu(target)
+        try:
+            path = p if p.suffix == ".fmu" else build_fmu(target)
+        except OSError as e:
+            from models.framework.build import fmu_dir_origin
+            where, origin = fmu_dir_origin()
+            return _fail(f"{origin} {_cut(str(where), 300)}: cannot write the FMU of {target}: "
+                         f"{e.strerror or e}")
         from .errors import Problems
         from .plan import read_unit_vars
         problems = Problems()

@@ -143,6 +143,10 @@ def read_toml(path: Path, problems: Problems) -> dict | None:
         problems.add(path, "", f"not valid TOML: {e}")
     except UnicodeDecodeError as e:
         problems.add(path, "", f"not UTF-8 text: {e}")
+    except RecursionError:
+        problems.add(path, "", "not valid TOML: nested too deeply")
+    except OSError as e:
+        problems.add(path, "", f"cannot be read: {e.strerror or e}")
     return None
 
 
@@ -257,22 +261,27 @@ def load_scenario(path: Path, problems: Problems) -> ScenarioConfig | None:
 
 def parse_set_option(text: str, problems: Problems) -> tuple[str, object] | None:
     """``unit.variable=value`` (or ``duration=20``) from the command line; the value is TOML."""
-    where = f"--set {text}"
+    where = f"--set {_cut(text.split('=', 1)[0], 80)}"
     if "=" not in text:
-        problems.add("command line", where, "no '=' in the override",
+        problems.add("command line (--set)", where, "no '=' in the override",
                      "unit.variable=value or one of " + ", ".join(SCENARIO_TOP_KEYS) + "=value")
         return None
     key, raw = (s.strip() for s in text.split("=", 1))
     try:
         value = tomllib.loads(f"v = {raw}")["v"]
-    except tomllib.TOMLDecodeError:
+    except (tomllib.TOMLDecodeError, RecursionError):
         if key in ("stop_when", "description"):
             value = raw
         else:
-            problems.add("command line", where, f"value {raw!r} is not a TOML value",
+            problems.add("command line (--set)", where, f"value {_cut(raw, 60)!r} is not a "
+                         "TOML value" + (" (nested too deeply)" if raw.count("[") > 500 else ""),
                          "a number, true/false, an array [1.0, 2.0] or a quoted string")
             return None
     return key, value
+
+
+def _cut(text: str, n: int) -> str:
+    return text if len(text) <= n else text[: n - 3] + "..."
 
 
 def apply_sets(sc: ScenarioConfig, sets: list[tuple[str, object]], problems: Problems):
@@ -284,18 +293,18 @@ def apply_sets(sc: ScenarioConfig, sets: list[tuple[str, object]], problems: Pro
                     "description": "str"}[key]
             test, text = _KINDS[kind]
             if not test(value):
-                problems.add("command line", where, f"{value!r} is not {text}", text)
+                problems.add("command line (--set)", where, f"{value!r} is not {text}", text)
             else:
                 setattr(sc, key, value)
         elif "." in key:
             if not _is_value(value):
-                problems.add("command line", where, f"{value!r} is not a value",
+                problems.add("command line (--set)", where, f"{value!r} is not a value",
                              _KINDS["value"][1])
             else:
                 sc.set[key] = value
                 sc.set_origin[key] = "command line (--set)"
         else:
-            problems.add("command line", where, "not a unit.variable",
+            problems.add("command line (--set)", where, "not a unit.variable",
                          "unit.variable=value or one of " + ", ".join(SCENARIO_TOP_KEYS))
 
 

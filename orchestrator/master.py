@@ -15,6 +15,7 @@ import math
 import os
 import sys
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -287,6 +288,9 @@ class Master:
         # FMU's Python code (the autopilot's design at start-up, say) it would come back as
         # fmi2Fatal, a unit failure, instead of an interruption
         previous = _catch_sigint(self)
+        caught = warnings.catch_warnings()
+        caught.__enter__()
+        warnings.showwarning = self._python_warning  # the FMUs' Python warnings: into the log
         try:
             self._instantiate()
             int_cols = self._recorder()
@@ -295,7 +299,7 @@ class Master:
                      f"{len(self.units)} units; {p.algorithm}; base step {h} s; "
                      f"{p.n_steps} steps; seed {p.scenario.seed}")
             for w in p.warnings:
-                self.log(f"warning: {w}")
+                self.writer.log(0.0, "master", 1, "", f"warning: {w}")
             self._initialise()
             self._sample(0.0)
             self._check_interrupt()
@@ -323,12 +327,19 @@ class Master:
                 failure = {"unit": e.unit, "time_s": e.time, "fmi_status": e.status,
                            "function": e.function, "message": str(e)}
                 exit_code = 1
+        except OSError as e:  # the results themselves: a full disk, say
+            status = (f"failed: cannot write the results at t = {_time_text(self.k * h)} s: "
+                      f"{e.strerror or e}" + (f": {e.filename}" if e.filename else ""))
+            failure = {"unit": None, "time_s": self.k * h, "fmi_status": None,
+                       "function": None, "message": status}
+            exit_code = 1
         except Exception as e:  # the run ends, its results are still written
             status = f"failed: internal error at t = {_time_text(self.k * h)} s: {type(e).__name__}: {e}"
             failure = {"unit": None, "time_s": self.k * h, "fmi_status": None,
                        "function": None, "message": status}
             exit_code = 1
         finally:
+            caught.__exit__(None, None, None)
             _restore_sigint(previous)
             if bar is not None:
                 bar.close()
@@ -348,13 +359,33 @@ class Master:
             metrics["stop_when"] = p.scenario.stop_when
         if failure is not None:
             metrics["failure"] = failure
-        if self.writer is None:  # failed before the folder existed: make it now
-            self.writer = ResultsWriter(self.out, p, [], set())
-        metrics.update(self.writer.reductions(p.metrics))
-        self.writer.write_metrics(metrics)
-        self.log(f"status: {status}")
-        self.writer.close()
+        try:
+            if self.writer is None:  # failed before the folder existed: make it now
+                self.writer = ResultsWriter(self.out, p, [], set())
+            metrics.update(self.writer.reductions(p.metrics))
+            self.log(f"status: {status}")
+            self.writer.write_metrics(metrics)
+            self.writer.close()
+        except OSError as e:  # what could not be written is said where it can be
+            where = e.filename or str(self.out)
+            print(f"valvesim: cannot write {where}: {e.strerror or e}; the run's status: "
+                  f"{status}", file=sys.stderr)
+            if self.writer is not None:
+                try:
+                    self.writer.close()
+                except OSError:
+                    pass
+            exit_code = exit_code or 1
         return RunResult(status, metrics, self.out, exit_code)
+
+    def _python_warning(self, message, category, filename, lineno, file=None, line=None):
+        """A Python warning raised in the process during the run (a unit's core, numpy):
+        logged as a warning, and shown on stderr unless the run is quiet."""
+        text = f"{category.__name__}: {message} ({Path(filename).name}:{lineno})"
+        if self.writer is not None:
+            self.writer.log(self.k * self.plan.base_step, "python", 1, "", text)
+        if self.progress:
+            print(f"valvesim: warning: {text}", file=sys.stderr)
 
     def _check_interrupt(self):
         if self.interrupted:

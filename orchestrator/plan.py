@@ -48,8 +48,8 @@ class Var:
 INT_MIN, INT_MAX = -2 ** 31, 2 ** 31 - 1
 # more base steps than this and k * base_step no longer counts every step exactly
 MAX_STEPS = 2 ** 53
-# the smallest positive normal double: a "min" of it means "> 0" (FMI's ranges are inclusive)
-_POSITIVE = 2.2250738585072014e-308
+# the smallest positive double: a "min" of it means "> 0" (FMI's ranges are inclusive)
+_POSITIVE = 5e-324
 
 
 def _bound(v, attr: str, typ: str):
@@ -110,6 +110,11 @@ class UnitVars:
         if ref in self.vectors:
             return [self.scalars[n] for n in self.vectors[ref]]
         return None
+
+
+def _a(word: str) -> str:
+    """The word with its indefinite article: "an input", "a local"."""
+    return ("an " if word[:1] in "aeiou" else "a ") + word
 
 
 def _dependency_text(var: Var) -> str:
@@ -175,8 +180,9 @@ def range_text(v: Var) -> str:
     return f"{lo} and <= {v.max!r}" if lo else f"<= {v.max!r}"
 
 
-def _check_scalar(v: Var, x) -> tuple[str, str] | None:
-    """Why ``x`` cannot be a value of ``v`` (what, allowed), or None if it can."""
+def _check_scalar(v: Var, x, check_range: bool = True) -> tuple[str, str] | None:
+    """Why ``x`` cannot be a value of ``v`` (what, allowed), or None if it can; the declared
+    range is checked unless ``check_range`` is false (a bias is not a value)."""
     if v.type == "Boolean":
         return None if isinstance(x, bool) else (f"{v.name} is Boolean, got {x!r}",
                                                  "true or false")
@@ -199,7 +205,7 @@ def _check_scalar(v: Var, x) -> tuple[str, str] | None:
         if not math.isfinite(xf):
             return f"{v.name}: {_short(x)} is not a finite double", "a finite number"
     lo, hi = v.min, v.max
-    if (lo is not None and x < lo) or (hi is not None and x > hi):
+    if check_range and ((lo is not None and x < lo) or (hi is not None and x > hi)):
         return (f"{_short(x)} is out of the range of {v.name} (its FMU's modelDescription "
                 "min/max)", range_text(v))
     return None
@@ -215,7 +221,7 @@ def cut(text: str, n: int = 80) -> str:
     return text if len(text) <= n else text[: n - 3] + "..."
 
 
-def _value_for(problems, file, key, vars_: list[Var], value, what="value"):
+def _value_for(problems, file, key, vars_: list[Var], value, check_range: bool = True):
     """Check that ``value`` fits the variable(s) (one scalar, or an array of their size), their
     type and their declared range; the values as a list, or None with the problem added."""
     if isinstance(value, list):
@@ -235,7 +241,7 @@ def _value_for(problems, file, key, vars_: list[Var], value, what="value"):
             return None
         values = [value]
     for v, x in zip(vars_, values):
-        bad = _check_scalar(v, x)
+        bad = _check_scalar(v, x, check_range)
         if bad is not None:
             problems.add(file, key, *bad)
             return None
@@ -254,6 +260,8 @@ def _split_ref(ref: str):
 
 
 def resolve_system(sc: ScenarioConfig, problems: Problems) -> SystemConfig | None:
+    if not sc.system:  # missing or not a string: its own problem says so
+        return None
     path = find_system(sc.system, sc.path)
     if not path.is_file():
         allowed = "a path to a system .toml file, or a built-in system: " + \
@@ -334,11 +342,13 @@ def make_plan(sc: ScenarioConfig, problems: Problems, build_dir: Path | None = N
     start_values = _start_values(sc, sys_cfg, units, refs, problems)
     connections = _connections(sys_cfg, units, refs, problems)
     order, init_order = _order(sys_cfg, units, connections, problems)
-    n_steps = _n_steps(sc, h, problems)
     warnings: list[str] = []
-    events = _events(sc, h, n_steps, units, start_values, refs, problems, warnings)
+    n_steps = _n_steps(sc, h, problems, warnings)
+    fed = {(du, d.name) for _, _, du, d in connections}
+    _connected_starts(sc, start_values, fed, problems)
+    events = _events(sc, h, n_steps, units, start_values, fed, refs, problems, warnings)
     stop = _stop_condition(sc, refs, problems)
-    record, metrics = _recording(sc, units, problems)
+    record, metrics = _recording(sc, sys_cfg, units, problems)
     seeds = _seeds(sc, units, start_values)
     if problems:
         return None
@@ -417,7 +427,7 @@ def _start_values(sc, sys_cfg, units, refs, problems) -> dict:
                                  close_matches(var, units[name].vars.names()))
                     continue
                 if label == "parameters" and vs[0].causality != "parameter":
-                    problems.add(sf, key, f"{var} is an {vs[0].causality}, not a parameter",
+                    problems.add(sf, key, f"{var} is {_a(vs[0].causality)}, not a parameter",
                                  "parameters; initial values go in start = {...}")
                     continue
                 if _not_settable(problems, sf, key, var, vs):
@@ -474,7 +484,7 @@ def _connections(sys_cfg, units, refs, problems) -> list:
         for ref, vs, u, want, key in ((src, svs, su, "output", f"{ckey}.from"),
                                       (dst, dvs, du, "input", f"{ckey}.to")):
             if any(v.causality != want for v in vs):
-                problems.add(sf, key, f"{ref} is an {vs[0].causality}, not an {want}",
+                problems.add(sf, key, f"{ref} is {_a(vs[0].causality)}, not an {want}",
                              f"{want}s of {u}: " + ", ".join(units[u].vars.names(want)))
                 bad = True
         if len(svs) != len(dvs):
@@ -498,18 +508,24 @@ def _connections(sys_cfg, units, refs, problems) -> list:
     return connections
 
 
-def _n_steps(sc, h: float, problems) -> int:
-    """The number of base steps of the run; more than a double counts exactly is refused."""
+def _n_steps(sc, h: float, problems, warnings) -> int:
+    """The number of base steps of the run; more than a double counts exactly is refused, a
+    duration that is no whole number of steps is rounded up, with a warning."""
     n = sc.duration / h
     if not n < MAX_STEPS:
         problems.add(sc.path, "duration", f"{sc.duration!r} s at a base step of {h!r} s is "
                      f"{n:.3g} steps, more than a double counts exactly (2^53)",
                      f"a duration below {MAX_STEPS * h:.6g} s")
         return 1
-    return max(1, math.ceil(n - 1e-9))
+    steps = max(1, math.ceil(n - 1e-9))
+    if abs(steps * h - sc.duration) > 1e-9 * max(1.0, sc.duration):
+        warnings.append(f"{sc.path}: duration: {sc.duration!r} s is not a whole number of base "
+                        f"steps of {h!r} s: the run takes {steps} steps, "
+                        f"{round(steps * h, 9)!r} s")
+    return steps
 
 
-def _events(sc, h, n_steps, units, start_values, refs, problems, warnings) -> list:
+def _events(sc, h, n_steps, units, start_values, fed, refs, problems, warnings) -> list:
     """The scenario's events as step indices (file order within a step), their variables and
     values checked; an event after the end is a warning."""
     events = []
@@ -526,7 +542,7 @@ def _events(sc, h, n_steps, units, start_values, refs, problems, warnings) -> li
                          "inputs, outputs and tunable parameters; set fixed parameters in [set]")
             continue
         if v0.causality not in ("input", "output", "parameter"):
-            problems.add(sc.path, f"{where}.variable", f"{ev.variable} is a {v0.causality}",
+            problems.add(sc.path, f"{where}.variable", f"{ev.variable} is {_a(v0.causality)}",
                          "inputs, outputs and tunable parameters")
             continue
         if v0.type not in ("Real", "Integer", "Boolean"):
@@ -539,14 +555,19 @@ def _events(sc, h, n_steps, units, start_values, refs, problems, warnings) -> li
             continue
         values = None
         if ev.action != "reset":
-            values = _value_for(problems, sc.path, f"{where}.value", vs, ev.value)
+            bias = ev.action == "bias"
+            values = _value_for(problems, sc.path, f"{where}.value", vs, ev.value,
+                                check_range=not bias)
             if values is None:
                 continue
-            if ev.action == "bias" and v0.causality == "parameter":  # base + bias in range
+            # a bias adds to the unmodified value: where that is known before the run (a
+            # parameter, an input no connection feeds), the sum must be in range
+            if bias and (v0.causality == "parameter" or
+                         (v0.causality == "input" and (u, v0.name) not in fed)):
                 base = [start_values[u].get(v.name, (v, parse_start(v)))[1] for v in vs]
+                biased = [b + x for b, x in zip(base, values)]
                 if _value_for(problems, sc.path, f"{where}.value", vs,
-                              [b + x for b, x in zip(base, values)] if len(vs) > 1
-                              else base[0] + values[0]) is None:
+                              biased if len(vs) > 1 else biased[0]) is None:
                     continue
         if ev.time >= end:
             warnings.append(f"{sc.path}: {where}.time: {ev.time!r} s is at or after the end "
@@ -559,6 +580,30 @@ def _events(sc, h, n_steps, units, start_values, refs, problems, warnings) -> li
                                        f"{where}.duration", ev.variable))
     events.sort(key=lambda e: e.step)  # stable: file order within a step
     return events
+
+
+def _connected_starts(sc, start_values, fed, problems) -> None:
+    """A start value set on an input that a connection feeds would be overwritten before the
+    first step: refused where it was given (once per key)."""
+    said = set()
+    for u, values in start_values.items():
+        for name, (v, _) in list(values.items()):
+            if v.causality == "input" and (u, name) in fed:
+                ref = f"{u}.{name}"
+                base = ref if ref in sc.set else next(
+                    (k for k in sc.set if k.startswith(f"{u}.") and
+                     name.startswith(k.split(".", 1)[1] + "[")), None)
+                origin = sc.set_origin.get(base, str(sc.system_config.path)) if base else \
+                    str(sc.system_config.path)
+                key = (f"--set {cut(base)}" if origin != str(sc.path) else f"set.{cut(base)}") \
+                    if base else f"units.{u}.start.{name}"
+                if (origin, key) not in said:
+                    said.add((origin, key))
+                    problems.add(origin, key, f"{ref} is fed by a connection, which sets it "
+                                 "before every step: a start value there would never be used",
+                                 "inputs no connection feeds; change a connected input during "
+                                 "the run with an event")
+                del values[name]
 
 
 def parse_start(v: Var):
@@ -587,9 +632,17 @@ def _stop_condition(sc, refs, problems):
     return u, vs[0]
 
 
-def _recording(sc, units, problems) -> tuple[list, dict]:
+# keys of metrics.json that the master writes itself: no scenario metric may take one
+RESERVED_METRICS = ("status", "sim_time_s", "wall_time_s", "steps", "startup_wall_time_s",
+                    "loop_wall_time_s", "process_startup_s", "base_step_s", "seed", "algorithm",
+                    "real_time_factor", "stop_time_s", "stop_when", "failure")
+
+
+def _recording(sc, sys_cfg, units, problems) -> tuple[list, dict]:
     """The recorded scalars ("unit.scalar", from the glob patterns) and the metrics (name ->
-    (fn, "unit.scalar", threshold or None)); a metric's signal is recorded too."""
+    (fn, "unit.scalar", threshold or None)); a metric's signal is recorded too. A unit whose
+    FMU could not be had has its own problem: nothing is said again of its variables."""
+    failed = [u for u in sys_cfg.units if u not in units]
     all_names = [f"{u}.{n}" for u, ru in units.items() for n, v in ru.vars.scalars.items()
                  if v.type in ("Real", "Integer", "Boolean")]
     record = []
@@ -600,7 +653,7 @@ def _recording(sc, units, problems) -> tuple[list, dict]:
             u, _, var = pat.partition(".")
             if u in units and var in units[u].vars.vectors:
                 hits = [f"{u}.{n}" for n in units[u].vars.vectors[var]]
-        if not hits and units:
+        if not hits and units and not failed:
             problems.add(sc.path, f"record.signals[{i}]", f"{_short(pat)} matches no variable",
                          "glob patterns (* and ?) over unit.variable, e.g. " +
                          close_matches(pat, all_names, n=4))
@@ -624,6 +677,13 @@ def _recording(sc, units, problems) -> tuple[list, dict]:
                          ", ".join(THRESHOLD_REDUCTIONS) + " and THRESHOLD >= 0")
             continue
         sig = m["sig"]
+        if name in RESERVED_METRICS:
+            problems.add(sc.path, f"metrics.{name}", f"{name!r} is a key that metrics.json "
+                         "has of its own", "another name (not " + ", ".join(RESERVED_METRICS) +
+                         ")")
+            continue
+        if sig.split(".")[0] in failed:
+            continue
         if sig not in all_names:
             problems.add(sc.path, f"metrics.{name}", f"{_short(sig)} is not a scalar variable",
                          close_matches(sig, all_names, n=4))

@@ -129,22 +129,41 @@ class ResultsWriter:
         self._log.write(f"t={t:.6g} [{source}] [{label}]{cat} {text}\n")
 
     def flush(self):
-        if self._pending:
-            self._trace.write("\n".join(self._pending) + "\n")
-            self._pending.clear()
-        self._trace.flush()
-        self._log.flush()
+        try:
+            if self._pending:
+                self._trace.write("\n".join(self._pending) + "\n")
+                self._pending.clear()
+            self._trace.flush()
+        except OSError as e:  # a full disk, say: name the file
+            raise OSError(e.errno, e.strerror, str(self.out / "trace.csv")) from None
+        try:
+            self._log.flush()
+        except OSError as e:
+            raise OSError(e.errno, e.strerror, str(self.out / "log.txt")) from None
         self._last_flush = time.monotonic()
 
     def write_metrics(self, metrics: dict):
         tmp = self.out / ".metrics.json.tmp"
-        tmp.write_text(json.dumps(metrics, indent=2, allow_nan=True) + "\n")
-        os.replace(tmp, self.out / "metrics.json")
+        try:
+            tmp.write_text(json.dumps(metrics, indent=2, allow_nan=True) + "\n")
+            os.replace(tmp, self.out / "metrics.json")
+        except OSError as e:
+            try:
+                tmp.unlink()
+            except OSError:
+                pass
+            raise OSError(e.errno, e.strerror, str(self.out / "metrics.json")) from None
 
     def close(self):
-        self.flush()
-        self._trace.close()
-        self._log.close()
+        """Flush and close; a file that cannot be written any more is closed all the same."""
+        try:
+            self.flush()
+        finally:
+            for f in (self._trace, self._log):
+                try:
+                    f.close()
+                except OSError:
+                    pass
 
     # ------------------------------------------------------------------ reductions
     def reductions(self, metrics: dict) -> dict:

@@ -478,3 +478,141 @@ def test_ctrl_c_before_the_run_exits_130(tmp_path):
     assert proc.returncode == 130, stderr
     assert "Traceback" not in stderr
     assert not list((tmp_path / "fmus").glob("*.fmu.*"))  # no partial build left visible
+
+
+def test_a_full_disk_during_the_run_fails_it_with_the_file_named(files, tmp_path, monkeypatch,
+                                                                 capsys):
+    """trace.csv stops accepting bytes mid-run (ENOSPC): exit 1, a status naming the file, and
+    metrics.json and log.txt still say so (they are small and written last)."""
+    import errno
+    from orchestrator import results
+
+    class FullAfter:
+        def __init__(self, f, limit):
+            self.f, self.left = f, limit
+
+        def write(self, text):
+            self.left -= len(text)
+            if self.left < 0:
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+            return self.f.write(text)
+
+        def __getattr__(self, name):
+            return getattr(self.f, name)
+
+    original = results.ResultsWriter.__init__
+
+    def init(self, *a, **kw):
+        original(self, *a, **kw)
+        self._trace = FullAfter(self._trace, 3000)
+        self.FLUSH_ROWS = 20
+    monkeypatch.setattr(results.ResultsWriter, "__init__", init)
+    out = tmp_path / "r"
+    assert main(["run", str(files()), "--out", str(out), "--quiet"]) == 1
+    m = json.loads((out / "metrics.json").read_text())
+    assert re.match(r"failed: cannot write the results at t = [\d.]+ s: No space left on "
+                    rf"device: {re.escape(str(out / 'trace.csv'))}$", m["status"]), m["status"]
+    assert (out / "log.txt").read_text().splitlines()[-1].endswith("status: " + m["status"])
+    assert not (out / ".metrics.json.tmp").exists()
+    assert "No space left on device" in capsys.readouterr().err
+
+
+# ----------------------------------------------------------------------------- the trial's finds
+def test_a_bias_is_checked_as_what_it_makes(files):
+    """A bias adds to the unmodified value: checked as that sum where it is known before the
+    run (a parameter; an input no connection feeds), never as a value of its own."""
+    ok = files(SCENARIO + '[[events]]\ntime = 0.1\nvariable = "m.f_ext"\naction = "bias"\n'
+               'value = -5.0\n[[events]]\ntime = 0.2\nvariable = "c.damping"\naction = "bias"\n'
+               'value = 0.5\n')
+    load(ok)
+    bad = files(SCENARIO + '[[events]]\ntime = 0.2\nvariable = "m.damping"\naction = "bias"\n'
+                'value = -0.1\n')
+    p = refused(bad)
+    assert len(p) == 1 and "events[0].value: -0.1 is out of the range of damping" in p[0], p
+    # an unconnected Integer input: its start value plus the bias must stay in 0..2
+    sc = files('system = "' + str(load("station_keeping").system.path) + '"\nduration = 1.0\n'
+               '[[events]]\ntime = 0.5\nvariable = "autopilot.mode"\naction = "bias"\n'
+               'value = 1\n')
+    p = refused(sc, ["autopilot.mode=2"])
+    assert "3 is out of the range of mode" in p[0] and p[0].endswith("allowed: 0 to 2"), p
+    assert load(sc, ["autopilot.mode=1"]).events[0].value == [1]
+
+
+def test_scenario_metrics_cannot_take_the_masters_own_keys(files):
+    p = refused(files(SCENARIO + '[metrics]\nstatus = "final(m.x)"\nsteps = "max(m.x)"\n'
+                      'fine = "max(m.x)"\n'))
+    assert len(p) == 2 and all("is a key that metrics.json has of its own" in x for x in p), p
+
+
+def test_toml_nested_too_deeply_is_bad_input_not_an_internal_error(files, capsys):
+    deep = "[" * 3000 + "1" + "]" * 3000
+    sc = files(SCENARIO + f'[set]\n"m.mass" = {deep}\n')
+    assert main(["validate", str(sc)]) == 2
+    assert "not valid TOML: nested too deeply" in capsys.readouterr().err
+    assert main(["validate", str(files()), "--set", f"m.mass={deep}"]) == 2
+    assert "is not a TOML value" in capsys.readouterr().err
+
+
+def test_a_duration_that_is_no_whole_number_of_steps_is_rounded_up_with_a_warning(files):
+    plan = load(files(), ["duration=0.015"])
+    assert plan.n_steps == 2
+    assert any("duration: 0.015 s is not a whole number of base steps of 0.01 s: the run "
+               "takes 2 steps, 0.02 s" in w for w in plan.warnings), plan.warnings
+    assert not load(files(), ["duration=0.02"]).warnings
+
+
+def test_validate_refuses_what_run_would_refuse_for_its_size(capsys):
+    assert main(["validate", "station_keeping", "--set", "duration=1e12"]) == 2
+    assert "the trace would take about" in capsys.readouterr().err
+
+
+def test_a_failed_unit_is_not_followed_by_problems_about_its_variables(write, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    write("system.toml", '[master]\nbase_step = 0.01\n[units.m]\nfmu = "nowhere.fmu"\n')
+    sc = write("scenario.toml", SCENARIO + '[record]\nsignals = ["m.x"]\n[metrics]\n'
+               'peak = "max(m.x)"\n')
+    p = refused(sc)
+    assert len(p) == 1 and "FMU file 'nowhere.fmu' not found" in p[0], p
+
+
+def test_plot_tells_folders_apart_and_says_what_it_could_not_draw(files, tmp_path):
+    from analysis.traces import plot_signals
+    sc = files(SCENARIO + '[[events]]\ntime = 0.5\nvariable = "m.f_ext"\naction = "override"\n'
+               'value = 1e308\n')
+    for d in ("p1", "p2"):
+        assert run(sc, out=tmp_path / d / "run").status == "completed"
+    fig, notes = plot_signals([tmp_path / "p1" / "run", tmp_path / "p2" / "run"], ["m.*"],
+                              with_notes=True)
+    labels = [t.get_text() for leg in fig.legends for t in leg.get_texts()]
+    assert labels == ["p1/run", "p2/run"]
+    assert any("m.energy has values beyond 1e300 or infinite, not drawn" in n for n in notes)
+    fig.savefig(tmp_path / "big.png")  # drawable
+    (tmp_path / "p2" / "run" / "signals.json").write_text("{bad")
+    head = (tmp_path / "p2" / "run" / "trace.csv").read_text().splitlines()[0]
+    (tmp_path / "p2" / "run" / "trace.csv").write_text(head + "\n")
+    _, notes = plot_signals([tmp_path / "p1" / "run", tmp_path / "p2" / "run"], ["m.x"],
+                            with_notes=True)
+    assert any("signals.json is unreadable" in n for n in notes), notes
+    assert any(n == "p2/run has no rows (its run ended before the first sample)" for n in notes)
+
+
+def test_the_figures_command_reruns_and_refuses_a_bad_out(tmp_path, capsys):
+    from analysis.responses import main as figures
+    assert figures([str(tmp_path / "figs")]) == 0
+    assert figures([str(tmp_path / "figs")]) == 0  # its own runs are replaced
+    assert (tmp_path / "figs" / "reach_beyond.png").stat().st_size > 10_000
+    (tmp_path / "file").write_text("")
+    assert figures([str(tmp_path / "file")]) == 2
+    assert "OUT" in capsys.readouterr().err
+
+
+def test_an_interrupted_or_failed_build_leaves_no_temporary_fmu(tmp_path, monkeypatch):
+    from models.framework import build
+    monkeypatch.setattr(build, "validate", lambda path: (_ for _ in ()).throw(KeyboardInterrupt))
+    with pytest.raises(KeyboardInterrupt):
+        build.build_fmu("lowpass", tmp_path, force=True)
+    monkeypatch.setattr(build, "validate", lambda path: ["made up problem"])
+    with pytest.raises(build.BuildError, match="made up problem"):
+        build.build_fmu("lowpass", tmp_path, force=True)
+    assert list(tmp_path.iterdir()) == []

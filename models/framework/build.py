@@ -345,19 +345,25 @@ def build_fmu(unit: str, dest_dir: Path | None = None, root: Path = MODELS_ROOT,
     dest_dir.mkdir(parents=True, exist_ok=True)
     fd, tmpname = tempfile.mkstemp(prefix=f".{unit}.", suffix=".fmu", dir=dest_dir)
     os.close(fd)
-    with zipfile.ZipFile(tmpname, "w", zipfile.ZIP_DEFLATED) as z:
-        for name in sorted(files):
-            info = zipfile.ZipInfo(name, date_time=_ZIP_DATE)
-            info.compress_type = zipfile.ZIP_DEFLATED
-            info.external_attr = 0o644 << 16
-            z.writestr(info, files[name])
-    problems = validate(Path(tmpname))
-    if problems:
-        os.unlink(tmpname)
-        raise BuildError(f"unit {unit}: the built FMU fails fmpy's validation: "
-                         + "; ".join(problems))
-    os.chmod(tmpname, 0o644)  # mkstemp makes 0600: others may run what we build
-    os.replace(tmpname, target)
+    try:  # a failed or interrupted build leaves no half-written file behind
+        with zipfile.ZipFile(tmpname, "w", zipfile.ZIP_DEFLATED) as z:
+            for name in sorted(files):
+                info = zipfile.ZipInfo(name, date_time=_ZIP_DATE)
+                info.compress_type = zipfile.ZIP_DEFLATED
+                info.external_attr = 0o644 << 16
+                z.writestr(info, files[name])
+        problems = validate(Path(tmpname))
+        if problems:
+            raise BuildError(f"unit {unit}: the built FMU fails fmpy's validation: "
+                             + "; ".join(problems))
+        os.chmod(tmpname, 0o644)  # mkstemp makes 0600: others may run what we build
+        os.replace(tmpname, target)
+    except BaseException:
+        try:
+            os.unlink(tmpname)
+        except OSError:
+            pass
+        raise
     return target
 
 

@@ -9,7 +9,6 @@ Vectors of size n become the structured scalar names ``x[1]`` .. ``x[n]`` (FMI 2
 """
 from __future__ import annotations
 
-import sys
 from dataclasses import dataclass
 from typing import Callable, Iterator, Sequence
 
@@ -17,9 +16,9 @@ import numpy as np
 
 CAUSALITIES = ("input", "output", "parameter", "local")
 TYPES = ("Real", "Integer", "Boolean")
-# FMI's min and max are inclusive: "> 0" is declared as min = the smallest positive normal
-# double, which the master's range check words as "> 0"
-POSITIVE = sys.float_info.min
+# FMI's min and max are inclusive: "> 0" is declared as min = the smallest positive double
+# (5e-324), which the master's range check words as "> 0"
+POSITIVE = 5e-324
 INT32 = (-2 ** 31, 2 ** 31 - 1)  # fmi2Integer is a C int
 
 

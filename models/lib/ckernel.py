@@ -67,6 +67,11 @@ def compile_source(source: str, name: str, dest: Path | None = None) -> Path:
     dest = Path(dest) if dest is not None else kernel_dir()
     lib = dest / f"{name}_{digest}.so"
     if lib.is_file():
+        if lib.stat().st_mode & 0o055 != 0o055:  # cached before libraries were made 0755
+            try:
+                os.chmod(lib, 0o755)
+            except OSError:
+                pass
         return lib
     gcc = shutil.which(os.environ.get("CC", "gcc"))
     if gcc is None:
