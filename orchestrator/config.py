@@ -231,7 +231,7 @@ def load_scenario(path: Path, problems: Problems) -> ScenarioConfig | None:
         if action is not None and action not in ACTIONS:
             problems.add(path, key + ".action", f"{action!r} is not an action", ", ".join(ACTIONS))
             continue
-        if action in ("override", "bias") and "value" not in ec:
+        if action in ("override", "bias") and "value" not in e:
             problems.add(path, key + ".value", f"missing: action {action!r} needs a value",
                          _KINDS["value"][1])
             continue
@@ -242,6 +242,8 @@ def load_scenario(path: Path, problems: Problems) -> ScenarioConfig | None:
         if action == "bias" and isinstance(ec.get("value"), bool):
             problems.add(path, key + ".value", "a bias cannot be a boolean", "a number")
             continue
+        if action in ("override", "bias") and "value" not in ec:
+            continue  # its value had the wrong type: said above
         if {"time", "variable", "action"} <= set(ec):
             sc.events.append(Event(time=float(ec["time"]), variable=ec["variable"],
                                    action=action, value=ec.get("value"),

@@ -19,6 +19,8 @@ def catch_early_interrupts():
     _EARLY["pending"] = False
 
     def handler(signum, frame):
+        if _EARLY["pending"]:  # already on its way out (timeout(1) signals the group too)
+            return
         _EARLY["pending"] = True
         raise KeyboardInterrupt
     return signal.signal(signal.SIGINT, handler)

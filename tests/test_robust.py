@@ -616,3 +616,30 @@ def test_an_interrupted_or_failed_build_leaves_no_temporary_fmu(tmp_path, monkey
     with pytest.raises(build.BuildError, match="made up problem"):
         build.build_fmu("lowpass", tmp_path, force=True)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_sigterm_ends_a_run_like_ctrl_c_with_its_own_status(tmp_path):
+    out = tmp_path / "r"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "orchestrator.cli", "run", "two_mass", "--out", str(out),
+         "--set", "duration=100000.0", "--quiet"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO)
+    trace = out / "trace.csv"
+    deadline = time.time() + 60
+    while time.time() < deadline and not (trace.is_file() and trace.stat().st_size > 2000):
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 143, stderr
+    m = json.loads((out / "metrics.json").read_text())
+    assert re.fullmatch(r"terminated at t = [\d.]+ s \(SIGTERM\)", m["status"]), m["status"]
+    from analysis.traces import load_trace
+    t_end = float(m["status"].split("t = ")[1].split(" s")[0])
+    assert load_trace(out)["time"][-1] == pytest.approx(t_end, abs=1e-9)  # a row at the end
+    assert (out / "log.txt").read_text().splitlines()[-1].endswith("status: " + m["status"])
+
+
+def test_an_event_value_of_the_wrong_type_is_one_problem(files):
+    p = refused(files(SCENARIO + '[[events]]\ntime = 0.5\nvariable = "m.f_ext"\n'
+                      'action = "override"\nvalue = "big"\n'))
+    assert len(p) == 1 and "events[0].value: 'big' is not a number" in p[0], p
