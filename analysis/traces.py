@@ -129,8 +129,8 @@ def plot_signals(folders, patterns=("*",), title: str | None = None, with_notes:
                          + (f" (and {len(missing) - 8} more)" if len(missing) > 8 else ""))
         if len(tr["time"]) == 0:
             notes.append(f"{name} has no rows (its run ended before the first sample)")
-    if len(traces) > len(_STYLES):
-        notes.append(f"{len(traces)} folders: line styles repeat after {len(_STYLES)}")
+    if len(traces) > 10:
+        notes.append(f"{len(traces)} folders: colours repeat after 10")
     panels: dict[tuple, list] = {}
     for c in cols:
         panels.setdefault((c.split(".")[0], units.get(c, "")), []).append(c)
@@ -139,10 +139,13 @@ def plot_signals(folders, patterns=("*",), title: str | None = None, with_notes:
     nrows = math.ceil(n / ncols)
     fig, axes = plt.subplots(nrows, ncols, sharex=True, squeeze=False,
                              figsize=(7.5 * ncols + 2.5 * ncols, 2.0 * nrows + 1.2))
+    # few folders: a colour per signal, a line style per folder; many: the other way round
+    by_folder = len(traces) > 4
     styles = _STYLES
     for ax, ((unit, phys), pcols) in zip(axes.T.ravel(), panels.items()):
         for j, c in enumerate(pcols):
             color = f"C{j % 10}"
+            signal_style = styles[j % len(styles)]
             first = next(i for i, (_, tr) in enumerate(traces) if c in tr)
             for i, (folder, tr) in enumerate(traces):
                 if c not in tr:
@@ -153,8 +156,9 @@ def plot_signals(folders, patterns=("*",), title: str | None = None, with_notes:
                 if np.isnan(y).sum() > np.isnan(tr[c]).sum():
                     notes.append(f"{names[i]}: {c} has values beyond 1e300 or infinite, "
                                  "not drawn")
-                ax.plot(tr["time"], y, ls=styles[i % len(styles)], color=color, lw=1.2,
-                        label=label)
+                ax.plot(tr["time"], y, lw=1.2, label=label,
+                        ls=signal_style if by_folder else styles[i % len(styles)],
+                        color=f"C{i % 10}" if by_folder else color)
         ax.set_ylabel(f"{unit}\n[{phys}]" if phys else unit)
         ax.grid(True, alpha=0.3)
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, frameon=False,
@@ -167,7 +171,8 @@ def plot_signals(folders, patterns=("*",), title: str | None = None, with_notes:
         last.set_xlabel("time [s]")
     if len(traces) > 1:  # which line style is which folder: a legend of its own
         from matplotlib.lines import Line2D
-        handles = [Line2D([], [], color="0.2", ls=styles[i % len(styles)], label=name)
+        handles = [Line2D([], [], color=f"C{i % 10}" if by_folder else "0.2",
+                          ls="-" if by_folder else styles[i % len(styles)], label=name)
                    for i, name in enumerate(names)]
         fig.legend(handles=handles, loc="lower left", ncol=min(4, len(handles)), fontsize=8,
                    frameon=False, bbox_to_anchor=(0.0, 0.0))

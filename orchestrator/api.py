@@ -108,11 +108,22 @@ def _prepare(out: Path, force: bool, where: str) -> None:
     if out.is_dir():
         entries = sorted(os.listdir(out))
         if entries:
+            pid = _writer_alive(out)
+            if pid is not None:
+                _refuse(where, f"a run (process {pid}) is writing here",
+                        "another folder, or wait for that run to end", FolderTaken)
+            for e in entries:  # a run replacing this folder right now (see below)
+                if e.startswith(CLAIM + ".") and e[len(CLAIM) + 1:].isdigit() and \
+                        _alive(int(e[len(CLAIM) + 1:])):
+                    _refuse(where, f"another run (process {e[len(CLAIM) + 1:]}) is replacing "
+                            "this folder", "another folder", FolderTaken)
             if not force:
-                _refuse(where, f"exists and is not empty ({len(entries)} entries): a run never "
-                        "overwrites results", "a new or empty folder, or --force to replace an "
-                        "earlier results folder whole")
-            foreign = [e for e in entries if e not in RESULTS_FILES]
+                n = len(entries)
+                _refuse(where, f"exists and is not empty ({n} {'entry' if n == 1 else 'entries'})"
+                        ": a run never overwrites results", "a new or empty folder, or --force "
+                        "to replace an earlier results folder whole")
+            foreign = [e for e in entries if e not in RESULTS_FILES
+                       and not e.startswith(CLAIM + ".")]
             if foreign or not set(entries) & set(RESULTS_MARKERS):
                 _refuse(where, "is not a results folder" + (
                     f" (it holds {', '.join(repr(e) for e in foreign[:3])}"
@@ -120,14 +131,27 @@ def _prepare(out: Path, force: bool, where: str) -> None:
                     else " (no metrics.json, scenario.toml or trace.csv)") +
                     ": --force replaces only results folders",
                     "a new or empty folder, or an earlier results folder")
-            pid = _writer_alive(out)
-            if pid is not None:
-                _refuse(where, f"a run (process {pid}) is still writing here",
-                        "another folder, or wait for that run to end", FolderTaken)
+            # the earlier run's claim, renamed to ours: of two runs replacing the folder at
+            # once, only one can take it (the other is told so, and removes nothing)
+            mine = out / f"{CLAIM}.{os.getpid()}"
+            if CLAIM in entries:
+                try:
+                    os.rename(out / CLAIM, mine)
+                except FileNotFoundError:
+                    _refuse(where, "another run is replacing this folder at the same moment",
+                            "another folder", FolderTaken)
             for e in entries:  # files only, known by name: never the folder itself
-                (out / e).unlink()
+                if e != CLAIM and not e.startswith(CLAIM + "."):
+                    (out / e).unlink(missing_ok=True)
+            _claim(out, where)
+            mine.unlink(missing_ok=True)  # after the new claim: the folder is never unclaimed
+            return
     else:
         out.mkdir(parents=True, exist_ok=True)
+    _claim(out, where)
+
+
+def _claim(out: Path, where: str) -> None:
     try:
         fd = os.open(out / CLAIM, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
     except FileExistsError:
@@ -139,21 +163,33 @@ def _prepare(out: Path, force: bool, where: str) -> None:
 
 def _writer_alive(out: Path) -> int | None:
     """The process id of a run still writing into ``out`` (its claim names a live process and
-    its metrics say running), else None."""
+    its metrics, if there are any yet, say running), else None."""
     try:
         pid = int((out / CLAIM).read_text().split()[0])
+    except (OSError, ValueError, IndexError):
+        return None
+    try:
         status = json.loads((out / "metrics.json").read_text()).get("status")
-    except (OSError, ValueError, IndexError, AttributeError):
+    except FileNotFoundError:
+        status = "running"  # claimed, not yet begun
+    except (OSError, ValueError, AttributeError):
         return None
-    if status != "running" or pid == os.getpid():
+    if status != "running":
         return None
+    return pid if _alive(pid) else None
+
+
+def _alive(pid: int) -> bool:
+    """Whether a process of that id exists (another user's counts)."""
+    if pid == os.getpid():
+        return False
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
-        return None
+        return False
     except PermissionError:
-        return pid
-    return pid
+        return True
+    return True
 
 
 def projected_sizes(plan: Plan) -> tuple[int, int]:

@@ -22,6 +22,20 @@ EXIT_BAD_INPUT = 2
 EXIT_INTERNAL = 1
 
 
+def _why(e: OSError) -> str:
+    """An OSError in words: "is not a folder" where a folder was a file, else its message and
+    the file."""
+    import errno
+    if e.errno in (errno.EEXIST, errno.ENOTDIR):
+        return "is not a folder"
+    return f"{e.strerror or e}" + (f": {_cut(str(e.filename), 300)}" if e.filename else "")
+
+
+def _n(count: int, word: str) -> str:
+    """"1 step", "2 steps"."""
+    return f"{count} {word}" + ("" if count == 1 else "s")
+
+
 def _cut(text: str, n: int = 1000) -> str:
     """A message part cut to ``n`` characters (no input is echoed whole: a 100 kB name)."""
     return text if len(text) <= n else text[: n - 3] + "..."
@@ -39,16 +53,20 @@ def cmd_run(args) -> int:
     plan = load(args.scenario, args.set)
     if interrupt_pending():  # a Ctrl-C that Python swallowed during the checks
         raise KeyboardInterrupt
-    check_sizes(plan, Path(args.out) if args.out else Path("results"))
-    out = claim_out(plan, Path(args.out) if args.out else None, args.force)
+    given = args.out is not None
+    if given and not args.out.strip():
+        return _fail("--out: an empty folder name; allowed: a folder name (or no --out for the "
+                     "default results/NAME-TIMESTAMP)")
+    check_sizes(plan, Path(args.out) if given and args.out else Path("results"))
+    out = claim_out(plan, Path(args.out) if given else None, args.force)
     if not args.quiet:
         for w in plan.warnings:
             print(f"valvesim: warning: {w}", file=sys.stderr)
-        print(f"running {plan.scenario.path.name}: {len(plan.units)} units, "
-              f"{plan.n_steps} steps of {plan.base_step} s -> {out}", file=sys.stderr)
+        print(f"running {plan.scenario.path.name}: {_n(len(plan.units), 'unit')}, "
+              f"{_n(plan.n_steps, 'step')} of {plan.base_step} s -> {out}", file=sys.stderr)
     result = Master(plan, out, progress=not args.quiet).run()
     if args.quiet:
-        if result.exit_code not in (0, 130):
+        if result.exit_code not in (0, 130, 143):
             print(f"valvesim: {result.status} (results in {out})", file=sys.stderr)
         return result.exit_code
     m = result.metrics
@@ -58,7 +76,7 @@ def cmd_run(args) -> int:
              if m.get("process_startup_s") is not None else "")
     print(f"simulated {m['sim_time_s']:.6g} s in {m['wall_time_s']:.3g} s wall: start-up "
           f"{m['startup_wall_time_s']:.3g} s{since}, loop {m['loop_wall_time_s']:.3g} s "
-          f"({m['steps']} steps)")
+          f"({_n(m['steps'], 'step')})")
     for k, v in m.items():
         if k not in SUMMARY_KEYS:
             print(f"  {k} = {v}")
@@ -79,9 +97,10 @@ def cmd_validate(args) -> int:
     for w in plan.warnings:
         print(f"valvesim: warning: {w}", file=sys.stderr)
     n_conn = len(plan.connections)
-    print(f"{plan.scenario.path}: ok: {len(plan.units)} units ({', '.join(plan.order)}), "
-          f"{n_conn} scalar connections, {len(plan.events)} events, {plan.n_steps} steps of "
-          f"{plan.base_step} s ({plan.algorithm}), {len(plan.record)} recorded signals")
+    print(f"{plan.scenario.path}: ok: {_n(len(plan.units), 'unit')} "
+          f"({', '.join(plan.order)}), {_n(n_conn, 'scalar connection')}, "
+          f"{_n(len(plan.events), 'event')}, {_n(plan.n_steps, 'step')} of {plan.base_step} s "
+          f"({plan.algorithm}), {_n(len(plan.record), 'recorded signal')}")
     return 0
 
 
@@ -104,8 +123,7 @@ def cmd_build(args) -> int:
             path = build_fmu(u, dest, force=args.force)
         except OSError as e:
             return _fail(f"{origin} {_cut(str(dest), 300)}: cannot write the FMU of {u}: "
-                         f"{e.strerror}"
-                         + (f": {_cut(str(e.filename), 300)}" if e.filename else ""))
+                         f"{_why(e)}")
         state = "up to date" if fresh and not args.force else "built, validated"
         print(f"{u:<14} {path}  ({state})")
     return 0
@@ -162,7 +180,7 @@ def cmd_info(args) -> int:
             from models.framework.build import fmu_dir_origin
             where, origin = fmu_dir_origin()
             return _fail(f"{origin} {_cut(str(where), 300)}: cannot write the FMU of {target}: "
-                         f"{e.strerror or e}")
+                         f"{_why(e)}")
         from .errors import Problems
         from .plan import read_unit_vars
         problems = Problems()
@@ -228,10 +246,17 @@ def cmd_plot(args) -> int:
         fig, notes = plot_signals(args.results, args.signals or ["*"], with_notes=True)
     except (TraceError, ValueError) as e:
         return _fail(str(e))
-    try:
-        fig.savefig(out, dpi=100)
+    tmp = out.with_name(f".{out.stem}.{os.getpid()}{out.suffix}")
+    try:  # whole or not at all: an interrupted save leaves the figure that was there
+        fig.savefig(tmp, dpi=100)
+        os.replace(tmp, out)
     except OSError as e:
-        return _fail(f"--out {out}: cannot write the figure: {e.strerror}")
+        return _fail(f"--out {_cut(str(out), 300)}: cannot write the figure: {e.strerror}")
+    finally:
+        try:
+            tmp.unlink()
+        except OSError:
+            pass
     for n in notes:
         print(f"note: {n}", file=sys.stderr)
     print(out)
@@ -319,6 +344,10 @@ def main(argv=None) -> int:
     except Exception as e:
         from models.framework.build import BuildError
         from .cfmu import CompileError
+        from .interrupts import interrupt_pending
+        if interrupt_pending():  # what failed, failed for a Ctrl-C (inside an FMU, CasADi)
+            print("valvesim: interrupted", file=sys.stderr)
+            return 130
         if isinstance(e, (BuildError, CompileError)):
             return _fail(str(e))
         if isinstance(e, OSError):  # the environment's, not ours: say which file

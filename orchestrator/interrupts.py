@@ -22,8 +22,17 @@ def catch_early_interrupts():
         if _EARLY["pending"]:  # already on its way out (timeout(1) signals the group too)
             return
         _EARLY["pending"] = True
+        if signum == signal.SIGTERM:  # unwinds like Ctrl-C (temporary files go), exit 143
+            raise SystemExit(143)
         raise KeyboardInterrupt
+    signal.signal(signal.SIGTERM, handler)
     return signal.signal(signal.SIGINT, handler)
+
+
+def note_interrupt() -> None:
+    """The run's own handler saw a signal: remembered for the CLI (a benchmark that runs the
+    master, say, then fails for it: an interruption, not an internal error)."""
+    _EARLY["pending"] = True
 
 
 def interrupt_pending() -> bool:

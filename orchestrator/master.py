@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from .fmi import Buffer, FMIError, Instance
-from .interrupts import interrupt_pending
+from .interrupts import interrupt_pending, note_interrupt
 from .plan import Plan, parse_start
 from .results import ResultsWriter
 
@@ -362,6 +362,17 @@ class Master:
         try:
             if self.writer is None:  # failed before the folder existed: make it now
                 self.writer = ResultsWriter(self.out, p, [], set())
+            try:  # the trace first: a full disk shows here, and makes the status say so
+                self.writer.flush()
+            except OSError as e:
+                if exit_code == 0:
+                    status = (f"failed: cannot write the results at t = "
+                              f"{_time_text(self.k * h)} s: {e.strerror or e}: {e.filename}")
+                    metrics["status"] = status
+                    metrics["failure"] = {"unit": None, "time_s": self.k * h,
+                                          "fmi_status": None, "function": None,
+                                          "message": status}
+                    exit_code = 1
             metrics.update(self.writer.reductions(p.metrics))
             self.log(f"status: {status}")
             self.writer.write_metrics(metrics)
@@ -500,6 +511,7 @@ def _catch_sigint(master: Master):
         if master.interrupted:
             raise KeyboardInterrupt
         master.interrupted = signum
+        note_interrupt()
     if interrupt_pending():
         master.interrupted = signal.SIGINT
     return {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}

@@ -295,8 +295,11 @@ def _resolve_fmu(sys_cfg: SystemConfig, name: str, ref: str, problems: Problems,
     except OSError as e:
         from models.framework.build import fmu_dir_origin
         where, origin = (build_dir, "the build folder") if build_dir else fmu_dir_origin()
+        import errno
+        why = "is not a folder" if e.errno in (errno.EEXIST, errno.ENOTDIR) else \
+            (f"{e.strerror}" + (f": {e.filename}" if e.filename else ""))
         problems.add(sys_cfg.path, key, f"cannot write the FMU of unit {ref!r} into {origin} "
-                     f"{where}: {e.strerror}" + (f": {e.filename}" if e.filename else ""),
+                     f"{where}: {why}",
                      "a folder you can write (set VALVESIM_FMU_DIR to choose another)")
     return None, None
 
@@ -365,11 +368,13 @@ def _resolve_units(sys_cfg: SystemConfig, problems: Problems, build_dir) -> dict
     sf, h = sys_cfg.path, sys_cfg.base_step
     units: dict[str, ResolvedUnit] = {}
     md_cache = {}
+    failed = set()  # FMUs that could not be had: said once, for the first unit that uses one
     for name, uc in sys_cfg.units.items():
-        if not uc.fmu:
+        if not uc.fmu or uc.fmu in failed:
             continue
         path, builtin = _resolve_fmu(sys_cfg, name, uc.fmu, problems, build_dir)
         if path is None:
+            failed.add(uc.fmu)
             continue
         if path not in md_cache:
             vars_ = read_unit_vars(path, sf, f"units.{name}.fmu", problems)

@@ -26,6 +26,29 @@ import tomli_w
 STATUS_LABELS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
 
 
+class _Discard:
+    """A trace file after a failed write: what is still buffered in it is dropped, so that
+    closing it writes no partial line."""
+
+    def __init__(self, f):
+        try:
+            f.close()
+        except OSError:
+            pass
+
+    def write(self, text):
+        return len(text)
+
+    def flush(self):
+        pass
+
+    def tell(self):
+        return 0
+
+    def close(self):
+        pass
+
+
 def resolved_documents(plan) -> tuple[dict, dict]:
     """(scenario, system) as plain dicts, every override applied and every path absolute."""
     sc, sy = plan.scenario, plan.system
@@ -101,6 +124,7 @@ class ResultsWriter:
         self._trace = open(self.out / "trace.csv", "w", newline="")
         self._trace.write(",".join(["time"] + columns) + "\n")
         self._trace.flush()
+        self._good = self._trace.tell()
         self._log = open(self.out / "log.txt", "w")
         self._pending: list[str] = []
         self._last_flush = time.monotonic()
@@ -134,13 +158,25 @@ class ResultsWriter:
                 self._trace.write("\n".join(self._pending) + "\n")
                 self._pending.clear()
             self._trace.flush()
-        except OSError as e:  # a full disk, say: name the file
+            self._good = self._trace.tell()  # whole lines up to here
+        except OSError as e:  # a full disk, say: keep whole lines only, and name the file
+            self._pending.clear()
+            self._cut_to_whole_lines()
             raise OSError(e.errno, e.strerror, str(self.out / "trace.csv")) from None
         try:
             self._log.flush()
         except OSError as e:
             raise OSError(e.errno, e.strerror, str(self.out / "log.txt")) from None
         self._last_flush = time.monotonic()
+
+    def _cut_to_whole_lines(self):
+        """Truncate trace.csv to the whole lines written before a failed write (which may have
+        left half a line, and holds the disk space the small files now need)."""
+        try:
+            self._trace = _Discard(self._trace)
+            os.truncate(self.out / "trace.csv", self._good)
+        except OSError:
+            pass
 
     def write_metrics(self, metrics: dict):
         tmp = self.out / ".metrics.json.tmp"

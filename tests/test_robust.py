@@ -308,16 +308,27 @@ def test_two_runs_never_share_a_results_folder(files, tmp_path):
     assert [p.wait(timeout=120) for p in procs] == [0, 0, 0]
     folders = list((tmp_path / "results").iterdir())
     assert len(folders) == 3 and all((f / "trace.csv").is_file() for f in folders)
-    slow = subprocess.Popen(cmd + ["--out", str(tmp_path / "slow"), "--set", "duration=60.0"],
+    slow = subprocess.Popen(cmd + ["--out", str(tmp_path / "slow"), "--set", "duration=1e5"],
                             cwd=tmp_path, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 60
     while time.time() < deadline and not (tmp_path / "slow" / "metrics.json").is_file():
         time.sleep(0.05)
     r = subprocess.run(cmd + ["--out", str(tmp_path / "slow"), "--force"], cwd=tmp_path,
                        capture_output=True, text=True, timeout=120)
+    r2 = subprocess.run(cmd + ["--out", str(tmp_path / "slow")], cwd=tmp_path,
+                        capture_output=True, text=True, timeout=120)
     slow.send_signal(signal.SIGINT)
     slow.wait(timeout=60)
-    assert r.returncode == 2 and f"(process {slow.pid}) is still writing here" in r.stderr, \
+    assert r2.returncode == 2 and "is writing here" in r2.stderr and "--force" not in r2.stderr
+    # two runs replacing one finished folder at once: one does, the other is told so
+    procs = [subprocess.Popen(cmd + ["--out", str(out), "--force"], cwd=tmp_path,
+                              stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    results = [(p.wait(timeout=120), p.stderr.read()) for p in procs]
+    assert sorted(c for c, _ in results) == [0, 2], results
+    loser = next(e for c, e in results if c == 2)
+    assert re.search(r"is writing here|is replacing this folder|claimed this folder", loser), loser
+    assert (out / "trace.csv").is_file()
+    assert r.returncode == 2 and f"a run (process {slow.pid}) is writing here" in r.stderr, \
         r.stderr
 
 
@@ -480,8 +491,9 @@ def test_ctrl_c_before_the_run_exits_130(tmp_path):
     assert not list((tmp_path / "fmus").glob("*.fmu.*"))  # no partial build left visible
 
 
+@pytest.mark.parametrize("flush_rows", [20, 10 ** 6])  # mid-run, or the final flush
 def test_a_full_disk_during_the_run_fails_it_with_the_file_named(files, tmp_path, monkeypatch,
-                                                                 capsys):
+                                                                 capsys, flush_rows):
     """trace.csv stops accepting bytes mid-run (ENOSPC): exit 1, a status naming the file, and
     metrics.json and log.txt still say so (they are small and written last)."""
     import errno
@@ -504,8 +516,9 @@ def test_a_full_disk_during_the_run_fails_it_with_the_file_named(files, tmp_path
 
     def init(self, *a, **kw):
         original(self, *a, **kw)
-        self._trace = FullAfter(self._trace, 3000)
-        self.FLUSH_ROWS = 20
+        self._trace = FullAfter(self._trace, 10_000)
+        self.FLUSH_ROWS = flush_rows
+        self.FLUSH_SECONDS = 1e9
     monkeypatch.setattr(results.ResultsWriter, "__init__", init)
     out = tmp_path / "r"
     assert main(["run", str(files()), "--out", str(out), "--quiet"]) == 1
@@ -514,6 +527,8 @@ def test_a_full_disk_during_the_run_fails_it_with_the_file_named(files, tmp_path
                     rf"device: {re.escape(str(out / 'trace.csv'))}$", m["status"]), m["status"]
     assert (out / "log.txt").read_text().splitlines()[-1].endswith("status: " + m["status"])
     assert not (out / ".metrics.json.tmp").exists()
+    from analysis.traces import load_trace
+    load_trace(out)  # whole lines only: a valid (here empty) prefix, no half row
     assert "No space left on device" in capsys.readouterr().err
 
 
