@@ -161,8 +161,15 @@ def plot_signals(folders, patterns=("*",), title: str | None = None, with_notes:
                         color=f"C{i % 10}" if by_folder else color)
         ax.set_ylabel(f"{unit}\n[{phys}]" if phys else unit)
         ax.grid(True, alpha=0.3)
-        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, frameon=False,
-                  ncol=1 if len(pcols) <= 8 else 2)
+        legend = {"loc": "upper left", "bbox_to_anchor": (1.01, 1.0), "fontsize": 7,
+                  "frameon": False, "ncol": 1 if len(pcols) <= 8 else 2}
+        if by_folder:  # the signals by their line style, in no folder's colour
+            from matplotlib.lines import Line2D
+            ax.legend(handles=[Line2D([], [], color="0.2", ls=styles[j % len(styles)],
+                                      label=c.split(".", 1)[1]) for j, c in enumerate(pcols)],
+                      **legend)
+        else:
+            ax.legend(**legend)
     for ax in axes.T.ravel()[n:]:
         ax.set_visible(False)
     for col in axes.T:  # the lowest panel of each column carries the time axis
