@@ -320,13 +320,19 @@ def test_two_runs_never_share_a_results_folder(files, tmp_path):
     slow.send_signal(signal.SIGINT)
     slow.wait(timeout=60)
     assert r2.returncode == 2 and "is writing here" in r2.stderr and "--force" not in r2.stderr
-    # two runs replacing one finished folder at once: one does, the other is told so
-    procs = [subprocess.Popen(cmd + ["--out", str(out), "--force"], cwd=tmp_path,
-                              stderr=subprocess.PIPE, text=True) for _ in range(2)]
-    results = [(p.wait(timeout=120), p.stderr.read()) for p in procs]
-    assert sorted(c for c, _ in results) == [0, 2], results
-    loser = next(e for c, e in results if c == 2)
-    assert re.search(r"is writing here|is replacing this folder|claimed this folder", loser), loser
+    # two long runs replacing one finished folder at once: one does, the other is told so
+    procs = [subprocess.Popen(cmd + ["--out", str(out), "--force", "--set", "duration=1e5"],
+                              cwd=tmp_path, stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    deadline = time.time() + 60
+    while time.time() < deadline and all(p.poll() is None for p in procs):
+        time.sleep(0.05)
+    loser = next(p for p in procs if p.poll() is not None)
+    winner = next(p for p in procs if p is not loser)
+    time.sleep(0.3)
+    winner.send_signal(signal.SIGINT)
+    assert winner.wait(timeout=60) == 130 and loser.returncode == 2
+    err = loser.stderr.read()
+    assert re.search(r"is writing here|is replacing this folder|claimed this folder", err), err
     assert (out / "trace.csv").is_file()
     assert r.returncode == 2 and f"a run (process {slow.pid}) is writing here" in r.stderr, \
         r.stderr
