@@ -1,0 +1,174 @@
+"""The DMP core (models/lib/dmp.py): the canonical system, learning, stiffness, exact steps,
+any dimension, feedback from the measured state, the skill file."""
+import json
+import math
+
+import numpy as np
+import pytest
+
+from models.lib.dmp import DMP, phase, phase_time, smooth
+
+
+def minjerk(t, T, a, b):
+    u = np.clip(np.asarray(t) / T, 0.0, 1.0)
+    return a + (b - a) * (10 * u ** 3 - 15 * u ** 4 + 6 * u ** 5)
+
+
+def approaches(D=3, n=5, seed=1, tremor=0.002):
+    """Synthetic demonstrations: minimum-jerk approaches of about 50 s to the origin from
+    starts about (-2.5, 0.3, 0.2) (extra dimensions: small angles), with a 5 Hz tremor."""
+    rng = np.random.default_rng(seed)
+    start = np.array([-2.5, 0.3, 0.2, 0.05, -0.03, 0.1][:D])
+    demos = []
+    for _ in range(n):
+        T = 50.0 * (1 + 0.05 * rng.standard_normal())
+        t = np.arange(0.0, T, 0.1)
+        x0 = start + 0.1 * rng.standard_normal(D)
+        x = np.stack([minjerk(t, T, x0[j], 0.0) for j in range(D)], axis=1)
+        x += tremor * np.sin(2 * np.pi * 5 * t + rng.uniform(0, 6))[:, None]
+        demos.append((t, x))
+    return demos
+
+
+def mean_demo(demos, n=501):
+    u = np.linspace(0, 1, n)
+    return np.mean([np.stack([np.interp(u, (t - t[0]) / (t[-1] - t[0]), x[:, j])
+                              for j in range(x.shape[1])], axis=1) for t, x in demos], axis=0)
+
+
+def rollout_rmse(d, demos):
+    mean = mean_demo(demos)
+    t, x = d.rollout(mean[0], dt=0.1)
+    ref = np.stack([np.interp(t, np.linspace(0, d.duration_, len(mean)), mean[:, j])
+                    for j in range(mean.shape[1])], axis=1)
+    return math.sqrt(np.mean(np.sum((x - ref) ** 2, axis=1))), x, mean
+
+
+def test_phase_is_the_exact_solution_of_the_canonical_system():
+    alpha = 1.0
+    t = np.linspace(0, 50, 11)
+    s = phase(t, alpha)
+    np.testing.assert_allclose(phase_time(s, alpha), t, atol=1e-9)
+    # s_dot = -alpha s (the paper's Eq. 3 with its sign corrected), by central differences
+    h = 1e-6
+    np.testing.assert_allclose((phase(t + h, alpha) - phase(t - h, alpha)) / (2 * h),
+                               -alpha * s, rtol=1e-6, atol=1e-12)
+    # the authors' Euler phase runs 5 % fast at dt = 0.1: after 1 s of steps...
+    s_euler = (1 - alpha * 0.1) ** 10
+    assert phase_time(s_euler, alpha) == pytest.approx(1.0536, abs=1e-3)
+
+
+def test_activations_are_normalised_gaussians_in_time():
+    d = DMP(n_states=4).fit(approaches(D=2))
+    h = d.activations(np.linspace(0, d.duration_, 200))
+    np.testing.assert_allclose(h.sum(axis=1), 1.0, atol=1e-12)
+    assert (np.argmax(h, axis=1)[[0, -1]] == [0, 3]).all()  # first state first, last last
+    assert d.sigma_t_ == pytest.approx(d.duration_ / 4 * 0.8)
+    np.testing.assert_allclose(d.mu_t_, np.linspace(0, d.duration_, 4))
+    assert np.all(np.isfinite(d.activations(1e4)))  # far in the tail: no underflow
+
+
+def test_consistent_targets_reproduce_the_mean_demonstration_and_the_authors_mapping_lags():
+    demos = approaches()
+    ours = DMP().fit(demos)
+    authors = DMP(stiffness="linear", consistent=False).fit(demos)
+    r_ours, x, mean = rollout_rmse(ours, demos)
+    r_auth, _, _ = rollout_rmse(authors, demos)
+    assert r_ours < 0.01, r_ours                    # measured 3 mm
+    assert r_auth > 3 * r_ours, (r_auth, r_ours)    # measured 3.5 cm: the lag of DESIGN 4.5
+    assert np.linalg.norm(x[-1] - mean[-1]) < 0.005
+    # both map the eigenvalues onto the whole range [kP_min, kP_max]
+    for d in (ours, authors):
+        lam = np.array([np.linalg.eigvalsh(K) for K in d.K_])
+        assert lam.min() == pytest.approx(d.kP_min) and lam.max() == pytest.approx(d.kP_max)
+
+
+def test_one_code_for_any_dimension_with_stiffness_blocks():
+    for D, blocks in ((1, None), (2, None), (6, ((0, 1, 2), (3, 4, 5)))):
+        demos = approaches(D=D, seed=D)
+        d = DMP(blocks=blocks).fit(demos)
+        assert d.mu_x_.shape == (D, 25) and d.K_.shape == (25, D, D)
+        r, _, _ = rollout_rmse(d, demos)
+        assert r < 0.01, (D, r)
+        if blocks:  # metres and radians share no stiffness
+            assert np.abs(d.K_[:, :3, 3:]).max() == 0.0
+
+
+def test_each_step_is_exact_and_stable_where_explicit_euler_diverges():
+    d = DMP(stiffness="constant", kP=65.0, kV=5.0).fit(approaches(D=1))
+    x, v = np.array([1.0]), np.array([0.0])
+    # exact: the step equals the analytic damped oscillator toward the held target
+    Kbar, target = d._system(10.0)
+    w2, c = float(Kbar[0, 0]), d.kV
+    x1, v1 = d.step(10.0, x, v, 0.1)
+    from scipy.linalg import expm
+    A = np.array([[0, 1], [-w2, -c]])
+    z = expm(A * 0.1) @ np.array([1.0 - target[0], 0.0])
+    assert x1[0] - target[0] == pytest.approx(z[0], abs=1e-12)
+    assert v1[0] == pytest.approx(z[1], abs=1e-12)
+    # explicit Euler at K = 65, kV = 5, 10 Hz: spectral radius above one
+    M = np.eye(2) + 0.1 * A
+    assert max(abs(np.linalg.eigvals(M))) > 1.0
+    xs = [x]
+    for k in range(500):
+        x, v = d.step(0.1 * k, x, v, 0.1)
+        xs.append(x)
+    assert np.all(np.isfinite(xs)) and abs(xs[-1][0]) < 0.05
+
+
+def test_feedback_from_the_measured_state_carries_on_along_the_skill_after_a_push():
+    demos = approaches(D=3)
+    d = DMP().fit(demos)
+    mean = mean_demo(demos)
+    x, v = mean[0].copy(), np.zeros(3)
+    for k in range(500):
+        if k == 200:
+            x = x + np.array([0.0, 0.3, 0.0])  # pushed 30 cm sideways
+        x, v = d.step(0.1 * k, x, v, 0.1)
+    assert np.linalg.norm(x - mean[-1]) < 0.01  # still ends at the goal
+
+
+def test_smoothing_removes_tremor_and_keeps_the_ends():
+    t = np.arange(0, 50, 0.1)
+    x = np.stack([minjerk(t, 50, 1.0, 0.0)], axis=1)
+    noisy = x + 0.002 * np.sin(2 * np.pi * 2 * t + 0.3)[:, None]  # 2 mm of tremor at 2 Hz
+    s = smooth(noisy, 0.1, 0.3)
+    inner = slice(10, -10)
+    assert np.abs(noisy - x)[inner].max() > 0.0015
+    assert np.abs(s - x)[inner].max() < 0.0002
+    line = np.linspace(0, 1, 50)[:, None]
+    np.testing.assert_allclose(smooth(line, 0.1, 0.5), line, atol=1e-12)  # ends kept
+    assert np.array_equal(smooth(noisy, 0.1, 0.0), noisy)
+
+
+def test_the_skill_file_round_trips_exactly():
+    d = DMP(blocks=((0, 1, 2), (3, 4, 5))).fit(approaches(D=6))
+    text = d.dumps({"demo_1.csv": "ab" * 32})
+    back = DMP.loads(text)
+    assert back.dumps({"demo_1.csv": "ab" * 32}) == text
+    for name in ("mu_t_", "mu_x_", "K_"):
+        assert np.array_equal(getattr(back, name), getattr(d, name))
+    assert back.duration_ == d.duration_ and back.blocks == d.blocks
+    x0 = np.full(6, 0.1)
+    assert np.array_equal(back.rollout(x0)[1], d.rollout(x0)[1])
+    assert json.loads(text)["demonstrations"] == {"demo_1.csv": "ab" * 32}
+
+
+@pytest.mark.parametrize("bad, what", [
+    ([], "no demonstrations"),
+    ([(np.arange(5.0), np.zeros((5, 2)))], "at least 10"),
+    ([(np.arange(20.0)[::-1], np.zeros((20, 2)))], "increasing"),
+    ([(np.arange(20.0), np.full((20, 2), np.nan))], "finite"),
+    ([(np.arange(20.0), np.zeros((20, 2))), (np.arange(20.0), np.zeros((20, 3)))],
+     "same number of columns"),
+])
+def test_bad_demonstrations_are_refused(bad, what):
+    with pytest.raises(ValueError, match=what):
+        DMP().fit(bad)
+
+
+def test_bad_settings_are_refused():
+    for kw in ({"n_states": 0}, {"kV": 0.0}, {"kP_min": 70.0}, {"stiffness": "cubic"},
+               {"smoothing": -1.0}):
+        with pytest.raises(ValueError, match="DMP settings"):
+            DMP(**kw).fit(approaches(D=1))
