@@ -7,5 +7,7 @@
 - ``integrators``: fixed-step integrators for numpy and CasADi alike;
 - ``lti``: matrix exponential and zero-order-hold discretisation in plain numpy;
 - ``ckernel``: CasADi functions generated to C, compiled and called through ctypes;
+- ``dmp``: Dynamic Movement Primitives in Kormushev's attractor form (DESIGN 4.5);
+- ``designcache``: slow designs cached by the hash of their inputs;
 - ``params``: sourced parameter sets (frozen dataclasses whose fields carry unit and source).
 """
