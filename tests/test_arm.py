@@ -163,3 +163,42 @@ def test_reach_fmu_matches_its_core_bit_for_bit(write, tmp_path):
                                               [o[key][i] for o in outs], err_msg=key)
         np.testing.assert_array_equal(tr["reach.branch"], [o["branch"] for o in outs])
         assert tr["reach.branch"][-1] == (0 if name == "arm" else 1)
+
+
+def _directions():
+    import itertools
+    d = np.array([v for v in itertools.product((-1, 0, 1), repeat=3) if any(v)], dtype=float)
+    return d / np.linalg.norm(d, axis=1)[:, None]
+
+
+CASES = [(1.5, d) for d in _directions()] + [(0.5, d) for d in _directions()[::5]] + \
+    [(3.0, d) for d in _directions()[::6]]
+
+
+def test_the_fig6_command_reaches_targets_in_every_direction_around_the_arm(tmp_path):
+    """26 directions around the arm's base at 1.5 m (and some at 0.5 m and 3 m), through the
+    FMUs: each reached within 1 cm and handed to the arm within distance / v_max + 15 s (the
+    distance from the grasp point at the start), with one switch at most. Along the residual
+    alone, targets to the side and behind stalled millimetres short on the vehicle branch."""
+    base = np.array(P.mount_position)
+    q0 = np.zeros(4)
+    late = []
+    for r, d in CASES:
+        target = base + r * d
+        dist = float(np.linalg.norm(target - arm5e.fk(P, q0)[:3, 3]))
+        deadline = dist / 0.15 + 15.0
+        out = tmp_path / f"r{len(late)}_{r}"
+        res = run("reach_beyond", out=out, sets=[
+            "reach.ee_target=[{}, {}, {}, 0.0, 0.0, 0.0]".format(*target),
+            f"duration={round(deadline + 10.0, 1)}"])
+        assert res.status == "completed"
+        tr = load_trace(out)
+        branch = tr["reach.branch"]
+        switches = np.flatnonzero(np.diff(branch) != 0)
+        handed = tr["time"][switches[0] + 1] if len(switches) else (0.0 if branch[0] == 0
+                                                                    else np.inf)
+        ok = (tr["reach.ee_error"][-1] < 0.01 and len(switches) <= 1 and branch[-1] == 0
+              and handed <= deadline)
+        late.append((ok, r, np.round(d, 2).tolist(), handed, deadline,
+                     tr["reach.ee_error"][-1]))
+    assert all(x[0] for x in late), [x for x in late if not x[0]]

@@ -296,3 +296,23 @@ def test_from_the_vehicle_branch_the_arm_takes_over_only_margin_inside_the_works
     inside = hierarchical_command(P, feas, (x_edge - 0.1, 0.0, 0.8), R, q, previous=edge)
     assert inside.branch == ARM and not inside.nu_request.any()
     assert hierarchical_command(P, feas, (x_edge - 0.01, 0.0, 0.8), R, q).branch == ARM
+
+
+def test_with_a_home_the_vehicle_brings_the_target_toward_it(feas):
+    """Where the workspace's edge is concave or thin (to the side, behind) the residual's
+    direction flips from tick to tick; toward a point deep inside it does not."""
+    home = np.array([0.342, 0.145, 1.198])
+    assert all(arm5e.ik_position(P, home + 0.2 * d) for d in np.eye(3)) and \
+        all(arm5e.ik_position(P, home - 0.2 * d) for d in np.eye(3))
+    q = np.zeros(4)
+    for target in ((0.0, 1.2, 0.8), (-0.8, 0.0, 0.8), (3.0, 1.0, 0.8)):
+        target = np.array(target)
+        cmd = hierarchical_command(P, feas, target, np.eye(3), q, home=home)
+        assert cmd.branch == VEHICLE
+        away = (target - home) / np.linalg.norm(target - home)
+        np.testing.assert_allclose(cmd.direction, away, atol=1e-12)
+        v = cmd.nu_request[:3]
+        assert v @ away / np.linalg.norm(v) == pytest.approx(1.0, abs=1e-12)
+        # the speed follows what is left to travel: the residual or the way to home's ball
+        to_go = max(np.linalg.norm(cmd.residual), np.linalg.norm(target - home) - 0.2)
+        assert np.linalg.norm(v) == pytest.approx(min(0.5 * (to_go + 0.05), 0.15), rel=1e-9)

@@ -11,6 +11,11 @@ Given a desired end-effector pose in the vehicle frame and the arm's joints:
    the residual (branch ``VEHICLE``): the vehicle covers what the arm cannot. The request, ``gain`` (d + margin)
    along the residual, saturated at ``v_max``, does not vanish at the workspace's edge.
 
+With a ``home`` (a point deep inside the workspace; the reach unit's parameter), the vehicle
+moves so that the target travels toward it rather than along the residual, whose direction
+flips where the edge is concave or thin (to the side of and behind the arm), and the request's
+speed follows what is left to travel: the residual, or the way to home's reachable ball.
+
 Hysteresis: once on the vehicle branch, the command hands back to the arm only when the target
 lies ``margin`` inside the workspace along the way the vehicle was moving (the IK also solves
 the point ``margin`` beyond the target); until then the arm already tracks the target and the
@@ -51,12 +56,16 @@ def _velocity(distance: float, direction, gain: float, v_max: float, margin: flo
 
 def hierarchical_command(p: ARM5E, feasibility: Feasibility, position_d, R_d, q,
                          gain: float = 0.5, v_max: float = 0.15, margin: float = 0.05,
-                         previous: Command | None = None) -> Command:
+                         previous: Command | None = None, home=None) -> Command:
     """The command for the desired grasp-point position ``position_d`` (3,) and orientation
     ``R_d`` (3, 3), both in the vehicle frame, from the joints ``q`` (4,); ``previous`` is the
     last command (for the hysteresis), or None.
 
-    gain (1/s), v_max (m/s) and margin (m) shape the vehicle's velocity request.
+    gain (1/s), v_max (m/s) and margin (m) shape the vehicle's velocity request. ``home``
+    (3,, vehicle frame), if given, is a point deep inside the workspace: the vehicle then
+    moves so that the target travels toward it (along position_d - home) rather than along
+    the residual, whose direction flips where the workspace's edge is concave or thin (to the
+    side of and behind the arm: the target would stall millimetres short).
     """
     q = np.asarray(q, dtype=float)
     position_d = np.asarray(position_d, dtype=float)
@@ -68,14 +77,31 @@ def hierarchical_command(p: ARM5E, feasibility: Feasibility, position_d, R_d, q,
         if previous is not None and previous.branch == VEHICLE and margin > 0:
             u = previous.direction
             if not ik_position(p, position_d + margin * u):  # on the edge: creep on
-                return Command(q_cmd, _velocity(0.0, u, gain, v_max, margin), VEHICLE,
-                               zero3, u.copy())
+                return Command(q_cmd, _velocity(_to_go(position_d, home, 0.0), u, gain, v_max,
+                                                margin), VEHICLE, zero3, u.copy())
         return Command(q_cmd, np.zeros(4), ARM, zero3, zero3)
     f = feasibility(position_d, q)
     q_cmd = f.q.copy()
     q_cmd[3] = wrist_roll(p, q_cmd[:3], x_d, q[3])
     if f.reachable:  # on the workspace's edge, within the NLP's tolerance: the arm does it
         return Command(q_cmd, np.zeros(4), ARM, f.residual, zero3)
-    u = f.residual / f.distance
-    return Command(q_cmd, _velocity(f.distance, u, gain, v_max, margin), VEHICLE, f.residual,
-                   u)
+    if home is not None:
+        away = position_d - np.asarray(home, dtype=float)
+        u = away / np.linalg.norm(away)
+    else:
+        u = f.residual / f.distance
+    return Command(q_cmd, _velocity(_to_go(position_d, home, f.distance), u, gain, v_max,
+                                    margin), VEHICLE, f.residual, u)
+
+
+# the reachable ball around the default home (the reach unit's ``home``): inside it the arm is
+# sure to take over, so the vehicle slows down only as the target nears it
+HOME_RADIUS = 0.2
+
+
+def _to_go(position_d, home, residual: float) -> float:
+    """How far the target still has to travel, for the speed of the request: the residual, or
+    with a home its distance from the home's reachable ball, whichever is larger."""
+    if home is None:
+        return residual
+    return max(residual, float(np.linalg.norm(np.asarray(position_d) - home)) - HOME_RADIUS)

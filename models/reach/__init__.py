@@ -37,6 +37,10 @@ PORTS = (
           min=POSITIVE),
     Param("margin", 1, "m", "how far inside the workspace the vehicle brings the target",
           default=0.05, source="chosen", min=0.0),
+    Param("home", 3, "m", "a point deep inside the arm's workspace (vehicle frame): on the "
+          "vehicle branch the vehicle brings the target toward it", default=(0.342, 0.145, 1.198),
+          source="derived: the ARM5E's reachable point with the largest reachable ball around it "
+          "(0.2 m; q = (-0.607, 0.433, 1.174), searched on a 12^3 joint grid)"),
     *ARM5E.param_ports(),
 )
 

@@ -21,6 +21,7 @@ class ReachCore:
         self.gain = float(params["gain"])
         self.v_max = float(params["v_max"])
         self.margin = float(params["margin"])
+        self.home = np.asarray(params["home"], dtype=float)
         if self.gain <= 0 or self.v_max <= 0 or self.margin < 0:
             raise ValueError("gain and v_max must be > 0, margin >= 0")
         self.feasibility = arm5e.Feasibility(self.p)
@@ -43,7 +44,7 @@ class ReachCore:
         R_db = R.T @ Rzyx(target[3], target[4], target[5])
         cmd = hierarchical_command(self.p, self.feasibility, pos_b, R_db, q,
                                    gain=self.gain, v_max=self.v_max, margin=self.margin,
-                                   previous=self.last)
+                                   previous=self.last, home=self.home)
         self.last = cmd
         if cmd.branch == ARM:
             if self.branch != ARM:  # the arm takes over: hold the vehicle where it is
