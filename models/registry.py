@@ -14,4 +14,5 @@ UNITS = (
     "autopilot",    # Girona500 LQR velocity and station-keeping control, allocation
     "arm",          # ARM5E joint servos, gripper, forward kinematics
     "reach",        # the hierarchical end-effector command (paper Fig. 6)
+    "panel",        # the scene's truth: panel pose, valve frames, handle angles
 )

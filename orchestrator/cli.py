@@ -144,7 +144,7 @@ def _fmu_table(md) -> list[tuple]:
             elems = [uv.scalars[n] for n in uv.vectors[base]]
             done.update(uv.vectors[base])
             units = sorted({e.unit for e in elems})
-            starts = sorted({str(e.start) for e in elems})
+            starts = sorted({"" if e.start is None else str(e.start) for e in elems})
             rows.append((f"{base}[1..{len(elems)}]", v.causality, v.type,
                          units[0] if len(units) == 1 else ",".join(units),
                          starts[0] if len(starts) == 1 else "(varies)", v.description))

@@ -1,0 +1,45 @@
+"""The panel: the scene's truth (paper III-C, DESIGN 4.3). A vertical 0.8 x 0.5 m panel with
+four T-bar valves; the unit outputs the panel's pose and each valve's frame in the world.
+
+Frames (NED world; ZYX Euler angles):
+- panel frame P: origin at the panel's centre, x to the right as seen by a vehicle facing the
+  panel, y up, z out of the face toward that vehicle; corners at (+-0.4, +-0.25, 0) and valve
+  centres at (x, y, 0.11) in it (DESIGN 4.3);
+- valve frame V_k: origin at handle k's centre, x along the approach (into the panel), z down:
+  at handle angle 0 oriented as the vehicle facing the panel, so that the grasp pose is near
+  the identity relative to it; the handle angle is the roll about x (the T-bar lies along V's
+  y axis at angle 0; it is symmetric, so angles matter modulo pi).
+
+``panel_heading`` is the heading (yaw) of a vehicle facing the panel; 0: the panel lies north
+of the vehicle, its face toward the south. Handle angles are the tunable parameter
+``handle_angle_0`` here; the
+valve unit of a later issue drives them (the outputs stay the same).
+"""
+from ..framework.ports import Output, Param, UnitSpec
+from .core import PanelCore
+
+_POSE = ("m",) * 3 + ("rad",) * 3
+UDG = "udg_pandora udg_pandora_sim/config/visual_detector.yaml (DESIGN 4.3)"
+
+PORTS = (
+    Output("panel_pose", 6, _POSE, "panel frame in the world: centre (NED) and ZYX angles"),
+    Output("valve_pose", 24, _POSE * 4, "the four valve frames in the world, 6 values each "
+           "(centre, ZYX angles: roll = handle angle, pitch 0, yaw = panel_heading)"),
+    Output("handle_angle", 4, "rad", "the four handles' angles about their valve's x axis"),
+    Param("panel_position", 3, "m", "panel centre in the world (NED)",
+          default=(3.0, 0.0, 1.0),
+          source="chosen: 3 m ahead of the origin and 1 m below it, so that a vehicle holding "
+          "near 0.1 m depth grasps with the arm stretched ahead and below (issue 12)",
+          tunable=True),
+    Param("panel_heading", 1, "rad", "heading of a vehicle facing the panel", default=0.0,
+          source="chosen", tunable=True),
+    Param("valve_centres", 12, "m", "valve centres in the panel frame, (x, y, z) x 4",
+          default=(-0.25, -0.125, 0.11, 0.0, -0.125, 0.11, 0.0, 0.125, 0.11,
+                   0.25, -0.125, 0.11), source=UDG),
+    Param("handle_angle_0", 4, "rad", "handle angles, held (0: the bar horizontal)", default=0.0,
+          source="chosen", tunable=True),
+)
+
+UNIT = UnitSpec(name="panel", description="subsea panel with four T-bar valves: the scene's "
+                "truth (panel pose, valve frames)", ports=PORTS, core=PanelCore,
+                default_step=0.1)
