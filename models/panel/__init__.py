@@ -27,9 +27,10 @@ PORTS = (
            "(centre, ZYX angles: roll = handle angle, pitch 0, yaw = panel_heading)"),
     Output("handle_angle", 4, "rad", "the four handles' angles about their valve's x axis"),
     Param("panel_position", 3, "m", "panel centre in the world (NED)",
-          default=(3.0, 0.0, 1.0),
-          source="chosen: 3 m ahead of the origin and 1 m below it, so that a vehicle holding "
-          "near 0.1 m depth grasps with the arm stretched ahead and below (issue 12)",
+          default=(3.5, 0.0, 1.0),
+          source="chosen: 3.5 m ahead of the origin and 1 m below it: a vehicle holding near "
+          "0.1 m depth grasps with the arm stretched ahead and below, about 2.6 m from a start "
+          "at the origin (issue 12: starts at least 2.5 m back)",
           tunable=True),
     Param("panel_heading", 1, "rad", "heading of a vehicle facing the panel", default=0.0,
           source="chosen", tunable=True),
