@@ -263,6 +263,35 @@ def cmd_plot(args) -> int:
     return 0
 
 
+def cmd_learn(args) -> int:
+    """Learn a 6-D skill from a folder of demonstrations (models.lib.demos) into a JSON file."""
+    from models.lib.demos import DemoError, learn
+    out = Path(args.out)
+    if out.suffix != ".json":
+        return _fail(f"--out {_cut(str(out), 300)}: not a .json file name")
+    if out.exists() and not args.force:
+        return _fail(f"--out {_cut(str(out), 300)}: exists; allowed: a new file, or --force "
+                     "to replace it")
+    if args.states < 1:
+        return _fail(f"--states {args.states}: allowed: an integer >= 1")
+    try:
+        skill, hashes = learn(Path(args.demos), n_states=args.states)
+    except DemoError as e:
+        return _fail(str(e))
+    except ValueError as e:  # the DMP's own checks
+        return _fail(f"{_cut(args.demos, 300)}: {e}")
+    tmp = out.with_name(f".{out.name}.{os.getpid()}")
+    try:
+        tmp.write_text(skill.dumps(hashes) + "\n")
+        os.replace(tmp, out)
+    except OSError as e:
+        tmp.unlink(missing_ok=True)
+        return _fail(f"--out {_cut(str(out), 300)}: cannot be written: {_why(e)}")
+    print(f"{out}: {skill.n_states} states over {skill.duration_:.6g} s, from "
+          f"{_n(len(hashes), 'demonstration')}")
+    return 0
+
+
 def cmd_bench(args) -> int:
     from . import bench
     if args.list or not args.name:
@@ -313,6 +342,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="figure file, .png, .pdf or .svg (default RESULTS/trace.png "
                    "for one folder; required for several)")
     p.set_defaults(func=cmd_plot)
+    p = sub.add_parser("learn", help="learn a skill (the 6-D DMP) from a folder of "
+                       "demonstration CSVs")
+    p.add_argument("demos", help="folder of demonstration .csv files (valve frame)")
+    p.add_argument("--states", type=int, default=25, help="number of DMP states (default 25)")
+    p.add_argument("--out", required=True, help="the skill file to write (.json)")
+    p.add_argument("--force", action="store_true", help="replace an existing skill file")
+    p.set_defaults(func=cmd_learn)
     p = sub.add_parser("bench", help="run a benchmark: it prints its figures beside a "
                        "baseline measured in the same run, and the ratio")
     p.add_argument("name", help="which benchmark (valvesim bench --list shows them)", nargs="?")
