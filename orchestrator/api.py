@@ -82,7 +82,8 @@ def claim_out(plan: Plan, out: Path | None, force: bool = False,
             return out
         except FolderTaken:
             continue
-    prepare_out(default_out(plan), False, "the default results folder")  # says why
+    out = default_out(plan)
+    prepare_out(out, False, "the default results folder")  # says why, if it fails again
     return out
 
 
@@ -215,8 +216,9 @@ def check_sizes(plan: Plan, out: Path) -> None:
     avail = _available_memory()
     if avail is not None and memory > avail // 2:
         raise ConfigError([Problem(where, "duration", f"the metrics would hold about "
-                                   f"{_size(memory)} of samples in memory, more than half the "
-                                   f"{_size(avail)} available", allowed + ", or fewer metrics")])
+                                   f"{_size(memory)} of samples in memory, more than half "
+                                   f"the {_size(avail)} available",
+                                   allowed + ", or fewer metrics")])
 
 
 def _existing(p: Path) -> Path:

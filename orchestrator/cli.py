@@ -18,17 +18,10 @@ import os
 import sys
 from pathlib import Path
 
+from .errors import cut as _cut, os_error_text
+
 EXIT_BAD_INPUT = 2
 EXIT_INTERNAL = 1
-
-
-def _why(e: OSError) -> str:
-    """An OSError in words: "is not a folder" where a folder was a file, else its message and
-    the file."""
-    import errno
-    if e.errno in (errno.EEXIST, errno.ENOTDIR):
-        return "is not a folder"
-    return f"{e.strerror or e}" + (f": {_cut(str(e.filename), 300)}" if e.filename else "")
 
 
 def _n(count: int, word: str) -> str:
@@ -36,13 +29,8 @@ def _n(count: int, word: str) -> str:
     return f"{count} {word}" + ("" if count == 1 else "s")
 
 
-def _cut(text: str, n: int = 1000) -> str:
-    """A message part cut to ``n`` characters (no input is echoed whole: a 100 kB name)."""
-    return text if len(text) <= n else text[: n - 3] + "..."
-
-
 def _fail(msg: str) -> int:
-    print(f"valvesim: {_cut(msg)}", file=sys.stderr)
+    print(f"valvesim: {_cut(msg, 1000)}", file=sys.stderr)
     return EXIT_BAD_INPUT
 
 
@@ -123,7 +111,7 @@ def cmd_build(args) -> int:
             path = build_fmu(u, dest, force=args.force)
         except OSError as e:
             return _fail(f"{origin} {_cut(str(dest), 300)}: cannot write the FMU of {u}: "
-                         f"{_why(e)}")
+                         f"{os_error_text(e)}")
         state = "up to date" if fresh and not args.force else "built, validated"
         print(f"{u:<14} {path}  ({state})")
     return 0
@@ -180,7 +168,7 @@ def cmd_info(args) -> int:
             from models.framework.build import fmu_dir_origin
             where, origin = fmu_dir_origin()
             return _fail(f"{origin} {_cut(str(where), 300)}: cannot write the FMU of {target}: "
-                         f"{_why(e)}")
+                         f"{os_error_text(e)}")
         from .errors import Problems
         from .plan import read_unit_vars
         problems = Problems()
@@ -193,7 +181,8 @@ def cmd_info(args) -> int:
         return 0
     sys_path = p if p.suffix == ".toml" else SYSTEMS_DIR / f"{target}.toml"
     if not sys_path.is_file():
-        return _fail(f"{_cut(target, 200)!r} is neither an .fmu file, a built-in unit, nor a system file; "
+        return _fail(f"{_cut(target, 200)!r} is neither an .fmu file, a built-in unit, nor a "
+                     "system file; "
                      f"allowed: a .fmu path, a system .toml, a unit ({', '.join(builtin_units())})"
                      f" or a built-in system ({', '.join(builtin_names(SYSTEMS_DIR))})")
     from .config import ScenarioConfig
@@ -231,7 +220,8 @@ def cmd_plot(args) -> int:
     from analysis.traces import TraceError, plot_signals
     for f in args.results:
         if not (Path(f) / "trace.csv").is_file():
-            return _fail(f"{_cut(str(f), 300)}: no trace.csv here; allowed: results folders written by "
+            return _fail(f"{_cut(str(f), 300)}: no trace.csv here; allowed: results folders "
+                         "written by "
                          "'valvesim run'")
     if args.out:
         out = Path(args.out)
@@ -286,7 +276,7 @@ def cmd_learn(args) -> int:
         os.replace(tmp, out)
     except OSError as e:
         tmp.unlink(missing_ok=True)
-        return _fail(f"--out {_cut(str(out), 300)}: cannot be written: {_why(e)}")
+        return _fail(f"--out {_cut(str(out), 300)}: cannot be written: {os_error_text(e)}")
     print(f"{out}: {skill.n_states} states over {skill.duration_:.6g} s, from "
           f"{_n(len(hashes), 'demonstration')}")
     return 0

@@ -10,7 +10,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .errors import Problems
+from .errors import Problems, cut
 
 HERE = Path(__file__).resolve().parent
 SYSTEMS_DIR = HERE / "systems"
@@ -263,7 +263,7 @@ def load_scenario(path: Path, problems: Problems) -> ScenarioConfig | None:
 
 def parse_set_option(text: str, problems: Problems) -> tuple[str, object] | None:
     """``unit.variable=value`` (or ``duration=20``) from the command line; the value is TOML."""
-    where = f"--set {_cut(text.split('=', 1)[0], 80)}"
+    where = f"--set {cut(text.split('=', 1)[0], 80)}"
     if "=" not in text:
         problems.add("command line (--set)", where, "no '=' in the override",
                      "unit.variable=value or one of " + ", ".join(SCENARIO_TOP_KEYS) + "=value")
@@ -275,15 +275,11 @@ def parse_set_option(text: str, problems: Problems) -> tuple[str, object] | None
         if key in ("stop_when", "description"):
             value = raw
         else:
-            problems.add("command line (--set)", where, f"value {_cut(raw, 60)!r} is not a "
+            problems.add("command line (--set)", where, f"value {cut(raw, 60)!r} is not a "
                          "TOML value" + (" (nested too deeply)" if raw.count("[") > 500 else ""),
                          "a number, true/false, an array [1.0, 2.0] or a quoted string")
             return None
     return key, value
-
-
-def _cut(text: str, n: int) -> str:
-    return text if len(text) <= n else text[: n - 3] + "..."
 
 
 def apply_sets(sc: ScenarioConfig, sets: list[tuple[str, object]], problems: Problems):

@@ -12,7 +12,7 @@ class Problem:
 
     def __init__(self, file, key: str, what: str, allowed: str = ""):
         self.file, self.key, self.what, self.allowed = (
-            _cut(str(x), self.LIMITS[n]) for n, x in
+            cut(str(x), self.LIMITS[n]) for n, x in
             (("file", file), ("key", key), ("what", what), ("allowed", allowed)))
 
     def __str__(self):
@@ -20,8 +20,19 @@ class Problem:
         return s + (f"; allowed: {self.allowed}" if self.allowed else "")
 
 
-def _cut(text: str, n: int) -> str:
+def cut(text: str, n: int = 80) -> str:
+    """``text`` cut to ``n`` characters, "..." marking the cut: no message echoes a long input
+    (a 100 kB name) whole."""
     return text if len(text) <= n else text[: n - 3] + "..."
+
+
+def os_error_text(e: OSError) -> str:
+    """An OSError in words: "is not a folder" where a folder was expected and a file is, else
+    its message and the file it names."""
+    import errno
+    if e.errno in (errno.EEXIST, errno.ENOTDIR):
+        return "is not a folder"
+    return f"{e.strerror or e}" + (f": {cut(str(e.filename), 300)}" if e.filename else "")
 
 
 class ConfigError(Exception):

@@ -328,16 +328,11 @@ class Master:
                            "function": e.function, "message": str(e)}
                 exit_code = 1
         except OSError as e:  # the results themselves: a full disk, say
-            status = (f"failed: cannot write the results at t = {_time_text(self.k * h)} s: "
-                      f"{e.strerror or e}" + (f": {e.filename}" if e.filename else ""))
-            failure = {"unit": None, "time_s": self.k * h, "fmi_status": None,
-                       "function": None, "message": status}
-            exit_code = 1
+            status, failure, exit_code = self._master_failure(self._write_failure(e))
         except Exception as e:  # the run ends, its results are still written
-            status = f"failed: internal error at t = {_time_text(self.k * h)} s: {type(e).__name__}: {e}"
-            failure = {"unit": None, "time_s": self.k * h, "fmi_status": None,
-                       "function": None, "message": status}
-            exit_code = 1
+            status, failure, exit_code = self._master_failure(
+                f"failed: internal error at t = {_time_text(self.k * h)} s: "
+                f"{type(e).__name__}: {e}")
         finally:
             caught.__exit__(None, None, None)
             _restore_sigint(previous)
@@ -366,13 +361,9 @@ class Master:
                 self.writer.flush()
             except OSError as e:
                 if exit_code == 0:
-                    status = (f"failed: cannot write the results at t = "
-                              f"{_time_text(self.k * h)} s: {e.strerror or e}: {e.filename}")
+                    status, metrics["failure"], exit_code = self._master_failure(
+                        self._write_failure(e))
                     metrics["status"] = status
-                    metrics["failure"] = {"unit": None, "time_s": self.k * h,
-                                          "fmi_status": None, "function": None,
-                                          "message": status}
-                    exit_code = 1
             metrics.update(self.writer.reductions(p.metrics))
             self.log(f"status: {status}")
             self.writer.write_metrics(metrics)
@@ -397,6 +388,16 @@ class Master:
             self.writer.log(self.k * self.plan.base_step, "python", 1, "", text)
         if self.progress:
             print(f"valvesim: warning: {text}", file=sys.stderr)
+
+    def _write_failure(self, e: OSError) -> str:
+        t = _time_text(self.k * self.plan.base_step)
+        return (f"failed: cannot write the results at t = {t} s: {e.strerror or e}"
+                + (f": {e.filename}" if e.filename else ""))
+
+    def _master_failure(self, status: str) -> tuple[str, dict, int]:
+        """(status, failure, exit code) of a run that failed in the master, not in a unit."""
+        return status, {"unit": None, "time_s": self.k * self.plan.base_step,
+                        "fmi_status": None, "function": None, "message": status}, 1
 
     def _check_interrupt(self):
         if self.interrupted:

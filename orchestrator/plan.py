@@ -17,7 +17,7 @@ from fmpy import read_model_description
 
 from .config import (ScenarioConfig, SystemConfig, builtin_names, find_system, load_system,
                      SYSTEMS_DIR)
-from .errors import Problems, close_matches
+from .errors import Problems, close_matches, cut, os_error_text
 
 _ELEMENT = re.compile(r"^(?P<base>.+)\[(?P<i>\d+)\]$")
 REDUCTIONS = ("final", "initial", "min", "max", "mean", "rms", "max_abs", "integral")
@@ -216,11 +216,6 @@ def _short(x, n: int = 40) -> str:
     return cut(repr(x), n)
 
 
-def cut(text: str, n: int = 80) -> str:
-    """``text`` cut to ``n`` characters, "..." marking the cut."""
-    return text if len(text) <= n else text[: n - 3] + "..."
-
-
 def _value_for(problems, file, key, vars_: list[Var], value, check_range: bool = True):
     """Check that ``value`` fits the variable(s) (one scalar, or an array of their size), their
     type and their declared range; the values as a list, or None with the problem added."""
@@ -295,11 +290,8 @@ def _resolve_fmu(sys_cfg: SystemConfig, name: str, ref: str, problems: Problems,
     except OSError as e:
         from models.framework.build import fmu_dir_origin
         where, origin = (build_dir, "the build folder") if build_dir else fmu_dir_origin()
-        import errno
-        why = "is not a folder" if e.errno in (errno.EEXIST, errno.ENOTDIR) else \
-            (f"{e.strerror}" + (f": {e.filename}" if e.filename else ""))
         problems.add(sys_cfg.path, key, f"cannot write the FMU of unit {ref!r} into {origin} "
-                     f"{where}: {why}",
+                     f"{where}: {os_error_text(e)}",
                      "a folder you can write (set VALVESIM_FMU_DIR to choose another)")
     return None, None
 
@@ -342,13 +334,12 @@ def make_plan(sc: ScenarioConfig, problems: Problems, build_dir: Path | None = N
     h = sys_cfg.base_step
     units = _resolve_units(sys_cfg, problems, build_dir)
     refs = _Refs(sys_cfg, units, problems)
-    start_values = _start_values(sc, sys_cfg, units, refs, problems)
     connections = _connections(sys_cfg, units, refs, problems)
+    fed = {(du, d.name) for _, _, du, d in connections}
+    start_values = _start_values(sc, sys_cfg, units, fed, refs, problems)
     order, init_order = _order(sys_cfg, units, connections, problems)
     warnings: list[str] = []
     n_steps = _n_steps(sc, h, problems, warnings)
-    fed = {(du, d.name) for _, _, du, d in connections}
-    _connected_starts(sc, start_values, fed, problems)
     events = _events(sc, h, n_steps, units, start_values, fed, refs, problems, warnings)
     stop = _stop_condition(sc, refs, problems)
     record, metrics = _recording(sc, sys_cfg, units, problems)
@@ -415,9 +406,10 @@ def read_unit_vars(path: Path, file, key: str, problems: Problems) -> UnitVars |
         return None
 
 
-def _start_values(sc, sys_cfg, units, refs, problems) -> dict:
+def _start_values(sc, sys_cfg, units, fed, refs, problems) -> dict:
     """Parameters and start values of the system file, then the scenario's [set] and --set,
-    each checked against its variable (type, size, 32-bit range, modelDescription min/max)."""
+    each checked against its variable (type, size, 32-bit range, modelDescription min/max) and
+    refused where it would never be used (``fed``: the inputs connections set)."""
     sf = sys_cfg.path
     start_values: dict[str, dict] = {n: {} for n in units}
     for name, uc in sys_cfg.units.items():
@@ -435,7 +427,7 @@ def _start_values(sc, sys_cfg, units, refs, problems) -> dict:
                     problems.add(sf, key, f"{var} is {_a(vs[0].causality)}, not a parameter",
                                  "parameters; initial values go in start = {...}")
                     continue
-                if _not_settable(problems, sf, key, var, vs):
+                if _not_settable(problems, sf, key, var, name, vs, fed):
                     continue
                 vals = _value_for(problems, sf, key, vs, value)
                 if vals is not None:
@@ -445,7 +437,7 @@ def _start_values(sc, sys_cfg, units, refs, problems) -> dict:
         origin = sc.set_origin.get(ref, str(sc.path))
         key = f"set.{cut(ref)}" if origin == str(sc.path) else f"--set {cut(ref)}"
         u, vs = refs(origin, key, ref)
-        if vs is None or _not_settable(problems, origin, key, ref, vs):
+        if vs is None or _not_settable(problems, origin, key, ref, u, vs, fed):
             continue
         vals = _value_for(problems, origin, key, vs, value)
         if vals is not None:
@@ -457,11 +449,17 @@ def _start_values(sc, sys_cfg, units, refs, problems) -> dict:
 _SETTABLE = "parameters, inputs, and outputs with initial exact/approx (states)"
 
 
-def _not_settable(problems, file, key, ref, vs) -> bool:
-    """True (with the problem added) if the variable has no start value to set."""
-    if all(_settable_before_init(v) for v in vs):
-        return False
+def _not_settable(problems, file, key, ref, unit, vs, fed) -> bool:
+    """True (with the problem added) if the variable has no start value to set, or one that a
+    connection would overwrite before the first step."""
     v = vs[0]
+    if any((unit, x.name) in fed for x in vs):
+        problems.add(file, key, f"{ref} is fed by a connection, which sets it before every "
+                     "step: a start value there would never be used", "inputs no connection "
+                     "feeds; change a connected input during the run with an event")
+        return True
+    if all(_settable_before_init(x) for x in vs):
+        return False
     if v.causality == "local":
         what = f"{ref} is a local variable (computed inside the unit; it can be recorded, " \
             "not set)"
@@ -585,30 +583,6 @@ def _events(sc, h, n_steps, units, start_values, fed, refs, problems, warnings) 
                                        f"{where}.duration", ev.variable))
     events.sort(key=lambda e: e.step)  # stable: file order within a step
     return events
-
-
-def _connected_starts(sc, start_values, fed, problems) -> None:
-    """A start value set on an input that a connection feeds would be overwritten before the
-    first step: refused where it was given (once per key)."""
-    said = set()
-    for u, values in start_values.items():
-        for name, (v, _) in list(values.items()):
-            if v.causality == "input" and (u, name) in fed:
-                ref = f"{u}.{name}"
-                base = ref if ref in sc.set else next(
-                    (k for k in sc.set if k.startswith(f"{u}.") and
-                     name.startswith(k.split(".", 1)[1] + "[")), None)
-                origin = sc.set_origin.get(base, str(sc.system_config.path)) if base else \
-                    str(sc.system_config.path)
-                key = (f"--set {cut(base)}" if origin != str(sc.path) else f"set.{cut(base)}") \
-                    if base else f"units.{u}.start.{name}"
-                if (origin, key) not in said:
-                    said.add((origin, key))
-                    problems.add(origin, key, f"{ref} is fed by a connection, which sets it "
-                                 "before every step: a start value there would never be used",
-                                 "inputs no connection feeds; change a connected input during "
-                                 "the run with an event")
-                del values[name]
 
 
 def parse_start(v: Var):

@@ -214,8 +214,8 @@ def test_a_trace_larger_than_the_free_disk_is_refused_before_anything_runs(tmp_p
     assert not out.exists()  # nothing ran, nothing was made
     with pytest.raises(ConfigError, match="the trace would take about"):
         run("station_keeping", out=out, sets=["duration=1e12"])
-    # decimated enough, the same duration fits (and is then only refused for its steps? no:
-    # 1e14 steps are exact), so the check is about the bytes, not the duration
+    # decimated enough, the same duration fits (1e14 steps still count exactly): the check is
+    # about the bytes, not the duration
     from orchestrator.api import check_sizes, projected_sizes
     plan = load("station_keeping", ["duration=1e12"])
     plan.scenario.record_every = 10 ** 12

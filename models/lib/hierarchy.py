@@ -8,8 +8,9 @@ Given a desired end-effector pose in the vehicle frame and the arm's joints:
 2. otherwise turn the wrist roll straight to the desired orientation, hold the arm at the
    nearest reachable configuration (the CasADi feasibility NLP from five spread starts, see
    :class:`models.lib.arm5e.Feasibility`), and request a body velocity toward the target from
-   the residual (branch ``VEHICLE``): the vehicle covers what the arm cannot. The request, ``gain`` (d + margin)
-   along the residual, saturated at ``v_max``, does not vanish at the workspace's edge.
+   the residual (branch ``VEHICLE``): the vehicle covers what the arm cannot. The request,
+   ``gain`` (d + margin) along the residual, saturated at ``v_max``, does not vanish at the
+   workspace's edge.
 
 With a ``home`` (a point deep inside the workspace; the reach unit's parameter), the vehicle
 moves so that the target travels toward it rather than along the residual, whose direction
