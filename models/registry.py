@@ -14,5 +14,7 @@ UNITS = (
     "autopilot",    # Girona500 LQR velocity and station-keeping control, allocation
     "arm",          # ARM5E joint servos, gripper, forward kinematics
     "reach",        # the hierarchical end-effector command (paper Fig. 6)
-    "panel",        # the scene's truth: panel pose, valve frames, handle angles
+    "panel",        # the scene's truth: panel pose, valve frames, handle angles, grasp judge
+    "pilot",        # a synthetic pilot on the joystick (demonstrations)
+    "controller",   # teleoperation, and the DMP's reproduction of the approach with the grasp
 )

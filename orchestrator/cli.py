@@ -7,6 +7,9 @@
     valvesim list
     valvesim plot RESULTS... [--signals GLOB ...] [--out PNG]
     valvesim bench NAME [--quick]
+    valvesim demos record --count N --seed S --out DIR [--set ...] [--force]
+    valvesim learn DIR [--states K] --out SKILL.json [--force]
+    valvesim skill SKILL.json [--demos DIR]
 
 Bad input ends with one paragraph naming the file, the key and what is allowed, and exit code 2;
 a run that fails exits 1 (its results folder is still written), an interrupted run 130.
@@ -14,6 +17,7 @@ a run that fails exits 1 (its results folder is still written), an interrupted r
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 from pathlib import Path
@@ -282,6 +286,68 @@ def cmd_learn(args) -> int:
     return 0
 
 
+def cmd_demos_record(args) -> int:
+    """Record demonstrations: the `demonstrate` scenario once per demonstration."""
+    from .demos import RecordError, record
+    out = Path(args.out)
+    if args.count < 1:
+        return _fail(f"--count {args.count}: allowed: an integer >= 1")
+    if not 0 <= args.seed < 2 ** 31 // 1000:
+        return _fail(f"--seed {args.seed}: allowed: an integer from 0 to {2 ** 31 // 1000 - 1}"
+                     " (demonstration i's pilot seed is 1000 seed + i)")
+    if out.exists() and not out.is_dir():
+        return _fail(f"--out {_cut(str(out), 300)}: exists and is not a folder")
+    old = sorted(out.glob("*.csv")) if out.is_dir() else []
+    if old and not args.force:
+        return _fail(f"--out {_cut(str(out), 300)}: already holds {_n(len(old), 'demonstration')}"
+                     "; allowed: a new or empty folder, or --force to replace them")
+    for f in old:
+        f.unlink()
+
+    def progress(i, n, m):
+        print(f"demonstration {i + 1}/{n}: {m['sim_time_s']:.1f} s, ended "
+              f"{1000 * m['final_position_error_m']:.1f} mm from the handle's centre, roll "
+              f"error {math.degrees(m['final_roll_error_rad']):.2f} deg; vehicle moving "
+              f"{m['vehicle_branch_s']:.0f} s", file=sys.stderr)
+    try:
+        files = record(args.count, args.seed, out, sets=args.set, progress=progress)
+    except RecordError as e:
+        print(f"valvesim: {e}", file=sys.stderr)
+        return EXIT_INTERNAL
+    except OSError as e:
+        return _fail(f"--out {_cut(str(out), 300)}: cannot be written: {os_error_text(e)}")
+    print(f"{out}: {_n(len(files), 'demonstration')}")
+    return 0
+
+
+def cmd_skill(args) -> int:
+    """Show a skill file and check its demonstrations' hashes."""
+    from models.lib.demos import check_hashes
+    from models.lib.dmp import DMP
+    path = Path(args.skill)
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as e:
+        return _fail(f"{_cut(str(path), 300)}: cannot be read: "
+                     f"{os_error_text(e) if isinstance(e, OSError) else 'not UTF-8 text'}")
+    try:
+        skill = DMP.loads(text)
+        recorded = __import__("json").loads(text).get("demonstrations", {})
+    except (ValueError, KeyError, TypeError) as e:
+        return _fail(f"{_cut(str(path), 300)}: not a skill file ({_cut(str(e), 200)}); "
+                     "allowed: a file written by valvesim learn")
+    print(f"{path}: {skill.dim}-D skill, {skill.n_states} states over {skill.duration_:.6g} s, "
+          f"stiffness {skill.stiffness}{' (consistent targets)' if skill.consistent else ''}, "
+          f"from {_n(len(recorded), 'demonstration')}")
+    if args.demos is not None:
+        warnings = check_hashes(path, recorded, Path(args.demos))
+        for w in warnings:
+            print(f"valvesim: warning: {w}", file=sys.stderr)
+        if not warnings:
+            print(f"{args.demos}: the demonstrations match the skill's SHA-256")
+    return 0
+
+
 def cmd_bench(args) -> int:
     from . import bench
     if args.list or not args.name:
@@ -339,6 +405,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="the skill file to write (.json)")
     p.add_argument("--force", action="store_true", help="replace an existing skill file")
     p.set_defaults(func=cmd_learn)
+    p = sub.add_parser("skill", help="show a skill file; with --demos, check that the "
+                       "demonstrations are the ones it was learned from (SHA-256)")
+    p.add_argument("skill", help="the skill file (.json)")
+    p.add_argument("--demos", help="folder of the demonstrations to check")
+    p.set_defaults(func=cmd_skill)
+    p = sub.add_parser("demos", help="demonstrations: record them with the synthetic pilot")
+    dsub = p.add_subparsers(dest="demos_command", required=True)
+    p = dsub.add_parser("record", help="run the demonstrate scenario once per demonstration "
+                        "(pilot seed and start pose from --seed) and write one CSV each")
+    p.add_argument("--count", type=int, default=5, help="how many (default 5)")
+    p.add_argument("--seed", type=int, default=0, help="the batch's seed (default 0)")
+    p.add_argument("--out", required=True, help="folder for the demonstration CSVs")
+    p.add_argument("--set", action="append", default=[], metavar="UNIT.VAR=VALUE",
+                   help="override for every run (the panel's pose, the pilot's style, ...)")
+    p.add_argument("--force", action="store_true", help="replace the folder's demonstrations")
+    p.set_defaults(func=cmd_demos_record)
     p = sub.add_parser("bench", help="run a benchmark: it prints its figures beside a "
                        "baseline measured in the same run, and the ratio")
     p.add_argument("name", help="which benchmark (valvesim bench --list shows them)", nargs="?")

@@ -39,6 +39,7 @@ class SystemConfig:
     units: dict = field(default_factory=dict)  # name -> UnitConfig, in file order
     connections: list = field(default_factory=list)  # (from, to, key)
     description: str = ""
+    labels: dict = field(default_factory=dict)  # name -> str, copied into every metrics.json
 
 
 @dataclass
@@ -76,7 +77,7 @@ def _is_number(v):
 def _is_value(v):
     if isinstance(v, list):
         return len(v) > 0 and all(_is_number(x) or isinstance(x, bool) for x in v)
-    return _is_number(v) or isinstance(v, bool)
+    return _is_number(v) or isinstance(v, (bool, str))  # a string: for a String parameter
 
 
 _KINDS = {
@@ -95,7 +96,9 @@ _KINDS = {
     "table": (lambda v: isinstance(v, dict), "a table"),
     "tables": (lambda v: isinstance(v, list) and all(isinstance(x, dict) for x in v),
                "an array of tables ([[...]])"),
-    "value": (_is_value, "a number, a boolean, or an array of them"),
+    "value": (_is_value, "a number, a boolean, a string, or an array of numbers or booleans"),
+    "event_value": (lambda v: _is_value(v) and not isinstance(v, str),
+                    "a number, a boolean, or an array of them"),
 }
 
 
@@ -152,7 +155,7 @@ def read_toml(path: Path, problems: Problems) -> dict | None:
 
 # ---------------------------------------------------------------------------- system
 SYSTEM_SCHEMA = {"description": "str", "master": "table", "units": "table",
-                 "connections": "tables"}
+                 "connections": "tables", "labels": "table"}
 MASTER_SCHEMA = {"base_step": "positive", "algorithm": "str", "order": "strlist"}
 UNIT_SCHEMA = {"fmu": "str", "step": "positive", "parameters": "table", "start": "table",
                "description": "str"}
@@ -174,6 +177,13 @@ def load_system(path: Path, problems: Problems) -> SystemConfig | None:
     sys_cfg = SystemConfig(path=path, base_step=master.get("base_step", 0.01),
                            algorithm=algorithm, order=master.get("order"),
                            description=top.get("description", ""))
+    for name, value in top.get("labels", {}).items():
+        if not isinstance(value, str) or not name.isidentifier():
+            problems.add(path, f"labels.{name}", f"{value!r} is not a string label" if
+                         name.isidentifier() else "not an identifier",
+                         'name = "text" (a string; the name a letter, digits and _)')
+        else:
+            sys_cfg.labels[name] = value
     units = top.get("units", {})
     if "units" in top and not units:
         problems.add(path, "units", "no units declared", "[units.NAME] tables")
@@ -205,7 +215,7 @@ def load_system(path: Path, problems: Problems) -> SystemConfig | None:
 SCENARIO_SCHEMA = {"system": "str", "description": "str", "seed": "seed",
                    "duration": "positive", "stop_when": "str", "set": "table",
                    "events": "tables", "record": "table", "metrics": "table"}
-EVENT_SCHEMA = {"time": "nonneg", "variable": "str", "action": "str", "value": "value",
+EVENT_SCHEMA = {"time": "nonneg", "variable": "str", "action": "str", "value": "event_value",
                 "duration": "positive"}
 RECORD_SCHEMA = {"signals": "strlist", "every": "int>=1"}
 
@@ -233,7 +243,7 @@ def load_scenario(path: Path, problems: Problems) -> ScenarioConfig | None:
             continue
         if action in ("override", "bias") and "value" not in e:
             problems.add(path, key + ".value", f"missing: action {action!r} needs a value",
-                         _KINDS["value"][1])
+                         _KINDS["event_value"][1])
             continue
         if action == "reset" and ("value" in ec or "duration" in ec):
             problems.add(path, key, "a reset takes neither value nor duration",

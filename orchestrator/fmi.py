@@ -12,7 +12,7 @@ import itertools
 import os
 import shutil
 import tempfile
-from ctypes import POINTER, byref, c_double, c_int, c_uint
+from ctypes import POINTER, byref, c_char_p, c_double, c_int, c_uint
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -152,9 +152,9 @@ class Instance:
         self.c = self.fmu.component
         dll = self.fmu.dll
         self._set = {"Real": dll.fmi2SetReal, "Integer": dll.fmi2SetInteger,
-                     "Boolean": dll.fmi2SetBoolean}
+                     "Boolean": dll.fmi2SetBoolean, "String": dll.fmi2SetString}
         self._get = {"Real": dll.fmi2GetReal, "Integer": dll.fmi2GetInteger,
-                     "Boolean": dll.fmi2GetBoolean}
+                     "Boolean": dll.fmi2GetBoolean, "String": dll.fmi2GetString}
         self._do_step = dll.fmi2DoStep
         self.time = 0.0
         self.worst = 0  # the worst status any call returned
@@ -197,6 +197,8 @@ class Instance:
         vra = (c_uint * n)(*vrs)
         if typ == "Real":
             va = (c_double * n)(*[float(v) for v in values])
+        elif typ == "String":
+            va = (c_char_p * n)(*[str(v).encode() for v in values])
         else:
             va = (c_int * n)(*[int(v) for v in values])
         self.check(f"fmi2Set{typ} ({what})", self._set[typ](self.c, vra, n, va))
@@ -206,9 +208,9 @@ class Instance:
             return []
         n = len(vrs)
         vra = (c_uint * n)(*vrs)
-        va = (CTYPE[typ] * n)()
+        va = ((c_char_p if typ == "String" else CTYPE[typ]) * n)()
         self.check(f"fmi2Get{typ}", self._get[typ](self.c, vra, n, va))
-        return list(va)
+        return [v.decode() for v in va] if typ == "String" else list(va)
 
     def enter_init(self):
         self._call("fmi2EnterInitializationMode", self.fmu.enterInitializationMode)

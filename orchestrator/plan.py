@@ -186,6 +186,10 @@ def _check_scalar(v: Var, x, check_range: bool = True) -> tuple[str, str] | None
     if v.type == "Boolean":
         return None if isinstance(x, bool) else (f"{v.name} is Boolean, got {x!r}",
                                                  "true or false")
+    if v.type == "String" or isinstance(x, str):
+        return None if isinstance(x, str) and v.type == "String" else (
+            f"{v.name} is {v.type}, got {_short(x)}",
+            "a string" if v.type == "String" else "a number")
     if isinstance(x, bool):
         return f"{v.name} is {v.type}, got {x!r}", "a number"
     if v.type == "Integer":
@@ -656,6 +660,10 @@ def _recording(sc, sys_cfg, units, problems) -> tuple[list, dict]:
                          ", ".join(THRESHOLD_REDUCTIONS) + " and THRESHOLD >= 0")
             continue
         sig = m["sig"]
+        if name in sys_cfg.labels:
+            problems.add(sc.path, f"metrics.{name}", f"{name!r} is a label of the system "
+                         f"{sys_cfg.path.name} (metrics.json has it)", "another name")
+            continue
         if name in RESERVED_METRICS:
             problems.add(sc.path, f"metrics.{name}", f"{name!r} is a key that metrics.json "
                          "has of its own", "another name (not " + ", ".join(RESERVED_METRICS) +

@@ -53,13 +53,25 @@ def test_commands_beyond_the_limits_are_clamped_and_the_gripper_strokes_in_2_s()
     np.testing.assert_allclose(out["q"], [P.q_max[0], P.q_min[1], P.q_max[2], P.q_min[3]],
                                atol=1e-15)
     assert P.within_limits(out["q"], tol=0.0)
-    np.testing.assert_allclose(out["x_be"], arm5e.pose_vector(arm5e.fk(P, out["q"])))
+    np.testing.assert_allclose(out["x_be"], arm5e.grasp_pose(P, out["q"]))
 
 
 def test_x_be_is_the_forward_kinematics_of_the_joints():
     c, out = core(q0=(-0.4, 1.1, 1.7, 0.6))
     T = arm5e.pose_matrix(out["x_be"])
-    np.testing.assert_allclose(T, arm5e.fk(P, [-0.4, 1.1, 1.7, 0.6]), atol=1e-12)
+    np.testing.assert_allclose(T, arm5e.grasp_frame(arm5e.fk(P, [-0.4, 1.1, 1.7, 0.6])),
+                               atol=1e-12)
+
+
+def test_the_grasp_frame_points_ahead_and_rolls_with_the_wrist():
+    """Gripper straight ahead (q2 + q3 = 2.6): G is the vehicle frame's orientation to 2 mrad,
+    its x axis the DH roll axis, and turning the wrist by a is G's roll a."""
+    for a in (0.0, 0.4, -1.0):
+        G = arm5e.grasp_frame(arm5e.fk(P, [0.0, 1.0723, 1.5269, a]))
+        T4 = arm5e.fk(P, [0.0, 1.0723, 1.5269, a])
+        np.testing.assert_allclose(G[:3, 0], T4[:3, 2], atol=1e-15)
+        roll, pitch, yaw = arm5e.pose_vector(G)[3:]
+        assert abs(roll - a) < 3e-3 and abs(pitch) < 3e-3 and abs(yaw) < 3e-3
 
 
 def test_arm_fmu_matches_its_core_bit_for_bit(write, tmp_path):

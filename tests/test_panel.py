@@ -6,7 +6,7 @@ import pytest
 
 from models.lib.gnc import Rzyx
 from models.panel import UNIT
-from models.panel.core import panel_rotation, valve_rotation
+from models.lib.task import panel_rotation
 from orchestrator.api import run
 from conftest import read_trace
 
@@ -32,14 +32,15 @@ def test_valve_frames_point_along_the_approach_and_their_roll_is_the_handle(head
     np.testing.assert_allclose(Rp, panel_rotation(heading), atol=1e-12)  # the pose's angles
     poses = out["valve_pose"].reshape(4, 6)
     for k in range(4):
-        Rv = valve_rotation(poses[k])
+        Rv = Rzyx(*poses[k, 3:])
         x = Rv[:, 0]
         np.testing.assert_allclose(x, [math.cos(heading), math.sin(heading), 0], atol=1e-12)
         # 0.11 m along the approach from the handle's centre is the panel's face
         assert (poses[k, :3] + 0.11 * x - P[:3]) @ Rp[:, 2] == pytest.approx(0.0, abs=1e-12)
         # the bar (the frame's y axis) tilts with the handle angle: horizontal at 0
         assert Rv[2, 1] == pytest.approx(math.sin(angles[k]), abs=1e-12)
-        assert poses[k, 3] == angles[k] and poses[k, 5] == heading
+        assert poses[k, 3] == pytest.approx(angles[k], abs=1e-12)
+        assert poses[k, 5] == pytest.approx(heading, abs=1e-12)
     # DESIGN 4.3's layout: three valves in the lower row 0.25 m apart, one above the middle
     c = [Rp.T @ (poses[k, :3] - P[:3]) for k in range(4)]
     np.testing.assert_allclose(c[1] - c[0], [0.25, 0, 0], atol=1e-12)

@@ -25,7 +25,7 @@ class ArmCore:
         if self._x_be is None or not np.array_equal(self.q, self._q_fk):
             # forward kinematics only when the joints moved (an arm at rest costs nothing)
             self._q_fk = self.q.copy()
-            self._x_be = arm5e.pose_vector(arm5e.fk(self.p, self.q))
+            self._x_be = arm5e.grasp_pose(self.p, self.q)
         return {"q": self.q.copy(), "q_dot": q_dot, "gripper": self.jaw, "x_be": self._x_be}
 
     def reset(self, start, inputs):

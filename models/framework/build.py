@@ -54,6 +54,8 @@ def builtin_units() -> list[str]:
 
 # files of a unit package that are tools, not part of the unit: never packaged into its FMU
 TOOL_FILES = ("bench.py",)
+# data files in a unit's own folder travel with it (hashed and packaged): a shipped skill, say
+DATA_SUFFIXES = (".json",)
 
 
 def default_fmu_dir() -> Path:
@@ -101,6 +103,7 @@ def unit_sources(unit: str, root: Path = MODELS_ROOT) -> list[Path]:
         raise BuildError(f"no unit {unit!r} under {root}; available: {builtin_units()}")
     todo = sorted(f for f in unit_dir.glob("*.py") if f.name not in TOOL_FILES) + \
         [root / f for f in FRAMEWORK_FILES]
+    data = sorted(f for f in unit_dir.iterdir() if f.suffix in DATA_SUFFIXES and f.is_file())
     seen: set[Path] = set()
     while todo:
         f = todo.pop()
@@ -125,7 +128,7 @@ def unit_sources(unit: str, root: Path = MODELS_ROOT) -> list[Path]:
                         raise BuildError(f"{f}:{node.lineno}: absolute import of {m!r}; units "
                                          "import their own package relatively (from ..x import y) "
                                          "so that the FMU carries its code")
-    return sorted(seen)
+    return sorted(seen | set(data))
 
 
 def source_hash(unit: str, root: Path = MODELS_ROOT) -> str:
@@ -154,6 +157,8 @@ def _fmt(v, typ):
         return "true" if v else "false"
     if typ == "Integer":
         return str(int(v))
+    if typ == "String":
+        return str(v)
     return repr(float(v))
 
 

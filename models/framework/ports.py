@@ -15,7 +15,7 @@ from typing import Callable, Iterator, Sequence
 import numpy as np
 
 CAUSALITIES = ("input", "output", "parameter", "local")
-TYPES = ("Real", "Integer", "Boolean")
+TYPES = ("Real", "Integer", "Boolean", "String")
 # FMI's min and max are inclusive: "> 0" is declared as min = the smallest positive double
 # (5e-324), which the master's range check words as "> 0"
 POSITIVE = 5e-324
@@ -88,11 +88,16 @@ class Port:
             raise ValueError(f"port {self.name}: only outputs declare depends_on")
         if self.state and (self.causality != "output" or self.depends_on):
             raise ValueError(f"port {self.name}: only outputs without feedthrough are states")
+        if self.type == "String" and (self.causality != "parameter" or self.size != 1 or
+                                      self.min is not None or self.max is not None):
+            raise ValueError(f"port {self.name}: a String is a parameter of size 1, unbounded")
         for bound in (self.min, self.max):
             if bound is not None and (self.type == "Boolean" or len(bound) != self.size):
                 raise ValueError(f"port {self.name}: min and max need one entry per element "
                                  "and a Real or Integer port")
         for i, x in enumerate(self.default):
+            if self.type == "String":
+                break
             lo = self.min[i] if self.min is not None else None
             hi = self.max[i] if self.max is not None else None
             if (lo is not None and x < lo) or (hi is not None and x > hi):

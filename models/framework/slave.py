@@ -21,6 +21,9 @@ from .ports import UnitSpec
 from .teardown import register_in_python_host
 
 
+_CONVERT = {"Integer": int, "Boolean": bool, "String": str}
+
+
 class UnitSlave(_PythonFmuSlave):
     """pythonfmu slave for a :class:`UnitSpec`; subclasses set the class attribute ``unit``."""
 
@@ -47,7 +50,7 @@ class UnitSlave(_PythonFmuSlave):
         self._type = {s.vr: s.port.type for s in scalars}
         self._tunable = {s.vr for s in scalars if s.port.tunable}
         self._r = np.array([float(s.default) for s in reals], dtype=float)
-        self._o = [int(s.default) if s.port.type == "Integer" else bool(s.default) for s in others]
+        self._o = [_CONVERT[s.port.type](s.default) for s in others]
         # per port: (name, type, first position, size)
         first = {}
         for s in scalars:
@@ -185,7 +188,7 @@ class UnitSlave(_PythonFmuSlave):
         return out
 
     def _set_other(self, vrs, values, typ):
-        conv = int if typ == "Integer" else bool
+        conv = _CONVERT[typ]
         for vr, v in zip(vrs, values):
             self._check_settable(vr, typ)
             self._o[self._pos[vr]] = conv(v)
@@ -201,3 +204,9 @@ class UnitSlave(_PythonFmuSlave):
 
     def set_boolean(self, vrs, values):
         self._set_other(vrs, values, "Boolean")
+
+    def get_string(self, vrs):
+        return self._get_other(vrs, "String")
+
+    def set_string(self, vrs, values):
+        self._set_other(vrs, values, "String")

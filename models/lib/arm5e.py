@@ -210,6 +210,25 @@ def jacobian(p: ARM5E, q) -> np.ndarray:
     return J
 
 
+# The grasp frame G: DH frame 4 turned by Ry(-pi/2), so that its x axis is the approach axis
+# (frame 4's z, the roll axis), its z axis the axis the jaws close along (frame 4's -x) and, with
+# the gripper pointing straight ahead (slew 0, shoulder + elbow near 2.6 rad), G is the vehicle
+# frame's orientation: a grasp is near the identity, and the wrist roll is G's roll.
+R_4G = np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])
+
+
+def grasp_frame(T4) -> np.ndarray:
+    """The grasp frame G (4, 4) of DH frame 4 (from :func:`fk`): same origin, R = R_4 R_4G."""
+    G = np.array(T4, dtype=float)
+    G[:3, :3] = G[:3, :3] @ R_4G
+    return G
+
+
+def grasp_pose(p: "ARM5E", q) -> np.ndarray:
+    """x_be: the grasp frame in the vehicle frame as (x, y, z, roll, pitch, yaw)."""
+    return pose_vector(grasp_frame(fk(p, q)))
+
+
 def pose_vector(T) -> np.ndarray:
     """(x, y, z, roll, pitch, yaw) of a homogeneous transform (ZYX Euler angles)."""
     T = np.asarray(T)

@@ -155,3 +155,35 @@ def check_hashes(skill_file: Path, recorded: dict, folder: Path) -> list[str]:
             warnings.append(f"{skill_file}: demonstration {f} changed since the skill was "
                             "learned (its SHA-256 differs)")
     return warnings
+
+
+def time_aligned(demos, n: int) -> np.ndarray:
+    """The demonstrations (list of (t, pose)) each resampled onto n samples of its own
+    normalised time, as the DMP's learning does: (len(demos), n, 6)."""
+    u = np.linspace(0.0, 1.0, n)
+    out = []
+    for t, x in demos:
+        s = (t - t[0]) / (t[-1] - t[0])
+        out.append(np.stack([np.interp(u, s, x[:, j]) for j in range(x.shape[1])], axis=1))
+    return np.array(out)
+
+
+def rollout_figures(skill, demos, dt: float = 0.1) -> dict:
+    """How the skill's open-loop rollout (the DMP integrated alone from the mean start, at
+    ``dt``) compares with the demonstrations (rolls aligned): the fraction of its duration
+    inside their envelope (per dimension and time, widened by 1 cm or 1 deg), its RMSE to the
+    time-aligned mean demonstration (position in m, each angle in deg) and the distance of its
+    end from the mean final position (m)."""
+    demos = align_rolls(demos)
+    t, x = skill.rollout(np.mean([d[1][0] for d in demos], axis=0), dt=dt)
+    D = time_aligned(demos, len(t))
+    mean = D.mean(axis=0)
+    widen = np.array([0.01] * 3 + [np.radians(1.0)] * 3)
+    inside = np.all((x >= D.min(axis=0) - widen) & (x <= D.max(axis=0) + widen), axis=1)
+    err = x - mean
+    return {"inside_envelope": float(inside.mean()),
+            "rmse_position_m": float(np.sqrt(np.mean(np.sum(err[:, :3] ** 2, axis=1)))),
+            "rmse_angles_deg": [float(np.degrees(np.sqrt(np.mean(err[:, k] ** 2))))
+                                for k in (3, 4, 5)],
+            "end_error_m": float(np.linalg.norm(x[-1, :3] - mean[-1, :3])),
+            "t": t, "rollout": x, "mean": mean}

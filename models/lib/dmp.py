@@ -127,6 +127,8 @@ class DMP:
     sigma_t_: float | None = field(default=None, repr=False)
     mu_x_: np.ndarray | None = field(default=None, repr=False)
     K_: np.ndarray | None = field(default=None, repr=False)
+    mean_: np.ndarray | None = field(default=None, repr=False)  # (n, D): the demonstrations'
+    # time-aligned mean (each resampled onto its own normalised time, not smoothed)
 
     # ---------------------------------------------------------------------- checks
     def _check_settings(self):
@@ -183,9 +185,11 @@ class DMP:
         dt = duration / (n - 1)
         tt = np.linspace(0.0, duration, n)
         Ys, X, Xd, Xdd = [], [], [], []
+        raw = []
         for t, x in demos:
             u = (t - t[0]) / (t[-1] - t[0])  # each demonstration's own time, onto the mean
             xs = np.stack([np.interp(tt / duration, u, x[:, j]) for j in range(D)], axis=1)
+            raw.append(xs)
             xs = smooth(xs, dt, self.smoothing)
             xd = np.gradient(xs, dt, axis=0)
             xdd = np.gradient(xd, dt, axis=0)
@@ -195,6 +199,7 @@ class DMP:
             Xdd.append(xdd)
         Y = np.concatenate(Ys, axis=0)            # (M, D), M = demos x n
         self.duration_ = duration
+        self.mean_ = np.mean(raw, axis=0)
         self.mu_t_ = np.linspace(0.0, duration, self.n_states)
         self.sigma_t_ = (duration / self.n_states) * 0.8
         H = np.tile(self.activations(tt), (len(demos), 1))  # (M, K)
@@ -264,6 +269,14 @@ class DMP:
         Kbar, target = self._system(t)
         return Kbar @ (target - np.asarray(x, dtype=float)) - self.kV * np.asarray(xd, float)
 
+    def mean_at(self, t: float) -> np.ndarray | None:
+        """The demonstrations' time-aligned mean at time t (held at its end), or None."""
+        if self.mean_ is None:
+            return None
+        tt = np.linspace(0.0, self.duration_, len(self.mean_))
+        t = min(max(float(t), 0.0), self.duration_)
+        return np.array([np.interp(t, tt, self.mean_[:, j]) for j in range(self.dim)])
+
     def rollout(self, x0, xd0=None, dt: float = 0.1, duration: float | None = None):
         """The skill integrated alone (open loop) from x0: (t (N,), x (N, D))."""
         duration = self.duration_ if duration is None else duration
@@ -289,7 +302,7 @@ class DMP:
         return {"format": SKILL_FORMAT, "settings": settings,
                 "learned": {"duration_": self.duration_, "mu_t_": self.mu_t_.tolist(),
                             "sigma_t_": self.sigma_t_, "mu_x_": self.mu_x_.tolist(),
-                            "K_": self.K_.tolist()},
+                            "K_": self.K_.tolist(), "mean_": self.mean_.tolist()},
                 "demonstrations": dict(demonstrations or {})}
 
     @classmethod
@@ -307,6 +320,7 @@ class DMP:
         obj.sigma_t_ = float(L["sigma_t_"])
         obj.mu_x_ = np.array(L["mu_x_"], dtype=float)
         obj.K_ = np.array(L["K_"], dtype=float)
+        obj.mean_ = np.array(L["mean_"], dtype=float) if "mean_" in L else None
         return obj
 
     def dumps(self, demonstrations: dict | None = None) -> str:

@@ -12,20 +12,47 @@ Frames (NED world; ZYX Euler angles):
 
 ``panel_heading`` is the heading (yaw) of a vehicle facing the panel; 0: the panel lies north
 of the vehicle, its face toward the south. Handle angles are the tunable parameter
-``handle_angle_0`` here; the
-valve unit of a later issue drives them (the outputs stay the same).
+``handle_angle_0`` here; the valve unit of a later issue drives them (the outputs stay the
+same).
+
+The panel also judges grasps on the truth (:mod:`models.lib.task`): from the vehicle's true
+pose and the arm's grasp frame it gives the grasp frame's pose in the nearest valve's frame,
+and when the closing jaws pass ``jaw_grip_angle`` it decides whether they hold that valve's bar:
+the grasp point's offset from the bar's axis across the jaws under the half-opening minus the
+bar's radius, within half the jaws' depth along the approach and half the bar's length along
+it, the roll within its tolerance (modulo pi).
 """
-from ..framework.ports import Output, Param, UnitSpec
+from ..framework.ports import Input, Output, Param, UnitSpec
+from ..lib.task import Jaws
 from .core import PanelCore
+
+_JUDGE = ("eta", "x_be", "gripper")
 
 _POSE = ("m",) * 3 + ("rad",) * 3
 UDG = "udg_pandora udg_pandora_sim/config/visual_detector.yaml (DESIGN 4.3)"
 
 PORTS = (
+    Input("eta", 6, _POSE, "the vehicle's true pose"),
+    Input("x_be", 6, _POSE, "the arm's grasp frame in the vehicle frame"),
+    Input("gripper", 1, "rad", "the jaws' opening", default=1.337696),
+    Input("task_valve", 1, "1", "the valve the task asks for (1 to 4): success is holding it",
+          type="Integer", default=2, min=1, max=4),
     Output("panel_pose", 6, _POSE, "panel frame in the world: centre (NED) and ZYX angles"),
     Output("valve_pose", 24, _POSE * 4, "the four valve frames in the world, 6 values each "
            "(centre, ZYX angles: roll = handle angle, pitch 0, yaw = panel_heading)"),
     Output("handle_angle", 4, "rad", "the four handles' angles about their valve's x axis"),
+    Output("nearest_valve", 1, "1", "the valve (1 to 4) whose centre is nearest the grasp "
+           "point", type="Integer", depends_on=_JUDGE),
+    Output("grasp_pose", 6, _POSE, "the grasp frame in the nearest valve's frame (truth)",
+           depends_on=_JUDGE),
+    Output("grasp_distance", 1, "m", "from the grasp point to the nearest valve's centre",
+           depends_on=_JUDGE),
+    Output("grasp_roll_error", 1, "rad", "the grasp frame's roll in the nearest valve's frame, "
+           "modulo pi, absolute", depends_on=_JUDGE),
+    Output("grasped", 1, "1", "the valve whose bar the closed jaws hold (1 to 4), 0 none",
+           type="Integer", depends_on=_JUDGE),
+    Output("success", 1, "1", "the jaws hold the task's valve", type="Boolean",
+           depends_on=_JUDGE + ("task_valve",)),
     Param("panel_position", 3, "m", "panel centre in the world (NED)",
           default=(3.5, 0.0, 1.0),
           source="chosen: 3.5 m ahead of the origin and 1 m below it: a vehicle holding near "
@@ -39,6 +66,7 @@ PORTS = (
                    0.25, -0.125, 0.11), source=UDG),
     Param("handle_angle_0", 4, "rad", "handle angles, held (0: the bar horizontal)", default=0.0,
           source="chosen", tunable=True),
+    *Jaws.param_ports(),
 )
 
 UNIT = UnitSpec(name="panel", description="subsea panel with four T-bar valves: the scene's "

@@ -1,34 +1,21 @@
-"""Core of the panel unit: the scene's truth, from its parameters (no dynamics)."""
+"""Core of the panel unit: the scene's truth from its parameters, and the truth judgement of a
+grasp on the nearest valve (no dynamics)."""
 from __future__ import annotations
-
-import math
 
 import numpy as np
 
-from ..lib.gnc import Rzyx, euler_zyx
-
-
-def panel_rotation(heading: float) -> np.ndarray:
-    """R_WP of a vertical panel faced from the heading ``heading`` (rad): the panel frame's x
-    axis to the right as seen by a vehicle facing it, y up, z out of the face toward it."""
-    c, s = math.cos(heading), math.sin(heading)
-    right = np.array([-s, c, 0.0])      # the facing vehicle's y axis (starboard)
-    up = np.array([0.0, 0.0, -1.0])     # NED: up is -z
-    out = np.array([-c, -s, 0.0])       # toward the facing vehicle
-    return np.column_stack([right, up, out])
+from ..lib import task
+from ..lib.arm5e import pose_vector
 
 
 class PanelCore:
-    """Panel pose and the four valve frames in the world (NED), from the parameters.
-
-    A valve frame has its origin at the handle's centre, its x axis along the approach (into
-    the panel), its z axis down: at handle angle 0 it is oriented as a vehicle facing the panel,
-    so that a grasp is near the identity relative to it; the handle angle is its roll (the
-    T-bar along the frame's y axis at angle 0). Its pose is (x, y, z, roll, pitch, yaw) =
-    (centre, handle angle, 0, heading).
-    """
+    """Panel pose and the four valve frames in the world (NED), from the parameters; the grasp
+    frame's pose in the nearest valve's frame, from the vehicle's true pose and the arm; and
+    whether the jaws hold a bar (:func:`models.lib.task.holds`, judged when the closing jaws
+    pass ``jaw_grip_angle``, held while they stay closed)."""
 
     def __init__(self, params):
+        self.jaws = task.Jaws.from_params(params)
         self.tune(params)
 
     def tune(self, params):
@@ -36,26 +23,39 @@ class PanelCore:
         self.heading = float(params["panel_heading"])
         self.centres = np.asarray(params["valve_centres"], dtype=float).reshape(4, 3)
         self.angles = np.asarray(params["handle_angle_0"], dtype=float)
-        R = panel_rotation(self.heading)
-        self.R = R
-        self.panel_pose = np.concatenate([self.position, euler_zyx(R)])
-        pose = np.empty((4, 6))
-        for k in range(4):
-            pose[k, :3] = self.position + R @ self.centres[k]
-            pose[k, 3:] = (self.angles[k], 0.0, self.heading)
-        self.valve_pose = pose.ravel()
+        R = _rot(task.panel_rotation(self.heading))
+        self.panel_pose = np.concatenate([self.position, pose_vector(R)[3:]])
+        self.T_WV = [task.valve_transform(self.panel_pose, self.centres[k], self.angles[k])
+                     for k in range(4)]
+        self.valve_pose = np.concatenate([pose_vector(T) for T in self.T_WV])
 
-    def _outputs(self):
+    def _outputs(self, inputs):
+        T_WG = task.grasp_in_world(inputs["eta"], inputs["x_be"])
+        rel = [task.relative(T, T_WG) for T in self.T_WV]
+        k = int(np.argmin([np.linalg.norm(r[:3, 3]) for r in rel]))
+        g = task.grasp_geometry(rel[k])
+        jaw = float(inputs["gripper"])
+        if jaw >= self.jaws.jaw_grip_angle:
+            self.grasped = 0
+        elif self.was_open:  # the jaws just closed: on a bar or not
+            self.grasped = k + 1 if task.holds(self.jaws, g) else 0
+        self.was_open = jaw >= self.jaws.jaw_grip_angle
         return {"panel_pose": self.panel_pose, "valve_pose": self.valve_pose,
-                "handle_angle": self.angles}
+                "handle_angle": self.angles, "nearest_valve": k + 1,
+                "grasp_pose": pose_vector(rel[k]), "grasp_distance": g["distance"],
+                "grasp_roll_error": g["roll"], "grasped": self.grasped,
+                "success": self.grasped > 0 and self.grasped == int(inputs["task_valve"])}
 
     def reset(self, start, inputs):
-        return self._outputs()
+        self.grasped = 0
+        self.was_open = True
+        return self._outputs(inputs)
 
     def step(self, t, dt, inputs):
-        return self._outputs()
+        return self._outputs(inputs)
 
 
-def valve_rotation(pose) -> np.ndarray:
-    """R_WV of a valve pose (6,)."""
-    return Rzyx(pose[3], pose[4], pose[5])
+def _rot(R):
+    T = np.eye(4)
+    T[:3, :3] = R
+    return T

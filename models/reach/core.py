@@ -41,7 +41,7 @@ class ReachCore:
         target = np.asarray(inputs["ee_target"], dtype=float)
         R = Rzyx(eta[3], eta[4], eta[5])
         pos_b = R.T @ (target[:3] - eta[:3])
-        R_db = R.T @ Rzyx(target[3], target[4], target[5])
+        R_db = R.T @ Rzyx(target[3], target[4], target[5]) @ arm5e.R_4G.T  # grasp frame to DH 4
         cmd = hierarchical_command(self.p, self.feasibility, pos_b, R_db, q,
                                    gain=self.gain, v_max=self.v_max, margin=self.margin,
                                    previous=self.last, home=self.home)
