@@ -14,6 +14,7 @@ from models.lib.arm5e import pose_matrix
 
 SCENARIO = "demonstrate"
 COLUMNS = [f"controller.measured[{i}]" for i in range(1, 7)]
+RATE = 0.1  # s: the demonstrations' sampling (the scenario records at it)
 
 
 class RecordError(RuntimeError):
@@ -66,10 +67,12 @@ def record(count: int, seed: int, out: Path, sets=(), progress=None) -> list[Pat
                     f"{' without a grasp' if result.status == 'stopped' else ''} after "
                     f"{m.get('sim_time_s', 0):.1f} s; its results are kept in {keep}")
             tr = load_trace(folder)
-            pose = np.column_stack([tr[c] for c in COLUMNS])
+            t = tr["time"]
+            keep = np.abs(t - np.round(t / RATE) * RATE) < 1e-9  # the 10 Hz samples only (the
+            pose = np.column_stack([tr[c][keep] for c in COLUMNS])  # run's last row is extra)
             f = out / f"demo_{i + 1:02d}.csv"
             start = ", ".join(f"{v:.4f}" for v in eta)
-            demos.write_demo(f, tr["time"], pose,
+            demos.write_demo(f, t[keep], pose,
                              comment=f"pilot seed {s}, vehicle start eta = ({start})")
             files.append(f)
             if progress is not None:

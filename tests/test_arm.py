@@ -167,7 +167,8 @@ def test_reach_fmu_matches_its_core_bit_for_bit(write, tmp_path):
         run(sc, out=tmp_path / name)
         tr = load_trace(tmp_path / name)
         c, _ = REACH.make_core()
-        inp = {"eta": np.array(eta), "q": np.array(q), "ee_target": np.array(target)}
+        inp = {"eta": np.array(eta), "q": np.array(q), "ee_target": np.array(target),
+               "ee_velocity": np.zeros(3)}
         outs = [c.reset({}, inp)] + [c.step(k * 0.05, 0.05, inp) for k in range(10)]
         for key in ("q_cmd", "nu_d", "residual"):
             for i in range(len(outs[0][key])):

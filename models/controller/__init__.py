@@ -37,6 +37,8 @@ PORTS = (
     Input("handle_angle", 4, "rad", "the handles' angles (estimate, or truth)"),
     Output("ee_target", 6, _POSE, "the grasp frame's desired pose in the world, for the reach "
            "unit"),
+    Output("ee_velocity", 3, "m/s", "the velocity the target moves at (the joystick's, or the "
+           "skill's own), world frame, for the reach unit"),
     Output("gripper_cmd", 1, "rad", "the jaws' commanded opening", default=1.337696),
     Output("phase", 1, "1", "the canonical system's phase s = exp(-alpha t)", default=1.0),
     Output("phase_time", 1, "s", "the phase's time t = -ln(s) / alpha"),

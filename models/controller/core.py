@@ -84,6 +84,7 @@ class ControllerCore:
         self.close_output = 0.0
         self.desired = x.copy()
         self.target = T_WG  # teleoperation: the target, kept in the world
+        self.velocity_w = np.zeros(3)
         self.gripper = self.jaw_open
         return self._outputs(x, T_WV, 0.0)
 
@@ -102,7 +103,8 @@ class ControllerCore:
         j = np.asarray(inputs["joystick"], dtype=float)
         R_WB = pose_matrix(inputs["eta"])[:3, :3]
         T = self.target.copy()
-        T[:3, 3] += R_WB @ j[:3] * dt
+        self.velocity_w = R_WB @ j[:3]
+        T[:3, 3] += self.velocity_w * dt
         off = T[:3, 3] - T_WG[:3, 3]
         d = float(np.linalg.norm(off))
         if d > self.leash:  # the target stays within the leash of the grasp point
@@ -130,6 +132,9 @@ class ControllerCore:
             nxt, self.xd = dmp.step(self.t_phase, x, xd, dt)
             self.t_phase += rate * dt
             self.desired = nxt
+            self.velocity_w = T_WV[:3, :3] @ self.xd[:3]
+        else:
+            self.velocity_w = np.zeros(3)
         if self.state == APPROACH:
             g = task.grasp_geometry(pose_matrix(x))
             if g["distance"] < self.tol and g["roll"] < self.roll_tol and \
@@ -151,7 +156,8 @@ class ControllerCore:
         dur = self.dmp.duration_ if self.dmp is not None else 0.0
         mean = self.dmp.mean_at(t) if self.dmp is not None else None
         ref = float(np.linalg.norm(x[:3] - mean[:3])) if mean is not None else 0.0
-        return {"ee_target": pose_vector(self.target), "gripper_cmd": self.gripper,
+        return {"ee_target": pose_vector(self.target), "ee_velocity": self.velocity_w,
+                "gripper_cmd": self.gripper,
                 "phase": math.exp(-self.dmp.alpha * self.t_phase) if self.dmp else 1.0,
                 "phase_time": self.t_phase, "skill_duration": dur,
                 "desired": self.desired.copy(), "measured": x.copy(),

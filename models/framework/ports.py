@@ -242,13 +242,16 @@ class UnitSpec:
                 out[p.name] = list(p.default)
         return out
 
-    def make_core(self, params=None, **kwargs):
+    def make_core(self, params=None, inputs=None, **kwargs):
         """A core with the default parameters updated by ``params``, reset to the default
-        start values and inputs; returns (core, reset outputs)."""
+        start values and the default inputs updated by ``inputs``; returns (core, reset
+        outputs)."""
         values = self.defaults("parameter")
         values.update(params or {})
         core = self.core(values, **kwargs)
-        return core, core.reset(self.defaults("output", "local"), self.defaults("input"))
+        given = self.defaults("input")
+        given.update(inputs or {})
+        return core, core.reset(self.defaults("output", "local"), given)
 
     def info_rows(self) -> list[tuple]:
         """(name, causality, type, size, unit, default, description) per port, for tables."""

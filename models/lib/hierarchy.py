@@ -47,8 +47,11 @@ class Command:
     direction: np.ndarray
 
 
-def _velocity(distance: float, direction, gain: float, v_max: float, margin: float):
+def _velocity(distance: float, direction, gain: float, v_max: float, margin: float,
+              feedforward=None):
     v = gain * (distance + margin) * np.asarray(direction)
+    if feedforward is not None:
+        v = v + feedforward
     speed = float(np.linalg.norm(v))
     if speed > v_max:
         v = v * (v_max / speed)
@@ -57,7 +60,8 @@ def _velocity(distance: float, direction, gain: float, v_max: float, margin: flo
 
 def hierarchical_command(p: ARM5E, feasibility: Feasibility, position_d, R_d, q,
                          gain: float = 0.5, v_max: float = 0.15, margin: float = 0.05,
-                         previous: Command | None = None, home=None) -> Command:
+                         previous: Command | None = None, home=None,
+                         feedforward=None) -> Command:
     """The command for the desired grasp-point position ``position_d`` (3,) and orientation
     ``R_d`` (3, 3), both in the vehicle frame, from the joints ``q`` (4,); ``previous`` is the
     last command (for the hysteresis), or None.
@@ -67,7 +71,15 @@ def hierarchical_command(p: ARM5E, feasibility: Feasibility, position_d, R_d, q,
     moves so that the target travels toward it (along position_d - home) rather than along
     the residual, whose direction flips where the workspace's edge is concave or thin (to the
     side of and behind the arm: the target would stall millimetres short).
+
+    ``feedforward`` (3,, vehicle frame, m/s), if given and not zero, is the velocity the target
+    moves at (the pilot's joystick, the DMP's own velocity): on the vehicle branch the request
+    is then that velocity plus ``gain`` (residual + margin) along the direction, so that the
+    vehicle keeps the target's pace rather than rushing at v_max toward home and handing over
+    ahead of it. It must not be measured from the vehicle's motion (it would echo it).
     """
+    if feedforward is not None and not np.any(feedforward):
+        feedforward = None
     q = np.asarray(q, dtype=float)
     position_d = np.asarray(position_d, dtype=float)
     x_d = np.asarray(R_d, dtype=float)[:, 0]
@@ -78,8 +90,9 @@ def hierarchical_command(p: ARM5E, feasibility: Feasibility, position_d, R_d, q,
         if previous is not None and previous.branch == VEHICLE and margin > 0:
             u = previous.direction
             if not ik_position(p, position_d + margin * u):  # on the edge: creep on
-                return Command(q_cmd, _velocity(_to_go(position_d, home, 0.0), u, gain, v_max,
-                                                margin), VEHICLE, zero3, u.copy())
+                go = 0.0 if feedforward is not None else _to_go(position_d, home, 0.0)
+                return Command(q_cmd, _velocity(go, u, gain, v_max, margin, feedforward),
+                               VEHICLE, zero3, u.copy())
         return Command(q_cmd, np.zeros(4), ARM, zero3, zero3)
     f = feasibility(position_d, q)
     q_cmd = f.q.copy()
@@ -91,8 +104,9 @@ def hierarchical_command(p: ARM5E, feasibility: Feasibility, position_d, R_d, q,
         u = away / np.linalg.norm(away)
     else:
         u = f.residual / f.distance
-    return Command(q_cmd, _velocity(_to_go(position_d, home, f.distance), u, gain, v_max,
-                                    margin), VEHICLE, f.residual, u)
+    go = f.distance if feedforward is not None else _to_go(position_d, home, f.distance)
+    return Command(q_cmd, _velocity(go, u, gain, v_max, margin, feedforward), VEHICLE,
+                   f.residual, u)
 
 
 # the reachable ball around the default home (the reach unit's ``home``): inside it the arm is

@@ -12,11 +12,13 @@ from ..lib.arm5e import ARM5E
 from ..framework.ports import POSITIVE, Input, Output, Param, UnitSpec
 from .core import ReachCore
 
-_IN = ("ee_target", "eta", "q")
+_IN = ("ee_target", "ee_velocity", "eta", "q")
 
 PORTS = (
     Input("ee_target", 6, ("m",) * 3 + ("rad",) * 3, "desired grasp-point pose, world frame "
           "(position, ZYX Euler angles)"),
+    Input("ee_velocity", 3, "m/s", "the velocity the target moves at, world frame (0: a still "
+          "target); on the vehicle branch the vehicle keeps its pace"),
     Input("eta", 6, ("m",) * 3 + ("rad",) * 3, "vehicle pose (navigation estimate, or truth)"),
     Input("q", 4, "rad", "arm joints"),
     Output("q_cmd", 4, "rad", "joint commands for the arm", depends_on=_IN),
@@ -41,6 +43,16 @@ PORTS = (
           "vehicle branch the vehicle brings the target toward it", default=(0.342, 0.145, 1.198),
           source="derived: the ARM5E's reachable point with the largest reachable ball around it "
           "(0.2 m; q = (-0.607, 0.433, 1.174), searched on a 12^3 joint grid)"),
+    Param("centre", 3, "m", "where the arm works best (vehicle frame): the grasp point with "
+          "the gripper straight ahead and the shoulder and elbow mid-range",
+          default=(0.806, 0.0, 0.998),
+          source="derived: FK of q = (0, 1.0723, 1.5269, 0) (shoulder 68 % and elbow 71 % of "
+          "their ranges)"),
+    Param("centre_gain", 1, "1/s", "on the arm branch, the held pose moves so that the target "
+          "drifts toward the centre at this rate; 0 holds it still (the paper)", default=0.0,
+          source="chosen", min=0.0),
+    Param("centre_speed", 1, "m/s", "largest speed of that drift", default=0.05,
+          source="chosen", min=0.0),
     *ARM5E.param_ports(),
 )
 

@@ -14,7 +14,11 @@ MODE_VELOCITY, MODE_POSITION = 1, 2  # the autopilot's modes
 class ReachCore:
     """Brings the grasp point to ``ee_target`` (world frame): the arm alone where it can; the
     vehicle under velocity control toward the target where it cannot, then holding station
-    (the pose where the arm took over) while the arm finishes."""
+    (the pose where the arm took over) while the arm finishes. With ``centre_gain`` > 0 the
+    pose held moves on at centre_gain (target - centre), at most ``centre_speed``, in the
+    vehicle's horizontal frame, so that the target drifts to the middle of the arm's joint
+    ranges instead of staying where it entered the workspace, on its edge (where the smallest
+    drift of the vehicle throws the command back to the vehicle branch and the arm jumps)."""
 
     def __init__(self, params):
         self.p = arm5e.ARM5E.from_params(params)
@@ -22,6 +26,9 @@ class ReachCore:
         self.v_max = float(params["v_max"])
         self.margin = float(params["margin"])
         self.home = np.asarray(params["home"], dtype=float)
+        self.centre = np.asarray(params["centre"], dtype=float)
+        self.centre_gain = float(params["centre_gain"])
+        self.centre_speed = float(params["centre_speed"])
         if self.gain <= 0 or self.v_max <= 0 or self.margin < 0:
             raise ValueError("gain and v_max must be > 0, margin >= 0")
         self.feasibility = arm5e.Feasibility(self.p)
@@ -33,22 +40,29 @@ class ReachCore:
         return self._command(inputs)
 
     def step(self, t, dt, inputs):
-        return self._command(inputs)
+        return self._command(inputs, dt)
 
-    def _command(self, inputs):
+    def _command(self, inputs, dt: float = 0.0):
         eta = np.asarray(inputs["eta"], dtype=float)
         q = np.asarray(inputs["q"], dtype=float)
         target = np.asarray(inputs["ee_target"], dtype=float)
         R = Rzyx(eta[3], eta[4], eta[5])
         pos_b = R.T @ (target[:3] - eta[:3])
+        ff = R.T @ np.asarray(inputs["ee_velocity"], dtype=float)
         R_db = R.T @ Rzyx(target[3], target[4], target[5]) @ arm5e.R_4G.T  # grasp frame to DH 4
         cmd = hierarchical_command(self.p, self.feasibility, pos_b, R_db, q,
                                    gain=self.gain, v_max=self.v_max, margin=self.margin,
-                                   previous=self.last, home=self.home)
+                                   previous=self.last, home=self.home, feedforward=ff)
         self.last = cmd
         if cmd.branch == ARM:
             if self.branch != ARM:  # the arm takes over: hold the vehicle where it is
                 self.eta_d = np.array([eta[0], eta[1], eta[2], eta[5]])
+            elif self.centre_gain > 0 and dt > 0:  # ... and bring the target to the centre
+                v = self.centre_gain * (pos_b - self.centre)
+                speed = float(np.linalg.norm(v))
+                if speed > self.centre_speed:
+                    v *= self.centre_speed / speed
+                self.eta_d[:3] += Rzyx(0.0, 0.0, self.eta_d[3]) @ v * dt
             mode = MODE_POSITION
         else:
             mode = MODE_VELOCITY

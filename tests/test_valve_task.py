@@ -1,0 +1,270 @@
+"""The valve task (issue 12): the grasp judgement, the pilot and controller units, the default
+demonstrations and skill, the open-loop rollout, and closed-loop grasps through the FMUs."""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from analysis.traces import load_trace
+from models.controller import UNIT as CONTROLLER
+from models.controller.core import load_skill
+from models.lib import arm5e, demos, task
+from models.lib.arm5e import pose_matrix
+from models.panel import UNIT as PANEL
+from orchestrator.api import run
+from orchestrator.demos import valve_transform
+
+REPO = Path(__file__).resolve().parent.parent
+SHIPPED = REPO / "models" / "controller"
+T_WV = valve_transform([])
+REPRODUCTION_SEEDS = range(100, 110)  # start poses no demonstration used (those are 0 to 4)
+
+
+def _eta_set(eta) -> str:
+    return "vehicle.eta=[" + ", ".join(repr(float(v)) for v in eta) + "]"
+
+
+def _xyz(tr, name):
+    return np.column_stack([tr[f"{name}[{i}]"] for i in (1, 2, 3)])
+
+
+# ------------------------------------------------------------------------ the grasp judgement
+def _T(x, y, z, roll=0.0, pitch=0.0, yaw=0.0):
+    return pose_matrix([x, y, z, roll, pitch, yaw])
+
+
+def test_the_jaws_hold_the_bar_only_across_it_within_their_play():
+    jaws = task.Jaws()
+    play = jaws.jaw_half_opening - jaws.bar_radius  # 28.7 mm
+    holds = lambda T: task.holds(jaws, task.grasp_geometry(T))  # noqa: E731
+    assert holds(_T(0, 0, 0))
+    assert holds(_T(0, 0, play - 1e-4)) and not holds(_T(0, 0, play + 1e-4))  # across the jaws
+    assert holds(_T(0.019, 0, 0)) and not holds(_T(0.021, 0, 0))  # the jaws' depth: 4 cm
+    assert holds(_T(0, 0.049, 0)) and not holds(_T(0, 0.051, 0))  # along the 10 cm bar
+    tol = jaws.roll_tolerance
+    assert holds(_T(0, 0, 0, tol - 1e-3)) and not holds(_T(0, 0, 0, tol + 1e-3))
+    assert holds(_T(0, 0, 0, math.pi - 0.01))  # the bar is symmetric: modulo pi
+    # along the bar the offset does not count as "across the jaws": a rolled gripper at a
+    # point off the bar's axis measures its offset along its own z
+    g = task.grasp_geometry(_T(0, 0.02, 0.01, roll=0.1))
+    assert g["lateral"] == pytest.approx(0.01 * math.cos(0.1), abs=1e-12)
+    assert g["along_bar"] == pytest.approx(0.02) and g["roll"] == pytest.approx(0.1)
+
+
+def test_the_panel_judges_the_grasp_when_the_jaws_close_and_holds_it_while_closed():
+    core, out = PANEL.make_core({})
+    T_WG = task.valve_transform(out["panel_pose"], (0.0, -0.125, 0.11), 0.0) @ _T(0.003, 0, 0)
+    eta = np.array([2.5, 0.0, 0.2, 0.0, 0.0, 0.0])
+    x_be = arm5e.pose_vector(np.linalg.inv(pose_matrix(eta)) @ T_WG)
+    inp = {"eta": eta, "x_be": x_be, "gripper": 1.3, "task_valve": 2}
+    o = core.reset({}, inp)
+    assert o["nearest_valve"] == 2 and o["grasp_distance"] == pytest.approx(0.003, abs=1e-12)
+    assert o["grasped"] == 0 and not o["success"]
+    o = core.step(0.0, 0.1, {**inp, "gripper": 0.1})  # closed on the bar
+    assert o["grasped"] == 2 and o["success"]
+    off = {**inp, "x_be": x_be + [0.0, 0.0, 0.05, 0, 0, 0], "gripper": 0.1}
+    assert core.step(0.1, 0.1, off)["grasped"] == 2  # held: the closed jaws carry it
+    assert not core.step(0.2, 0.1, {**inp, "task_valve": 3, "gripper": 0.1})["success"]
+    core.step(0.3, 0.1, {**off, "gripper": 1.3})  # opened, moved 5 cm down, closed: missed
+    o = core.step(0.4, 0.1, off)
+    assert o["grasped"] == 0 and not o["success"]
+
+
+def test_start_poses_are_at_least_2_5_m_back_and_face_the_panel():
+    for s in range(200):
+        eta = task.start_pose(s, T_WV)
+        back = (T_WV[:3, 3] - eta[:3]) @ T_WV[:3, 0]
+        assert 3.0 <= back <= 3.6 and abs(eta[5]) <= 0.15
+        assert 0.85 <= T_WV[2, 3] - eta[2] <= 1.05
+    assert not np.array_equal(task.start_pose(100, T_WV), task.start_pose(101, T_WV))
+    np.testing.assert_array_equal(task.start_pose(7, T_WV), task.start_pose(7, T_WV))
+
+
+# ------------------------------------------------------------------------ the controller core
+def _controller(mode, **params):
+    inp = {"joystick": np.zeros(4), "grip": 0.0, "eta": np.array([0.2, 0.1, 0.2, 0, 0, 0.3]),
+           "x_be": np.array(arm5e.grasp_pose(arm5e.ARM5E(), task.CARRY_Q)),
+           "panel_pose": np.array([3.5, 0.0, 1.0, -math.pi / 2, 0.0, math.pi / 2]),
+           "handle_angle": np.zeros(4)}
+    core, out = CONTROLLER.make_core({"mode": mode, **params}, inp)
+    return core, out, inp
+
+
+def test_teleoperation_moves_the_target_at_the_joystick_rate_on_a_leash():
+    core, out, inp = _controller(0)
+    start = out["ee_target"][:3].copy()
+    j = np.array([0.02, -0.01, 0.005, 0.1])  # m/s in the vehicle frame, rad/s of roll
+    for k in range(20):
+        o = core.step(0.1 * k, 0.1, {**inp, "joystick": j})
+    R = pose_matrix(inp["eta"])[:3, :3]
+    np.testing.assert_allclose(o["ee_target"][:3] - start, R @ j[:3] * 2.0, atol=1e-12)
+    np.testing.assert_allclose(o["ee_velocity"], R @ j[:3], atol=1e-15)
+    G0 = pose_matrix(out["ee_target"])[:3, :3]
+    G = pose_matrix(o["ee_target"])[:3, :3]
+    assert task.relative_pose(np.eye(4), _R(G0.T @ G))[3] == pytest.approx(0.2, abs=1e-12)
+    for k in range(100):  # the grasp point does not follow (held inputs): the leash holds
+        o = core.step(2.0 + 0.1 * k, 0.1, {**inp, "joystick": j})
+    assert np.linalg.norm(o["ee_target"][:3] - start) == pytest.approx(0.1, abs=1e-12)
+    assert o["gripper_cmd"] == pytest.approx(1.337696)
+    o = core.step(12.0, 0.1, {**inp, "grip": 1.0})
+    assert o["gripper_cmd"] == pytest.approx(-0.05816) and o["grasp_state"] == 1
+
+
+def _R(R):
+    T = np.eye(4)
+    T[:3, :3] = R
+    return T
+
+
+def test_a_missing_or_wrong_skill_file_is_refused_by_name(tmp_path):
+    with pytest.raises(ValueError, match="cannot read the skill file .*nope.json"):
+        load_skill(str(tmp_path / "nope.json"))
+    (tmp_path / "bad.json").write_text("{\"format\": 3}")
+    with pytest.raises(ValueError, match="bad.json is not a skill file"):
+        load_skill(str(tmp_path / "bad.json"))
+    from models.lib.dmp import DMP
+    t = np.linspace(0, 5, 50)
+    two_d = DMP(n_states=5).fit([(t, np.column_stack([t, t ** 2]))])
+    (tmp_path / "2d.json").write_text(two_d.dumps())
+    with pytest.raises(ValueError, match="2-D skill; the grasp approach is 6-D"):
+        load_skill(str(tmp_path / "2d.json"))
+
+
+def test_the_controller_fmu_gives_its_core_s_numbers(write, tmp_path):
+    """Autonomous mode with its inputs held: the FMU's outputs equal the core's, bit for bit."""
+    core, out, inp = _controller(1)
+    write("system.toml", '[master]\nbase_step = 0.1\n[units.controller]\nfmu = "controller"\n')
+    sets = "\n".join(f'"controller.{k}" = {list(map(float, np.ravel(v)))}'
+                     for k, v in inp.items() if k not in ("grip",))
+    sc = write("scenario.toml", f"""
+        system = "system.toml"
+        duration = 3.0
+        [set]
+        {sets}
+        [record]
+        signals = ["controller.*"]
+    """)
+    run(sc, out=tmp_path / "out")
+    tr = load_trace(tmp_path / "out")
+    outs = [out] + [core.step(0.1 * k, 0.1, inp) for k in range(30)]
+    for key in ("ee_target", "ee_velocity", "desired", "measured"):
+        for i in range(len(outs[0][key])):
+            np.testing.assert_array_equal(tr[f"controller.{key}[{i + 1}]"],
+                                          [o[key][i] for o in outs], err_msg=key)
+    np.testing.assert_array_equal(tr["controller.phase_time"], [o["phase_time"] for o in outs])
+
+
+# ------------------------------------------------------------------------ demonstrations
+@pytest.fixture(scope="module")
+def regenerated(tmp_path_factory):
+    """The default demonstrations and skill, made again: valvesim demos record and learn."""
+    from orchestrator.cli import main
+    d = tmp_path_factory.mktemp("demos")
+    assert main(["demos", "record", "--count", "5", "--seed", "0", "--out", str(d / "demos")]) \
+        == 0
+    assert main(["learn", str(d / "demos"), "--states", "25", "--out", str(d / "skill.json")]) \
+        == 0
+    return d
+
+
+def test_the_default_demonstrations_and_skill_regenerate_bit_for_bit(regenerated):
+    shipped = sorted((SHIPPED / "demos").glob("*.csv"))
+    assert [f.name for f in shipped] == [f"demo_0{i}.csv" for i in range(1, 6)]
+    for f in shipped:
+        assert (regenerated / "demos" / f.name).read_bytes() == f.read_bytes(), f.name
+    assert (regenerated / "skill.json").read_bytes() == (SHIPPED / "skill.json").read_bytes()
+
+
+def test_the_default_demonstrations_end_at_rest_on_the_handle_from_2_5_m_back():
+    for f in demos.demo_files(SHIPPED / "demos"):
+        t, x = demos.read_demo(f)
+        np.testing.assert_allclose(np.diff(t), 0.1, atol=1e-9)  # 10 Hz
+        assert 30.0 < t[-1] < 80.0
+        assert np.linalg.norm(x[-1, :3]) < 0.005 and abs(task.bar_angle(x[-1, 3])) < 0.02
+        assert np.linalg.norm(x[-1, :3] - x[-11, :3]) < 0.002  # at rest for the last second
+        assert -x[0, 0] > 2.5 - 0.8  # the grasp point 0.8 m ahead of a vehicle >= 2.5 m back
+    assert len({demos.read_demo(f)[0][-1] for f in demos.demo_files(SHIPPED / "demos")}) == 5
+
+
+def test_the_open_loop_rollout_stays_with_the_demonstrations():
+    """The issue's figures for the default skill, and the authors' stiffness mapping beside."""
+    ds = [demos.read_demo(f) for f in demos.demo_files(SHIPPED / "demos")]
+    ours = demos.rollout_figures(load_skill(""), ds)
+    authors = demos.rollout_figures(
+        demos.learn(SHIPPED / "demos", stiffness="linear", consistent=False)[0], ds)
+    for name, f in (("log mapping, consistent targets", ours), ("authors' mapping", authors)):
+        print(f"{name}: inside the envelope {100 * f['inside_envelope']:.1f} %, RMSE "
+              f"{100 * f['rmse_position_m']:.2f} cm and "
+              f"{', '.join(f'{a:.2f}' for a in f['rmse_angles_deg'])} deg, end "
+              f"{1000 * f['end_error_m']:.2f} mm")
+    assert ours["inside_envelope"] >= 0.95
+    assert ours["rmse_position_m"] <= 0.015 and max(ours["rmse_angles_deg"]) <= 3.0
+    assert ours["end_error_m"] <= 0.005
+    assert ours["rmse_position_m"] < authors["rmse_position_m"]
+
+
+# ------------------------------------------------------------------------ closed loop
+def test_ten_grasps_from_start_poses_no_demonstration_used(tmp_path):
+    demo_starts = [task.start_pose(s, T_WV) for s in range(5)]
+    results = []
+    for s in REPRODUCTION_SEEDS:
+        eta = task.start_pose(s, T_WV)
+        assert min(np.linalg.norm(eta[:3] - d[:3]) for d in demo_starts) > 0.01
+        r = run("grasp_oracle", tmp_path / str(s), sets=[_eta_set(eta)])
+        m = r.metrics
+        results.append((s, r.status, m["success"], m["final_position_error_m"],
+                        math.degrees(m["final_roll_error_rad"]), m["time_to_grasp_s"]))
+        assert m["navigation"] == "oracle"
+    print("\n".join(f"seed {s}: {st}, success {ok}, {1000 * e:.2f} mm, {r:.2f} deg, grasp at "
+                    f"{tg:.1f} s" for s, st, ok, e, r, tg in results))
+    assert all(st == "stopped" and ok == 1.0 and e <= 0.01 and r <= 3.0
+               for _, st, ok, e, r, _ in results), results
+
+
+def test_a_push_off_the_path_is_absorbed_and_the_skill_moves_on(tmp_path):
+    """200 N sideways for 1 s: the grasp point is thrown over 10 cm off the path the skill takes
+    from the same start unpushed; the grasp still ends within 1 cm; the desired pose does not
+    go back along the approach, and the grasp point rejoins the path further along."""
+    free = run("grasp_oracle", tmp_path / "free")
+    pushed = run("grasp_oracle_pushed", tmp_path / "pushed")
+    assert free.metrics["success"] == 1.0 and pushed.metrics["success"] == 1.0
+    assert pushed.metrics["final_position_error_m"] <= 0.01
+    a, b = load_trace(tmp_path / "free"), load_trace(tmp_path / "pushed")
+    assert b["vehicle.force_ext[2]"].max() == 200.0
+    A, B = _xyz(a, "controller.measured"), _xyz(b, "controller.measured")
+    dist = np.linalg.norm(B[:, None, :] - A[None, :, :], axis=2)
+    off = dist.min(axis=1)
+    t = b["time"]
+    k0 = int(np.searchsorted(t, 20.0))
+    assert off[:k0].max() < 1e-9  # the same run until the push
+    assert off.max() >= 0.10
+    D = _xyz(b, "controller.desired")
+    back = max(D[k0:j + 1, 0].max() - D[j, 0] for j in range(k0, len(t)))
+    assert back < 0.02  # along the approach the desired pose never goes back 2 cm
+    assert np.all(np.diff(b["controller.phase_time"][k0:]) > 0)
+    # where it rejoins the free path (within 2 cm, after the worst): further along it than
+    # where the push threw it off, not back there
+    worst = int(off.argmax())
+    rejoin = worst + int(np.flatnonzero(off[worst:] < 0.02)[0])
+    left, joined = int(dist[k0].argmin()), int(dist[rejoin].argmin())
+    print(f"off the path by {100 * off.max():.1f} cm at {t[worst]:.1f} s; left it at the free "
+          f"run's {a['time'][left]:.1f} s, rejoined it at {t[rejoin]:.1f} s where the free run "
+          f"was at {a['time'][joined]:.1f} s; the desired pose went back {100 * back:.2f} cm")
+    assert joined > left
+
+
+def test_a_user_skill_file_is_used_and_a_missing_one_fails_by_name(tmp_path):
+    skill = tmp_path / "my skill.json"
+    skill.write_text((SHIPPED / "skill.json").read_text())
+    r = run("grasp_oracle", tmp_path / "ok", sets=[f'controller.skill="{skill}"',
+                                                   "duration=5"])
+    assert r.status == "completed"
+    r = run("grasp_oracle", tmp_path / "missing",
+            sets=[f'controller.skill="{tmp_path / "nope.json"}"', "duration=5"])
+    assert r.status.startswith("failed") and "cannot read the skill file" in r.status
+    assert "nope.json: No such file or directory" in r.status
+    assert json.loads((tmp_path / "missing" / "metrics.json").read_text())["status"] == r.status
