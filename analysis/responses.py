@@ -168,9 +168,9 @@ def _figures(out: Path):
     from .traces import load_trace
     runs = out / "runs"
 
-    def run_into(name, folder, sets=()):
+    def run_into(name, folder, sets=(), stopped=False):
         r = run(name, out=folder, sets=sets, force=True)
-        if r.status != "completed":
+        if r.status != ("stopped" if stopped else "completed"):
             raise RuntimeError(f"{name} did not complete: {r.status}")
         return load_trace(folder)
 
@@ -187,6 +187,20 @@ def _figures(out: Path):
     plot_reach(run_into("reach_beyond", runs / "reach_beyond")).savefig(
         out / "reach_beyond.png", dpi=90)
     print(out / "reach_beyond.png")
+    from models.controller.core import DEFAULT_SKILL
+    from models.lib import demos as _demos
+    from .grasp import plot_reproduction
+    shown = _demos.align_rolls([_demos.read_demo(f) for f in
+                                _demos.demo_files(DEFAULT_SKILL.parent / "demos")])
+    for name, push in (("grasp_oracle", None), ("grasp_oracle_pushed", (20.0, 21.0))):
+        tr = run_into(name, runs / name, stopped=True)
+        e = 1000 * float(np.linalg.norm([tr[f"controller.measured[{i}]"][-1]
+                                         for i in (1, 2, 3)]))
+        title = (f"{name}: default skill, a start no demonstration used"
+                 + (", pushed 200 N for 1 s at 20 s" if push else "")
+                 + f"; ends {e:.1f} mm from the handle (oracle)")
+        plot_reproduction(shown, tr, title, push).savefig(out / f"{name}.png", dpi=80)
+        print(out / f"{name}.png")
 
 
 if __name__ == "__main__":

@@ -215,3 +215,27 @@ def test_the_fig6_command_reaches_targets_in_every_direction_around_the_arm(tmp_
         late.append((ok, r, np.round(d, 2).tolist(), handed, deadline,
                      tr["reach.ee_error"][-1]))
     assert all(x[0] for x in late), [x for x in late if not x[0]]
+
+
+def test_on_the_arm_branch_the_held_pose_drifts_the_target_to_the_centre():
+    """centre_gain > 0: while the arm does the work, the pose the autopilot holds moves at
+    centre_gain (target - centre) in the vehicle's horizontal frame, at most centre_speed; 0
+    (the default, the paper) holds it still."""
+    from models.reach import UNIT as REACH
+    eta = np.array([1.0, 2.0, 0.5, 0.0, 0.0, 0.3])
+    q = np.array([0.0, 1.0723, 1.5269, 0.0])
+    T = arm5e.pose_matrix(eta) @ arm5e.grasp_frame(arm5e.fk(P, [0.1, 1.3, 1.3, 0.0]))
+    inp = {"eta": eta, "q": q, "ee_target": np.array([*T[:3, 3], 0.0, 0.0, 0.0]),
+           "ee_velocity": np.zeros(3)}
+    for gain, speed in ((0.0, 0.05), (0.5, 0.05), (0.5, 1.0)):
+        c, o = REACH.make_core({"centre_gain": gain, "centre_speed": speed}, inp)
+        assert o["branch"] == 0
+        held = o["eta_d"].copy()
+        o = c.step(0.0, 0.05, inp)
+        pos_b = arm5e.pose_matrix(eta)[:3, :3].T @ (T[:3, 3] - eta[:3])
+        v = gain * (pos_b - np.array([0.806, 0.0, 0.998]))
+        if np.linalg.norm(v) > speed:
+            v *= speed / np.linalg.norm(v)
+        Rz = arm5e.pose_matrix([0, 0, 0, 0, 0, eta[5]])[:3, :3]
+        np.testing.assert_allclose(o["eta_d"][:3] - held[:3], Rz @ v * 0.05, atol=1e-15)
+        assert o["eta_d"][3] == held[3]

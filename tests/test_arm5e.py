@@ -316,3 +316,26 @@ def test_with_a_home_the_vehicle_brings_the_target_toward_it(feas):
         # the speed follows what is left to travel: the residual or the way to home's ball
         to_go = max(np.linalg.norm(cmd.residual), np.linalg.norm(target - home) - 0.2)
         assert np.linalg.norm(v) == pytest.approx(min(0.5 * (to_go + 0.05), 0.15), rel=1e-9)
+
+
+def test_a_moving_target_s_velocity_is_fed_forward_on_the_vehicle_branch(feas):
+    """With the target's own velocity the request is that velocity plus gain (residual +
+    margin) along the way, at most v_max: a target just beyond the edge moving at 5 cm/s gets
+    about 5 cm/s more, not v_max toward home. A zero velocity changes nothing."""
+    q = np.array([0.0, 1.0, 1.9, 0.0])
+    R = np.eye(3)
+    home = (0.342, 0.145, 1.198)
+    x_edge = max(x for x in np.arange(0.9, 1.1, 1e-4) if arm5e.ik_position(P, (x, 0, 0.8)))
+    target = (x_edge + 0.01, 0.0, 0.8)
+    ff = np.array([0.05, 0.0, 0.0])
+    still = hierarchical_command(P, feas, target, R, q, home=home)
+    assert np.linalg.norm(still.nu_request[:3]) == pytest.approx(0.15)  # toward home, v_max
+    same = hierarchical_command(P, feas, target, R, q, home=home, feedforward=np.zeros(3))
+    np.testing.assert_array_equal(same.nu_request, still.nu_request)
+    moving = hierarchical_command(P, feas, target, R, q, home=home, feedforward=ff)
+    assert moving.branch == VEHICLE
+    d = np.linalg.norm(moving.residual)
+    np.testing.assert_allclose(moving.nu_request[:3],
+                               ff + 0.5 * (d + 0.05) * moving.direction, atol=1e-12)
+    fast = hierarchical_command(P, feas, target, R, q, home=home, feedforward=10 * ff)
+    assert np.linalg.norm(fast.nu_request[:3]) == pytest.approx(0.15)  # saturated

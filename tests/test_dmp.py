@@ -172,3 +172,79 @@ def test_bad_settings_are_refused():
                {"smoothing": -1.0}):
         with pytest.raises(ValueError, match="DMP settings"):
             DMP(**kw).fit(approaches(D=1))
+
+
+def _reference_fit(d: DMP, demos):
+    """The learning written plainly (the code before issue 12's speed-up): every demonstration
+    stacked, one least-squares solve, one np.cov per state, and the consistent targets by a
+    stacked least-squares solve over all samples and dimensions."""
+    from models.lib.dmp import smooth as _smooth
+    D = demos[0][1].shape[1]
+    n = max(len(t) for t, _ in demos)
+    duration = float(np.mean([t[-1] - t[0] for t, _ in demos]))
+    dt = duration / (n - 1)
+    tt = np.linspace(0.0, duration, n)
+    Ys, X, Xd, Xdd = [], [], [], []
+    for t, x in demos:
+        u = (t - t[0]) / (t[-1] - t[0])
+        xs = np.stack([np.interp(tt / duration, u, x[:, j]) for j in range(D)], axis=1)
+        xs = _smooth(xs, dt, d.smoothing)
+        xd = np.gradient(xs, dt, axis=0)
+        xdd = np.gradient(xd, dt, axis=0)
+        Ys.append(xdd / d.kP + xd * (d.kV / d.kP) + xs)
+        X.append(xs), Xd.append(xd), Xdd.append(xdd)
+    Y = np.concatenate(Ys)
+    ref = DMP(**{k: getattr(d, k) for k in ("n_states", "kP", "kV", "kP_min", "kP_max",
+                                            "alpha", "stiffness", "blocks", "smoothing",
+                                            "regularisation")})
+    ref.mu_t_ = np.linspace(0.0, duration, d.n_states)
+    ref.sigma_t_ = duration / d.n_states * 0.8
+    H = np.tile(ref.activations(tt), (len(demos), 1))
+    mu = np.linalg.lstsq(H, Y, rcond=None)[0].T
+    W = np.empty((d.n_states, D, D))
+    for i in range(d.n_states):
+        r = (Y - mu[:, i]) * H[:, i:i + 1]
+        W[i] = np.linalg.inv(np.atleast_2d(np.cov(r.T)) + d.regularisation * np.eye(D))
+    K = ref._map_stiffness(W)
+    if d.consistent and d.stiffness != "constant":
+        X, Xd, Xdd = (np.concatenate(a) for a in (X, Xd, Xdd))
+        Kbar = np.einsum("mi,ide->mde", H, K)
+        f = Xdd + d.kV * Xd + np.einsum("mde,me->md", Kbar, X)
+        A = np.einsum("mi,ide->mdie", H, K).reshape(len(H) * D, d.n_states * D)
+        mu = np.linalg.lstsq(A, f.reshape(-1), rcond=None)[0].reshape(d.n_states, D).T
+    return mu, K
+
+
+@pytest.mark.parametrize("settings", [
+    {"blocks": ((0, 1, 2), (3, 4, 5))}, {"blocks": ((0, 1, 2), (3, 4, 5)), "consistent": False},
+    {}, {"stiffness": "linear", "consistent": False}, {"stiffness": "constant"}])
+def test_the_fast_learning_equals_the_plain_stacked_solves(settings):
+    """fit() uses that the activations repeat for every demonstration (solves against their
+    mean, covariances and normal equations from sums over samples, one block at a time): the
+    same numbers as the plain stacked least squares, to rounding."""
+    demos = approaches(D=6, n=4, seed=3)
+    d = DMP(n_states=12, **settings).fit(demos)
+    mu, K = _reference_fit(d, demos)
+    assert np.abs(d.mu_x_ - mu).max() < 1e-9
+    assert np.abs(d.K_ - K).max() < 1e-9 * d.kP_max
+
+
+def test_the_modal_step_equals_the_matrix_exponential_also_critically_damped():
+    """The step in Kbar's eigenvectors, closed form per mode, against the 12 x 12 matrix
+    exponential: under- and overdamped modes (stiffness 5 to 65, kV = 5), the critically damped
+    limit (K = kV^2 / 4 = 6.25 exactly), and from the table of tabulate() at its ticks."""
+    demos = approaches(D=6, n=4, seed=3)
+    rng = np.random.default_rng(5)
+    for d in (DMP(blocks=((0, 1, 2), (3, 4, 5))).fit(demos),
+              DMP(stiffness="constant", kP=6.25).fit(demos)):
+        for k in range(60):
+            t = rng.uniform(0, d.duration_ + 5)
+            x, v = rng.normal(size=6), rng.normal(size=6)
+            for a, b in zip(d.step(t, x, v, 0.1), d.step_expm(t, x, v, 0.1)):
+                np.testing.assert_allclose(a, b, rtol=0, atol=1e-11)
+        d.tabulate(0.1)
+        for k in range(60):
+            t = int(rng.integers(0, int(d.duration_ / 0.1))) * 0.1
+            x, v = rng.normal(size=6), rng.normal(size=6)
+            for a, b in zip(d.step(t, x, v, 0.1), d.step_expm(t, x, v, 0.1)):
+                np.testing.assert_allclose(a, b, rtol=0, atol=1e-11)

@@ -268,3 +268,33 @@ def test_a_user_skill_file_is_used_and_a_missing_one_fails_by_name(tmp_path):
     assert r.status.startswith("failed") and "cannot read the skill file" in r.status
     assert "nope.json: No such file or directory" in r.status
     assert json.loads((tmp_path / "missing" / "metrics.json").read_text())["status"] == r.status
+
+
+def test_demos_record_and_skill_refuse_bad_input_in_one_line(tmp_path, capsys):
+    from orchestrator.cli import main
+    assert main(["demos", "record", "--count", "0", "--out", str(tmp_path / "d")]) == 2
+    assert "--count 0: allowed: an integer >= 1" in capsys.readouterr().err
+    assert main(["demos", "record", "--seed", "-1", "--out", str(tmp_path / "d")]) == 2
+    assert "--seed -1: allowed: an integer from 0 to" in capsys.readouterr().err
+    (tmp_path / "full").mkdir()
+    (tmp_path / "full" / "mine.csv").write_text("x")
+    assert main(["demos", "record", "--out", str(tmp_path / "full")]) == 2
+    err = capsys.readouterr().err
+    assert "already holds 1 demonstration; allowed: a new or empty folder, or --force" in err
+    assert (tmp_path / "full" / "mine.csv").read_text() == "x"  # nothing lost
+    (tmp_path / "file").write_text("x")
+    assert main(["demos", "record", "--out", str(tmp_path / "file")]) == 2
+    assert "exists and is not a folder" in capsys.readouterr().err
+    assert main(["skill", str(tmp_path / "file")]) == 2
+    assert "not a skill file" in capsys.readouterr().err
+    # a skill whose demonstrations changed warns, naming the file
+    d = tmp_path / "demos"
+    d.mkdir()
+    for f in (SHIPPED / "demos").glob("*.csv"):
+        (d / f.name).write_bytes(f.read_bytes())
+    assert main(["skill", str(SHIPPED / "skill.json"), "--demos", str(d)]) == 0
+    assert "match the skill's SHA-256" in capsys.readouterr().out
+    with open(d / "demo_03.csv", "a") as fh:
+        fh.write("# edited\n")
+    assert main(["skill", str(SHIPPED / "skill.json"), "--demos", str(d)]) == 0
+    assert "demo_03.csv changed since the skill was learned" in capsys.readouterr().err

@@ -14,6 +14,7 @@ from ..lib.dmp import DMP
 TELEOP, AUTONOMOUS = 0, 1
 APPROACH, CLOSING, HOLDING, FAILED = 0, 1, 2, 3
 DEFAULT_SKILL = Path(__file__).resolve().parent / "skill.json"
+PACE_DT = 0.1  # s: the step of the open-loop path that gives the feed-forward's pace
 
 
 def load_skill(path: str) -> DMP:
@@ -59,6 +60,8 @@ class ControllerCore:
         self.leash = float(params["leash"])
         self.velocity = "measured" if int(params["measured_velocity"]) else "skill"
         self.jaw_open, self.jaw_closed = (float(v) for v in params["jaw_command"])
+        if self.dmp is not None:  # the exact step at the paper's 10 Hz, once (any other
+            self.dmp.tabulate(PACE_DT, self.dmp.duration_ + self.timeout)  # tick: solved)
 
     # ------------------------------------------------------------------ frames
     def _valve(self, inputs) -> np.ndarray:
@@ -79,6 +82,10 @@ class ControllerCore:
         self.t_phase = 0.0
         self.x_prev = x
         self.xd = np.zeros(6)
+        if self.dmp is not None:  # the skill's open-loop path from here: its pace
+            self.nominal_t, path = self.dmp.rollout(x, dt=PACE_DT,
+                                                    duration=self.dmp.duration_ + self.timeout)
+            self.nominal_v = np.gradient(path[:, :3], PACE_DT, axis=0)
         self.state = APPROACH
         self.closed_at = None
         self.close_output = 0.0
@@ -132,7 +139,7 @@ class ControllerCore:
             nxt, self.xd = dmp.step(self.t_phase, x, xd, dt)
             self.t_phase += rate * dt
             self.desired = nxt
-            self.velocity_w = T_WV[:3, :3] @ self.xd[:3]
+            self.velocity_w = T_WV[:3, :3] @ self._pace(self.t_phase)
         else:
             self.velocity_w = np.zeros(3)
         if self.state == APPROACH:
@@ -145,6 +152,13 @@ class ControllerCore:
         # the arm is underactuated: the position fixes the approach axis, the wrist only the
         # roll; so the target keeps the measured pitch and yaw and asks for the desired roll
         self.target = T_WV @ pose_matrix([*self.desired[:4], x[4], x[5]])
+
+    def _pace(self, t: float) -> np.ndarray:
+        """The velocity (valve frame) of the skill's open-loop path from the start at time t:
+        the pace for the reach unit's feed-forward. Not the velocity of the step from the
+        measured pose: that one answers the measured pose with the stiffness (up to 65 1/s^2)
+        and, fed forward to the vehicle, made the heave oscillate (4 cm, 1.4 s)."""
+        return np.array([np.interp(t, self.nominal_t, self.nominal_v[:, j]) for j in range(3)])
 
     def _outputs(self, x, T_WV, t):
         if self.state == CLOSING:
