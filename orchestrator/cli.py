@@ -17,7 +17,6 @@ a run that fails exits 1 (its results folder is still written), an interrupted r
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import sys
 from pathlib import Path
@@ -303,11 +302,15 @@ def cmd_demos_record(args) -> int:
                      "; allowed: a new or empty folder, or --force to replace them")
     for f in old:
         f.unlink()
+    if args.force:  # and what an earlier failed recording kept
+        import shutil
+        for d in sorted(out.glob("failed_run_*")) if out.is_dir() else []:
+            shutil.rmtree(d, ignore_errors=True)
 
     def progress(i, n, m):
         print(f"demonstration {i + 1}/{n}: {m['sim_time_s']:.1f} s, ended "
               f"{1000 * m['final_position_error_m']:.1f} mm from the handle's centre, roll "
-              f"error {math.degrees(m['final_roll_error_rad']):.2f} deg; vehicle moving "
+              f"error {m['final_roll_error_deg']:.2f} deg; vehicle moving "
               f"{m['vehicle_branch_s']:.0f} s", file=sys.stderr)
     try:
         files = record(args.count, args.seed, out, sets=args.set, progress=progress)

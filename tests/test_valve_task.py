@@ -217,7 +217,7 @@ def test_ten_grasps_from_start_poses_no_demonstration_used(tmp_path):
         r = run("grasp_oracle", tmp_path / str(s), sets=[_eta_set(eta)])
         m = r.metrics
         results.append((s, r.status, m["success"], m["final_position_error_m"],
-                        math.degrees(m["final_roll_error_rad"]), m["time_to_grasp_s"]))
+                        m["final_roll_error_deg"], m["time_to_grasp_s"]))
         assert m["navigation"] == "oracle"
     print("\n".join(f"seed {s}: {st}, success {ok}, {1000 * e:.2f} mm, {r:.2f} deg, grasp at "
                     f"{tg:.1f} s" for s, st, ok, e, r, tg in results))
@@ -298,3 +298,20 @@ def test_demos_record_and_skill_refuse_bad_input_in_one_line(tmp_path, capsys):
         fh.write("# edited\n")
     assert main(["skill", str(SHIPPED / "skill.json"), "--demos", str(d)]) == 0
     assert "demo_03.csv changed since the skill was learned" in capsys.readouterr().err
+
+
+def test_phase_stopping_slows_the_phase_while_the_pose_lags_and_is_off_by_default():
+    """Held inputs (the grasp point does not move): without phase stopping the phase runs
+    with time; with it (Ijspeert et al. 2013) its rate is 1 / (1 + gain e^2), e the lag of the
+    measured position behind the last desired one."""
+    free, _, inp = _controller(1)
+    stop, _, _ = _controller(1, phase_stop=400.0)
+    for k in range(50):
+        a = free.step(0.1 * k, 0.1, inp)
+        e2 = float(np.sum((stop.desired[:3] - a["measured"][:3]) ** 2))
+        before = stop.t_phase
+        b = stop.step(0.1 * k, 0.1, inp)
+        assert b["phase_time"] - before == pytest.approx(0.1 / (1 + 400.0 * e2), rel=1e-12)
+    assert a["phase_time"] == pytest.approx(5.0, abs=1e-9)
+    assert b["phase_time"] < 4.0
+    assert a["phase"] == pytest.approx(math.exp(-5.0), rel=1e-9)

@@ -49,6 +49,8 @@ PORTS = (
            depends_on=_JUDGE),
     Output("grasp_roll_error", 1, "rad", "the grasp frame's roll in the nearest valve's frame, "
            "modulo pi, absolute", depends_on=_JUDGE),
+    Output("grasp_roll_error_deg", 1, "deg", "the same in degrees (for metrics.json)",
+           depends_on=_JUDGE),
     Output("grasped", 1, "1", "the valve whose bar the closed jaws hold (1 to 4), 0 none",
            type="Integer", depends_on=_JUDGE),
     Output("success", 1, "1", "the jaws hold the task's valve", type="Boolean",

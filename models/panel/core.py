@@ -2,6 +2,8 @@
 grasp on the nearest valve (no dynamics)."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..lib import task
@@ -43,7 +45,8 @@ class PanelCore:
         return {"panel_pose": self.panel_pose, "valve_pose": self.valve_pose,
                 "handle_angle": self.angles, "nearest_valve": k + 1,
                 "grasp_pose": pose_vector(rel[k]), "grasp_distance": g["distance"],
-                "grasp_roll_error": g["roll"], "grasped": self.grasped,
+                "grasp_roll_error": g["roll"], "grasp_roll_error_deg": math.degrees(g["roll"]),
+                "grasped": self.grasped,
                 "success": self.grasped > 0 and self.grasped == int(inputs["task_valve"])}
 
     def reset(self, start, inputs):
