@@ -258,7 +258,7 @@ def cmd_plot(args) -> int:
 
 def cmd_learn(args) -> int:
     """Learn a 6-D skill from a folder of demonstrations (models.lib.demos) into a JSON file."""
-    from models.lib.demos import DemoError, learn
+    from models.lib.demos import DemoError, demo_files, learn, oddities, read_all
     out = Path(args.out)
     if out.suffix != ".json":
         return _fail(f"--out {_cut(str(out), 300)}: not a .json file name")
@@ -268,6 +268,9 @@ def cmd_learn(args) -> int:
     if args.states < 1:
         return _fail(f"--states {args.states}: allowed: an integer >= 1")
     try:
+        files = demo_files(Path(args.demos))
+        for w in oddities(files, read_all(files)):
+            print(f"valvesim: warning: {w}", file=sys.stderr)
         skill, hashes = learn(Path(args.demos), n_states=args.states)
     except DemoError as e:
         return _fail(str(e))
@@ -300,32 +303,47 @@ def cmd_demos_record(args) -> int:
     if old and not args.force:
         return _fail(f"--out {_cut(str(out), 300)}: already holds {_n(len(old), 'demonstration')}"
                      "; allowed: a new or empty folder, or --force to replace them")
-    for f in old:
-        f.unlink()
-    if args.force:  # and what an earlier failed recording kept
-        import shutil
-        for d in sorted(out.glob("failed_run_*")) if out.is_dir() else []:
-            shutil.rmtree(d, ignore_errors=True)
+    fixed = [s for s in args.set if s.split("=", 1)[0].strip() in ("controller.mode",
+                                                                     "pilot.seed", "vehicle.eta")]
+    if fixed:
+        return _fail(f"--set {_cut(fixed[0], 80)}: the recording sets it itself (teleoperation, "
+                     "and each demonstration's pilot seed and start pose from --seed); allowed: "
+                     "any other unit.variable=value")
 
     def progress(i, n, m):
         print(f"demonstration {i + 1}/{n}: {m['sim_time_s']:.1f} s, ended "
               f"{1000 * m['final_position_error_m']:.1f} mm from the handle's centre, roll "
               f"error {m['final_roll_error_deg']:.2f} deg; vehicle moving "
               f"{m['vehicle_branch_s']:.0f} s", file=sys.stderr)
+    import shutil
+    import tempfile
+    try:  # recorded aside, then put in place: a failure loses none of the folder's files
+        out.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.recording-", dir=out.parent))
+    except OSError as e:
+        return _fail(f"--out {_cut(str(out), 300)}: cannot be written: {os_error_text(e)}")
     try:
-        files = record(args.count, args.seed, out, sets=args.set, progress=progress)
+        files = record(args.count, args.seed, tmp, sets=args.set, progress=progress,
+                       keep_failed=out)
+        for f in old:
+            f.unlink()
+        for d in sorted(out.glob("failed_run_*")):  # what an earlier failed recording kept
+            shutil.rmtree(d, ignore_errors=True)
+        files = [Path(shutil.move(str(f), str(out / f.name))) for f in files]
     except RecordError as e:
         print(f"valvesim: {e}", file=sys.stderr)
         return EXIT_INTERNAL
     except OSError as e:
         return _fail(f"--out {_cut(str(out), 300)}: cannot be written: {os_error_text(e)}")
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
     print(f"{out}: {_n(len(files), 'demonstration')}")
     return 0
 
 
 def cmd_skill(args) -> int:
     """Show a skill file and check its demonstrations' hashes."""
-    from models.lib.demos import check_hashes
+    from models.lib.demos import DemoError, check_hashes
     from models.lib.dmp import DMP
     path = Path(args.skill)
     try:
@@ -343,7 +361,10 @@ def cmd_skill(args) -> int:
           f"stiffness {skill.stiffness}{' (consistent targets)' if skill.consistent else ''}, "
           f"from {_n(len(recorded), 'demonstration')}")
     if args.demos is not None:
-        warnings = check_hashes(path, recorded, Path(args.demos))
+        try:
+            warnings = check_hashes(path, recorded, Path(args.demos))
+        except DemoError as e:
+            return _fail(f"--demos {e}")
         for w in warnings:
             print(f"valvesim: warning: {w}", file=sys.stderr)
         if not warnings:

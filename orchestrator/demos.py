@@ -39,10 +39,12 @@ def demo_seed(seed: int, i: int) -> int:
     return int(seed) * 1000 + i
 
 
-def record(count: int, seed: int, out: Path, sets=(), progress=None) -> list[Path]:
+def record(count: int, seed: int, out: Path, sets=(), progress=None,
+           keep_failed: Path | None = None) -> list[Path]:
     """Run ``count`` demonstrations into ``out`` (demo_01.csv, ...); returns the files.
     ``progress(i, count, metrics)`` is called after each. Raises RecordError when a pilot did
-    not end holding the handle (the files written before it stay)."""
+    not end holding the handle (the files written before it stay; the failed run's results
+    folder is kept in ``keep_failed``, default ``out``, as failed_run_NN)."""
     from .api import run
     from analysis.traces import load_trace
     out = Path(out)
@@ -59,13 +61,20 @@ def record(count: int, seed: int, out: Path, sets=(), progress=None) -> list[Pat
             result = run(SCENARIO, folder, sets=run_sets)
             m = result.metrics
             if result.status != "stopped" or not m.get("success"):
-                keep = out / f"failed_run_{i + 1:02d}"
+                keep = Path(keep_failed or out) / f"failed_run_{i + 1:02d}"
                 shutil.rmtree(keep, ignore_errors=True)
                 shutil.copytree(folder, keep)
-                raise RecordError(
-                    f"demonstration {i + 1} (pilot seed {s}): the run ended {result.status}"
-                    f"{' without a grasp' if result.status == 'stopped' else ''} after "
-                    f"{m.get('sim_time_s', 0):.1f} s; its results are kept in {keep}")
+                if result.status == "stopped":
+                    why = ("the pilot closed the jaws, but not on the task valve's bar "
+                           f"({1000 * m.get('final_position_error_m', 0):.1f} mm from the "
+                           "nearest handle's centre)")
+                elif result.status == "completed":
+                    why = (f"the pilot was not done after {m.get('sim_time_s', 0):.1f} s (the "
+                           "scenario's duration)")
+                else:
+                    why = f"the run ended {result.status}"
+                raise RecordError(f"demonstration {i + 1} (pilot seed {s}): {why}; its "
+                                  f"results are kept in {keep}")
             tr = load_trace(folder)
             t = tr["time"]
             keep = np.abs(t - np.round(t / RATE) * RATE) < 1e-9  # the 10 Hz samples only (the

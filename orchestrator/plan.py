@@ -8,6 +8,7 @@ connections as copies between preallocated buffers, the events as step indices.
 from __future__ import annotations
 
 import hashlib
+import os
 import math
 import re
 from dataclasses import dataclass, field
@@ -42,8 +43,10 @@ class Var:
     description: str
     min: float | int | None = None
     max: float | int | None = None
+    file: bool = False  # a String naming a file (declared type valvesim.File)
 
 
+FILE_TYPE = "valvesim.File"  # models.framework.build's declared type of a file name
 # fmi2Integer is a C int
 INT_MIN, INT_MAX = -2 ** 31, 2 ** 31 - 1
 # more base steps than this and k * base_step no longer counts every step exactly
@@ -79,7 +82,8 @@ class UnitVars:
             self.scalars[v.name] = Var(v.name, v.valueReference, v.type, v.causality,
                                        v.variability, v.initial, v.start, unit or "",
                                        v.description or "", _bound(v, "min", v.type),
-                                       _bound(v, "max", v.type))
+                                       _bound(v, "max", v.type),
+                                       getattr(v.declaredType, "name", None) == FILE_TYPE)
         groups: dict[str, dict[int, str]] = {}
         for n in self.scalars:
             m = _ELEMENT.match(n)
@@ -189,7 +193,7 @@ def _check_scalar(v: Var, x, check_range: bool = True) -> tuple[str, str] | None
     if v.type == "String" or isinstance(x, str):
         return None if isinstance(x, str) and v.type == "String" else (
             f"{v.name} is {v.type}, got {_short(x)}",
-            "a string" if v.type == "String" else "a number")
+            {"String": "a string", "Integer": "an integer"}.get(v.type, "a number"))
     if isinstance(x, bool):
         return f"{v.name} is {v.type}, got {x!r}", "a number"
     if v.type == "Integer":
@@ -434,6 +438,10 @@ def _start_values(sc, sys_cfg, units, fed, refs, problems) -> dict:
                 if _not_settable(problems, sf, key, var, name, vs, fed):
                     continue
                 vals = _value_for(problems, sf, key, vs, value)
+                if vals is not None and vs[0].file:
+                    vals = _file_value(problems, sf, key, vals[0], sf.parent)
+                    if vals is not None:
+                        table[var] = vals[0]  # the resolved system file names it absolutely
                 if vals is not None:
                     for v, x in zip(vs, vals):
                         start_values[name][v.name] = (v, x)
@@ -444,10 +452,31 @@ def _start_values(sc, sys_cfg, units, fed, refs, problems) -> dict:
         if vs is None or _not_settable(problems, origin, key, ref, u, vs, fed):
             continue
         vals = _value_for(problems, origin, key, vs, value)
+        if vals is not None and vs[0].file:
+            base = sc.path.parent if origin == str(sc.path) else Path.cwd()
+            vals = _file_value(problems, origin, key, vals[0], base)
+            if vals is not None:
+                sc.set[ref] = vals[0]  # the resolved scenario names it absolutely
         if vals is not None:
             for v, x in zip(vs, vals):
                 start_values[u][v.name] = (v, x)
     return start_values
+
+
+def _file_value(problems, file, key, name: str, base: Path) -> list | None:
+    """A file parameter's value: "" as it is (the unit's default), else the name resolved
+    against ``base`` (the folder of the file that sets it, or the working directory for
+    --set), which must be a readable file."""
+    if name == "":
+        return [name]
+    path = (base / Path(name).expanduser()).resolve()
+    if not path.is_file() or not os.access(path, os.R_OK):
+        what = "is a folder" if path.is_dir() else \
+            "is not readable" if path.exists() else "does not exist"
+        problems.add(file, key, f"{_short(name)} names a file that {what} ({cut(str(path))})",
+                     f"a readable file, absolute or relative to {cut(str(base))}")
+        return None
+    return [str(path)]
 
 
 _SETTABLE = "parameters, inputs, and outputs with initial exact/approx (states)"

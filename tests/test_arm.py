@@ -219,8 +219,9 @@ def test_the_fig6_command_reaches_targets_in_every_direction_around_the_arm(tmp_
 
 def test_on_the_arm_branch_the_held_pose_drifts_the_target_to_the_centre():
     """centre_gain > 0: while the arm does the work, the pose the autopilot holds moves at
-    centre_gain (target - centre) in the vehicle's horizontal frame, at most centre_speed; 0
-    (the default, the paper) holds it still."""
+    centre_gain (target - centre) in the vehicle's horizontal frame, at most centre_speed, and
+    turns toward the target's heading at most centre_rate; 0 (the default, the paper) holds it
+    still."""
     from models.reach import UNIT as REACH
     eta = np.array([1.0, 2.0, 0.5, 0.0, 0.0, 0.3])
     q = np.array([0.0, 1.0723, 1.5269, 0.0])
@@ -238,4 +239,6 @@ def test_on_the_arm_branch_the_held_pose_drifts_the_target_to_the_centre():
             v *= speed / np.linalg.norm(v)
         Rz = arm5e.pose_matrix([0, 0, 0, 0, 0, eta[5]])[:3, :3]
         np.testing.assert_allclose(o["eta_d"][:3] - held[:3], Rz @ v * 0.05, atol=1e-15)
-        assert o["eta_d"][3] == held[3]
+        # and the vehicle turns toward the target's heading (0 here), at most centre_rate
+        turn = max(-0.05, min(0.05, gain * (0.0 - eta[5])))
+        assert o["eta_d"][3] - held[3] == pytest.approx(turn * 0.05, abs=1e-15)

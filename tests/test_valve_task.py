@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -48,6 +49,10 @@ def test_the_jaws_hold_the_bar_only_across_it_within_their_play():
     tol = jaws.roll_tolerance
     assert holds(_T(0, 0, 0, tol - 1e-3)) and not holds(_T(0, 0, 0, tol + 1e-3))
     assert holds(_T(0, 0, 0, math.pi - 0.01))  # the bar is symmetric: modulo pi
+    a = jaws.approach_tolerance  # the wrist's axis near the valve's, or it cannot turn it
+    assert holds(_T(0, 0, 0, yaw=a - 1e-3)) and not holds(_T(0, 0, 0, yaw=a + 1e-3))
+    assert holds(_T(0, 0, 0, pitch=a - 1e-3)) and not holds(_T(0, 0, 0, pitch=-a - 1e-3))
+    assert not holds(_T(0, 0, 0, yaw=-1.47, pitch=-0.63))  # sideways, along the bar
     # along the bar the offset does not count as "across the jaws": a rolled gripper at a
     # point off the bar's axis measures its offset along its own z
     g = task.grasp_geometry(_T(0, 0.02, 0.01, roll=0.1))
@@ -257,17 +262,110 @@ def test_a_push_off_the_path_is_absorbed_and_the_skill_moves_on(tmp_path):
     assert joined > left
 
 
-def test_a_user_skill_file_is_used_and_a_missing_one_fails_by_name(tmp_path):
-    skill = tmp_path / "my skill.json"
+def test_a_skill_file_is_found_from_where_it_is_named_and_a_bad_one_refused(tmp_path,
+                                                                          monkeypatch):
+    """controller.skill names a file (declared type valvesim.File): relative to the scenario
+    file that sets it, or to the working directory for --set; the resolved scenario names it
+    absolutely, so OUT/scenario.toml reruns from anywhere. A missing file or a folder is bad
+    input, before anything runs; a file that is not a skill fails the run naming it."""
+    from orchestrator.errors import ConfigError
+    (tmp_path / "here").mkdir()
+    skill = tmp_path / "here" / "my skill.json"
     skill.write_text((SHIPPED / "skill.json").read_text())
-    r = run("grasp_oracle", tmp_path / "ok", sets=[f'controller.skill="{skill}"',
-                                                   "duration=5"])
+    sc = tmp_path / "here" / "mine.toml"
+    sc.write_text('system = "valve_task"\nduration = 1.0\n[set]\n'
+                  '"controller.skill" = "my skill.json"\n')
+    monkeypatch.chdir(tmp_path)
+    assert run(sc, tmp_path / "a").status == "completed"
+    text = (tmp_path / "a" / "scenario.toml").read_text()
+    assert f'"controller.skill" = "{skill}"' in text
+    monkeypatch.chdir(tmp_path / "here")
+    r = run("grasp_oracle", tmp_path / "b", sets=['controller.skill="my skill.json"',
+                                                  "duration=1"])
     assert r.status == "completed"
-    r = run("grasp_oracle", tmp_path / "missing",
-            sets=[f'controller.skill="{tmp_path / "nope.json"}"', "duration=5"])
-    assert r.status.startswith("failed") and "cannot read the skill file" in r.status
-    assert "nope.json: No such file or directory" in r.status
-    assert json.loads((tmp_path / "missing" / "metrics.json").read_text())["status"] == r.status
+    monkeypatch.chdir("/")
+    assert run(tmp_path / "b" / "scenario.toml", tmp_path / "c").status == "completed"
+    for name, what in (("nope.json", "does not exist"), (".", "is a folder")):
+        with pytest.raises(ConfigError, match=f"controller.skill: '{re.escape(name)}' names a "
+                           f"file that {what}"):
+            run("grasp_oracle", tmp_path / "d", sets=[f'controller.skill="{name}"'])
+        assert not (tmp_path / "d").exists()  # nothing ran
+    (tmp_path / "list.json").write_text("[1, 2]")
+    r = run("grasp_oracle", tmp_path / "e", sets=[f'controller.skill="{tmp_path}/list.json"'])
+    assert r.status.startswith("failed") and "list.json is not a skill file (a skill is a " \
+        "JSON object, not a list)" in r.status
+
+
+def test_a_failed_recording_keeps_the_folder_s_demonstrations(tmp_path, capsys):
+    from orchestrator.cli import main
+    d = tmp_path / "demos"
+    d.mkdir()
+    for f in (SHIPPED / "demos").glob("*.csv"):
+        (d / f.name).write_bytes(f.read_bytes())
+    before = {f.name: f.read_bytes() for f in d.glob("*.csv")}
+    assert main(["demos", "record", "--count", "2", "--out", str(d), "--force",
+                 "--set", "duration=5"]) == 1
+    err = capsys.readouterr().err
+    assert "demonstration 1 (pilot seed 0): the pilot was not done after 5.0 s" in err
+    assert {f.name: f.read_bytes() for f in d.glob("*.csv")} == before
+    assert (d / "failed_run_01" / "trace.csv").is_file()
+    assert not list(tmp_path.glob(".demos.recording-*"))  # the attempt cleaned up
+    assert main(["demos", "record", "--count", "1", "--out", str(d), "--set",
+                 "controller.mode=1", "--force"]) == 2
+    assert "controller.mode=1: the recording sets it itself" in capsys.readouterr().err
+
+
+def test_learn_names_every_bad_demonstration_and_warns_for_odd_ones(tmp_path, capsys):
+    from orchestrator.cli import main
+    d = tmp_path / "d"
+    d.mkdir()
+    good = (SHIPPED / "demos" / "demo_01.csv").read_text()
+    (d / "a.csv").write_text("\ufeff" + good)  # a byte-order mark is fine
+    (d / "b.csv").write_text(good.replace("# units: s, m, m, m, rad, rad, rad\n", ""))
+    (d / "c.csv").write_text(good.replace("# frame: valve", "# frame: world"))
+    assert main(["learn", str(d), "--out", str(tmp_path / "s.json")]) == 2
+    err = capsys.readouterr().err
+    assert "2 demonstrations refused" in err and "b.csv: no '# units:" in err
+    assert "c.csv: frame 'world'" in err and "a.csv" not in err
+    (d / "b.csv").unlink()
+    lines = good.splitlines()
+    far = [",".join([c for c in ln.split(",")[:1]] + [repr(float(v) + (0.3 if k == 0 else 0))
+           for k, v in enumerate(ln.split(",")[1:])]) if ln[0].isdigit() else ln
+           for ln in lines]
+    (d / "c.csv").write_text("\n".join(far) + "\n")
+    assert main(["learn", str(d), "--out", str(tmp_path / "s.json")]) == 0
+    assert re.search(r"c\.csv: it ends (29|30)\.\d cm from the handle's centre",
+                     capsys.readouterr().err)
+
+
+def test_another_batch_valve_panel_start_and_push_still_grasp_along_the_valve_s_axis(
+        tmp_path):
+    """Demonstrations of batch 3 on valve 4 of a panel moved and turned (5, 1, 2) m, 0.5 rad;
+    the reproduction from a start turned 0.3 rad beyond the start region, pushed -300 N for
+    1 s at 30 s: the grasp holds, and the gripper comes in along the valve's axis (the vehicle
+    turns to the skill's heading and brings the target to the arm's centre)."""
+    from orchestrator.cli import main
+    scene = ["panel.panel_position=[5.0, 1.0, 2.0]", "panel.panel_heading=0.5",
+             "controller.valve=4"]
+    args = [a for s in scene for a in ("--set", s)]
+    assert main(["demos", "record", "--count", "3", "--seed", "3", "--out",
+                 str(tmp_path / "demos"), *args]) == 0
+    assert main(["learn", str(tmp_path / "demos"), "--out", str(tmp_path / "s.json")]) == 0
+    eta = task.start_pose(500, valve_transform(scene)) + [0, 0, 0, 0, 0, 0.3]
+    sc = tmp_path / "pushed.toml"
+    sc.write_text((REPO / "orchestrator" / "scenarios" / "grasp_oracle_pushed.toml")
+                  .read_text().replace('system = "valve_task"', 'system = "valve_task"\n')
+                  .replace("time = 20.0", "time = 30.0").replace("value = 200.0",
+                                                                  "value = -300.0"))
+    r = run(sc, tmp_path / "run", sets=[*scene, _eta_set(eta),
+                                        f'controller.skill="{tmp_path / "s.json"}"'])
+    m = r.metrics
+    assert m["success"] == 1.0 and m["final_position_error_m"] <= 0.01, m
+    assert m["final_roll_error_deg"] <= 3.0
+    tr = load_trace(tmp_path / "run")
+    assert tr["vehicle.force_ext[2]"].min() == -300.0
+    roll, pitch, yaw = (tr[f"panel.grasp_pose[{i}]"][-1] for i in (4, 5, 6))
+    assert abs(pitch) < 0.2 and abs(yaw) < 0.2, (pitch, yaw)
 
 
 def test_demos_record_and_skill_refuse_bad_input_in_one_line(tmp_path, capsys):

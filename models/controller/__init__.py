@@ -50,6 +50,9 @@ PORTS = (
            "the timeout)", type="Integer"),
     Output("done", 1, "1", "holding, or failed", type="Boolean"),
     Output("closed_at", 1, "s", "when the jaws were told to close (0 until then)"),
+    Output("approaching", 1, "1", "true until the jaws are told to close (metrics: "
+           "recovery_time(controller.approaching, 0.5) is the time to grasp, null without one)",
+           type="Boolean", default=True),
     Output("mean_demo_error", 1, "m", "distance from the grasp point to the demonstrations' "
            "time-aligned mean at the same time (held at its end; 0 in teleoperation)"),
     Output("valve_index", 1, "1", "the valve it grasps (its parameter), for the pilot and the "
@@ -63,7 +66,7 @@ PORTS = (
                    0.25, -0.125, 0.11), source=UDG),
     Param("skill", 1, "", "the skill file (JSON, valvesim learn); empty: the default skill "
           "shipped with the unit, learned from the five default demonstrations",
-          default="", type="String", source="chosen"),
+          default="", type="String", source="chosen", file=True),
     Param("measured_velocity", 1, "1", "feed the DMP the measured velocity (by difference) "
           "as well as the measured pose; false: the skill's own velocity from its last step",
           default=False, type="Boolean", source="chosen"),

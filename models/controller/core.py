@@ -150,8 +150,9 @@ class ControllerCore:
             elif self.t_phase > dmp.duration_ + self.timeout:
                 self.state = FAILED
         # the arm is underactuated: the position fixes the approach axis, the wrist only the
-        # roll; so the target keeps the measured pitch and yaw and asks for the desired roll
-        self.target = T_WV @ pose_matrix([*self.desired[:4], x[4], x[5]])
+        # roll; so the target keeps the measured pitch, asks for the desired roll, and for the
+        # desired yaw, which only the vehicle's heading can give (the reach unit turns it)
+        self.target = T_WV @ pose_matrix([*self.desired[:4], x[4], self.desired[5]])
 
     def _pace(self, t: float) -> np.ndarray:
         """The velocity (valve frame) of the skill's open-loop path from the start at time t:
@@ -177,4 +178,5 @@ class ControllerCore:
                 "desired": self.desired.copy(), "measured": x.copy(),
                 "grasp_state": self.state, "done": self.state in (HOLDING, FAILED),
                 "valve_index": self.valve, "closed_at": self.close_output,
+                "approaching": self.closed_at is None,
                 "mean_demo_error": ref}

@@ -56,6 +56,7 @@ def builtin_units() -> list[str]:
 TOOL_FILES = ("bench.py",)
 # data files in a unit's own folder travel with it (hashed and packaged): a shipped skill, say
 DATA_SUFFIXES = (".json",)
+FILE_TYPE = "valvesim.File"  # the declared type of a String parameter that names a file
 
 
 def default_fmu_dir() -> Path:
@@ -179,6 +180,10 @@ def model_description(spec: UnitSpec, model_identifier: str, guid: str) -> bytes
     ud = SubElement(root, "UnitDefinitions")
     for u in units:
         SubElement(ud, "Unit", {"name": u})
+    if any(p.file for p in spec.ports):
+        td = SubElement(root, "TypeDefinitions")
+        st = SubElement(td, "SimpleType", {"name": FILE_TYPE, "description": "a file name"})
+        SubElement(st, "String")
     cats = SubElement(root, "LogCategories")
     for name, desc in (("logStatusWarning", "messages with fmi2Warning status"),
                        ("logStatusError", "messages with fmi2Error status"),
@@ -212,7 +217,7 @@ def model_description(spec: UnitSpec, model_identifier: str, guid: str) -> bytes
                 if p.causality == "output":
                     calculated.append(s)
         sv = SubElement(mv, "ScalarVariable", attrs)
-        tattrs = {}
+        tattrs = {"declaredType": FILE_TYPE} if p.file else {}
         if attrs.get("initial") != "calculated":
             tattrs["start"] = _fmt(s.default, p.type)
         if p.type == "Real":

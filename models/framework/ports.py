@@ -72,6 +72,7 @@ class Port:
     min: tuple | None = None
     max: tuple | None = None
     state: bool = False
+    file: bool = False  # a String parameter naming a file (declared type valvesim.File)
 
     def __post_init__(self):
         if not self.name.isidentifier():
@@ -88,6 +89,8 @@ class Port:
             raise ValueError(f"port {self.name}: only outputs declare depends_on")
         if self.state and (self.causality != "output" or self.depends_on):
             raise ValueError(f"port {self.name}: only outputs without feedthrough are states")
+        if self.file and self.type != "String":
+            raise ValueError(f"port {self.name}: only a String names a file")
         if self.type == "String" and (self.causality != "parameter" or self.size != 1 or
                                       self.min is not None or self.max is not None):
             raise ValueError(f"port {self.name}: a String is a parameter of size 1, unbounded")
@@ -149,11 +152,13 @@ def Output(name: str, size: int = 1, unit="1", description: str = "", default=0.
 
 def Param(name: str, size: int = 1, unit="1", description: str = "", default=0.0,
           source: str = "", type: str = "Real", tunable: bool = False, min=None,
-          max=None) -> Port:
+          max=None, file: bool = False) -> Port:
     """A parameter: fixed before initialisation (or tunable between steps if ``tunable``);
-    ``min``/``max`` its inclusive range (:data:`POSITIVE` for "> 0")."""
+    ``min``/``max`` its inclusive range (:data:`POSITIVE` for "> 0"). ``file=True`` (a String)
+    declares that it names a file: its declared type is ``valvesim.File``, and valvesim's
+    master resolves a relative name against the file that sets it and checks it exists."""
     return _make(name, "parameter", size, unit, description, default, type, min, max,
-                 source=source, tunable=tunable)
+                 source=source, tunable=tunable, file=file)
 
 
 def Local(name: str, size: int = 1, unit="1", description: str = "", default=0.0,

@@ -55,7 +55,7 @@ def read_demo(path: Path) -> tuple[np.ndarray, np.ndarray]:
     """(t (N,), pose (N, 6)) of a demonstration file, checked; raises DemoError."""
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8-sig")  # a byte-order mark is no problem
     except UnicodeDecodeError:
         raise DemoError(path, "not UTF-8 text") from None
     except OSError as e:
@@ -72,7 +72,9 @@ def read_demo(path: Path) -> tuple[np.ndarray, np.ndarray]:
     if meta["frame"] != FRAME:
         raise DemoError(path, f"frame {meta['frame'][:40]!r}; allowed: {FRAME!r} (the grasp "
                         "point relative to the valve)")
-    units = tuple(u.strip() for u in meta.get("units", "").split(","))
+    if meta.get("units") is None:
+        raise DemoError(path, f"no '# units: {', '.join(UNITS)}' line before the columns")
+    units = tuple(u.strip() for u in meta["units"].split(","))
     if units != UNITS:
         raise DemoError(path, f"units {', '.join(units)[:80]!r}; allowed: {', '.join(UNITS)}")
     if i >= len(lines):
@@ -132,21 +134,71 @@ def demo_files(folder: Path) -> list[Path]:
     return files
 
 
+class DemoErrors(DemoError):
+    """Several refused demonstrations: ``str()`` has one line for each."""
+
+    def __init__(self, errors: list):
+        self.errors = errors
+        ValueError.__init__(self, f"{len(errors)} demonstrations refused:\n" +
+                            "\n".join(f"  {e}" for e in errors))
+
+
+def read_all(files) -> list:
+    """Every file read (:func:`read_demo`); DemoErrors naming every bad one."""
+    demos, errors = [], []
+    for f in files:
+        try:
+            demos.append(read_demo(f))
+        except DemoError as e:
+            errors.append(e)
+    if len(errors) == 1:
+        raise errors[0]
+    if errors:
+        raise DemoErrors(errors)
+    return demos
+
+
+def oddities(files, demos) -> list[str]:
+    """Warnings for demonstrations that read well but look wrong for a grasp approach: angles
+    beyond 2 pi (degrees under a rad header?), an end far from the handle."""
+    out = []
+    for f, (_, pose) in zip(files, demos):
+        if np.abs(pose[:, 3:]).max() > 2 * math.pi:
+            out.append(f"{f}: angles up to {np.abs(pose[:, 3:]).max():.3g}, beyond 2 pi: are "
+                       "they degrees? The header says rad")
+        end = float(np.linalg.norm(pose[-1, :3]))
+        if end > END_WARNING:
+            out.append(f"{f}: it ends {100 * end:.1f} cm from the handle's centre (the valve "
+                       "frame's origin); a grasp approach ends on it")
+    return out
+
+
+END_WARNING = 0.05  # m: a demonstration ending farther from the handle than this is odd
+
+
 def learn(folder: Path, n_states: int = 25, **settings):
     """A 6-D skill (:class:`models.lib.dmp.DMP`) learned from every demonstration of
     ``folder``; returns (skill, {file name: SHA-256})."""
     from .dmp import DMP
     files = demo_files(folder)
-    demos = align_rolls([read_demo(f) for f in files])
+    demos = align_rolls(read_all(files))
     settings.setdefault("blocks", BLOCKS)
     skill = DMP(n_states=n_states, **settings).fit(demos)
     return skill, {f.name: sha256(f) for f in files}
 
 
 def check_hashes(skill_file: Path, recorded: dict, folder: Path) -> list[str]:
-    """Warnings for demonstrations of ``folder`` that differ from those a skill recorded."""
+    """Warnings for demonstrations of ``folder`` that differ from those a skill recorded, are
+    missing, or were not among them (``learn`` would take them); DemoError if ``folder`` is
+    not a folder."""
     warnings = []
     folder = Path(folder)
+    if not folder.is_dir():
+        raise DemoError(folder, "not a folder of demonstrations")
+    for f in sorted(folder.glob("*.csv")):
+        if f.name not in recorded:
+            warnings.append(f"{skill_file}: {f} is not one of the demonstrations it was "
+                            "learned from")
     for name, digest in sorted(recorded.items()):
         f = folder / name
         if not f.is_file():

@@ -429,8 +429,21 @@ class DMP:
 
     @classmethod
     def from_dict(cls, d: dict) -> "DMP":
+        if not isinstance(d, dict):
+            raise ValueError(f"a skill is a JSON object, not a {type(d).__name__}")
         if d.get("format") != SKILL_FORMAT:
-            raise ValueError(f"not a skill of format {SKILL_FORMAT}: {d.get('format')!r}")
+            raise ValueError(f"not a skill of format {SKILL_FORMAT}: {str(d.get('format'))[:40]!r}")
+        for key, kind in (("settings", dict), ("learned", dict)):
+            if not isinstance(d.get(key), kind):
+                raise ValueError(f"its {key!r} is missing or not an object")
+        missing = [k for k in ("duration_", "mu_t_", "sigma_t_", "mu_x_", "K_")
+                   if k not in d["learned"]]
+        if missing:
+            raise ValueError("its 'learned' lacks " + ", ".join(missing))
+        unknown = sorted(set(d["settings"]) - {f.name for f in fields(cls)
+                                                if not f.name.endswith("_")})
+        if unknown:
+            raise ValueError("its 'settings' has unknown keys: " + ", ".join(unknown)[:200])
         s = dict(d["settings"])
         if s.get("blocks") is not None:
             s["blocks"] = tuple(tuple(b) for b in s["blocks"])
@@ -443,6 +456,12 @@ class DMP:
         obj.mu_x_ = np.array(L["mu_x_"], dtype=float)
         obj.K_ = np.array(L["K_"], dtype=float)
         obj.mean_ = np.array(L["mean_"], dtype=float) if "mean_" in L else None
+        K, D = obj.mu_t_.shape[0] if obj.mu_t_.ndim == 1 else -1, obj.mu_x_.shape[0]
+        if K != obj.n_states or obj.mu_x_.shape != (D, K) or obj.K_.shape != (K, D, D) or \
+                not all(np.all(np.isfinite(a)) for a in (obj.mu_t_, obj.mu_x_, obj.K_)):
+            raise ValueError(f"its learned arrays do not fit {obj.n_states} states (mu_t_ "
+                             f"{obj.mu_t_.shape}, mu_x_ {obj.mu_x_.shape}, K_ {obj.K_.shape}) "
+                             "or are not finite")
         return obj
 
     def dumps(self, demonstrations: dict | None = None) -> str:
@@ -450,4 +469,12 @@ class DMP:
 
     @classmethod
     def loads(cls, text: str) -> "DMP":
-        return cls.from_dict(json.loads(text))
+        """A skill from its JSON text; ValueError (one line) if it is not one."""
+        try:
+            d = json.loads(text)
+        except json.JSONDecodeError as e:
+            raise ValueError(f"not JSON ({e.msg} at line {e.lineno})") from None
+        try:
+            return cls.from_dict(d)
+        except (TypeError, KeyError) as e:
+            raise ValueError(f"a malformed skill ({type(e).__name__}: {str(e)[:100]})") from None

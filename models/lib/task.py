@@ -85,6 +85,10 @@ class Jaws(_params.Sourced):
     roll_tolerance: float = _p(math.radians(10.0), "rad", "largest roll error (modulo pi) at "
                                "which the closing jaws still turn the bar into them",
                                "chosen")
+    approach_tolerance: float = _p(math.radians(30.0), "rad", "largest angle between the "
+                                   "gripper's approach axis and the valve's axis for a grasp "
+                                   "that can turn the valve (the wrist rolls about the first)",
+                                   "chosen")
     jaw_grip_angle: float = _p(0.2, "rad", "jaw opening below which the closing jaws hold the bar",
                            "chosen: about where they touch a 12.6 mm bar")
 
@@ -93,13 +97,15 @@ def grasp_geometry(T_VG) -> dict:
     """How the grasp frame G sits on the bar of valve frame V: ``lateral`` the offset of the
     grasp point from the bar's axis across the jaws (along G's z), ``depth`` along the approach
     (G's x), ``along_bar`` along the bar from its centre, ``roll`` the roll error modulo pi, all
-    absolute, and ``distance`` from the grasp point to the valve's centre (m, rad)."""
+    absolute, ``approach`` the angle between G's x axis and V's (the valve's axis), and
+    ``distance`` from the grasp point to the valve's centre (m, rad)."""
     p = T_VG[:3, 3]
     bar = np.array([0.0, 1.0, 0.0])
     off = p - (p @ bar) * bar  # from the bar's axis to the grasp point
     roll = pose_vector(T_VG)[3]
     return {"lateral": abs(float(off @ T_VG[:3, 2])), "depth": abs(float(off @ T_VG[:3, 0])),
             "along_bar": abs(float(p @ bar)), "roll": abs(bar_angle(roll)),
+            "approach": math.acos(max(-1.0, min(1.0, float(T_VG[0, 0])))),
             "distance": float(np.linalg.norm(p))}
 
 
@@ -108,7 +114,8 @@ def holds(jaws: Jaws, geometry: dict) -> bool:
     return (geometry["lateral"] < jaws.jaw_half_opening - jaws.bar_radius
             and geometry["depth"] <= jaws.jaw_depth / 2
             and geometry["along_bar"] <= jaws.bar_length / 2
-            and geometry["roll"] <= jaws.roll_tolerance)
+            and geometry["roll"] <= jaws.roll_tolerance
+            and geometry["approach"] <= jaws.approach_tolerance)
 
 
 @dataclass(frozen=True)

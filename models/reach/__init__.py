@@ -53,6 +53,9 @@ PORTS = (
           source="chosen", min=0.0),
     Param("centre_speed", 1, "m/s", "largest speed of that drift", default=0.05,
           source="chosen", min=0.0),
+    Param("centre_rate", 1, "rad/s", "with centre_gain > 0 the vehicle also turns toward the "
+          "target's heading, at centre_gain per radian, at most this", default=0.05,
+          source="chosen", min=0.0),
     *ARM5E.param_ports(),
 )
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..lib import arm5e
-from ..lib.gnc import Rzyx
+from ..lib.gnc import Rzyx, ssa
 from ..lib.hierarchy import ARM, hierarchical_command
 
 MODE_VELOCITY, MODE_POSITION = 1, 2  # the autopilot's modes
@@ -18,7 +18,9 @@ class ReachCore:
     pose held moves on at centre_gain (target - centre), at most ``centre_speed``, in the
     vehicle's horizontal frame, so that the target drifts to the middle of the arm's joint
     ranges instead of staying where it entered the workspace, on its edge (where the smallest
-    drift of the vehicle throws the command back to the vehicle branch and the arm jumps)."""
+    drift of the vehicle throws the command back to the vehicle branch and the arm jumps); and
+    the vehicle turns toward the target's heading (at most ``centre_rate``), on either branch,
+    so that the arm, centred, approaches along the target's axis."""
 
     def __init__(self, params):
         self.p = arm5e.ARM5E.from_params(params)
@@ -29,6 +31,7 @@ class ReachCore:
         self.centre = np.asarray(params["centre"], dtype=float)
         self.centre_gain = float(params["centre_gain"])
         self.centre_speed = float(params["centre_speed"])
+        self.centre_rate = float(params["centre_rate"])
         if self.gain <= 0 or self.v_max <= 0 or self.margin < 0:
             raise ValueError("gain and v_max must be > 0, margin >= 0")
         self.feasibility = arm5e.Feasibility(self.p)
@@ -38,6 +41,13 @@ class ReachCore:
         self.last = None
         self.eta_d = np.zeros(4)
         return self._command(inputs)
+
+    def _turn(self, target, heading: float) -> float:
+        """The yaw rate that turns the vehicle toward the target's own heading (its yaw in the
+        world), at centre_gain, at most centre_rate: with the arm centred the grasp frame has
+        the vehicle's orientation, so the target's approach axis is then the vehicle's."""
+        r = self.centre_gain * ssa(float(target[5]) - heading)
+        return max(-self.centre_rate, min(self.centre_rate, r))
 
     def step(self, t, dt, inputs):
         return self._command(inputs, dt)
@@ -63,9 +73,12 @@ class ReachCore:
                 if speed > self.centre_speed:
                     v *= self.centre_speed / speed
                 self.eta_d[:3] += Rzyx(0.0, 0.0, self.eta_d[3]) @ v * dt
+                self.eta_d[3] = ssa(self.eta_d[3] + self._turn(target, self.eta_d[3]) * dt)
             mode = MODE_POSITION
         else:
             mode = MODE_VELOCITY
+            if self.centre_gain > 0:  # turning toward the target's heading as it goes
+                cmd.nu_request[3] = self._turn(target, eta[5])
         self.branch = cmd.branch
         ee_world = eta[:3] + R @ arm5e.fk(self.p, q)[:3, 3]
         return {"q_cmd": cmd.q_cmd, "nu_d": cmd.nu_request, "eta_d": self.eta_d.copy(),
