@@ -197,7 +197,7 @@ def _figures(out: Path):
         e = 1000 * float(np.linalg.norm([tr[f"controller.measured[{i}]"][-1]
                                          for i in (1, 2, 3)]))
         title = (f"{name}: default skill, a start no demonstration used"
-                 + (", pushed 200 N for 1 s at 20 s" if push else "")
+                 + (", pushed 250 N for 1 s at 20 s" if push else "")
                  + f"; ends {e:.1f} mm from the handle (oracle)")
         plot_reproduction(shown, tr, title, push).savefig(out / f"{name}.png", dpi=80)
         print(out / f"{name}.png")

@@ -231,7 +231,7 @@ def test_ten_grasps_from_start_poses_no_demonstration_used(tmp_path):
 
 
 def test_a_push_off_the_path_is_absorbed_and_the_skill_moves_on(tmp_path):
-    """200 N sideways for 1 s: the grasp point is thrown over 10 cm off the path the skill takes
+    """250 N sideways for 1 s: the grasp point is thrown over 10 cm off the path the skill takes
     from the same start unpushed; the grasp still ends within 1 cm; the desired pose does not
     go back along the approach, and the grasp point rejoins the path further along."""
     free = run("grasp_oracle", tmp_path / "free")
@@ -239,7 +239,7 @@ def test_a_push_off_the_path_is_absorbed_and_the_skill_moves_on(tmp_path):
     assert free.metrics["success"] == 1.0 and pushed.metrics["success"] == 1.0
     assert pushed.metrics["final_position_error_m"] <= 0.01
     a, b = load_trace(tmp_path / "free"), load_trace(tmp_path / "pushed")
-    assert b["vehicle.force_ext[2]"].max() == 200.0
+    assert b["vehicle.force_ext[2]"].max() == 250.0
     A, B = _xyz(a, "controller.measured"), _xyz(b, "controller.measured")
     dist = np.linalg.norm(B[:, None, :] - A[None, :, :], axis=2)
     off = dist.min(axis=1)
