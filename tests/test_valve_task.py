@@ -353,10 +353,11 @@ def test_another_batch_valve_panel_start_and_push_still_grasp_along_the_valve_s_
     assert main(["learn", str(tmp_path / "demos"), "--out", str(tmp_path / "s.json")]) == 0
     eta = task.start_pose(500, valve_transform(scene)) + [0, 0, 0, 0, 0, 0.3]
     sc = tmp_path / "pushed.toml"
-    sc.write_text((REPO / "orchestrator" / "scenarios" / "grasp_oracle_pushed.toml")
-                  .read_text().replace('system = "valve_task"', 'system = "valve_task"\n')
-                  .replace("time = 20.0", "time = 30.0").replace("value = 200.0",
-                                                                  "value = -300.0"))
+    text = (REPO / "orchestrator" / "scenarios" / "grasp_oracle_pushed.toml").read_text()
+    text, n = re.subn(r"(?m)^time = [0-9.]+", "time = 30.0", text)
+    text, k = re.subn(r"(?m)^value = [0-9.]+", "value = -300.0", text)
+    assert n == k == 1
+    sc.write_text(text)
     r = run(sc, tmp_path / "run", sets=[*scene, _eta_set(eta),
                                         f'controller.skill="{tmp_path / "s.json"}"'])
     m = r.metrics
