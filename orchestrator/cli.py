@@ -303,8 +303,8 @@ def cmd_demos_record(args) -> int:
     if old and not args.force:
         return _fail(f"--out {_cut(str(out), 300)}: already holds {_n(len(old), 'demonstration')}"
                      "; allowed: a new or empty folder, or --force to replace them")
-    fixed = [s for s in args.set if s.split("=", 1)[0].strip() in ("controller.mode",
-                                                                     "pilot.seed", "vehicle.eta")]
+    fixed = [s for s in args.set if s.split("=", 1)[0].split("[", 1)[0].strip()
+             in ("controller.mode", "pilot.seed", "vehicle.eta")]
     if fixed:
         return _fail(f"--set {_cut(fixed[0], 80)}: the recording sets it itself (teleoperation, "
                      "and each demonstration's pilot seed and start pose from --seed); allowed: "

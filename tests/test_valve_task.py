@@ -137,6 +137,17 @@ def test_a_missing_or_wrong_skill_file_is_refused_by_name(tmp_path):
     (tmp_path / "2d.json").write_text(two_d.dumps())
     with pytest.raises(ValueError, match="2-D skill; the grasp approach is 6-D"):
         load_skill(str(tmp_path / "2d.json"))
+    d = json.loads((SHIPPED / "skill.json").read_text())
+    for change, what in ((("duration_", -5.0), "duration_ .* must be > 0"),
+                         (("mu_x_", [[0.0]]), "learned arrays do not fit 25 states")):
+        bad = json.loads(json.dumps(d))
+        bad["learned"][change[0]] = change[1]
+        (tmp_path / "bad.json").write_text(json.dumps(bad))
+        with pytest.raises(ValueError, match=what):
+            load_skill(str(tmp_path / "bad.json"))
+    (tmp_path / "list.json").write_text("[1]")
+    with pytest.raises(ValueError, match="a skill is a JSON object, not a list"):
+        load_skill(str(tmp_path / "list.json"))
 
 
 def test_the_controller_fmu_gives_its_core_s_numbers(write, tmp_path):
@@ -310,9 +321,10 @@ def test_a_failed_recording_keeps_the_folder_s_demonstrations(tmp_path, capsys):
     assert {f.name: f.read_bytes() for f in d.glob("*.csv")} == before
     assert (d / "failed_run_01" / "trace.csv").is_file()
     assert not list(tmp_path.glob(".demos.recording-*"))  # the attempt cleaned up
-    assert main(["demos", "record", "--count", "1", "--out", str(d), "--set",
-                 "controller.mode=1", "--force"]) == 2
-    assert "controller.mode=1: the recording sets it itself" in capsys.readouterr().err
+    for fixed in ("controller.mode=1", "vehicle.eta[6]=0.1", "pilot.seed=3"):
+        assert main(["demos", "record", "--count", "1", "--out", str(d), "--set", fixed,
+                     "--force"]) == 2
+        assert f"{fixed}: the recording sets it itself" in capsys.readouterr().err
 
 
 def test_learn_names_every_bad_demonstration_and_warns_for_odd_ones(tmp_path, capsys):
@@ -320,7 +332,7 @@ def test_learn_names_every_bad_demonstration_and_warns_for_odd_ones(tmp_path, ca
     d = tmp_path / "d"
     d.mkdir()
     good = (SHIPPED / "demos" / "demo_01.csv").read_text()
-    (d / "a.csv").write_text("\ufeff" + good)  # a byte-order mark is fine
+    (d / "a.csv").write_text("\ufeff\n" + good)  # a byte-order mark, a blank line: fine
     (d / "b.csv").write_text(good.replace("# units: s, m, m, m, rad, rad, rad\n", ""))
     (d / "c.csv").write_text(good.replace("# frame: valve", "# frame: world"))
     assert main(["learn", str(d), "--out", str(tmp_path / "s.json")]) == 2
@@ -414,3 +426,22 @@ def test_phase_stopping_slows_the_phase_while_the_pose_lags_and_is_off_by_defaul
     assert a["phase_time"] == pytest.approx(5.0, abs=1e-9)
     assert b["phase_time"] < 4.0
     assert a["phase"] == pytest.approx(math.exp(-5.0), rel=1e-9)
+
+
+def test_a_late_push_is_waited_out_before_the_jaws_close(tmp_path):
+    """300 N sideways at 44 s, moments before the grasp, turns the vehicle: the controller
+    closes only once the approach axis is back within 0.1 rad of the valve's, so the grasp
+    holds along the axis (it closed at 26 deg before); time_to_grasp_s is when it is held."""
+    text = (REPO / "orchestrator" / "scenarios" / "grasp_oracle_pushed.toml").read_text()
+    text, n = re.subn(r"(?m)^time = [0-9.]+", "time = 44.0", text)
+    text, k = re.subn(r"(?m)^value = [0-9.]+", "value = 300.0", text)
+    assert n == k == 1
+    sc = tmp_path / "late.toml"
+    sc.write_text(text)
+    m = run(sc, tmp_path / "run").metrics
+    assert m["success"] == 1.0 and m["final_position_error_m"] <= 0.01
+    tr = load_trace(tmp_path / "run")
+    t_close = tr["time"][np.flatnonzero(tr["controller.grasp_state"] >= 1)[0]]
+    assert t_close > 50.0  # waited for the turn back
+    assert abs(tr["panel.grasp_pose[6]"][-1]) < 0.1 and abs(tr["panel.grasp_pose[5]"][-1]) < 0.1
+    assert t_close < m["time_to_grasp_s"] < t_close + 2.5  # held as the closing jaws grip

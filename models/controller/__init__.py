@@ -17,7 +17,8 @@ truth here (oracle), from the navigation's landmark later.
   The phase runs with time (the paper), or slowed while the pose lags the last desired one by
   ``phase_stop`` (Ijspeert et al. 2013: rate 1 / (1 + phase_stop e^2); 0, the default, is off).
   The jaws close when the grasp point is within ``grasp_tolerance`` of the valve's centre, the
-  roll within ``grasp_roll_tolerance`` modulo pi and the speed under ``grasp_speed``; ``done``
+  roll within ``grasp_roll_tolerance`` modulo pi, the approach axis within
+  ``grasp_approach_tolerance`` of the valve's axis and the speed under ``grasp_speed``; ``done``
   after ``close_time`` more, or when the phase ran ``timeout`` beyond the skill without a grasp
   (grasp_state 3).
 """
@@ -78,6 +79,9 @@ PORTS = (
           default=0.035, source="chosen: 2 deg", min=0.0),
     Param("grasp_speed", 1, "m/s", "... and slower than this", default=0.01, source="chosen",
           min=0.0),
+    Param("grasp_approach_tolerance", 1, "rad", "... and the gripper's approach axis this "
+          "near the valve's axis (the vehicle turns it there)", default=0.1,
+          source="chosen: a third of the panel's judgement (30 deg)", min=0.0),
     Param("timeout", 1, "s", "no grasp this long after the skill's end: failed", default=30.0,
           source="chosen", min=0.0),
     Param("close_time", 1, "s", "from the jaws' close command to holding", default=2.0,

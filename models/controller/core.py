@@ -55,6 +55,7 @@ class ControllerCore:
         self.tol = float(params["grasp_tolerance"])
         self.roll_tol = float(params["grasp_roll_tolerance"])
         self.speed_tol = float(params["grasp_speed"])
+        self.approach_tol = float(params["grasp_approach_tolerance"])
         self.timeout = float(params["timeout"])
         self.close_time = float(params["close_time"])
         self.leash = float(params["leash"])
@@ -145,7 +146,8 @@ class ControllerCore:
         if self.state == APPROACH:
             g = task.grasp_geometry(pose_matrix(x))
             if g["distance"] < self.tol and g["roll"] < self.roll_tol and \
-                    float(np.linalg.norm(xd[:3])) < self.speed_tol:
+                    g["approach"] < self.approach_tol and \
+                    float(np.linalg.norm(self._measured_speed(x, dt))) < self.speed_tol:
                 self.state, self.gripper = CLOSING, self.jaw_closed
             elif self.t_phase > dmp.duration_ + self.timeout:
                 self.state = FAILED
@@ -153,6 +155,10 @@ class ControllerCore:
         # roll; so the target keeps the measured pitch, asks for the desired roll, and for the
         # desired yaw, which only the vehicle's heading can give (the reach unit turns it)
         self.target = T_WV @ pose_matrix([*self.desired[:4], x[4], self.desired[5]])
+
+    def _measured_speed(self, x, dt: float) -> np.ndarray:
+        """The grasp point's velocity (valve frame) over the last tick, by difference."""
+        return (x[:3] - self.x_prev[:3]) / dt
 
     def _pace(self, t: float) -> np.ndarray:
         """The velocity (valve frame) of the skill's open-loop path from the start at time t:

@@ -62,7 +62,7 @@ def read_demo(path: Path) -> tuple[np.ndarray, np.ndarray]:
         raise DemoError(path, f"cannot be read: {e.strerror or e}") from None
     lines = text.splitlines()
     meta, i = {}, 0
-    while i < len(lines) and lines[i].startswith("#"):
+    while i < len(lines) and (lines[i].startswith("#") or not lines[i].strip()):
         key, sep, value = lines[i][1:].partition(":")
         if sep:
             meta[key.strip().lower()] = value.strip()

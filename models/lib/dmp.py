@@ -456,6 +456,9 @@ class DMP:
         obj.mu_x_ = np.array(L["mu_x_"], dtype=float)
         obj.K_ = np.array(L["K_"], dtype=float)
         obj.mean_ = np.array(L["mean_"], dtype=float) if "mean_" in L else None
+        if not (obj.duration_ > 0 and obj.sigma_t_ > 0):  # also false for NaN
+            raise ValueError(f"its duration_ ({obj.duration_!r}) and sigma_t_ "
+                             f"({obj.sigma_t_!r}) must be > 0")
         K, D = obj.mu_t_.shape[0] if obj.mu_t_.ndim == 1 else -1, obj.mu_x_.shape[0]
         if K != obj.n_states or obj.mu_x_.shape != (D, K) or obj.K_.shape != (K, D, D) or \
                 not all(np.all(np.isfinite(a)) for a in (obj.mu_t_, obj.mu_x_, obj.K_)):

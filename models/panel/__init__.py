@@ -55,6 +55,9 @@ PORTS = (
            type="Integer", depends_on=_JUDGE),
     Output("success", 1, "1", "the jaws hold the task's valve", type="Boolean",
            depends_on=_JUDGE + ("task_valve",)),
+    Output("not_held", 1, "1", "not success (metrics: recovery_time(panel.not_held, 0.5) is "
+           "the time until the task's valve is held for good, null if it never is)",
+           type="Boolean", default=True, depends_on=_JUDGE + ("task_valve",)),
     Param("panel_position", 3, "m", "panel centre in the world (NED)",
           default=(3.5, 0.0, 1.0),
           source="chosen: 3.5 m ahead of the origin and 1 m below it: a vehicle holding near "

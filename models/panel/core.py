@@ -47,7 +47,8 @@ class PanelCore:
                 "grasp_pose": pose_vector(rel[k]), "grasp_distance": g["distance"],
                 "grasp_roll_error": g["roll"], "grasp_roll_error_deg": math.degrees(g["roll"]),
                 "grasped": self.grasped,
-                "success": self.grasped > 0 and self.grasped == int(inputs["task_valve"])}
+                "success": self.grasped > 0 and self.grasped == int(inputs["task_valve"]),
+                "not_held": not (self.grasped > 0 and self.grasped == int(inputs["task_valve"]))}
 
     def reset(self, start, inputs):
         self.grasped = 0
