@@ -1,0 +1,76 @@
+"""The Girona500's front camera: a pinhole at its mount (DESIGN 4.3), in OpenCV's optical frame.
+
+Frames: the camera frame C is OpenCV's optical frame, z forward (the optical axis), x right, y
+down in the image; T_BC its pose in the vehicle (body) frame B (x forward, y starboard, z down).
+Looking straight ahead, C's axes are B's (y, z, x); the mount pitches it ``pitch`` down about
+B's y axis. Pixels: u to the right, v down, from the top-left corner.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import params as _params
+from .params import POSITIVE
+
+_p = _params.sourced
+PANDORA = "udg_pandora pandoraLand.xml (left_front), UWSim ConfigXMLParser.h (DESIGN 4.3)"
+
+# C looking straight ahead, in B: x_C = y_B (right), y_C = z_B (down), z_C = x_B (forward)
+R_B_OPTICAL = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+
+
+@dataclass(frozen=True)
+class Camera(_params.Sourced):
+    """Intrinsics and mount of the front camera."""
+
+    width: float = _p(640.0, "px", "image width", PANDORA, min=1.0)
+    height: float = _p(480.0, "px", "image height", PANDORA, min=1.0)
+    fx: float = _p(514.68, "px", "focal length along u (UWSim's vertical fov of 50 deg)",
+                   PANDORA, min=POSITIVE)
+    fy: float = _p(514.68, "px", "focal length along v", PANDORA, min=POSITIVE)
+    cx: float = _p(320.0, "px", "principal point u", PANDORA)
+    cy: float = _p(240.0, "px", "principal point v", PANDORA)
+    mount_position: tuple = _p((0.45, -0.06, -0.12), "m", "camera centre in the vehicle frame",
+                               "udg_pandora pandoraLand.xml (DESIGN 4.3)")
+    pitch: float = _p(math.radians(10.0), "rad", "the mount's tilt below the vehicle's x axis",
+                      "udg_pandora pandoraLand.xml: scene rpy (-1.74, 0, 1.57) (DESIGN 4.3)",
+                      min=-math.pi / 2, max=math.pi / 2)
+
+    def K(self) -> np.ndarray:
+        """The intrinsic matrix (3, 3)."""
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+    def T_BC(self) -> np.ndarray:
+        """The camera frame in the vehicle frame (4, 4): tilted down by ``pitch``."""
+        c, s = math.cos(self.pitch), math.sin(self.pitch)
+        Ry = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])  # Ry(-pitch): nose down
+        T = np.eye(4)
+        T[:3, :3] = Ry.T @ R_B_OPTICAL
+        T[:3, 3] = self.mount_position
+        return T
+
+    def project(self, T_CX, points) -> tuple[np.ndarray, np.ndarray]:
+        """Pixels (N, 2) and depths z_C (N,) of ``points`` (N, 3) given in frame X, T_CX the
+        pose of X in the camera frame."""
+        P = np.asarray(points, dtype=float) @ T_CX[:3, :3].T + T_CX[:3, 3]
+        z = P[:, 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            uv = np.column_stack([self.fx * P[:, 0] / z + self.cx,
+                                  self.fy * P[:, 1] / z + self.cy])
+        return uv, z
+
+    def sees(self, uv, z, margin: float = 0.0) -> np.ndarray:
+        """Which projected points lie in front of the camera and inside the image."""
+        return (z > 0) & (uv[:, 0] >= margin) & (uv[:, 0] <= self.width - 1 - margin) & \
+            (uv[:, 1] >= margin) & (uv[:, 1] <= self.height - 1 - margin)
+
+
+def inverse(T) -> np.ndarray:
+    """The inverse of a rigid transform (4, 4)."""
+    Ti = np.eye(4)
+    Ti[:3, :3] = T[:3, :3].T
+    Ti[:3, 3] = -T[:3, :3].T @ T[:3, 3]
+    return Ti

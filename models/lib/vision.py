@@ -1,0 +1,310 @@
+"""The camera's view of the panel, rendered from the true scene, and the detector that finds
+the panel in it (paper III-C; DESIGN 4.3). OpenCV for the image work, plain numpy around it.
+
+- :func:`make_template`: the panel's texture, deterministic from a seed (the detector's
+  reference image; shipped as a small data file).
+- :func:`render`: a pinhole view at the mount: the background (the tank wall), the panel by its
+  homography, the four T-bar handles at their angles on their own plane 0.11 m in front of the
+  panel (real parallax), then underwater degradation (range-dependent attenuation and veiling
+  light per channel, blur, vignetting, shot and read noise, 8-bit quantisation) by preset.
+- :class:`Detector`: ORB on the frame against the template's keypoints, a ratio test, a RANSAC
+  homography with sanity checks (inliers, a convex quadrilateral, reprojection error), then PnP
+  (IPPE, refined by Levenberg-Marquardt) on the inliers, its two-fold ambiguity resolved by the
+  reprojection error of all inliers and, where close, the panel facing the camera.
+
+Frames as :mod:`models.lib.camera` (C: OpenCV's optical frame) and :mod:`models.lib.task` (P:
+the panel frame). Template pixels (u, v) map to the panel's face: x = (u + 0.5) / W * 0.8 - 0.4,
+y = 0.25 - (v + 0.5) / H * 0.5, z = 0.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from .camera import Camera
+
+PANEL_SIZE = (0.8, 0.5)          # m (DESIGN 4.3)
+TEMPLATE_SIZE = (512, 320)       # px: 640 px/m; the panel spans 410 to 140 px at 1 to 3 m
+HANDLE_OFFSET = 0.11             # m in front of the face (DESIGN 4.3)
+HANDLE_LENGTH, HANDLE_RADIUS = 0.10, 0.0063
+WALL_RANGE = 8.0                 # m: the background's range, for attenuation
+
+# c (1/m) per channel, B, G, R order as OpenCV's images; DESIGN 4.3 gives them R, G, B
+PRESETS = {
+    "clean": {"c": (0.02, 0.03, 0.05), "blur": 0.0, "read": 1.0},
+    "mild": {"c": (0.08, 0.1, 0.2), "blur": 0.6, "read": 1.5},
+    "moderate": {"c": (0.39, 0.19, 0.46), "blur": 1.0, "read": 2.0},
+    "severe": {"c": (0.2, 0.5, 0.8), "blur": 1.6, "read": 3.0},
+}
+VEIL = (0.35, 0.30, 0.08)        # veiling light per channel (B, G, R), fraction of full scale
+VIGNETTE = 0.35                  # brightness lost at the image's corners
+
+
+def template_to_panel(W: int, H: int) -> np.ndarray:
+    """S (3, 3): template pixels (u, v, 1) to panel-face coordinates (x, y, 1), m."""
+    sx, sy = PANEL_SIZE[0] / W, PANEL_SIZE[1] / H
+    return np.array([[sx, 0.0, -PANEL_SIZE[0] / 2 + sx / 2],
+                     [0.0, -sy, PANEL_SIZE[1] / 2 - sy / 2], [0.0, 0.0, 1.0]])
+
+
+def make_template(seed: int = 0, size=TEMPLATE_SIZE, valve_centres=None) -> np.ndarray:
+    """The panel's texture (H, W) uint8, deterministic from ``seed``: a frame, plates, bolts,
+    labels and stripes of random grey levels (corners for ORB), and the four valve housings."""
+    W, H = size
+    rng = np.random.default_rng([13, int(seed)])
+    img = np.full((H, W), 110, np.uint8)
+    for _ in range(70):  # plates
+        x0, y0 = int(rng.integers(0, W)), int(rng.integers(0, H))
+        w, h = int(rng.integers(10, W // 5)), int(rng.integers(8, H // 5))
+        cv2.rectangle(img, (x0, y0), (x0 + w, y0 + h), int(rng.integers(20, 236)), -1)
+    for _ in range(60):  # bolts and gauges
+        c = (int(rng.integers(0, W)), int(rng.integers(0, H)))
+        cv2.circle(img, c, int(rng.integers(3, 14)), int(rng.integers(0, 256)), -1)
+    for _ in range(40):  # stripes and cables
+        p = [(int(rng.integers(0, W)), int(rng.integers(0, H))) for _ in range(2)]
+        cv2.line(img, p[0], p[1], int(rng.integers(0, 256)), int(rng.integers(1, 5)))
+    for _ in range(25):  # label-like marks
+        x0, y0 = int(rng.integers(0, W - 30)), int(rng.integers(0, H - 12))
+        for j in range(int(rng.integers(3, 7))):
+            cv2.rectangle(img, (x0 + 5 * j, y0), (x0 + 5 * j + 3, y0 + int(rng.integers(4, 11))),
+                          int(rng.integers(0, 60)), -1)
+    S_inv = np.linalg.inv(template_to_panel(W, H))
+    centres = np.asarray(valve_centres if valve_centres is not None else
+                         (-0.25, -0.125, 0.0, 0.0, -0.125, 0.0, 0.0, 0.125, 0.0, 0.25, -0.125,
+                          0.0), dtype=float).reshape(4, 3)
+    px_per_m = W / PANEL_SIZE[0]
+    for c in centres:  # the valve housings: dark rings where the stems leave the face
+        u, v, _ = S_inv @ np.array([c[0], c[1], 1.0])
+        cv2.circle(img, (int(round(u)), int(round(v))), int(0.045 * px_per_m), 30, -1)
+        cv2.circle(img, (int(round(u)), int(round(v))), int(0.03 * px_per_m), 200, 3)
+    cv2.rectangle(img, (0, 0), (W - 1, H - 1), 15, 6)  # the frame
+    return img
+
+
+@dataclass
+class Scene:
+    """What the camera looks at: the panel's pose in the camera frame (4, 4), the valve
+    centres in the panel frame (4, 3), the handle angles (4,)."""
+
+    T_CP: np.ndarray
+    centres: np.ndarray
+    angles: np.ndarray
+
+
+def _handle_segments(scene: Scene):
+    """Each handle's two ends in the panel frame: along the valve frame's y axis, rolled by its
+    angle (V's y at angle 0 is P's x; V's z is -P's y), HANDLE_OFFSET in front of the face."""
+    out = []
+    for c, a in zip(scene.centres, scene.angles):
+        d = np.array([math.cos(a), -math.sin(a), 0.0])
+        m = np.array([c[0], c[1], HANDLE_OFFSET])
+        out.append((m - 0.5 * HANDLE_LENGTH * d, m + 0.5 * HANDLE_LENGTH * d))
+    return out
+
+
+class Renderer:
+    """Renders frames of one camera. What does not change from frame to frame is made once:
+    the pixels' rays, the vignetting, the tank wall degraded per preset, and a tile of normal
+    noise (OpenCV's generator) from which each frame takes its own crop, so that a frame costs
+    about what ORB's detect-and-compute on it does (``valvesim bench vision``)."""
+
+    def __init__(self, cam: Camera, template: np.ndarray, seed: int = 0):
+        self.cam = cam
+        self.template = template
+        self.W, self.H = int(cam.width), int(cam.height)
+        u, v = np.meshgrid(np.arange(self.W, dtype=np.float32),
+                           np.arange(self.H, dtype=np.float32))
+        self.rays = np.stack([(u - cam.cx) / cam.fx, (v - cam.cy) / cam.fy,
+                              np.ones_like(u)], axis=-1)            # (H, W, 3), z = 1
+        self.ray_norm = np.linalg.norm(self.rays, axis=-1)
+        r2 = ((u - cam.cx) / (self.W / 2)) ** 2 + ((v - cam.cy) / (self.H / 2)) ** 2
+        self.vignette = (1.0 - VIGNETTE * r2 / 2.0).astype(np.float32)
+        wall = np.random.default_rng([99, int(seed)]).integers(40, 90,
+                                                                size=(self.H // 8, self.W // 8))
+        self.wall = cv2.resize(wall.astype(np.uint8), (self.W, self.H),
+                               interpolation=cv2.INTER_CUBIC)
+        self.S = template_to_panel(template.shape[1], template.shape[0])
+        self._backgrounds = {}
+        cv2.setRNGSeed(int(seed))
+        self.noise = np.empty((2 * self.H, 2 * self.W * 3), np.int16)  # N(0, 1) x 16
+        cv2.randn(self.noise, 0.0, 16.0)
+        self._std = {}
+
+    def homography(self, T_CP) -> np.ndarray:
+        """Template pixels to image pixels for the panel at T_CP."""
+        M = np.column_stack([T_CP[:3, 0], T_CP[:3, 1], T_CP[:3, 3]])
+        return self.cam.K() @ M @ self.S
+
+    def _degrade(self, gray, rng, vignette, p) -> np.ndarray:
+        """I = J exp(-c r) + B (1 - exp(-c r)) per channel, vignetted, as uint8 BGR."""
+        J = gray.astype(np.float32) * (1.0 / 255.0)
+        out = np.empty(gray.shape + (3,), np.float32)
+        for ch in range(3):
+            t = np.exp(-p["c"][ch] * rng)
+            out[..., ch] = (J * t + VEIL[ch] * (1.0 - t)) * vignette
+        return cv2.convertScaleAbs(out, alpha=255.0)
+
+    def _background(self, preset: str) -> np.ndarray:
+        if preset not in self._backgrounds:
+            rng = np.full((self.H, self.W), WALL_RANGE, np.float32)
+            bg = self._degrade(self.wall, rng, self.vignette, PRESETS[preset])
+            if PRESETS[preset]["blur"] > 0:
+                bg = cv2.GaussianBlur(bg, (0, 0), PRESETS[preset]["blur"])
+            self._backgrounds[preset] = bg
+        return self._backgrounds[preset]
+
+    def render(self, scene: Scene, preset: str = "moderate", seed: int = 0) -> np.ndarray:
+        """The frame (H, W, 3) uint8, BGR; ``seed`` picks its noise."""
+        if preset not in PRESETS:
+            raise ValueError(f"preset {preset!r}; allowed: {', '.join(PRESETS)}")
+        cam, T, p = self.cam, scene.T_CP, PRESETS[preset]
+        img = self._background(preset).copy()
+        corners = np.array([[x, y, 0.0] for x in (-0.4, 0.4) for y in (-0.25, 0.25)])
+        uvc, z = cam.project(T, corners)
+        segs = _handle_segments(scene)
+        if np.all(z > 0.05):
+            ends = np.array([e for s in segs for e in s])
+            uvh, zh = cam.project(T, ends)
+            pts = np.vstack([uvc, uvh[zh > 0.05]])
+            x0, y0 = np.floor(pts.min(axis=0)).astype(int) - 8
+            x1, y1 = np.ceil(pts.max(axis=0)).astype(int) + 8
+            x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1, self.W), min(y1, self.H)
+            if x1 > x0 and y1 > y0:
+                self._panel(img, scene, (x0, y0, x1, y1), uvc, segs, p)
+                if p["blur"] > 0:  # the wall around is blurred already (the cache)
+                    sub = img[y0:y1, x0:x1]
+                    cv2.GaussianBlur(sub, (0, 0), p["blur"], dst=sub)
+        return self._noise(img, seed, p)
+
+    def _panel(self, img, scene, box, uvc, segs, p):
+        """The panel and its handles, degraded, into ``img`` inside ``box``."""
+        cam, T = self.cam, scene.T_CP
+        x0, y0, x1, y1 = box
+        shift = np.array([[1.0, 0.0, -x0], [0.0, 1.0, -y0], [0.0, 0.0, 1.0]])
+        gray = self.wall[y0:y1, x0:x1].copy()
+        cv2.warpPerspective(self.template, shift @ self.homography(T), (x1 - x0, y1 - y0),
+                            dst=gray, flags=cv2.INTER_LINEAR,
+                            borderMode=cv2.BORDER_TRANSPARENT)
+        for a, b in segs:
+            uv, zz = cam.project(T, np.array([a, b]))
+            if np.all(zz > 0.05):
+                w = max(1, int(round(2 * HANDLE_RADIUS * cam.fx / float(zz.mean()))))
+                q = [tuple(int(round(c * 16)) for c in (pt - (x0, y0))) for pt in uv]
+                cv2.line(gray, q[0], q[1], 235, w, cv2.LINE_AA, shift=4)
+        # the range of each pixel: the panel's plane where it covers, else the wall
+        n = T[:3, 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lam = float(n @ T[:3, 3]) / (self.rays[y0:y1, x0:x1] @ n)
+        mask = np.zeros((y1 - y0, x1 - x0), np.uint8)
+        cv2.fillConvexPoly(mask, np.round(uvc[[0, 1, 3, 2]] - (x0, y0)).astype(np.int32), 1)
+        rng = np.where(mask.astype(bool) & (lam > 0) & (lam < WALL_RANGE),
+                       lam * self.ray_norm[y0:y1, x0:x1], WALL_RANGE).astype(np.float32)
+        img[y0:y1, x0:x1] = self._degrade(gray, rng, self.vignette[y0:y1, x0:x1], p)
+
+    def _noise(self, img, seed: int, p) -> np.ndarray:
+        """Shot and read noise, sigma = sqrt(0.05 I + read^2) DN, from a crop of the tile."""
+        key = p["read"]
+        if key not in self._std:  # sigma x 16 per 8-bit level, as a lookup table
+            levels = np.arange(256, dtype=np.float64)
+            self._std[key] = np.round(16 * np.sqrt(0.05 * levels + key ** 2)).astype(np.uint8)
+        r = np.random.default_rng([7, int(seed)])
+        oy = int(r.integers(0, self.H))
+        ox = int(r.integers(0, self.W)) * 3
+        n = self.noise[oy:oy + self.H, ox:ox + self.W * 3].reshape(self.H, self.W, 3)
+        sigma = cv2.LUT(img, self._std[key])              # (H, W, 3): sigma x 16, uint8
+        noise = cv2.multiply(n, sigma, scale=1.0 / 256.0, dtype=cv2.CV_16S)
+        return cv2.add(img, noise, dtype=cv2.CV_8U)
+
+
+@dataclass
+class Detection:
+    """A detected panel: its pose in the camera frame (4, 4), the covariance (6, 6) of
+    (translation, rotation vector) from the reprojection (a 1 px pixel noise), the RANSAC
+    inliers and the mean reprojection error (px)."""
+
+    T_CP: np.ndarray
+    covariance: np.ndarray
+    inliers: int
+    reprojection_px: float
+
+
+class Detector:
+    """ORB + ratio test + RANSAC homography + IPPE PnP, against a template."""
+
+    def __init__(self, cam: Camera, template: np.ndarray, n_template: int = 2000,
+                 n_frame: int = 2000, ratio: float = 0.8, min_inliers: int = 15,
+                 max_reprojection_px: float = 3.0, equalise: bool = True,
+                 max_tilt: float = math.radians(10.0)):
+        self.cam = cam
+        self.clahe = cv2.createCLAHE(clipLimit=2.0, tileGridSize=(8, 8)) if equalise else None
+        self.K = cam.K()
+        self.orb = cv2.ORB_create(nfeatures=n_frame)
+        kp, self.des_t = cv2.ORB_create(nfeatures=n_template).detectAndCompute(template, None)
+        S = template_to_panel(template.shape[1], template.shape[0])
+        uv = np.array([k.pt for k in kp], dtype=np.float64)
+        self.pts_t = uv.astype(np.float32)
+        xy = np.column_stack([uv, np.ones(len(uv))]) @ S.T
+        self.obj_t = np.column_stack([xy[:, :2], np.zeros(len(uv))])  # panel frame, m
+        self.matcher = cv2.BFMatcher(cv2.NORM_HAMMING)
+        self.ratio, self.min_inliers, self.max_rep = ratio, min_inliers, max_reprojection_px
+        self.max_tilt = max_tilt
+        self.S_inv = np.linalg.inv(S)
+
+    def detect(self, image: np.ndarray, up=None) -> Detection | None:
+        """The panel in ``image``, or None. ``up`` (3,), the world's up direction in the camera
+        frame (from the IMU's attitude and the mount), if given, resolves PnP's two-fold
+        ambiguity by the panel being vertical (its y axis up) and refuses a pose tilted more
+        than ``max_tilt`` from it."""
+        gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY) if image.ndim == 3 else image
+        if self.clahe is not None:  # the veil flattens the contrast: stretch it locally
+            gray = self.clahe.apply(gray)
+        kp, des = self.orb.detectAndCompute(gray, None)
+        if des is None or len(kp) < self.min_inliers:
+            return None
+        pairs = self.matcher.knnMatch(des, self.des_t, k=2)
+        good = [m for m, *rest in pairs if rest and m.distance < self.ratio * rest[0].distance]
+        if len(good) < self.min_inliers:
+            return None
+        img_pts = np.float32([kp[m.queryIdx].pt for m in good])
+        tpl_pts = self.pts_t[[m.trainIdx for m in good]]
+        H, inl = cv2.findHomography(tpl_pts, img_pts, cv2.RANSAC, 3.0)
+        if H is None or int(inl.sum()) < self.min_inliers:
+            return None
+        inl = inl.ravel().astype(bool)
+        # sanity: the panel's outline must be a convex quadrilateral in the image
+        Wt, Ht = TEMPLATE_SIZE
+        quad = cv2.perspectiveTransform(
+            np.float32([[[0, 0]], [[Wt, 0]], [[Wt, Ht]], [[0, Ht]]]), H).reshape(4, 2)
+        if not cv2.isContourConvex(quad.astype(np.float32)):
+            return None
+        obj = self.obj_t[[m.trainIdx for m in good]][inl]
+        pts = img_pts[inl].astype(np.float64)
+        n, rvecs, tvecs, errs = cv2.solvePnPGeneric(obj, pts, self.K, None,
+                                                    flags=cv2.SOLVEPNP_IPPE)
+        if n == 0:
+            return None
+        best = None
+        for rv, tv in zip(rvecs, tvecs):
+            rv, tv = cv2.solvePnPRefineLM(obj, pts, self.K, None, rv.copy(), tv.copy())
+            proj, _ = cv2.projectPoints(obj, rv, tv, self.K, None)
+            err = float(np.mean(np.linalg.norm(proj.reshape(-1, 2) - pts, axis=1)))
+            R = cv2.Rodrigues(rv)[0]
+            facing = R[2, 2] < 0  # the panel's z (out of the face) toward the camera
+            tilt = 0.0 if up is None else math.acos(max(-1.0, min(1.0, float(R[:, 1] @ up))))
+            key = (not facing, tilt > self.max_tilt, err)
+            if best is None or key < best[0]:
+                best = (key, rv, tv, err, R)
+        key, rv, tv, err, R = best
+        if err > self.max_rep or tv[2, 0] <= 0 or key[0] or key[1]:
+            return None
+        _, jac = cv2.projectPoints(obj, rv, tv, self.K, None)
+        Jr, Jt = jac[:, :3], jac[:, 3:6]
+        J = np.hstack([Jt, Jr])
+        cov = np.linalg.pinv(J.T @ J)  # (1 px)^2 per coordinate
+        T = np.eye(4)
+        T[:3, :3] = R
+        T[:3, 3] = tv.ravel()
+        return Detection(T, cov, int(inl.sum()), err)

@@ -1,0 +1,144 @@
+"""The camera, the rendered view of the panel and the panel detector (issue 13, first part):
+geometry, determinism, and the detector's accuracy on seeded poses."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from models.lib.arm5e import pose_matrix
+from models.lib.camera import Camera, inverse
+from models.lib.vision import Detector, Renderer, Scene, make_template
+
+CAM = Camera()
+T_WP = pose_matrix([3.5, 0.0, 1.0, -math.pi / 2, 0.0, math.pi / 2])  # the default panel
+CENTRES = np.array([-0.25, -0.125, 0.11, 0.0, -0.125, 0.11, 0.0, 0.125, 0.11,
+                    0.25, -0.125, 0.11]).reshape(4, 3)
+CORNERS = np.array([[x, y, 0.0] for x in (-0.4, 0.4) for y in (-0.25, 0.25)])
+
+
+def test_the_camera_looks_ahead_pitched_10_deg_down_from_its_mount():
+    T = CAM.T_BC()
+    R = T[:3, :3]
+    np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-15)
+    assert np.linalg.det(R) == pytest.approx(1.0)
+    np.testing.assert_allclose(R[:, 2], [math.cos(CAM.pitch), 0, math.sin(CAM.pitch)],
+                               atol=1e-15)  # the optical axis: forward and 10 deg down
+    np.testing.assert_allclose(R[:, 0], [0, 1, 0], atol=1e-15)  # image right: starboard
+    np.testing.assert_allclose(T[:3, 3], (0.45, -0.06, -0.12))
+    uv, z = CAM.project(inverse(T), [T[:3, 3] + 2.0 * R[:, 2]])
+    np.testing.assert_allclose(uv[0], (CAM.cx, CAM.cy), atol=1e-9)
+    assert z[0] == pytest.approx(2.0)
+
+
+def _facing(back, lateral=0.0, yaw=0.0):
+    """T_CP with the camera ``back`` m in front of the panel's face, level with its centre."""
+    eta = np.array([3.5 - back - 0.45, lateral, 1.0 - back * math.tan(CAM.pitch) + 0.12,
+                    0.0, 0.0, yaw])
+    return inverse(pose_matrix(eta) @ CAM.T_BC()) @ T_WP, eta
+
+
+@pytest.mark.parametrize("back, width_px", [(1.0, 410), (3.0, 140)])
+def test_the_panel_spans_410_to_140_px_from_1_to_3_m(back, width_px):
+    T, _ = _facing(back)
+    uv, z = CAM.project(T, CORNERS)
+    assert np.all(CAM.sees(uv, z))
+    assert abs(float(uv[:, 0].max() - uv[:, 0].min()) - width_px) < 0.05 * width_px
+
+
+def test_at_the_grasp_stand_off_the_camera_no_longer_sees_the_panel_whole():
+    """From the vehicle's grasp position (the gripper straight ahead on the lower middle
+    handle: the vehicle's origin 0.806 + 0.11 m back from the face, 1.0 m above the handle) the
+    panel leaves the view: the final approach is flown on the landmark (DESIGN 4.3)."""
+    eta = np.array([3.5 - 0.11 - 0.806, 0.0, 1.125 - 0.998, 0.0, 0.0, 0.0])
+    uv, z = CAM.project(inverse(pose_matrix(eta) @ CAM.T_BC()) @ T_WP, CORNERS)
+    assert not np.all(CAM.sees(uv, z))
+
+
+def test_template_and_frames_are_deterministic_given_their_seeds():
+    a, b = make_template(3), make_template(3)
+    assert np.array_equal(a, b) and not np.array_equal(a, make_template(4))
+    assert a.shape == (320, 512) and a.dtype == np.uint8 and a.std() > 30
+    T, _ = _facing(2.0)
+    r = Renderer(CAM, a)
+    sc = Scene(T, CENTRES, np.array([0.0, 0.3, -0.5, 1.0]))
+    f1, f2 = r.render(sc, "moderate", seed=5), Renderer(CAM, a).render(sc, "moderate", seed=5)
+    assert np.array_equal(f1, f2) and f1.shape == (480, 640, 3) and f1.dtype == np.uint8
+    f3 = r.render(sc, "moderate", seed=6)
+    d = f3.astype(float) - f1
+    assert 1.0 < d.std() < 6.0  # only the noise differs: a few DN
+    with pytest.raises(ValueError, match="preset 'murky'; allowed: clean, mild"):
+        r.render(sc, "murky")
+
+
+def test_attenuation_darkens_the_panel_with_range_and_the_presets_in_order():
+    """The panel's red contrast falls with range (moderate: c_R = 0.46 1/m), and from clean to
+    severe at one range."""
+    tpl = make_template(0)
+    r = Renderer(CAM, tpl)
+
+    def red_contrast(back, preset):
+        T, _ = _facing(back)
+        img = r.render(Scene(T, CENTRES, np.zeros(4)), preset, seed=1)
+        uv, _ = CAM.project(T, CORNERS)
+        x0, y0 = np.ceil(uv.min(axis=0)).astype(int) + 5
+        x1, y1 = np.floor(uv.max(axis=0)).astype(int) - 5
+        return float(img[y0:y1, x0:x1, 2].std())
+
+    assert red_contrast(1.0, "moderate") > 1.5 * red_contrast(3.0, "moderate")
+    c = [red_contrast(2.0, p) for p in ("clean", "mild", "moderate", "severe")]
+    assert c[0] > c[1] > c[2] > c[3]
+
+
+def _random_views(n, seed):
+    rng = np.random.default_rng(seed)
+    for k in range(n):
+        back = rng.uniform(1.0, 3.0)
+        eta = np.array([3.5 - back - 0.45, rng.uniform(-0.25, 0.25),
+                        1.0 - back * math.tan(CAM.pitch) + 0.12 + rng.uniform(-0.1, 0.1),
+                        rng.uniform(-0.03, 0.03), rng.uniform(-0.05, 0.05),
+                        rng.uniform(-0.2, 0.2)])
+        T_WC = pose_matrix(eta) @ CAM.T_BC()
+        yield k, back, inverse(T_WC) @ T_WP, T_WC[:3, :3].T @ np.array([0.0, 0.0, -1.0]), \
+            rng.uniform(-1.0, 1.0, 4)
+
+
+def _rotation_deg(A, B):
+    dR = A[:3, :3].T @ B[:3, :3]
+    return math.degrees(math.acos(max(-1.0, min(1.0, (np.trace(dR) - 1) / 2))))
+
+
+def test_the_panel_is_found_in_50_moderate_frames_at_1_to_3_m():
+    """Issue 13's figures, preset moderate: >= 95 % detected, median translation error <= 10 mm
+    and rotation error <= 1.5 deg, no accepted detection beyond 100 mm or 10 deg."""
+    tpl = make_template(0)
+    r, det = Renderer(CAM, tpl), Detector(CAM, tpl)
+    rows = []
+    for k, back, T, up, angles in _random_views(50, seed=1):
+        d = det.detect(r.render(Scene(T, CENTRES, angles), "moderate", seed=k), up=up)
+        if d is not None:
+            rows.append((back, 1000 * np.linalg.norm(d.T_CP[:3, 3] - T[:3, 3]),
+                         _rotation_deg(d.T_CP, T)))
+    rows = np.array(rows)
+    for lo, hi in ((1.0, 1.5), (1.5, 2.0), (2.0, 2.5), (2.5, 3.0)):
+        m = (rows[:, 0] >= lo) & (rows[:, 0] < hi)
+        print(f"{lo}-{hi} m: {m.sum()} detections, median {np.median(rows[m, 1]):.2f} mm, "
+              f"{np.median(rows[m, 2]):.2f} deg")
+    assert len(rows) >= 48
+    assert np.median(rows[:, 1]) <= 10.0 and np.median(rows[:, 2]) <= 1.5
+    assert rows[:, 1].max() <= 100.0 and rows[:, 2].max() <= 10.0
+
+
+def test_no_detection_without_the_panel_even_beside_another_one():
+    """25 frames of the tank wall alone (the camera turned away) and 25 of another panel (a
+    template of another seed where ours would be): never a detection."""
+    tpl = make_template(0)
+    det = Detector(CAM, tpl)
+    wall, decoy = Renderer(CAM, tpl), Renderer(CAM, make_template(1))
+    for k, back, T, up, angles in _random_views(25, seed=2):
+        away = T.copy()
+        away[:3, 3] = -away[:3, 3]  # behind the camera
+        assert det.detect(wall.render(Scene(away, CENTRES, angles), "mild", seed=k)) is None
+        assert det.detect(decoy.render(Scene(T, CENTRES, angles), "clean", seed=k), up=up) \
+            is None
