@@ -142,3 +142,35 @@ def test_no_detection_without_the_panel_even_beside_another_one():
         assert det.detect(wall.render(Scene(away, CENTRES, angles), "mild", seed=k)) is None
         assert det.detect(decoy.render(Scene(T, CENTRES, angles), "clean", seed=k), up=up) \
             is None
+
+
+def test_handle_angles_from_the_detected_pose_within_3_deg_at_1_to_2_m():
+    """Each handle's angle from its own plane's patch (0.11 m in front of the face, through
+    the detected pose), 50 moderate frames: median error at most 3 deg at 1 to 2 m (printed per
+    range bin beyond), modulo 180 deg."""
+    import cv2
+    from models.lib.task import bar_angle
+    from models.lib.vision import handle_angle
+    tpl = make_template(0)
+    r, det = Renderer(CAM, tpl), Detector(CAM, tpl)
+    errs, missing = {}, 0
+    for k, back, T, up, angles in _random_views(50, seed=3):
+        angles = np.random.default_rng(k).uniform(-math.pi / 2, math.pi / 2, 4)
+        img = r.render(Scene(T, CENTRES, angles), "moderate", seed=k)
+        d = det.detect(img, up=up)
+        if d is None:
+            continue
+        gray = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+        for c, a in zip(CENTRES, angles):
+            est = handle_angle(gray, CAM, d.T_CP, c)
+            if est is None:
+                missing += 1
+                continue
+            errs.setdefault(min(int(back * 2) / 2, 2.5), []).append(
+                abs(math.degrees(bar_angle(est - a))))
+    for b in sorted(errs):
+        print(f"{b}-{b + 0.5} m: {len(errs[b])} handles, median {np.median(errs[b]):.2f} deg, "
+              f"90 % within {np.percentile(errs[b], 90):.1f} deg")
+    near = errs[1.0] + errs[1.5]
+    assert np.median(near) <= 3.0 and len(near) >= 40
+    assert missing <= 10

@@ -308,3 +308,61 @@ class Detector:
         T[:3, :3] = R
         T[:3, 3] = tv.ravel()
         return Detection(T, cov, int(inl.sum()), err)
+
+
+HANDLE_PATCH_M = 0.16    # m: the square of the handle plane rectified around a handle
+HANDLE_PATCH_PX = 64     # px: its side, 2.5 mm a pixel
+
+
+def handle_patch_homography(cam: Camera, T_CP, centre) -> np.ndarray:
+    """Patch pixels (i, j, 1) to image pixels: the handle's own plane, HANDLE_OFFSET in front
+    of the panel's face, around ``centre`` (panel frame), i along the panel's x, j down."""
+    s = HANDLE_PATCH_M / HANDLE_PATCH_PX
+    c = (HANDLE_PATCH_PX - 1) / 2
+    A = np.array([[s, 0.0, centre[0] - c * s], [0.0, -s, centre[1] + c * s], [0.0, 0.0, 1.0]])
+    M = np.column_stack([T_CP[:3, 0], T_CP[:3, 1], T_CP[:3, 2] * HANDLE_OFFSET + T_CP[:3, 3]])
+    return cam.K() @ M @ A
+
+
+def _spokes():
+    """Sample points (180, n) along the bar's length through the patch's centre, one row per
+    direction (1 deg apart): the lines a Hough transform restricted to the known centre and the
+    bar's length would vote along."""
+    px = HANDLE_PATCH_PX / HANDLE_PATCH_M
+    half = 0.5 * HANDLE_LENGTH * px
+    c = (HANDLE_PATCH_PX - 1) / 2
+    th = np.radians(np.arange(180.0))[:, None]
+    r = np.linspace(-half, half, int(2 * half) + 1)[None, :]
+    return (c + r * np.cos(th)).astype(np.float32), (c + r * np.sin(th)).astype(np.float32)
+
+
+_SPOKES = _spokes()
+
+
+def handle_angle(gray: np.ndarray, cam: Camera, T_CP, centre,
+                 min_contrast: float = 6.0) -> float | None:
+    """The handle's angle (rad, in [-pi/2, pi/2): the bar is symmetric) at ``centre`` (panel
+    frame), from its patch of the handle's own plane (rectified through that plane's
+    homography, so the bar keeps its length and angle whatever the view): a white top-hat
+    keeps what is brighter than its surroundings and narrower than 5 bar widths (the bar, not
+    the panel behind), then each line through the centre over the bar's length gets the mean
+    of the patch along it (a Hough transform with the line's position and length given); the
+    best one, refined by a parabola through its neighbours, is the angle. None when it does
+    not stand out: its mean less than ``min_contrast`` grey levels above the median line's."""
+    H = handle_patch_homography(cam, T_CP, centre)
+    patch = cv2.warpPerspective(gray, H, (HANDLE_PATCH_PX, HANDLE_PATCH_PX),
+                                flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP)
+    px = HANDLE_PATCH_PX / HANDLE_PATCH_M
+    k = 2 * int(round(5 * HANDLE_RADIUS * px)) + 1
+    tophat = cv2.morphologyEx(patch, cv2.MORPH_TOPHAT,
+                              cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
+    votes = cv2.remap(tophat.astype(np.float32), _SPOKES[0], _SPOKES[1],
+                      cv2.INTER_LINEAR).mean(axis=1)
+    j = int(np.argmax(votes))
+    if votes[j] - float(np.median(votes)) < min_contrast:
+        return None
+    a, b, c = votes[j - 1], votes[j], votes[(j + 1) % 180]
+    den = a - 2 * b + c
+    frac = 0.5 * (a - c) / den if den != 0 else 0.0
+    ang = math.radians(j + frac)  # i along the panel's x, j down: the handle angle itself
+    return (ang + math.pi / 2) % math.pi - math.pi / 2
