@@ -17,4 +17,5 @@ UNITS = (
     "panel",        # the scene's truth: panel pose, valve frames, handle angles, grasp judge
     "pilot",        # a synthetic pilot on the joystick (demonstrations)
     "controller",   # teleoperation, and the DMP's reproduction of the approach with the grasp
+    "vision",       # the front camera rendered; panel pose and handle angles found in it
 )

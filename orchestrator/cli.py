@@ -10,6 +10,7 @@
     valvesim demos record --count N --seed S --out DIR [--set ...] [--force]
     valvesim learn DIR [--states K] --out SKILL.json [--force]
     valvesim skill SKILL.json [--demos DIR]
+    valvesim template --seed S --out FILE.png [--force]
 
 Bad input ends with one paragraph naming the file, the key and what is allowed, and exit code 2;
 a run that fails exits 1 (its results folder is still written), an interrupted run 130.
@@ -372,6 +373,30 @@ def cmd_skill(args) -> int:
     return 0
 
 
+def cmd_template(args) -> int:
+    """Write the panel template of a seed (models.lib.vision.make_template) as a PNG."""
+    import cv2
+    from models.lib.vision import make_template
+    out = Path(args.out)
+    if out.suffix.lower() != ".png":
+        return _fail(f"--out {_cut(str(out), 300)}: not a .png file name")
+    if out.exists() and not args.force:
+        return _fail(f"--out {_cut(str(out), 300)}: exists; allowed: a new file, or --force "
+                     "to replace it")
+    if not 0 <= args.seed < 2 ** 63:
+        return _fail(f"--seed {args.seed}: allowed: an integer from 0 to 2^63 - 1")
+    ok, data = cv2.imencode(".png", make_template(args.seed))
+    tmp = out.with_name(f".{out.name}.{os.getpid()}")
+    try:
+        tmp.write_bytes(data.tobytes())
+        os.replace(tmp, out)
+    except OSError as e:
+        tmp.unlink(missing_ok=True)
+        return _fail(f"--out {_cut(str(out), 300)}: cannot be written: {os_error_text(e)}")
+    print(f"{out}: the panel template of seed {args.seed}")
+    return 0
+
+
 def cmd_bench(args) -> int:
     from . import bench
     if args.list or not args.name:
@@ -434,6 +459,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("skill", help="the skill file (.json)")
     p.add_argument("--demos", help="folder of the demonstrations to check")
     p.set_defaults(func=cmd_skill)
+    p = sub.add_parser("template", help="write the panel's texture of a seed (the vision "
+                       "unit's reference image) as a PNG")
+    p.add_argument("--seed", type=int, default=0, help="the texture's seed (default 0)")
+    p.add_argument("--out", required=True, help="the image to write (.png)")
+    p.add_argument("--force", action="store_true", help="replace an existing file")
+    p.set_defaults(func=cmd_template)
     p = sub.add_parser("demos", help="demonstrations: record them with the synthetic pilot")
     dsub = p.add_subparsers(dest="demos_command", required=True)
     p = dsub.add_parser("record", help="run the demonstrate scenario once per demonstration "

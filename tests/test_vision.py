@@ -174,3 +174,74 @@ def test_handle_angles_from_the_detected_pose_within_3_deg_at_1_to_2_m():
     near = errs[1.0] + errs[1.5]
     assert np.median(near) <= 3.0 and len(near) >= 40
     assert missing <= 10
+
+
+def test_the_vision_fmu_gives_its_core_s_numbers(write, tmp_path):
+    """Inputs held: the FMU's outputs equal the core's, bit for bit (OpenCV inside the FMU)."""
+    from analysis.traces import load_trace
+    from models.vision import UNIT
+    from orchestrator.api import run
+    T, eta = _facing(2.0, lateral=0.1, yaw=0.05)
+    inp = {"eta": eta, "panel_pose": np.array([3.5, 0.0, 1.0, -math.pi / 2, 0.0, math.pi / 2]),
+           "true_handle_angle": np.array([0.0, 0.4, -0.7, 1.2])}
+    write("system.toml", '[master]\nbase_step = 0.25\n[units.vision]\nfmu = "vision"\n')
+    sets = "\n".join(f'"vision.{k}" = {list(map(float, v))}' for k, v in inp.items())
+    sets += '\n"vision.seed" = 0'  # else the master derives it from the scenario's seed
+    sc = write("scenario.toml", f"""
+        system = "system.toml"
+        duration = 1.0
+        [set]
+        {sets}
+        [record]
+        signals = ["vision.*"]
+    """)
+    run(sc, out=tmp_path / "out")
+    tr = load_trace(tmp_path / "out")
+    core, out = UNIT.make_core({}, inp)
+    outs = [out] + [core.step(0.25 * k, 0.25, inp) for k in range(4)]
+    for key in ("panel_in_camera", "handle_angle", "covariance"):
+        for i in range(len(outs[0][key])):
+            np.testing.assert_array_equal(tr[f"vision.{key}[{i + 1}]"],
+                                          [o[key][i] for o in outs], err_msg=key)
+    assert all(o["detected"] for o in outs) and tr["vision.detected"].all()
+    err = np.linalg.norm(outs[-1]["panel_in_camera"][:3] - T[:3, 3])
+    assert err < 0.01
+    truth = inp["true_handle_angle"]
+    from models.lib.task import bar_angle
+    assert max(abs(bar_angle(a - b)) for a, b in zip(outs[-1]["handle_angle"], truth)) < \
+        math.radians(3)
+
+
+def test_the_template_command_writes_the_shipped_template_bit_for_bit(tmp_path, capsys):
+    from orchestrator.cli import main
+    from models.vision.core import DEFAULT_TEMPLATE
+    assert main(["template", "--seed", "0", "--out", str(tmp_path / "t.png")]) == 0
+    assert (tmp_path / "t.png").read_bytes() == DEFAULT_TEMPLATE.read_bytes()
+    assert main(["template", "--out", str(tmp_path / "t.png")]) == 2
+    assert "exists; allowed: a new file, or --force" in capsys.readouterr().err
+    assert main(["template", "--out", str(tmp_path / "t.jpg")]) == 2
+
+
+def test_with_the_previous_pose_the_search_near_it_finds_the_same_panel():
+    """A prior a few cm off (the previous frame's pose): the search in its predicted box gives
+    a pose as good as from scratch; a prior far off (the panel elsewhere) falls back to the
+    search from scratch."""
+    tpl = make_template(0)
+    r, det = Renderer(CAM, tpl), Detector(CAM, tpl)
+    errs = []
+    for k, back, T, up, angles in _random_views(20, seed=4):
+        img = r.render(Scene(T, CENTRES, angles), "moderate", seed=k)
+        prior = T.copy()
+        prior[:3, 3] += np.random.default_rng(k).normal(0, 0.02, 3)
+        near = det.detect(img, up=up, prior=prior)
+        scratch = det.detect(img, up=up)
+        if scratch is None:
+            continue
+        assert near is not None
+        errs.append((np.linalg.norm(near.T_CP[:3, 3] - T[:3, 3]),
+                     np.linalg.norm(scratch.T_CP[:3, 3] - T[:3, 3])))
+        far = T.copy()
+        far[:3, 3] += (1.5, 0.0, 0.0)  # predicts the panel out of the frame
+        assert det.detect(img, up=up, prior=far) is not None
+    errs = np.array(errs)
+    assert len(errs) >= 18 and np.median(errs[:, 0]) <= 1.5 * np.median(errs[:, 1]) + 0.002

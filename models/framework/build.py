@@ -55,7 +55,7 @@ def builtin_units() -> list[str]:
 # files of a unit package that are tools, not part of the unit: never packaged into its FMU
 TOOL_FILES = ("bench.py",)
 # data files in a unit's own folder travel with it (hashed and packaged): a shipped skill, say
-DATA_SUFFIXES = (".json",)
+DATA_SUFFIXES = (".json", ".png")
 FILE_TYPE = "valvesim.File"  # the declared type of a String parameter that names a file
 
 

@@ -242,6 +242,7 @@ class Detector:
         self.clahe = cv2.createCLAHE(clipLimit=2.0, tileGridSize=(8, 8)) if equalise else None
         self.K = cam.K()
         self.orb = cv2.ORB_create(nfeatures=n_frame)
+        self.orb_near = cv2.ORB_create(nfeatures=n_frame // 2)  # inside the predicted box
         kp, self.des_t = cv2.ORB_create(nfeatures=n_template).detectAndCompute(template, None)
         S = template_to_panel(template.shape[1], template.shape[0])
         uv = np.array([k.pt for k in kp], dtype=np.float64)
@@ -253,19 +254,61 @@ class Detector:
         self.max_tilt = max_tilt
         self.S_inv = np.linalg.inv(S)
 
-    def detect(self, image: np.ndarray, up=None) -> Detection | None:
+    def detect(self, image: np.ndarray, up=None, prior=None) -> Detection | None:
         """The panel in ``image``, or None. ``up`` (3,), the world's up direction in the camera
         frame (from the IMU's attitude and the mount), if given, resolves PnP's two-fold
         ambiguity by the panel being vertical (its y axis up) and refuses a pose tilted more
-        than ``max_tilt`` from it."""
+        than ``max_tilt`` from it. ``prior`` (4, 4), a predicted T_CP (the previous one, say):
+        the search runs first in the panel's predicted box only, with each match within a gate
+        of where the prior puts its template point; from scratch if that finds nothing."""
         gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY) if image.ndim == 3 else image
         if self.clahe is not None:  # the veil flattens the contrast: stretch it locally
             gray = self.clahe.apply(gray)
+        if prior is not None:
+            found = self._near(gray, up, prior)
+            if found is not None:
+                return found
         kp, des = self.orb.detectAndCompute(gray, None)
+        return self._solve(kp, des, up)
+
+    def _near(self, gray, up, prior) -> Detection | None:
+        """The search inside the box the prior predicts (its outline grown by a quarter and
+        20 px), matches gated within a fifth of the panel's apparent size of their prediction."""
+        Wt, Ht = TEMPLATE_SIZE
+        z = prior[:3, 3][2]
+        if z <= 0.1:
+            return None
+        Hp = self.cam.K() @ np.column_stack([prior[:3, 0], prior[:3, 1], prior[:3, 3]]) @ \
+            template_to_panel(Wt, Ht)
+        quad = cv2.perspectiveTransform(
+            np.float32([[[0, 0]], [[Wt, 0]], [[Wt, Ht]], [[0, Ht]]]), Hp).reshape(4, 2)
+        lo, hi = quad.min(axis=0), quad.max(axis=0)
+        grow = 0.25 * (hi - lo) + 20
+        x0, y0 = np.maximum(np.floor(lo - grow), 0).astype(int)
+        x1 = int(min(np.ceil(hi[0] + grow[0]), gray.shape[1]))
+        y1 = int(min(np.ceil(hi[1] + grow[1]), gray.shape[0]))
+        if x1 - x0 < 32 or y1 - y0 < 32:
+            return None
+        kp, des = self.orb_near.detectAndCompute(gray[y0:y1, x0:x1], None)
+        if des is None:
+            return None
+        for k in kp:
+            k.pt = (k.pt[0] + x0, k.pt[1] + y0)
+        gate = 0.2 * float(np.max(hi - lo)) + 10.0
+        return self._solve(kp, des, up, Hp, gate)
+
+    def _solve(self, kp, des, up, Hp=None, gate=None) -> Detection | None:
+        """Matches, homography, PnP and the checks, from the frame's keypoints."""
         if des is None or len(kp) < self.min_inliers:
             return None
         pairs = self.matcher.knnMatch(des, self.des_t, k=2)
         good = [m for m, *rest in pairs if rest and m.distance < self.ratio * rest[0].distance]
+        if Hp is not None and good:  # within the gate of where the prior puts them
+            pred = cv2.perspectiveTransform(self.pts_t[[m.trainIdx for m in good]][:, None],
+                                            Hp).reshape(-1, 2)
+            seen = np.float32([kp[m.queryIdx].pt for m in good])
+            ok = np.linalg.norm(pred - seen, axis=1) < gate
+            good = [m for m, keep in zip(good, ok) if keep]
         if len(good) < self.min_inliers:
             return None
         img_pts = np.float32([kp[m.queryIdx].pt for m in good])

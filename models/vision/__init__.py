@@ -1,0 +1,44 @@
+"""The vision unit: the front camera's frame rendered from the true scene, the panel found in
+it by ORB, a RANSAC homography and PnP, and the handles' angles by a Hough vote on each
+handle's own plane (paper III-C; DESIGN 4.3; :mod:`models.lib.vision`).
+
+Frames: C, the camera frame, is OpenCV's optical frame (z forward, x right, y down), mounted at
+T_BC (:mod:`models.lib.camera`); P the panel frame (:mod:`models.lib.task`). ``panel_in_camera``
+is T_CP as (x, y, z, roll, pitch, yaw), ZYX angles of R_CP.
+"""
+from ..framework.ports import INT32, Input, Output, Param, UnitSpec
+from ..lib.camera import Camera
+from .core import VisionCore
+
+_POSE = ("m",) * 3 + ("rad",) * 3
+UDG = "udg_pandora udg_pandora_sim/config/visual_detector.yaml (DESIGN 4.3)"
+
+PORTS = (
+    Input("eta", 6, _POSE, "the vehicle's true pose (the camera is where the vehicle is)"),
+    Input("panel_pose", 6, _POSE, "the panel's true pose in the world"),
+    Input("true_handle_angle", 4, "rad", "the handles' true angles (the panel's)"),
+    Output("detected", 1, "1", "the panel was found in this frame", type="Boolean"),
+    Output("panel_in_camera", 6, _POSE, "T_CP, the panel's pose in the camera frame (the last "
+           "found while none is)"),
+    Output("covariance", 6, ("m2",) * 3 + ("rad2",) * 3, "the diagonal of its covariance "
+           "(translation, rotation vector) for a 1 px pixel noise; 0 when not found"),
+    Output("inliers", 1, "1", "RANSAC inliers of the homography", type="Integer"),
+    Output("reprojection_px", 1, "px", "mean reprojection error of the inliers"),
+    Output("handle_angle", 4, "rad", "the handles' angles found (the last ones where not)"),
+    Output("handles_seen", 1, "1", "how many handles' angles this frame gave", type="Integer"),
+    *Camera.param_ports(),
+    Param("preset", 1, "", "underwater degradation: clean, mild, moderate, severe",
+          default="moderate", type="String", source="DESIGN 4.3"),
+    Param("template", 1, "", "the panel template image; empty: the one shipped with the unit "
+          "(valvesim template --seed 0)", default="", type="String", source="chosen",
+          file=True),
+    Param("valve_centres", 12, "m", "valve centres in the panel frame, (x, y, z) x 4",
+          default=(-0.25, -0.125, 0.11, 0.0, -0.125, 0.11, 0.0, 0.125, 0.11,
+                   0.25, -0.125, 0.11), source=UDG),
+    Param("seed", 1, "1", "the frames' noise", default=0, type="Integer",
+          source="scenario seed", min=0, max=INT32[1]),
+)
+
+UNIT = UnitSpec(name="vision", description="front camera rendered from the true scene; panel "
+                "pose by ORB, homography and PnP; handle angles by Hough", ports=PORTS,
+                core=VisionCore, default_step=0.25)

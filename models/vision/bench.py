@@ -1,0 +1,85 @@
+"""``valvesim bench vision``: on frames of the panel at 1, 2 and 3 m (preset moderate), each
+figure beside ORB's detect-and-compute alone on the same frame (the detector's ORB, 2000
+features), measured in the same run:
+
+1. rendering a frame (:class:`models.lib.vision.Renderer`); budget: at most 1.0 times the
+   baseline;
+2. detection of the panel and the four handles' angles from scratch; budget: at most 2.5 times;
+3. the same with the previous pose as the prior (the search near it); budget: at most 1.0
+   times.
+
+Figures are medians of interleaved repeats. The budgets are issue 13's; the two detection
+figures are not met yet (see the README's "Perception").
+"""
+from __future__ import annotations
+
+import math
+import statistics
+import time
+
+import cv2
+import numpy as np
+
+from ..framework.timing import Report
+from ..lib import vision
+from ..lib.arm5e import pose_matrix
+from ..lib.camera import Camera, inverse
+from .core import load_template
+
+BUDGETS = {"render": 1.0, "scratch": 2.5, "prior": 1.0}
+
+
+def _timed(fn, n):
+    t0 = time.perf_counter()
+    for _ in range(n):
+        fn()
+    return (time.perf_counter() - t0) / n
+
+
+def run_vision_bench(quick: bool = False, out=None) -> dict:
+    cam = Camera()
+    tpl = load_template("")
+    ren, det = vision.Renderer(cam, tpl), vision.Detector(cam, tpl)
+    T_WP = pose_matrix([3.5, 0.0, 1.0, -math.pi / 2, 0.0, math.pi / 2])
+    centres = np.array([-0.25, -0.125, 0.11, 0.0, -0.125, 0.11, 0.0, 0.125, 0.11,
+                        0.25, -0.125, 0.11]).reshape(4, 3)
+    repeats, n = (3, 5) if quick else (7, 20)
+    r = Report(f"valvesim bench vision  (640 x 480, preset moderate; median of {repeats} "
+               "interleaved repeats)", out)
+    figures = {}
+    for back in (1.0, 2.0, 3.0):
+        eta = np.array([3.5 - back - 0.45, 0.05, 1.0 - back * math.tan(cam.pitch) + 0.12,
+                        0.0, 0.0, 0.05])
+        T_WC = pose_matrix(eta) @ cam.T_BC()
+        T = inverse(T_WC) @ T_WP
+        up = T_WC[:3, :3].T @ np.array([0.0, 0.0, -1.0])
+        scene = vision.Scene(T, centres, np.array([0.0, 0.5, -0.5, 1.0]))
+        img = ren.render(scene, "moderate", seed=1)
+        gray = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+        prior = T.copy()
+        prior[:3, 3] += (0.02, -0.01, 0.03)  # the previous frame's pose, a few cm off
+
+        def full(p=None):
+            d = det.detect(img, up=up, prior=p)
+            if d is not None:
+                for c in centres:
+                    vision.handle_angle(gray, cam, d.T_CP, c)
+
+        rows = {k: [] for k in ("orb", "render", "scratch", "prior")}
+        for _ in range(repeats):
+            rows["orb"].append(_timed(lambda: det.orb.detectAndCompute(gray, None), n))
+            rows["render"].append(_timed(lambda: ren.render(scene, "moderate", seed=2), n))
+            rows["scratch"].append(_timed(full, n))
+            rows["prior"].append(_timed(lambda: full(prior), n))
+        ms = {k: 1e3 * statistics.median(v) for k, v in rows.items()}
+        r.note(f"panel at {back:g} m (ORB's detect-and-compute alone: {ms['orb']:.2f} ms)")
+        for key, label in (("render", "rendering a frame"),
+                           ("scratch", "detection, panel and handles, from scratch"),
+                           ("prior", "detection, with the previous pose")):
+            r.row(f"  {label} [ms]", ms[key], ms["orb"], f"<= {BUDGETS[key]:g} x",
+                  ms[key] / ms["orb"] <= BUDGETS[key])
+        figures[back] = ms
+    return figures
+
+
+BENCHMARKS = {"vision": run_vision_bench}

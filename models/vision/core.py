@@ -1,0 +1,83 @@
+"""Core of the vision unit: render the camera's frame from the true scene, find the panel and
+the handles' angles in it (models.lib.vision). Plain numpy and OpenCV, no FMI."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from ..lib import vision
+from ..lib.arm5e import pose_matrix, pose_vector
+from ..lib.camera import Camera, inverse
+
+DEFAULT_TEMPLATE = Path(__file__).resolve().parent / "template.png"
+
+
+def load_template(path: str) -> np.ndarray:
+    """The panel template (8-bit grey) at ``path`` ("" for the one shipped with the unit)."""
+    file = Path(path) if path else DEFAULT_TEMPLATE
+    img = cv2.imread(str(file), cv2.IMREAD_GRAYSCALE)
+    if img is None:
+        raise ValueError(f"vision: {file} is not an image OpenCV can read")
+    return img
+
+
+class VisionCore:
+    """Each step: the frame the camera takes at the vehicle's true pose (the panel and handles
+    at their true poses, the preset's degradation, noise from ``seed`` and the frame's number),
+    the panel found in it and each handle's angle."""
+
+    def __init__(self, params):
+        self.cam = Camera.from_params(params)
+        self.preset = str(params["preset"])
+        if self.preset not in vision.PRESETS:
+            raise ValueError(f"vision: preset {self.preset!r}; allowed: "
+                             f"{', '.join(vision.PRESETS)}")
+        self.template = load_template(str(params["template"]))
+        self.centres = np.asarray(params["valve_centres"], dtype=float).reshape(4, 3)
+        self.seed = int(params["seed"])
+        self.renderer = vision.Renderer(self.cam, self.template, seed=self.seed)
+        self.detector = vision.Detector(self.cam, self.template)
+        self.T_BC = self.cam.T_BC()
+
+    def reset(self, start, inputs):
+        self.k = 0
+        self.angles = np.zeros(4)
+        self.last = None
+        return self._see(inputs)
+
+    def step(self, t, dt, inputs):
+        self.k += 1
+        return self._see(inputs)
+
+    def frame(self, inputs) -> tuple[np.ndarray, np.ndarray]:
+        """The rendered frame and the world's up in the camera frame, for this step."""
+        T_WC = pose_matrix(inputs["eta"]) @ self.T_BC
+        T_CP = inverse(T_WC) @ pose_matrix(inputs["panel_pose"])
+        scene = vision.Scene(T_CP, self.centres, np.asarray(inputs["true_handle_angle"], float))
+        img = self.renderer.render(scene, self.preset, seed=self.seed * 1_000_003 + self.k)
+        return img, T_WC[:3, :3].T @ np.array([0.0, 0.0, -1.0])
+
+    def _see(self, inputs):
+        img, up = self.frame(inputs)
+        d = self.detector.detect(img, up=up)
+        seen = 0
+        if d is not None:
+            gray = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+            for j, c in enumerate(self.centres):
+                a = vision.handle_angle(gray, self.cam, d.T_CP, c)
+                if a is not None:
+                    self.angles[j] = a
+                    seen += 1
+            self.last = d
+        out = {"detected": d is not None, "handles_seen": seen,
+               "handle_angle": self.angles.copy()}
+        if d is not None:
+            out.update(panel_in_camera=pose_vector(d.T_CP),
+                       covariance=np.diag(d.covariance).copy(), inliers=d.inliers,
+                       reprojection_px=d.reprojection_px)
+        else:
+            out.update(panel_in_camera=pose_vector(self.last.T_CP) if self.last else np.zeros(6),
+                       covariance=np.zeros(6), inliers=0, reprojection_px=0.0)
+        return out
