@@ -36,3 +36,21 @@ def read_trace(path: Path) -> dict:
     """trace.csv -> {column: numpy array} (the analysis package's reader)."""
     from analysis.traces import load_trace
     return load_trace(Path(path).parent)
+
+
+@pytest.fixture
+def unit_alone(write, tmp_path):
+    """unit_alone(unit, inputs, step, duration, sets=()) -> trace: the unit's FMU alone, its
+    inputs held at ``inputs`` (name -> array) from the start, every variable recorded; for
+    the parity of a unit's FMU with its core."""
+    def _run(unit: str, inputs: dict, step: float, duration: float, sets=()):
+        import numpy as np
+        from orchestrator.api import run
+        write("system.toml", f'[master]\nbase_step = {step}\n[units.{unit}]\nfmu = "{unit}"\n')
+        lines = [f'"{unit}.{k}" = {list(map(float, np.ravel(v)))}' for k, v in inputs.items()]
+        lines += [f'"{unit}.{k}" = {v}' for k, v in sets]
+        sc = write("scenario.toml", f'system = "system.toml"\nduration = {duration}\n[set]\n'
+                   + "\n".join(lines) + f'\n[record]\nsignals = ["{unit}.*"]\n')
+        run(sc, out=tmp_path / f"{unit}_alone")
+        return read_trace(tmp_path / f"{unit}_alone" / "trace.csv")
+    return _run

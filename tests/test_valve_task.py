@@ -150,22 +150,10 @@ def test_a_missing_or_wrong_skill_file_is_refused_by_name(tmp_path):
         load_skill(str(tmp_path / "list.json"))
 
 
-def test_the_controller_fmu_gives_its_core_s_numbers(write, tmp_path):
+def test_the_controller_fmu_gives_its_core_s_numbers(unit_alone):
     """Autonomous mode with its inputs held: the FMU's outputs equal the core's, bit for bit."""
     core, out, inp = _controller(1)
-    write("system.toml", '[master]\nbase_step = 0.1\n[units.controller]\nfmu = "controller"\n')
-    sets = "\n".join(f'"controller.{k}" = {list(map(float, np.ravel(v)))}'
-                     for k, v in inp.items() if k not in ("grip",))
-    sc = write("scenario.toml", f"""
-        system = "system.toml"
-        duration = 3.0
-        [set]
-        {sets}
-        [record]
-        signals = ["controller.*"]
-    """)
-    run(sc, out=tmp_path / "out")
-    tr = load_trace(tmp_path / "out")
+    tr = unit_alone("controller", {k: v for k, v in inp.items() if k != "grip"}, 0.1, 3.0)
     outs = [out] + [core.step(0.1 * k, 0.1, inp) for k in range(30)]
     for key in ("ee_target", "ee_velocity", "desired", "measured"):
         for i in range(len(outs[0][key])):

@@ -176,27 +176,14 @@ def test_handle_angles_from_the_detected_pose_within_3_deg_at_1_to_2_m():
     assert missing <= 10
 
 
-def test_the_vision_fmu_gives_its_core_s_numbers(write, tmp_path):
+def test_the_vision_fmu_gives_its_core_s_numbers(unit_alone):
     """Inputs held: the FMU's outputs equal the core's, bit for bit (OpenCV inside the FMU)."""
-    from analysis.traces import load_trace
     from models.vision import UNIT
-    from orchestrator.api import run
     T, eta = _facing(2.0, lateral=0.1, yaw=0.05)
     inp = {"eta": eta, "panel_pose": np.array([3.5, 0.0, 1.0, -math.pi / 2, 0.0, math.pi / 2]),
            "true_handle_angle": np.array([0.0, 0.4, -0.7, 1.2])}
-    write("system.toml", '[master]\nbase_step = 0.25\n[units.vision]\nfmu = "vision"\n')
-    sets = "\n".join(f'"vision.{k}" = {list(map(float, v))}' for k, v in inp.items())
-    sets += '\n"vision.seed" = 0'  # else the master derives it from the scenario's seed
-    sc = write("scenario.toml", f"""
-        system = "system.toml"
-        duration = 1.0
-        [set]
-        {sets}
-        [record]
-        signals = ["vision.*"]
-    """)
-    run(sc, out=tmp_path / "out")
-    tr = load_trace(tmp_path / "out")
+    # the seed set, else the master derives it from the scenario's
+    tr = unit_alone("vision", inp, 0.25, 1.0, sets=[("seed", 0)])
     core, out = UNIT.make_core({}, inp)
     outs = [out] + [core.step(0.25 * k, 0.25, inp) for k in range(4)]
     for key in ("panel_in_camera", "handle_angle", "covariance"):

@@ -15,11 +15,10 @@ Figures are medians of interleaved repeats.
 from __future__ import annotations
 
 import statistics
-import time
 
 import numpy as np
 
-from ..framework.timing import Report
+from ..framework.timing import Report, per_call as _each
 from ..lib import demos as _demos
 from ..lib.dmp import DMP
 from .core import DEFAULT_SKILL
@@ -36,13 +35,6 @@ def _demonstrations():
         tt = np.linspace(t[0], t[-1], N_SAMPLES)
         out.append((tt - tt[0], np.stack([np.interp(tt, t, x[:, j]) for j in range(6)], 1)))
     return out
-
-
-def _each(fn, n: int) -> float:
-    t0 = time.perf_counter()
-    for _ in range(n):
-        fn()
-    return (time.perf_counter() - t0) / n
 
 
 def run_dmp_bench(quick: bool = False, out=None) -> dict:

@@ -20,6 +20,14 @@ def median_call(fn, args_list) -> float:
     return statistics.median(samples)
 
 
+def per_call(fn, n: int) -> float:
+    """Mean wall time in seconds of ``fn()`` over ``n`` calls in a row."""
+    t0 = time.perf_counter()
+    for _ in range(n):
+        fn()
+    return (time.perf_counter() - t0) / n
+
+
 class Report:
     """The table a benchmark prints: a title, then rows of figure, measured, baseline, ratio and
     budget, each row followed by optional notes (the baseline's meaning)."""

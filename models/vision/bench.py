@@ -15,25 +15,17 @@ from __future__ import annotations
 
 import math
 import statistics
-import time
 
 import cv2
 import numpy as np
 
-from ..framework.timing import Report
+from ..framework.timing import Report, per_call as _timed
 from ..lib import vision
 from ..lib.arm5e import pose_matrix
 from ..lib.camera import Camera, inverse
 from .core import load_template
 
 BUDGETS = {"render": 1.0, "scratch": 2.5, "prior": 1.0}
-
-
-def _timed(fn, n):
-    t0 = time.perf_counter()
-    for _ in range(n):
-        fn()
-    return (time.perf_counter() - t0) / n
 
 
 def run_vision_bench(quick: bool = False, out=None) -> dict:
