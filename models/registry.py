@@ -18,4 +18,5 @@ UNITS = (
     "pilot",        # a synthetic pilot on the joystick (demonstrations)
     "controller",   # teleoperation, and the DMP's reproduction of the approach with the grasp
     "vision",       # the front camera rendered; panel pose and handle angles found in it
+    "navigation",   # IMU, DVL, depth and the EKF-SLAM with the panel landmark
 )

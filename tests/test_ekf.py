@@ -101,3 +101,33 @@ def test_the_landmark_joins_with_its_cross_covariance_and_outliers_are_gated():
     assert f.update_camera(far, CAM_COV, R_WB) is None
     np.testing.assert_array_equal(f.x, x)
     assert f.update_camera(T_CP, CAM_COV, R_WB) == pytest.approx(0.0, abs=1e-6)
+
+
+def test_the_navigation_unit_starts_its_landmark_on_a_detection_and_its_fmu_matches(
+        unit_alone):
+    """The navigation unit, inputs held (the vehicle still, one detection at the start): the
+    landmark is in the state from the start, at the detection's place seen from the estimate;
+    the vehicle's position is drawn from the initial covariance around the truth; the FMU gives
+    the core's numbers bit for bit."""
+    from models.navigation import UNIT
+    eta = np.array([0.5, 0.0, 0.2, 0.0, 0.0, 0.1])
+    T_CP = inverse(pose_matrix(eta) @ T_BC) @ T_WP
+    from models.lib.arm5e import pose_vector
+    inp = {"true_eta": eta, "true_nu": np.zeros(6), "detected": True, "frame": 0,
+           "panel_in_camera": pose_vector(T_CP), "camera_covariance": np.diag(CAM_COV)}
+    core, out = UNIT.make_core({"seed": 0}, inp)
+    assert out["landmark"]
+    # landmark minus vehicle, estimated, equals the truth's (the camera saw it from there)
+    np.testing.assert_allclose(out["panel_pose"][:3] - out["eta"][:3],
+                               T_WP[:3, 3] - eta[:3], atol=5e-3)  # the IMU heading noise
+    assert 0 < np.linalg.norm(out["eta"][:3] - eta[:3]) < 6.0
+    outs = [out] + [core.step(0.05 * k, 0.05, inp) for k in range(20)]
+    # still, the DVL soon stops the initial velocity error (0.14 m/s): the estimate settles
+    assert np.linalg.norm(outs[-1]["nu"][:3]) < 0.05
+    tr = unit_alone("navigation", {k: v for k, v in inp.items()
+                                   if k not in ("detected", "frame")}, 0.05, 1.0,
+                    sets=[("seed", 0), ("detected", "true"), ("frame", 0)])
+    for key in ("eta", "panel_pose", "position_sigma"):
+        for i in range(len(outs[0][key])):
+            np.testing.assert_array_equal(tr[f"navigation.{key}[{i + 1}]"],
+                                          [o[key][i] for o in outs], err_msg=key)

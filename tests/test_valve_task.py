@@ -94,7 +94,7 @@ def _controller(mode, **params):
     inp = {"joystick": np.zeros(4), "grip": 0.0, "eta": np.array([0.2, 0.1, 0.2, 0, 0, 0.3]),
            "x_be": np.array(arm5e.grasp_pose(arm5e.ARM5E(), task.CARRY_Q)),
            "panel_pose": np.array([3.5, 0.0, 1.0, -math.pi / 2, 0.0, math.pi / 2]),
-           "handle_angle": np.zeros(4)}
+           "handle_angle": np.zeros(4), "panel_known": True}
     core, out = CONTROLLER.make_core({"mode": mode, **params}, inp)
     return core, out, inp
 
@@ -153,7 +153,8 @@ def test_a_missing_or_wrong_skill_file_is_refused_by_name(tmp_path):
 def test_the_controller_fmu_gives_its_core_s_numbers(unit_alone):
     """Autonomous mode with its inputs held: the FMU's outputs equal the core's, bit for bit."""
     core, out, inp = _controller(1)
-    tr = unit_alone("controller", {k: v for k, v in inp.items() if k != "grip"}, 0.1, 3.0)
+    tr = unit_alone("controller", {k: v for k, v in inp.items()
+                                   if k not in ("grip", "panel_known")}, 0.1, 3.0)
     outs = [out] + [core.step(0.1 * k, 0.1, inp) for k in range(30)]
     for key in ("ee_target", "ee_velocity", "desired", "measured"):
         for i in range(len(outs[0][key])):

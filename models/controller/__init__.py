@@ -36,6 +36,9 @@ PORTS = (
     Input("x_be", 6, _POSE, "the arm's grasp frame in the vehicle frame"),
     Input("panel_pose", 6, _POSE, "panel pose in the world (estimate, or truth)"),
     Input("handle_angle", 4, "rad", "the handles' angles (estimate, or truth)"),
+    Input("panel_known", 1, "1", "the panel pose is known (the navigation's landmark exists); "
+          "until it is, the controller holds the grasp point where it is", type="Boolean",
+          default=True),
     Output("ee_target", 6, _POSE, "the grasp frame's desired pose in the world, for the reach "
            "unit"),
     Output("ee_velocity", 3, "m/s", "the velocity the target moves at (the joystick's, or the "

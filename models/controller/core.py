@@ -80,13 +80,11 @@ class ControllerCore:
     def reset(self, start, inputs):
         T_WV = self._valve(inputs)
         x, T_WG = self._measure(inputs, T_WV)
-        self.t_phase = 0.0
-        self.x_prev = x
-        self.xd = np.zeros(6)
-        if self.dmp is not None:  # the skill's open-loop path from here: its pace
-            self.nominal_t, path = self.dmp.rollout(x, dt=PACE_DT,
-                                                    duration=self.dmp.duration_ + self.timeout)
-            self.nominal_v = np.gradient(path[:, :3], PACE_DT, axis=0)
+        self.started = False
+        if bool(inputs["panel_known"]):
+            self._start(x)
+        else:
+            self.t_phase, self.x_prev, self.xd = 0.0, x, np.zeros(6)
         self.state = APPROACH
         self.closed_at = None
         self.close_output = 0.0
@@ -96,9 +94,26 @@ class ControllerCore:
         self.gripper = self.jaw_open
         return self._outputs(x, T_WV, 0.0)
 
+    def _start(self, x):
+        """The reproduction starts from the measured pose x: the phase at 0, and the skill's
+        open-loop path from here (its pace)."""
+        self.started = True
+        self.t_phase = 0.0
+        self.x_prev = x
+        self.xd = np.zeros(6)
+        if self.dmp is not None:
+            self.nominal_t, path = self.dmp.rollout(x, dt=PACE_DT,
+                                                    duration=self.dmp.duration_ + self.timeout)
+            self.nominal_v = np.gradient(path[:, :3], PACE_DT, axis=0)
+
     def step(self, t, dt, inputs):
         T_WV = self._valve(inputs)
         x, T_WG = self._measure(inputs, T_WV)
+        if not bool(inputs["panel_known"]):  # nothing to go by yet: hold where it is
+            self.target, self.velocity_w, self.x_prev = T_WG, np.zeros(3), x
+            return self._outputs(x, T_WV, t + dt)
+        if not self.started:
+            self._start(x)
         if self.mode == TELEOP:
             self._teleop(dt, inputs, T_WG)
             self.desired = task.relative_pose(T_WV, self.target)

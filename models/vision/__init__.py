@@ -26,6 +26,8 @@ PORTS = (
     Output("reprojection_px", 1, "px", "mean reprojection error of the inliers"),
     Output("handle_angle", 4, "rad", "the handles' angles found (the last ones where not)"),
     Output("handles_seen", 1, "1", "how many handles' angles this frame gave", type="Integer"),
+    Output("frame", 1, "1", "the frame's number (0 at the start): a new one is a new detection",
+           type="Integer"),
     *Camera.param_ports(),
     Param("preset", 1, "", "underwater degradation: clean, mild, moderate, severe",
           default="moderate", type="String", source="DESIGN 4.3"),

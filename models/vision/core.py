@@ -71,7 +71,7 @@ class VisionCore:
                     self.angles[j] = a
                     seen += 1
             self.last = d
-        out = {"detected": d is not None, "handles_seen": seen,
+        out = {"detected": d is not None, "handles_seen": seen, "frame": self.k,
                "handle_angle": self.angles.copy()}
         if d is not None:
             out.update(panel_in_camera=pose_vector(d.T_CP),

@@ -1,0 +1,55 @@
+"""The navigation unit: the IMU, the DVL and the depth sensor on the vehicle's true motion, and
+the EKF-SLAM of the vehicle and the panel landmark fed by them and by the vision unit
+(paper III-B; DESIGN 4.4; :mod:`models.lib.ekf`). Its ``eta``, ``nu`` and ``panel_pose`` are what
+the controller, the reach unit and the autopilot see in place of the truth.
+"""
+from ..framework.ports import INT32, Input, Output, Param, UnitSpec
+from ..lib.camera import Camera
+from .core import NavigationCore
+
+_POSE = ("m",) * 3 + ("rad",) * 3
+_DEG = 3.141592653589793 / 180
+
+PORTS = (
+    Input("true_eta", 6, _POSE, "the vehicle's true pose (what the sensors measure)"),
+    Input("true_nu", 6, ("m/s",) * 3 + ("rad/s",) * 3, "the vehicle's true body velocity"),
+    Input("detected", 1, "1", "the vision unit found the panel", type="Boolean"),
+    Input("frame", 1, "1", "the vision unit's frame number", type="Integer"),
+    Input("panel_in_camera", 6, _POSE, "T_CP from the vision unit"),
+    Input("camera_covariance", 6, ("m2",) * 3 + ("rad2",) * 3, "its covariance's diagonal"),
+    Output("eta", 6, _POSE, "estimated pose: the EKF's position, the IMU's attitude"),
+    Output("nu", 6, ("m/s",) * 3 + ("rad/s",) * 3, "estimated body velocity, the IMU's rates"),
+    Output("panel_pose", 6, _POSE, "the panel landmark's pose (0 until it is seen)"),
+    Output("landmark", 1, "1", "the panel landmark is in the state", type="Boolean"),
+    Output("position_sigma", 3, "m", "the vehicle position's standard deviations"),
+    Output("landmark_sigma", 3, "m", "the landmark position's standard deviations"),
+    Output("nis", 3, "1", "the last NIS of the DVL, depth and camera updates (-1: gated out)"),
+    *Camera.param_ports(exclude=("width", "height", "fx", "fy", "cx", "cy")),
+    Param("attitude_sigma", 3, "rad", "IMU attitude noise (roll, pitch, heading)",
+          default=(0.01 * _DEG, 0.01 * _DEG, 0.05 * _DEG),
+          source="DESIGN 4.4: a realistic 0.05 deg heading noise (Stonefish gives 0.0001 deg)"),
+    Param("rate_sigma", 1, "rad/s", "IMU angular-rate noise", default=0.001 * _DEG,
+          source="stonefish_ros (DESIGN 4.4)", min=0.0),
+    Param("heading_bias", 1, "rad", "a constant IMU heading bias (0: off)", default=0.0,
+          source="chosen (DESIGN 4.4: bias on, for the figures)"),
+    Param("dvl_sigma", 1, "m/s", "DVL velocity noise", default=0.01,
+          source="chosen, realistic (DESIGN 4.4; Stonefish 0.0015)", min=0.0),
+    Param("depth_sigma", 1, "m", "depth noise", default=0.02, source="UWSim (DESIGN 4.4)",
+          min=0.0),
+    Param("dvl_period", 1, "s", "DVL and depth period (5 Hz)", default=0.2,
+          source="DESIGN 4.4", min=0.0),
+    Param("acceleration_noise", 1, "m2/s3", "the process model's white acceleration noise",
+          default=0.02, source="COLA2 cola2_nav Q = diag(0.02) (DESIGN 4.4)", min=0.0),
+    Param("initial_sigma", 6, ("m",) * 3 + ("m/s",) * 3, "initial standard deviations of the "
+          "position and velocity", default=(2.0 ** 0.5, 2.0 ** 0.5, 0.5 ** 0.5,
+                                            0.02 ** 0.5, 0.02 ** 0.5, 0.02 ** 0.5),
+          source="COLA2 initial covariance diag(2, 2, 0.5, 0.02, 0.02, 0.02) (DESIGN 4.4)"),
+    Param("camera_noise_scale", 1, "1", "the detector's covariance (for 1 px) times this",
+          default=1.0, source="chosen", min=0.0),
+    Param("seed", 1, "1", "the sensors' noise and the initial estimate", default=0,
+          type="Integer", source="scenario seed", min=0, max=INT32[1]),
+)
+
+UNIT = UnitSpec(name="navigation", description="IMU, DVL and depth on the true motion; "
+                "EKF-SLAM of the vehicle and the panel landmark", ports=PORTS,
+                core=NavigationCore, default_step=0.05)

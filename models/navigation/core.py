@@ -1,0 +1,92 @@
+"""Core of the navigation unit: the sensors on the true motion (IMU, DVL, depth) and the
+EKF-SLAM (models.lib.ekf) fed by them and by the vision unit's detections."""
+from __future__ import annotations
+
+import numpy as np
+
+from ..lib.arm5e import pose_matrix
+from ..lib.camera import Camera
+from ..lib.ekf import EKFSLAM
+from ..lib.gnc import Rzyx, ssa
+
+
+class NavigationCore:
+    """Every step (the IMU's period): the IMU's attitude and rates (noise, a heading bias);
+    every ``dvl_period`` the DVL's body velocity and the depth; whenever the vision unit's
+    frame number changes with a detection, the camera update. The estimate starts drawn from
+    the initial covariance around the truth (seeded)."""
+
+    def __init__(self, params):
+        self.T_BC = Camera.from_params(params).T_BC()
+        g = lambda k: np.asarray(params[k], dtype=float)  # noqa: E731
+        self.att_sigma, self.rate_sigma = g("attitude_sigma"), float(params["rate_sigma"])
+        self.heading_bias = float(params["heading_bias"])
+        self.dvl_sigma, self.depth_sigma = float(params["dvl_sigma"]), float(params["depth_sigma"])
+        self.dvl_period = float(params["dvl_period"])
+        self.q = float(params["acceleration_noise"])
+        self.P0 = g("initial_sigma") ** 2
+        self.cam_scale = float(params["camera_noise_scale"])
+        self.seed = int(params["seed"])
+
+    def reset(self, start, inputs):
+        self.rng = np.random.default_rng([44, self.seed])
+        eta, nu = np.asarray(inputs["true_eta"], float), np.asarray(inputs["true_nu"], float)
+        R = Rzyx(*eta[3:])
+        p0 = eta[:3] + self.rng.normal(0.0, np.sqrt(self.P0[:3]))
+        v0 = R @ nu[:3] + self.rng.normal(0.0, np.sqrt(self.P0[3:]))
+        self.ekf = EKFSLAM(p0, v0, self.P0, self.q, self.T_BC)
+        self.frame = None
+        self.since_dvl = 0.0
+        self.nis = np.zeros(3)
+        self._camera(inputs, Rzyx(*self._imu_attitude(inputs)))  # a detection at the start
+        return self._outputs(inputs)
+
+    def _camera(self, inputs, R_WB):
+        """The camera update, once per new frame with a detection."""
+        frame = int(inputs["frame"])
+        if frame == self.frame:
+            return
+        self.frame = frame
+        if bool(inputs["detected"]):
+            cov = np.diag(np.asarray(inputs["camera_covariance"], float)) * self.cam_scale
+            r = self.ekf.update_camera(pose_matrix(inputs["panel_in_camera"]), cov, R_WB,
+                                       float(np.max(self.att_sigma)))
+            self.nis[2] = -1.0 if r is None else r
+
+    def step(self, t, dt, inputs):
+        f = self.ekf
+        f.predict(dt)
+        att = self._imu_attitude(inputs)
+        R_WB = Rzyx(*att)
+        sig = float(np.max(self.att_sigma))
+        self.since_dvl += dt
+        if self.since_dvl >= self.dvl_period - 1e-9:
+            self.since_dvl = 0.0
+            eta, nu = np.asarray(inputs["true_eta"], float), np.asarray(inputs["true_nu"], float)
+            z = nu[:3] + self.rng.normal(0.0, self.dvl_sigma, 3)
+            self.nis[0] = f.update_dvl(z, self.dvl_sigma, R_WB, sig) or -1.0
+            d = eta[2] + self.rng.normal(0.0, self.depth_sigma)
+            self.nis[1] = f.update_depth(d, self.depth_sigma) or -1.0
+        self._camera(inputs, R_WB)
+        return self._outputs(inputs, att)
+
+    def _imu_attitude(self, inputs) -> np.ndarray:
+        eta = np.asarray(inputs["true_eta"], float)
+        att = eta[3:] + self.rng.normal(0.0, 1.0, 3) * self.att_sigma
+        att[2] = ssa(att[2] + self.heading_bias)
+        return att
+
+    def _outputs(self, inputs, att=None):
+        f = self.ekf
+        if att is None:
+            att = self._imu_attitude(inputs)
+        R_WB = Rzyx(*att)
+        nu = np.asarray(inputs["true_nu"], float)
+        rates = nu[3:] + self.rng.normal(0.0, self.rate_sigma, 3)
+        eta_hat = np.concatenate([f.x[:3], att])
+        nu_hat = np.concatenate([R_WB.T @ f.x[3:6], rates])
+        lm = f.x[6:12] if f.has_landmark else np.zeros(6)
+        lsig = np.sqrt(np.diag(f.P)[6:9]) if f.has_landmark else np.zeros(3)
+        return {"eta": eta_hat, "nu": nu_hat, "panel_pose": lm.copy(),
+                "landmark": f.has_landmark, "position_sigma": np.sqrt(np.diag(f.P)[:3]),
+                "landmark_sigma": lsig, "nis": self.nis.copy()}
