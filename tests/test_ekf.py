@@ -131,3 +131,17 @@ def test_the_navigation_unit_starts_its_landmark_on_a_detection_and_its_fmu_matc
         for i in range(len(outs[0][key])):
             np.testing.assert_array_equal(tr[f"navigation.{key}[{i + 1}]"],
                                           [o[key][i] for o in outs], err_msg=key)
+
+
+def test_grasp_vision_grasps_through_the_camera_and_the_ekf(tmp_path):
+    """The full perception chain (in progress): the vehicle and the panel seen only through
+    the rendered camera and the EKF-SLAM; the grasp judged on the truth. Today's figure: one
+    start, a grasp within 3 cm (the issue asks 9 of 10 starts within 2 cm)."""
+    from orchestrator.api import run
+    r = run("grasp_vision", tmp_path / "run")
+    m = r.metrics
+    print({k: m[k] for k in ("success", "final_position_error_m", "final_roll_error_deg",
+                             "time_to_grasp_s", "detected_s")})
+    assert m["navigation"] == "ekf-slam"
+    assert m["success"] == 1.0 and m["final_position_error_m"] <= 0.03
+    assert m["final_roll_error_deg"] <= 5.0 and m["detected_s"] > 10.0

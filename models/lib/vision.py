@@ -391,8 +391,15 @@ def handle_angle(gray: np.ndarray, cam: Camera, T_CP, centre,
     the panel behind), then each line through the centre over the bar's length gets the mean
     of the patch along it (a Hough transform with the line's position and length given); the
     best one, refined by a parabola through its neighbours, is the angle. None when it does
-    not stand out: its mean less than ``min_contrast`` grey levels above the median line's."""
+    not stand out (its mean less than ``min_contrast`` grey levels above the median line's),
+    or when the patch is not all inside the image."""
     H = handle_patch_homography(cam, T_CP, centre)
+    n = HANDLE_PATCH_PX - 1
+    corners = cv2.perspectiveTransform(np.float32([[[0, 0]], [[n, 0]], [[n, n]], [[0, n]]]),
+                                       H).reshape(4, 2)
+    if np.any(corners < 0) or np.any(corners[:, 0] > gray.shape[1] - 1) or \
+            np.any(corners[:, 1] > gray.shape[0] - 1):
+        return None  # the handle's patch is not all in view: no angle from a part of it
     patch = cv2.warpPerspective(gray, H, (HANDLE_PATCH_PX, HANDLE_PATCH_PX),
                                 flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP)
     px = HANDLE_PATCH_PX / HANDLE_PATCH_M
