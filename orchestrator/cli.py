@@ -11,6 +11,7 @@
     valvesim learn DIR [--states K] --out SKILL.json [--force]
     valvesim skill SKILL.json [--demos DIR]
     valvesim template --seed S --out FILE.png [--force]
+    valvesim frames FRAMES_DIR [--every N] [--out FILE.png]
 
 Bad input ends with one paragraph naming the file, the key and what is allowed, and exit code 2;
 a run that fails exits 1 (its results folder is still written), an interrupted run 130.
@@ -373,6 +374,33 @@ def cmd_skill(args) -> int:
     return 0
 
 
+def cmd_frames(args) -> int:
+    """A contact sheet of the frames a vision unit saved (its frames_dir)."""
+    import cv2
+    from models.lib.vision import contact_sheet
+    folder = Path(args.frames)
+    if (folder / "frames").is_dir():
+        folder = folder / "frames"
+    files = sorted(folder.glob("frame_*.jpg")) if folder.is_dir() else []
+    if not files:
+        return _fail(f"{_cut(str(args.frames), 300)}: no frame_*.jpg there; allowed: the "
+                     "folder a vision unit saved its frames in (--set "
+                     "'vision.frames_dir=\"DIR\"'), or a folder holding it as frames/")
+    if args.every < 1:
+        return _fail(f"--every {args.every}: allowed: an integer >= 1")
+    out = Path(args.out) if args.out else folder.parent / "contact_sheet.png"
+    picked = files[::args.every]
+    images = [cv2.imread(str(f)) for f in picked]
+    bad = [f for f, im in zip(picked, images) if im is None]
+    if bad:
+        return _fail(f"{_cut(str(bad[0]), 300)}: not an image OpenCV can read")
+    if not cv2.imwrite(str(out), contact_sheet(images, columns=args.columns)):
+        return _fail(f"--out {_cut(str(out), 300)}: cannot be written (a .png or .jpg name "
+                     "in a writable folder)")
+    print(f"{out}: {_n(len(picked), 'frame')} of {len(files)}")
+    return 0
+
+
 def cmd_template(args) -> int:
     """Write the panel template of a seed (models.lib.vision.make_template) as a PNG."""
     import cv2
@@ -459,6 +487,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("skill", help="the skill file (.json)")
     p.add_argument("--demos", help="folder of the demonstrations to check")
     p.set_defaults(func=cmd_skill)
+    p = sub.add_parser("frames", help="a contact sheet of the frames a vision unit saved "
+                       "(run with --set 'vision.frames_dir=\"DIR\"')")
+    p.add_argument("frames", help="the frames' folder, or a folder holding it as frames/")
+    p.add_argument("--every", type=int, default=8, help="every Nth frame (default 8: 2 s)")
+    p.add_argument("--columns", type=int, default=6, help="thumbnails per row (default 6)")
+    p.add_argument("--out", help="the sheet (default: contact_sheet.png beside the frames)")
+    p.set_defaults(func=cmd_frames)
     p = sub.add_parser("template", help="write the panel's texture of a seed (the vision "
                        "unit's reference image) as a PNG")
     p.add_argument("--seed", type=int, default=0, help="the texture's seed (default 0)")

@@ -232,3 +232,25 @@ def test_with_the_previous_pose_the_search_near_it_finds_the_same_panel():
         assert det.detect(img, up=up, prior=far) is not None
     errs = np.array(errs)
     assert len(errs) >= 18 and np.median(errs[:, 0]) <= 1.5 * np.median(errs[:, 1]) + 0.002
+
+
+def test_a_run_saves_its_frames_with_the_detection_and_frames_makes_a_contact_sheet(
+        tmp_path, capsys):
+    import cv2
+    from orchestrator.api import run
+    from orchestrator.cli import main
+    frames = tmp_path / "frames"
+    r = run("grasp_vision", tmp_path / "run",
+            sets=[f'vision.frames_dir="{frames}"', "duration=2.0"])
+    assert r.status == "completed"
+    files = sorted(frames.glob("frame_*.jpg"))
+    assert [f.name for f in files] == [f"frame_{k:05d}.jpg" for k in range(9)]  # 4 Hz, 2 s
+    im = cv2.imread(str(files[4]))
+    assert im.shape == (480, 640, 3)
+    yellow = (im[:, :, 0] < 80) & (im[:, :, 1] > 200) & (im[:, :, 2] > 200)
+    assert yellow.sum() > 200  # the panel's outline is drawn: it was found
+    assert main(["frames", str(tmp_path), "--every", "2"]) == 0
+    sheet = cv2.imread(str(tmp_path / "contact_sheet.png"))
+    assert sheet.shape == (160, 6 * 213, 3)  # 5 thumbnails: one row of 6, one blank
+    assert main(["frames", str(tmp_path / "run")]) == 2
+    assert "no frame_*.jpg there" in capsys.readouterr().err

@@ -229,6 +229,7 @@ class Detection:
     covariance: np.ndarray
     inliers: int
     reprojection_px: float
+    points: np.ndarray | None = None  # (inliers, 2): the inlier keypoints in the image
 
 
 class Detector:
@@ -350,7 +351,7 @@ class Detector:
         T = np.eye(4)
         T[:3, :3] = R
         T[:3, 3] = tv.ravel()
-        return Detection(T, cov, int(inl.sum()), err)
+        return Detection(T, cov, int(inl.sum()), err, pts)
 
 
 HANDLE_PATCH_M = 0.16    # m: the square of the handle plane rectified around a handle
@@ -416,3 +417,43 @@ def handle_angle(gray: np.ndarray, cam: Camera, T_CP, centre,
     frac = 0.5 * (a - c) / den if den != 0 else 0.0
     ang = math.radians(j + frac)  # i along the panel's x, j down: the handle angle itself
     return (ang + math.pi / 2) % math.pi - math.pi / 2
+
+
+def draw(image: np.ndarray, cam: Camera, detection: Detection | None, centres, angles,
+         label: str = "") -> np.ndarray:
+    """The frame with the detection drawn on it: the inlier keypoints (green), the panel's
+    outline (yellow), each handle's found angle as a line on its own plane (magenta), and a
+    label."""
+    out = image.copy()
+    if detection is not None:
+        T = detection.T_CP
+        for u, v in (detection.points if detection.points is not None else ()):
+            cv2.circle(out, (int(round(u)), int(round(v))), 2, (0, 255, 0), -1)
+        outline = np.array([[x, y, 0.0] for x, y in ((-0.4, -0.25), (0.4, -0.25), (0.4, 0.25),
+                                                      (-0.4, 0.25))])
+        uv, z = cam.project(T, outline)
+        if np.all(z > 0):
+            cv2.polylines(out, [np.round(uv).astype(np.int32)], True, (0, 255, 255), 2)
+        for (a, b) in _handle_segments(Scene(T, np.asarray(centres), np.asarray(angles))):
+            uv, z = cam.project(T, np.array([a, b]))
+            if np.all(z > 0):
+                p = np.round(uv).astype(int)
+                cv2.line(out, tuple(p[0]), tuple(p[1]), (255, 0, 255), 2)
+    if label:
+        cv2.putText(out, label, (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1,
+                    cv2.LINE_AA)
+    return out
+
+
+def contact_sheet(images: list, columns: int = 6, width: int = 213) -> np.ndarray:
+    """The images as thumbnails ``width`` px wide, ``columns`` to a row."""
+    if not images:
+        raise ValueError("contact_sheet: no images")
+    h = int(round(images[0].shape[0] * width / images[0].shape[1]))
+    thumbs = [cv2.resize(im, (width, h), interpolation=cv2.INTER_AREA) for im in images]
+    rows = []
+    for i in range(0, len(thumbs), columns):
+        row = thumbs[i:i + columns]
+        row += [np.zeros_like(thumbs[0])] * (columns - len(row))
+        rows.append(np.hstack(row))
+    return np.vstack(rows)

@@ -39,6 +39,9 @@ PORTS = (
                    0.25, -0.125, 0.11), source=UDG),
     Param("seed", 1, "1", "the frames' noise", default=0, type="Integer",
           source="scenario seed", min=0, max=INT32[1]),
+    Param("frames_dir", 1, "", "a folder to save every frame in, the detection drawn on it "
+          "(frame_NNNNN.jpg; made if missing); empty: none saved", default="", type="String",
+          source="chosen"),
 )
 
 UNIT = UnitSpec(name="vision", description="front camera rendered from the true scene; panel "

@@ -40,6 +40,9 @@ class VisionCore:
         self.renderer = vision.Renderer(self.cam, self.template, seed=self.seed)
         self.detector = vision.Detector(self.cam, self.template)
         self.T_BC = self.cam.T_BC()
+        self.frames_dir = Path(str(params["frames_dir"])) if params["frames_dir"] else None
+        if self.frames_dir is not None:
+            self.frames_dir.mkdir(parents=True, exist_ok=True)
 
     def reset(self, start, inputs):
         self.k = 0
@@ -71,6 +74,12 @@ class VisionCore:
                     self.angles[j] = a
                     seen += 1
             self.last = d
+        if self.frames_dir is not None:
+            label = f"frame {self.k}" + (f": {d.inliers} inliers, {d.T_CP[2, 3]:.2f} m"
+                                         if d is not None else ": no panel")
+            cv2.imwrite(str(self.frames_dir / f"frame_{self.k:05d}.jpg"),
+                        vision.draw(img, self.cam, d, self.centres, self.angles, label),
+                        [cv2.IMWRITE_JPEG_QUALITY, 85])
         out = {"detected": d is not None, "handles_seen": seen, "frame": self.k,
                "handle_angle": self.angles.copy()}
         if d is not None:
