@@ -260,7 +260,7 @@ def cmd_plot(args) -> int:
 
 def cmd_learn(args) -> int:
     """Learn a 6-D skill from a folder of demonstrations (models.lib.demos) into a JSON file."""
-    from models.lib.demos import DemoError, demo_files, learn, oddities, read_all
+    from models.lib.demos import DemoError, demo_files, learn_from, oddities, read_all
     out = Path(args.out)
     if out.suffix != ".json":
         return _fail(f"--out {_cut(str(out), 300)}: not a .json file name")
@@ -271,9 +271,10 @@ def cmd_learn(args) -> int:
         return _fail(f"--states {args.states}: allowed: an integer >= 1")
     try:
         files = demo_files(Path(args.demos))
-        for w in oddities(files, read_all(files)):
+        demos = read_all(files)
+        for w in oddities(files, demos):
             print(f"valvesim: warning: {w}", file=sys.stderr)
-        skill, hashes = learn(Path(args.demos), n_states=args.states)
+        skill, hashes = learn_from(files, demos, n_states=args.states)
     except DemoError as e:
         return _fail(str(e))
     except ValueError as e:  # the DMP's own checks
@@ -355,7 +356,7 @@ def cmd_skill(args) -> int:
                      f"{os_error_text(e) if isinstance(e, OSError) else 'not UTF-8 text'}")
     try:
         skill = DMP.loads(text)
-        recorded = __import__("json").loads(text).get("demonstrations", {})
+        recorded = skill.demonstrations_
     except (ValueError, KeyError, TypeError) as e:
         return _fail(f"{_cut(str(path), 300)}: not a skill file ({_cut(str(e), 200)}); "
                      "allowed: a file written by valvesim learn")

@@ -349,9 +349,8 @@ class Master:
                    "loop_wall_time_s": loop_wall, "process_startup_s": process_startup,
                    "base_step_s": h, "seed": p.scenario.seed, "algorithm": p.algorithm,
                    "real_time_factor": (self.k * h / wall) if wall > 0 else None}
-        # the system's labels (its navigation, say), never over the master's own keys
-        metrics.update({k: v for k, v in p.scenario.system_config.labels.items()
-                        if k not in metrics})
+        # the system's labels (its navigation, say; the plan refuses the master's own keys)
+        metrics.update(p.scenario.system_config.labels)
         if stop_time is not None:
             metrics["stop_time_s"] = stop_time
             metrics["stop_when"] = p.scenario.stop_when

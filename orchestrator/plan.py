@@ -655,6 +655,11 @@ def _recording(sc, sys_cfg, units, problems) -> tuple[list, dict]:
     (fn, "unit.scalar", threshold or None)); a metric's signal is recorded too. A unit whose
     FMU could not be had has its own problem: nothing is said again of its variables."""
     failed = [u for u in sys_cfg.units if u not in units]
+    for name in sys_cfg.labels:  # they go into metrics.json beside the master's own keys
+        if name in RESERVED_METRICS:
+            problems.add(sys_cfg.path, f"labels.{name}", f"{name!r} is a key that metrics.json "
+                         "has of its own", "another name (not " + ", ".join(RESERVED_METRICS) +
+                         ")")
     all_names = [f"{u}.{n}" for u, ru in units.items() for n, v in ru.vars.scalars.items()
                  if v.type in ("Real", "Integer", "Boolean")]
     record = []

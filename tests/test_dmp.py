@@ -248,3 +248,11 @@ def test_the_modal_step_equals_the_matrix_exponential_also_critically_damped():
             x, v = rng.normal(size=6), rng.normal(size=6)
             for a, b in zip(d.step(t, x, v, 0.1), d.step_expm(t, x, v, 0.1)):
                 np.testing.assert_allclose(a, b, rtol=0, atol=1e-11)
+
+
+def test_a_refit_drops_the_table_of_the_earlier_skill():
+    d = DMP(blocks=((0, 1, 2), (3, 4, 5))).fit(approaches(D=6, n=4, seed=3)).tabulate(0.1)
+    d.fit(approaches(D=6, n=4, seed=8))
+    x, v = np.full(6, 0.2), np.zeros(6)
+    for a, b in zip(d.step(1.0, x, v, 0.1), d.step_expm(1.0, x, v, 0.1)):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-11)

@@ -664,3 +664,20 @@ def test_an_event_value_of_the_wrong_type_is_one_problem(files):
     p = refused(files(SCENARIO + '[[events]]\ntime = 0.5\nvariable = "m.f_ext"\n'
                       'action = "override"\nvalue = "big"\n'))
     assert len(p) == 1 and "events[0].value: 'big' is not a number" in p[0], p
+
+
+def test_system_labels_reach_metrics_json_and_reserved_names_are_refused(write, tmp_path):
+    from orchestrator.api import run as api_run
+    from orchestrator.errors import ConfigError
+    write("system.toml", '[labels]\nnavigation = "oracle"\n[master]\nbase_step = 0.1\n'
+          '[units.lp]\nfmu = "lowpass"\n')
+    sc = write("scenario.toml", 'system = "system.toml"\nduration = 0.2\n')
+    r = api_run(sc, out=tmp_path / "a")
+    assert r.metrics["navigation"] == "oracle"
+    write("system.toml", '[labels]\nstatus = "fine"\nsteps = 3\n[master]\nbase_step = 0.1\n'
+          '[units.lp]\nfmu = "lowpass"\n')
+    with pytest.raises(ConfigError) as e:
+        api_run(sc, out=tmp_path / "b")
+    text = str(e.value)
+    assert "labels.status: 'status' is a key that metrics.json has of its own" in text
+    assert "labels.steps: 3 is not a string label" in text

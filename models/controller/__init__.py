@@ -54,9 +54,6 @@ PORTS = (
            "the timeout)", type="Integer"),
     Output("done", 1, "1", "holding, or failed", type="Boolean"),
     Output("closed_at", 1, "s", "when the jaws were told to close (0 until then)"),
-    Output("approaching", 1, "1", "true until the jaws are told to close (metrics: "
-           "recovery_time(controller.approaching, 0.5) is the time to grasp, null without one)",
-           type="Boolean", default=True),
     Output("mean_demo_error", 1, "m", "distance from the grasp point to the demonstrations' "
            "time-aligned mean at the same time (held at its end; 0 in teleoperation)"),
     Output("valve_index", 1, "1", "the valve it grasps (its parameter), for the pilot and the "

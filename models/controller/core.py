@@ -199,5 +199,4 @@ class ControllerCore:
                 "desired": self.desired.copy(), "measured": x.copy(),
                 "grasp_state": self.state, "done": self.state in (HOLDING, FAILED),
                 "valve_index": self.valve, "closed_at": self.close_output,
-                "approaching": self.closed_at is None,
                 "mean_demo_error": ref}

@@ -179,9 +179,14 @@ END_WARNING = 0.05  # m: a demonstration ending farther from the handle than thi
 def learn(folder: Path, n_states: int = 25, **settings):
     """A 6-D skill (:class:`models.lib.dmp.DMP`) learned from every demonstration of
     ``folder``; returns (skill, {file name: SHA-256})."""
-    from .dmp import DMP
     files = demo_files(folder)
-    demos = align_rolls(read_all(files))
+    return learn_from(files, read_all(files), n_states, **settings)
+
+
+def learn_from(files, demos, n_states: int = 25, **settings):
+    """:func:`learn` on demonstrations already read (``demos``, from ``files``)."""
+    from .dmp import DMP
+    demos = align_rolls(demos)
     settings.setdefault("blocks", BLOCKS)
     skill = DMP(n_states=n_states, **settings).fit(demos)
     return skill, {f.name: sha256(f) for f in files}

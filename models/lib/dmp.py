@@ -138,6 +138,8 @@ class DMP:
     K_: np.ndarray | None = field(default=None, repr=False)
     mean_: np.ndarray | None = field(default=None, repr=False)  # (n, D): the demonstrations'
     # time-aligned mean (each resampled onto its own normalised time, not smoothed)
+    demonstrations_: dict = field(default_factory=dict, repr=False)  # file name -> SHA-256,
+    # as a skill file records them (empty for a skill fitted here)
 
     # ---------------------------------------------------------------------- checks
     def _check_settings(self):
@@ -176,6 +178,7 @@ class DMP:
         """Learn from ``demonstrations``: a list of (t (N,), x (N, D)) pairs, each starting at
         t = 0 (or shifted to). Returns self."""
         self._check_settings()
+        self._table = self._cache_key = None  # a table or blend of an earlier fit is stale
         demos = [(np.asarray(t, dtype=float), np.asarray(x, dtype=float))
                  for t, x in demonstrations]
         if not demos:
@@ -456,6 +459,8 @@ class DMP:
         obj.mu_x_ = np.array(L["mu_x_"], dtype=float)
         obj.K_ = np.array(L["K_"], dtype=float)
         obj.mean_ = np.array(L["mean_"], dtype=float) if "mean_" in L else None
+        recorded = d.get("demonstrations", {})
+        obj.demonstrations_ = dict(recorded) if isinstance(recorded, dict) else {}
         if not (obj.duration_ > 0 and obj.sigma_t_ > 0):  # also false for NaN
             raise ValueError(f"its duration_ ({obj.duration_!r}) and sigma_t_ "
                              f"({obj.sigma_t_!r}) must be > 0")

@@ -25,7 +25,6 @@ import math
 
 import numpy as np
 
-from .arm5e import pose_matrix
 from .gnc import euler_zyx
 
 # chi-square quantiles at 0.999 for 1, 3 and 6 degrees of freedom
@@ -160,7 +159,3 @@ class EKFSLAM:
         P[:n, n:] = Plx.T
         P[n:, n:] = Pll
         self.P = P
-
-    # ------------------------------------------------------------------ outputs
-    def landmark_pose(self) -> np.ndarray | None:
-        return pose_matrix(self.x[6:12]) if self.has_landmark else None

@@ -54,7 +54,8 @@ def grasp_in_world(eta, x_be) -> np.ndarray:
 
 
 def relative(T_WA, T_WB) -> np.ndarray:
-    """T_AB = T_WA^-1 T_WB."""
+    """T_AB = T_WA^-1 T_WB, without forming the inverse (the shipped demonstrations are made
+    with this arithmetic, bit for bit)."""
     R = T_WA[:3, :3]
     T = np.eye(4)
     T[:3, :3] = R.T @ T_WB[:3, :3]

@@ -8,6 +8,7 @@ import numpy as np
 
 from ..lib import task
 from ..lib.arm5e import pose_vector
+from ..lib.gnc import euler_zyx
 
 
 class PanelCore:
@@ -25,8 +26,8 @@ class PanelCore:
         self.heading = float(params["panel_heading"])
         self.centres = np.asarray(params["valve_centres"], dtype=float).reshape(4, 3)
         self.angles = np.asarray(params["handle_angle_0"], dtype=float)
-        R = _rot(task.panel_rotation(self.heading))
-        self.panel_pose = np.concatenate([self.position, pose_vector(R)[3:]])
+        self.panel_pose = np.concatenate([self.position,
+                                          euler_zyx(task.panel_rotation(self.heading))])
         self.T_WV = [task.valve_transform(self.panel_pose, self.centres[k], self.angles[k])
                      for k in range(4)]
         self.valve_pose = np.concatenate([pose_vector(T) for T in self.T_WV])
@@ -57,9 +58,3 @@ class PanelCore:
 
     def step(self, t, dt, inputs):
         return self._outputs(inputs)
-
-
-def _rot(R):
-    T = np.eye(4)
-    T[:3, :3] = R
-    return T
