@@ -12,6 +12,7 @@
     valvesim skill SKILL.json [--demos DIR]
     valvesim template --seed S --out FILE.png [--force]
     valvesim frames FRAMES_DIR [--every N] [--out FILE.png]
+    valvesim noise-model [--frames N] [--preset P] [--seed S] --out FILE.json [--force]
 
 Bad input ends with one paragraph naming the file, the key and what is allowed, and exit code 2;
 a run that fails exits 1 (its results folder is still written), an interrupted run 130.
@@ -402,27 +403,76 @@ def cmd_frames(args) -> int:
     return 0
 
 
+def _out_file_problem(out: Path, suffix: str, force: bool, seed: int) -> str | None:
+    """Why --out (a new file of ``suffix``, or an existing one with --force) or --seed will
+    not do, or None."""
+    if out.suffix.lower() != suffix:
+        return f"--out {_cut(str(out), 300)}: not a {suffix} file name"
+    if out.exists() and not force:
+        return f"--out {_cut(str(out), 300)}: exists; allowed: a new file, or --force to replace it"
+    if not 0 <= seed < 2 ** 63:
+        return f"--seed {seed}: allowed: an integer from 0 to 2^63 - 1"
+    return None
+
+
+def _write_atomically(out: Path, write) -> str | None:
+    """write(path) into a hidden file beside ``out``, then renamed onto it; the problem text
+    on failure (nothing left behind), else None."""
+    tmp = out.with_name(f".{out.name}.{os.getpid()}")
+    try:
+        write(tmp)
+        os.replace(tmp, out)
+    except OSError as e:
+        tmp.unlink(missing_ok=True)
+        return f"--out {_cut(str(out), 300)}: cannot be written: {os_error_text(e)}"
+    return None
+
+
 def cmd_template(args) -> int:
     """Write the panel template of a seed (models.lib.vision.make_template) as a PNG."""
     import cv2
     from models.lib.vision import make_template
     out = Path(args.out)
-    if out.suffix.lower() != ".png":
-        return _fail(f"--out {_cut(str(out), 300)}: not a .png file name")
-    if out.exists() and not args.force:
-        return _fail(f"--out {_cut(str(out), 300)}: exists; allowed: a new file, or --force "
-                     "to replace it")
-    if not 0 <= args.seed < 2 ** 63:
-        return _fail(f"--seed {args.seed}: allowed: an integer from 0 to 2^63 - 1")
+    problem = _out_file_problem(out, ".png", args.force, args.seed)
+    if problem:
+        return _fail(problem)
     ok, data = cv2.imencode(".png", make_template(args.seed))
-    tmp = out.with_name(f".{out.name}.{os.getpid()}")
-    try:
-        tmp.write_bytes(data.tobytes())
-        os.replace(tmp, out)
-    except OSError as e:
-        tmp.unlink(missing_ok=True)
-        return _fail(f"--out {_cut(str(out), 300)}: cannot be written: {os_error_text(e)}")
+    problem = _write_atomically(out, lambda tmp: tmp.write_bytes(data.tobytes()))
+    if problem:
+        return _fail(problem)
     print(f"{out}: the panel template of seed {args.seed}")
+    return 0
+
+
+def cmd_noise_model(args) -> int:
+    """Measure the image mode on seeded views and write the geometric mode's noise model
+    (models.vision.noise)."""
+    from models.lib.vision import PRESETS
+    from models.vision import noise
+    out = Path(args.out)
+    problem = _out_file_problem(out, ".json", args.force, args.seed)
+    if problem:
+        return _fail(problem)
+    if args.preset not in PRESETS:
+        return _fail(f"--preset {_cut(args.preset, 40)}: allowed: {', '.join(PRESETS)}")
+    if not 50 <= args.frames <= 100_000:
+        return _fail(f"--frames {args.frames}: allowed: 50 to 100000")
+
+    def progress(i, n):
+        if i % 100 == 0 or i == n:
+            print(f"\rnoise model: frame {i}/{n}", end="" if i < n else "\n", file=sys.stderr,
+                  flush=True)
+    rows = noise.measure(args.frames, args.preset, args.seed, progress=progress)
+    try:
+        model = noise.fit(rows, args.preset, args.seed)
+    except ValueError as e:
+        return _fail(str(e))
+    problem = _write_atomically(out, lambda tmp: noise.write(model, tmp))
+    if problem:
+        return _fail(problem)
+    print(noise.summary(model))
+    print(f"{out}: the noise model of {_n(args.frames, 'frame')}, preset {args.preset}, "
+          f"seed {args.seed}")
     return 0
 
 
@@ -501,6 +551,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="the image to write (.png)")
     p.add_argument("--force", action="store_true", help="replace an existing file")
     p.set_defaults(func=cmd_template)
+    p = sub.add_parser("noise-model", help="measure the vision unit's image mode on seeded "
+                       "views and write the geometric mode's noise model (.json)")
+    p.add_argument("--frames", type=int, default=1500, help="views to measure (default 1500)")
+    p.add_argument("--preset", default="moderate", help="degradation preset (default moderate)")
+    p.add_argument("--seed", type=int, default=0, help="the views' seed (default 0)")
+    p.add_argument("--out", required=True, help="the noise model to write (.json)")
+    p.add_argument("--force", action="store_true", help="replace an existing file")
+    p.set_defaults(func=cmd_noise_model)
     p = sub.add_parser("demos", help="demonstrations: record them with the synthetic pilot")
     dsub = p.add_subparsers(dest="demos_command", required=True)
     p = dsub.add_parser("record", help="run the demonstrate scenario once per demonstration "

@@ -350,7 +350,7 @@ class Master:
                    "base_step_s": h, "seed": p.scenario.seed, "algorithm": p.algorithm,
                    "real_time_factor": (self.k * h / wall) if wall > 0 else None}
         # the system's labels (its navigation, say; the plan refuses the master's own keys)
-        metrics.update(p.scenario.system_config.labels)
+        metrics.update(p.labels)
         if stop_time is not None:
             metrics["stop_time_s"] = stop_time
             metrics["stop_when"] = p.scenario.stop_when

@@ -164,6 +164,7 @@ class Plan:
     stop_when: tuple | None  # (unit, Var)
     seeds: dict = field(default_factory=dict)
     warnings: list = field(default_factory=list)  # texts for stderr and log.txt
+    labels: dict = field(default_factory=dict)  # the system's labels, "{unit.param}" resolved
 
 
 def _settable_before_init(v: Var) -> bool:
@@ -352,6 +353,7 @@ def make_plan(sc: ScenarioConfig, problems: Problems, build_dir: Path | None = N
     stop = _stop_condition(sc, refs, problems)
     record, metrics = _recording(sc, sys_cfg, units, problems)
     seeds = _seeds(sc, units, start_values)
+    labels = _labels(sys_cfg, start_values, refs, problems)
     if problems:
         return None
     return Plan(scenario=sc, system=sys_cfg, base_step=h, n_steps=n_steps,
@@ -359,7 +361,31 @@ def make_plan(sc: ScenarioConfig, problems: Problems, build_dir: Path | None = N
                 algorithm=sys_cfg.algorithm, connections=connections,
                 start_values={u: list(d.values()) for u, d in start_values.items()},
                 events=events, record=record, metrics=metrics, stop_when=stop, seeds=seeds,
-                warnings=warnings)
+                warnings=warnings, labels=labels)
+
+
+_LABEL_REF = re.compile(r"^\{([^{}]+)\}$")
+
+
+def _labels(sys_cfg, start_values, refs, problems) -> dict:
+    """The system's labels; one written "{unit.parameter}" is that scalar's value in this run
+    (as set, or its default), so that a result names, say, the vision mode it used."""
+    out = {}
+    for name, text in sys_cfg.labels.items():
+        m = _LABEL_REF.match(text)
+        if m is None:
+            out[name] = text
+            continue
+        u, vs = refs(sys_cfg.path, f"labels.{name}", m[1])
+        if vs is None:
+            continue
+        if len(vs) != 1:
+            problems.add(sys_cfg.path, f"labels.{name}", f"{m[1]} is a vector",
+                         "a scalar variable")
+            continue
+        v = vs[0]
+        out[name] = start_values.get(u, {}).get(v.name, (v, v.start))[1]
+    return out
 
 
 def _resolve_units(sys_cfg: SystemConfig, problems: Problems, build_dir) -> dict:

@@ -85,7 +85,7 @@ def test_through_a_30_s_gap_the_vehicle_to_panel_error_stays_within_3_sigma():
 
 
 def test_the_landmark_joins_with_its_cross_covariance_and_outliers_are_gated():
-    f = EKFSLAM([0.5, 0.0, 0.2], [0.1, 0.0, 0.0], P0, 0.001, T_BC)
+    f = EKFSLAM([0.5, 0.0, 0.2], [0.1, 0.0, 0.0], P0, 0.001, T_BC, confirm=1)
     f.predict(0.5)
     P_vv = f.P.copy()
     R_WB = np.eye(3)
@@ -103,6 +103,55 @@ def test_the_landmark_joins_with_its_cross_covariance_and_outliers_are_gated():
     assert f.update_camera(T_CP, CAM_COV, R_WB) == pytest.approx(0.0, abs=1e-6)
 
 
+def test_the_landmark_waits_for_four_agreeing_sightings_so_one_wrong_one_cannot_seed_it():
+    f = EKFSLAM([0.5, 0.0, 0.2], [0.0, 0.0, 0.0], P0, 0.001, T_BC)
+    R_WB = np.eye(3)
+    T_CP = inverse(pose_matrix([*f.x[:3], 0, 0, 0]) @ T_BC) @ T_WP
+    wrong = T_CP.copy()
+    wrong[:3, :3] = cv2.Rodrigues(np.array([0.0, 0.4, 0.0]))[0] @ T_CP[:3, :3]  # 23 deg off
+    wrong[:3, 3] *= 1.3
+    for k, T in enumerate([T_CP, T_CP, wrong, T_CP, T_CP, T_CP]):
+        assert f.update_camera(T, CAM_COV, R_WB) == 0.0
+        assert not f.has_landmark, k  # the wrong one broke the count: 1, 2, 1 (wrong), 1, 2, 3
+        f.predict(0.25)
+    assert f.update_camera(T_CP, CAM_COV, R_WB) == 0.0 and f.has_landmark
+    np.testing.assert_allclose(f.x[6:9], T_WP[:3, 3], atol=1e-9)
+
+
+def test_a_hard_acceleration_is_taken_as_a_manoeuvre_and_a_lockout_is_broken():
+    """After 10 s at rest the DVL says 1 m/s (a hard acceleration the constant-velocity model
+    did not expect): the gate refuses the ping, the manoeuvre's grown covariance admits it and
+    the velocity follows at once. A 5 m/s jump is refused even so: after three refusals the
+    velocity restarts from the DVL. Without either (a plain gate) the filter stays blind until
+    its own variance has grown enough (15 pings, 3 s here; for ever under a lasting
+    acceleration) and the position runs 1.5 m off."""
+    def fly(step, lockout, manoeuvre=True):
+        rng = np.random.default_rng(3)
+        f = EKFSLAM([0.0, 0.0, 0.0], [0.0, 0.0, 0.0], P0, 0.02, T_BC, dvl_lockout=lockout)
+        for k in range(50):
+            f.predict(0.2)
+            f.update_dvl(rng.normal(0, 0.01, 3), 0.01, np.eye(3))
+        p0, refused = f.x[0], 0
+        import models.lib.ekf as ekf
+        saved = ekf.MANOEUVRE
+        ekf.MANOEUVRE = saved if manoeuvre else ()
+        try:
+            for k in range(20):
+                f.predict(0.2)
+                refused += f.update_dvl(np.array([step, 0, 0]) + rng.normal(0, 0.01, 3), 0.01,
+                                        np.eye(3)) is None
+        finally:
+            ekf.MANOEUVRE = saved
+        return f, refused, abs(f.x[0] - p0 - 0.2 * 20 * step)
+    f, refused, err = fly(1.0, 3)
+    assert refused == 0 and f.dvl_manoeuvres >= 1 and f.dvl_resets == 0
+    assert abs(f.x[3] - 1.0) < 0.02 and err < 0.25
+    f, refused, err = fly(5.0, 3)
+    assert refused == 3 and f.dvl_resets == 1 and abs(f.x[3] - 5.0) < 0.02
+    f, refused, err = fly(1.0, 10 ** 6, manoeuvre=False)
+    assert refused >= 10 and f.dvl_resets == 0 and err > 1.5
+
+
 def test_the_navigation_unit_starts_its_landmark_on_a_detection_and_its_fmu_matches(
         unit_alone):
     """The navigation unit, inputs held (the vehicle still, one detection at the start): the
@@ -114,8 +163,9 @@ def test_the_navigation_unit_starts_its_landmark_on_a_detection_and_its_fmu_matc
     T_CP = inverse(pose_matrix(eta) @ T_BC) @ T_WP
     from models.lib.arm5e import pose_vector
     inp = {"true_eta": eta, "true_nu": np.zeros(6), "detected": True, "frame": 0,
-           "panel_in_camera": pose_vector(T_CP), "camera_covariance": np.diag(CAM_COV)}
-    core, out = UNIT.make_core({"seed": 0}, inp)
+           "panel_in_camera": pose_vector(T_CP), "camera_covariance": np.diag(CAM_COV),
+           "true_panel_pose": pose_vector(T_WP)}
+    core, out = UNIT.make_core({"seed": 0, "confirm": 1}, inp)
     assert out["landmark"]
     # landmark minus vehicle, estimated, equals the truth's (the camera saw it from there)
     np.testing.assert_allclose(out["panel_pose"][:3] - out["eta"][:3],
@@ -126,22 +176,95 @@ def test_the_navigation_unit_starts_its_landmark_on_a_detection_and_its_fmu_matc
     assert np.linalg.norm(outs[-1]["nu"][:3]) < 0.05
     tr = unit_alone("navigation", {k: v for k, v in inp.items()
                                    if k not in ("detected", "frame")}, 0.05, 1.0,
-                    sets=[("seed", 0), ("detected", "true"), ("frame", 0)])
+                    sets=[("seed", 0), ("confirm", 1), ("detected", "true"), ("frame", 0)])
     for key in ("eta", "panel_pose", "position_sigma"):
         for i in range(len(outs[0][key])):
             np.testing.assert_array_equal(tr[f"navigation.{key}[{i + 1}]"],
                                           [o[key][i] for o in outs], err_msg=key)
 
 
-def test_grasp_vision_grasps_through_the_camera_and_the_ekf(tmp_path):
-    """The full perception chain (in progress): the vehicle and the panel seen only through
-    the rendered camera and the EKF-SLAM; the grasp judged on the truth. Today's figure: one
-    start, a grasp within 3 cm (the issue asks 9 of 10 starts within 2 cm)."""
+def test_grasp_vision_grasps_from_ten_new_starts_within_2_cm_judged_on_the_truth(tmp_path):
+    """Issue 13: grasp_vision from 10 seeded start poses of the start region (no demonstration
+    used them), each with its own camera and sensor noise seeds: >= 9 grasps within 2 cm and
+    5 deg of the true handle. The DVL is the scenario's (Stonefish's 0.0015 m/s); with the
+    unit's default 0.01 m/s the figure is printed (the blind final approach's random walk)."""
+    from models.lib import task
     from orchestrator.api import run
-    r = run("grasp_vision", tmp_path / "run")
-    m = r.metrics
-    print({k: m[k] for k in ("success", "final_position_error_m", "final_roll_error_deg",
-                             "time_to_grasp_s", "detected_s")})
-    assert m["navigation"] == "ekf-slam"
-    assert m["success"] == 1.0 and m["final_position_error_m"] <= 0.03
-    assert m["final_roll_error_deg"] <= 5.0 and m["detected_s"] > 10.0
+    from orchestrator.demos import valve_transform
+    T_WV = valve_transform([])
+    rows = []
+    for s in range(100, 110):
+        eta = task.start_pose(s, T_WV)
+        sets = ["vehicle.eta=[" + ", ".join(repr(float(v)) for v in eta) + "]",
+                f"navigation.seed={s}", f"vision.seed={s}"]
+        m = run("grasp_vision", tmp_path / str(s), sets=sets).metrics
+        assert m["navigation"] == "ekf-slam" and m["vision"] == "image"
+        rows.append((s, m["success"], m["final_position_error_m"], m["final_roll_error_deg"]))
+    print("\n".join(f"seed {s}: success {ok}, {1000 * e:.1f} mm, {r:.2f} deg"
+                    for s, ok, e, r in rows))
+    good = [s for s, ok, e, r in rows if ok == 1.0 and e <= 0.02 and r <= 5.0]
+    assert len(good) >= 9, rows
+
+
+# ------------------------------------------------------------------ through the FMUs
+N_RUNS = 20
+
+
+def _consistency_runs(tmp_path, extra=()):
+    from analysis.traces import load_trace
+    from orchestrator.api import run
+    runs = []
+    for s in range(N_RUNS):
+        r = run("ekf_consistency", tmp_path / str(s),
+                sets=[f"navigation.seed={s}", f"vision.seed={s}", *extra])
+        assert r.status == "completed" and r.metrics["vision"] == "geometric"
+        runs.append(load_trace(tmp_path / str(s)))
+    return runs
+
+
+def _bands(runs):
+    """Per figure: the share of the sampled times (every 0.5 s once every run has its
+    landmark; the camera's NIS where every run has a fresh detection) at which the
+    run-averaged value lies in its 95 % chi-square band, and the mean."""
+    t = np.asarray(runs[0]["time"])
+    lm = np.all([np.asarray(r["navigation.landmark"]) > 0 for r in runs], axis=0)
+    sel = lm & (np.arange(len(t)) % 5 == 0)
+    out = {}
+    for name, col, n in (("vehicle NEES", "navigation.nees[1]", 3),
+                         ("landmark NEES", "navigation.nees[2]", 3),
+                         ("DVL NIS", "navigation.nis[1]", 3), ("depth NIS", "navigation.nis[2]", 1),
+                         ("camera NIS", "navigation.nis[3]", 6)):
+        M = np.array([np.asarray(r[col]) for r in runs])[:, sel]
+        if name == "camera NIS":
+            M = M[:, np.array([np.asarray(r["vision.detected"]) for r in runs])[:, sel]
+                  .all(axis=0)]
+        A = np.nanmean(np.where(M < 0, np.nan, M), axis=0)  # -1: gated out
+        lo, hi = chi2.ppf(0.025, N_RUNS * n) / N_RUNS, chi2.ppf(0.975, N_RUNS * n) / N_RUNS
+        out[name] = (float(np.mean((A >= lo) & (A <= hi))), float(np.nanmean(A)), lo, hi,
+                     float(np.mean(M < 0)))
+    return out, t, sel
+
+
+def test_the_ekf_is_consistent_over_20_runs_of_the_vehicle_moving_before_the_panel(tmp_path):
+    """Issue 13: 20 seeded runs of ekf_consistency (120 s, six waypoints, the vision unit in its
+    geometric mode): the run-averaged NEES of the vehicle's and the landmark's positions and
+    the NIS of the depth and camera updates in their 95 % bands at >= 90 % of the sampled
+    times. The DVL's NIS is printed: the constant-velocity model's white acceleration cannot
+    match both the autopilot's bursts and its calm (the README's "Perception"). Through the
+    30 s with the panel out of view the vehicle-to-panel error stays inside 3 sigma, the
+    sigma grows and shrinks back once the panel is seen again."""
+    runs = _consistency_runs(tmp_path)
+    figs, t, sel = _bands(runs)
+    for name, (share, mean, lo, hi, gated) in figs.items():
+        print(f"{name}: run-averaged in [{lo:.2f}, {hi:.2f}] at {100 * share:.1f} % of the "
+              f"times; mean {mean:.2f}; gated out {100 * gated:.2f} %")
+    for name in ("vehicle NEES", "landmark NEES", "depth NIS", "camera NIS"):
+        assert figs[name][0] >= 0.90, (name, figs[name])
+    gap = (t >= 60.0) & (t < 85.0)
+    for r in runs:
+        e = np.column_stack([r[f"navigation.relative_error[{i}]"] for i in (1, 2, 3)])
+        s = np.column_stack([r[f"navigation.relative_sigma[{i}]"] for i in (1, 2, 3)])
+        assert np.all(np.abs(e[gap]) <= 3 * s[gap]), "outside 3 sigma in the gap"
+        assert not np.any(np.asarray(r["vision.detected"])[gap] > 0)
+        i55, i85, i95 = (np.searchsorted(t, x) for x in (55.0, 84.9, 95.0))
+        assert s[i85, 0] > 2 * s[i55, 0] and s[i95, 0] < 0.5 * s[i85, 0]

@@ -196,7 +196,7 @@ def test_the_vision_fmu_gives_its_core_s_numbers(unit_alone):
     truth = inp["true_handle_angle"]
     from models.lib.task import bar_angle
     assert max(abs(bar_angle(a - b)) for a, b in zip(outs[-1]["handle_angle"], truth)) < \
-        math.radians(3)
+        math.radians(5)  # one frame; the median is issue 13's figure
 
 
 def test_the_template_command_writes_the_shipped_template_bit_for_bit(tmp_path, capsys):
@@ -254,3 +254,66 @@ def test_a_run_saves_its_frames_with_the_detection_and_frames_makes_a_contact_sh
     assert sheet.shape == (160, 6 * 213, 3)  # 5 thumbnails: one row of 6, one blank
     assert main(["frames", str(tmp_path / "run")]) == 2
     assert "no frame_*.jpg there" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------ the geometric mode
+def test_the_shipped_noise_model_regenerates_bit_for_bit(tmp_path, capsys):
+    """valvesim noise-model (1500 seeded views through the image mode) writes the shipped
+    file byte for byte, and prints its table."""
+    from orchestrator.cli import main
+    from models.vision.noise import DEFAULT_NOISE_MODEL
+    out = tmp_path / "noise.json"
+    assert main(["noise-model", "--out", str(out)]) == 0
+    assert out.read_bytes() == DEFAULT_NOISE_MODEL.read_bytes()
+    printed = capsys.readouterr().out
+    assert "2.5-3.0" in printed and "calibration" in printed
+
+
+def test_the_noise_model_grows_with_range_and_finds_the_panel_only_in_view():
+    from models.vision.noise import NoiseModel
+    m = NoiseModel.load()
+    near, far = m.sigmas(1.2, 0.1), m.sigmas(2.8, 0.1)
+    assert np.all(far[[0, 2, 3, 4]] > near[[0, 2, 3, 4]])  # x, depth, two tilts: worse far
+    assert far[2] > far[0] and near[2] > near[0]  # depth is the worst translation
+    assert m.p_detect(1.5, 1.0) == 1.0 and m.p_detect(4.3, 1.0) == 0.0
+    assert m.p_detect(2.0, 0.0) == 0.0
+    # both of the image mode's calibration factors are of order one
+    assert np.all((0.5 < m.image_scale) & (m.image_scale < 4.0))
+
+
+def test_the_geometric_mode_errs_as_the_model_says_and_names_itself(tmp_path):
+    """The vision unit in the geometric mode: over 400 frames at 2 m, each component's RMS
+    error within 15 % of the model's sigma (and the covariance its square); the panel out of
+    view (turned away): never found; metrics.json names the mode."""
+    from models.vision import UNIT
+    from models.lib.arm5e import pose_vector
+    from models.vision.noise import NoiseModel, rotation_error, view_angle
+    T, eta = _facing(2.0, lateral=0.1, yaw=0.05)
+    inp = {"eta": eta, "panel_pose": pose_vector(T_WP), "true_handle_angle": np.zeros(4)}
+    core, out = UNIT.make_core({"mode": "geometric", "seed": 3}, inp)
+    errs = []
+    for k in range(400):
+        o = core.step(0.25 * k, 0.25, inp)
+        assert o["detected"]
+        Tm = pose_matrix(o["panel_in_camera"])
+        errs.append([*(Tm[:3, 3] - T[:3, 3]), *rotation_error(Tm, T)])
+    s = NoiseModel.load().sigmas(float(np.linalg.norm(T[:3, 3])), view_angle(T))
+    rms = np.sqrt(np.mean(np.square(errs), axis=0))
+    np.testing.assert_allclose(rms, s, rtol=0.15)
+    np.testing.assert_allclose(o["covariance"], s ** 2, rtol=1e-9)
+    away = dict(inp, eta=eta + np.array([0, 0, 0, 0, 0, 1.6]))
+    assert not any(core.step(0.0, 0.25, away)["detected"] for _ in range(50))
+    from orchestrator.api import run  # (grasp_vision's test checks "image")
+    assert run("ekf_consistency", tmp_path / "run").metrics["vision"] == "geometric"
+
+
+def test_a_bad_vision_mode_or_noise_model_is_refused_by_name(tmp_path):
+    from models.vision import UNIT
+    from models.lib.arm5e import pose_vector
+    inp = {"eta": np.zeros(6), "panel_pose": pose_vector(T_WP), "true_handle_angle": np.zeros(4)}
+    with pytest.raises(ValueError, match="mode 'stereo'; allowed: image, geometric"):
+        UNIT.make_core({"mode": "stereo"}, inp)
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"format": "something else"}')
+    with pytest.raises(ValueError, match="not a vision noise model"):
+        UNIT.make_core({"noise_model": str(bad)}, inp)

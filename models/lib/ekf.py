@@ -12,12 +12,24 @@ carried into the measurement noise of every update that uses it.
 - depth: z = p_z + noise.
 - camera: the panel's pose in the camera frame, T_CP, with its covariance (translation, rotation
   vector): position z = R_CW (l - p - R_WB t_BC); orientation as the panel's ZYX angles in the
-  world, R_WB R_BC R_CP. The first accepted sighting adds the landmark with its full covariance,
-  the cross-covariance with the vehicle included (P_lv = G P_vv; DESIGN 4.4: COLA2 leaves it
-  out).
+  world, R_WB R_BC R_CP. The landmark is added after ``confirm`` consecutive sightings agree
+  (each one's landmark within the 6-dof gate of the one before; DESIGN 4.4, after COLA2: 4), so
+  that one wrong detection at long range cannot seed it; it comes with its full covariance, the
+  cross-covariance with the vehicle included (P_lv = G P_vv; DESIGN 4.4: COLA2 leaves it out).
 
 Every update is gated by its Mahalanobis distance (the chi-square quantile of ``gate``); each
-returns its NIS, or None when gated out.
+returns its NIS, or None when gated out. A gate can lock a filter out: once the velocity is
+off by more than the gate admits (a hard acceleration the constant-velocity model did not
+expect, a push), every later DVL ping is refused and the estimate runs away. Two defences:
+
+- a manoeuvre (after Bar-Shalom's manoeuvre detection): a DVL ping the gate refuses is tried
+  again with the velocity's covariance grown as if the acceleration noise since the last ping
+  had been ``manoeuvre`` (10, then 100) times ``q``; only a ping refused even then is
+  refused, and ``dvl_manoeuvres`` counts the accepted ones. The constant-velocity model can
+  then keep a small ``q`` (consistent NIS in gentle motion) and still follow an autopilot's
+  hard accelerations;
+- after ``dvl_lockout`` consecutive refused pings the velocity is re-initialised from the
+  DVL (its covariance the ping's, its correlations dropped) and ``dvl_resets`` counts it.
 """
 from __future__ import annotations
 
@@ -29,6 +41,7 @@ from .gnc import euler_zyx
 
 # chi-square quantiles at 0.999 for 1, 3 and 6 degrees of freedom
 CHI2_999 = {1: 10.828, 3: 16.266, 6: 22.458}
+MANOEUVRE = (10.0, 100.0)  # the acceleration noise a refused DVL ping is tried again with, x q
 
 
 def skew(a) -> np.ndarray:
@@ -55,12 +68,19 @@ class EKFSLAM:
     """The filter. ``P0`` the initial covariance of [p, v] (DESIGN 4.4's diag(2, 2, 0.5,
     0.02, 0.02, 0.02)), ``q`` the acceleration noise (m^2/s^3), ``T_BC`` the camera's mount."""
 
-    def __init__(self, p0, v0, P0_diag, q: float, T_BC, gate: float = 0.999):
+    def __init__(self, p0, v0, P0_diag, q: float, T_BC, gate: float = 0.999,
+                 confirm: int = 4, dvl_lockout: int = 3):
         self.x = np.concatenate([np.asarray(p0, float), np.asarray(v0, float)])
         self.P = np.diag(np.asarray(P0_diag, float))
         self.q = float(q)
         self.T_BC = np.asarray(T_BC, float)
         self.gate = gate
+        self.confirm, self.dvl_lockout = int(confirm), int(dvl_lockout)
+        self.candidate = None   # the last unconfirmed sighting: (l, a, its covariance, count)
+        self.dvl_refused = 0
+        self.dvl_resets = 0
+        self.dvl_manoeuvres = 0
+        self.since_dvl = 0.0   # s: prediction time since the last DVL update
 
     @property
     def has_landmark(self) -> bool:
@@ -78,6 +98,7 @@ class EKFSLAM:
         Q[0:3, 3:6] = Q[3:6, 0:3] = q * dt ** 2 / 2 * np.eye(3)
         Q[3:6, 3:6] = q * dt * np.eye(3)
         self.P = F @ self.P @ F.T + Q
+        self.since_dvl += dt
 
     # ------------------------------------------------------------------ updates
     def _update(self, nu, H, R, dof: int) -> float | None:
@@ -100,7 +121,32 @@ class EKFSLAM:
         H[:, 3:6] = R_WB.T
         J = skew(R_WB.T @ v)
         R = sigma ** 2 * np.eye(3) + sigma_att ** 2 * J @ J.T
-        return self._update(np.asarray(z, float) - R_WB.T @ v, H, R, 3)
+        z = np.asarray(z, float)
+        nis = self._update(z - R_WB.T @ v, H, R, 3)
+        for factor in MANOEUVRE:  # refused: a manoeuvre the model did not expect?
+            if nis is not None:
+                break
+            grow = (factor - 1.0) * self.q * self.since_dvl
+            P = self.P.copy()
+            self.P[3:6, 3:6] += grow * np.eye(3)
+            self.P[0:3, 0:3] += grow * self.since_dvl ** 2 / 3 * np.eye(3)
+            self.P[0:3, 3:6] += grow * self.since_dvl / 2 * np.eye(3)
+            self.P[3:6, 0:3] += grow * self.since_dvl / 2 * np.eye(3)
+            nis = self._update(z - R_WB.T @ self.x[3:6], H, R, 3)
+            if nis is None:
+                self.P = P
+            else:
+                self.dvl_manoeuvres += 1
+        self.since_dvl = 0.0
+        self.dvl_refused = 0 if nis is not None else self.dvl_refused + 1
+        if self.dvl_refused >= self.dvl_lockout:  # locked out: start the velocity afresh
+            self.x[3:6] = R_WB @ z
+            self.P[3:6, :] = 0.0
+            self.P[:, 3:6] = 0.0
+            self.P[3:6, 3:6] = R_WB @ R @ R_WB.T
+            self.dvl_refused = 0
+            self.dvl_resets += 1
+        return nis
 
     def update_depth(self, z: float, sigma: float) -> float | None:
         H = np.zeros((1, len(self.x)))
@@ -129,7 +175,9 @@ class EKFSLAM:
         R_pos_C = cov6[:3, :3] + sigma_att ** 2 * J @ J.T
         R_ang = Je @ (R_WC @ cov6[3:, 3:] @ R_WC.T + sigma_att ** 2 * np.eye(3)) @ Je.T
         if not self.has_landmark:
-            self._add_landmark(c_W + R_WC @ T_CP[:3, 3], angles, R_WC, R_pos_C, R_ang)
+            l = c_W + R_WC @ T_CP[:3, 3]
+            if self._confirmed(l, angles, R_WC @ R_pos_C @ R_WC.T, R_ang):
+                self._add_landmark(l, angles, R_WC, R_pos_C, R_ang)
             return 0.0
         n = len(self.x)
         H = np.zeros((6, n))
@@ -142,6 +190,27 @@ class EKFSLAM:
         R[:3, :3] = R_pos_C
         R[3:, 3:] = R_ang
         return self._update(nu, H, R, 6)
+
+    def _confirmed(self, l, a, C_pos, C_ang) -> bool:
+        """Counts consecutive sightings whose landmarks agree (the 6-dof gate on their
+        difference, both sightings' noise and the vehicle's uncertainty in between); True at
+        ``confirm`` of them."""
+        C = np.zeros((6, 6))
+        C[:3, :3], C[3:, 3:] = C_pos, C_ang
+        P_pp = self.P[:3, :3].copy()
+        count = 1
+        if self.candidate is not None:
+            l0, a0, C0, P0, n0 = self.candidate
+            d = np.concatenate([l - l0, _wrap(a - a0)])
+            S = C + C0
+            S[:3, :3] += np.diag(np.abs(np.diag(P_pp - P0)))  # the vehicle moved in between
+            if float(d @ np.linalg.solve(S, d)) <= CHI2_999[6]:
+                count = n0 + 1
+        self.candidate = (l, a, C, P_pp, count)
+        if count >= self.confirm:
+            self.candidate = None
+            return True
+        return False
 
     def _add_landmark(self, l, a, R_WC, R_pos_C, R_ang):
         """l = p + R_WB t_BC + R_WC z_p: G = dl/dx (I on p), and the measurement's part."""

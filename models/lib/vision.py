@@ -232,6 +232,16 @@ class Detection:
     points: np.ndarray | None = None  # (inliers, 2): the inlier keypoints in the image
 
 
+def _left_jacobian(phi) -> np.ndarray:
+    """SO(3)'s left Jacobian at the rotation vector ``phi``: a change d(phi) of the vector
+    turns the rotation by J d(phi), a small rotation in the outer (camera) frame."""
+    th = float(np.linalg.norm(phi))
+    W = np.array([[0.0, -phi[2], phi[1]], [phi[2], 0.0, -phi[0]], [-phi[1], phi[0], 0.0]])
+    if th < 1e-8:
+        return np.eye(3) + 0.5 * W
+    return np.eye(3) + (1 - math.cos(th)) / th ** 2 * W + (th - math.sin(th)) / th ** 3 * W @ W
+
+
 class Detector:
     """ORB + ratio test + RANSAC homography + IPPE PnP, against a template."""
 
@@ -347,7 +357,10 @@ class Detector:
         _, jac = cv2.projectPoints(obj, rv, tv, self.K, None)
         Jr, Jt = jac[:, :3], jac[:, 3:6]
         J = np.hstack([Jt, Jr])
-        cov = np.linalg.pinv(J.T @ J)  # (1 px)^2 per coordinate
+        cov = np.linalg.pinv(J.T @ J)  # (1 px)^2 per coordinate; rotation in rvec's terms
+        A = np.eye(6)  # ... brought to a small rotation of the camera frame (left Jacobian)
+        A[3:, 3:] = _left_jacobian(rv.ravel())
+        cov = A @ cov @ A.T
         T = np.eye(4)
         T[:3, :3] = R
         T[:3, 3] = tv.ravel()
@@ -366,6 +379,15 @@ def handle_patch_homography(cam: Camera, T_CP, centre) -> np.ndarray:
     A = np.array([[s, 0.0, centre[0] - c * s], [0.0, -s, centre[1] + c * s], [0.0, 0.0, 1.0]])
     M = np.column_stack([T_CP[:3, 0], T_CP[:3, 1], T_CP[:3, 2] * HANDLE_OFFSET + T_CP[:3, 3]])
     return cam.K() @ M @ A
+
+
+def handle_in_view(cam: Camera, H) -> bool:
+    """Whether the handle's patch (its homography ``H``) lies wholly inside the image."""
+    n = HANDLE_PATCH_PX - 1
+    corners = cv2.perspectiveTransform(np.float32([[[0, 0]], [[n, 0]], [[n, n]], [[0, n]]]),
+                                       H).reshape(4, 2)
+    return bool(np.all(corners >= 0) and np.all(corners[:, 0] <= cam.width - 1)
+                and np.all(corners[:, 1] <= cam.height - 1))
 
 
 def _spokes():
@@ -395,11 +417,7 @@ def handle_angle(gray: np.ndarray, cam: Camera, T_CP, centre,
     not stand out (its mean less than ``min_contrast`` grey levels above the median line's),
     or when the patch is not all inside the image."""
     H = handle_patch_homography(cam, T_CP, centre)
-    n = HANDLE_PATCH_PX - 1
-    corners = cv2.perspectiveTransform(np.float32([[[0, 0]], [[n, 0]], [[n, n]], [[0, n]]]),
-                                       H).reshape(4, 2)
-    if np.any(corners < 0) or np.any(corners[:, 0] > gray.shape[1] - 1) or \
-            np.any(corners[:, 1] > gray.shape[0] - 1):
+    if not handle_in_view(cam, H):
         return None  # the handle's patch is not all in view: no angle from a part of it
     patch = cv2.warpPerspective(gray, H, (HANDLE_PATCH_PX, HANDLE_PATCH_PX),
                                 flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP)

@@ -17,6 +17,8 @@ PORTS = (
     Input("frame", 1, "1", "the vision unit's frame number", type="Integer"),
     Input("panel_in_camera", 6, _POSE, "T_CP from the vision unit"),
     Input("camera_covariance", 6, ("m2",) * 3 + ("rad2",) * 3, "its covariance's diagonal"),
+    Input("true_panel_pose", 6, _POSE, "the panel's true pose: for the consistency outputs "
+          "only (nees, relative_error), never for the estimate"),
     Output("eta", 6, _POSE, "estimated pose: the EKF's position, the IMU's attitude"),
     Output("nu", 6, ("m/s",) * 3 + ("rad/s",) * 3, "estimated body velocity, the IMU's rates"),
     Output("panel_pose", 6, _POSE, "the panel landmark's pose (0 until it is seen)"),
@@ -24,6 +26,13 @@ PORTS = (
     Output("position_sigma", 3, "m", "the vehicle position's standard deviations"),
     Output("landmark_sigma", 3, "m", "the landmark position's standard deviations"),
     Output("nis", 3, "1", "the last NIS of the DVL, depth and camera updates (-1: gated out)"),
+    Output("nees", 2, "1", "NEES of the vehicle's position and of the landmark's position "
+           "against the truth (3 dof each; -1 before the landmark)"),
+    Output("relative_error", 3, "m", "the estimated panel position from the vehicle (l - p) "
+           "minus the true one, world frame (0 before the landmark)"),
+    Output("relative_sigma", 3, "m", "its standard deviations from the covariance"),
+    Output("dvl_resets", 1, "1", "times the velocity was re-initialised after a DVL lockout",
+           type="Integer"),
     *Camera.param_ports(exclude=("width", "height", "fx", "fy", "cx", "cy")),
     Param("attitude_sigma", 3, "rad", "IMU attitude noise (roll, pitch, heading)",
           default=(0.01 * _DEG, 0.01 * _DEG, 0.05 * _DEG),
@@ -38,12 +47,20 @@ PORTS = (
           min=0.0),
     Param("dvl_period", 1, "s", "DVL and depth period (5 Hz)", default=0.2,
           source="DESIGN 4.4", min=0.0),
-    Param("acceleration_noise", 1, "m2/s3", "the process model's white acceleration noise",
-          default=0.02, source="COLA2 cola2_nav Q = diag(0.02) (DESIGN 4.4)", min=0.0),
+    Param("acceleration_noise", 1, "m2/s3", "the process model's white acceleration noise "
+          "(a refused DVL ping is tried again as a manoeuvre: 10 and 100 times it)",
+          default=0.005, source="measured (ekf_consistency): the camera NIS in its band; COLA2 "
+          "cola2_nav: Q = diag(0.02) (DESIGN 4.4): 87 % of the times", min=0.0),
     Param("initial_sigma", 6, ("m",) * 3 + ("m/s",) * 3, "initial standard deviations of the "
           "position and velocity", default=(2.0 ** 0.5, 2.0 ** 0.5, 0.5 ** 0.5,
                                             0.02 ** 0.5, 0.02 ** 0.5, 0.02 ** 0.5),
           source="COLA2 initial covariance diag(2, 2, 0.5, 0.02, 0.02, 0.02) (DESIGN 4.4)"),
+    Param("confirm", 1, "1", "consecutive agreeing sightings before the landmark is added",
+          default=4, type="Integer", source="COLA2 cola2_nav: 4 sightings (DESIGN 4.4)",
+          min=1, max=1000),
+    Param("dvl_lockout", 1, "1", "consecutive refused DVL pings after which the velocity is "
+          "re-initialised from the DVL", default=3, type="Integer",
+          source="chosen: 0.6 s at 5 Hz", min=1, max=1000),
     Param("camera_noise_scale", 1, "1", "the detector's covariance (for 1 px) times this",
           default=1.0, source="chosen", min=0.0),
     Param("seed", 1, "1", "the sensors' noise and the initial estimate", default=0,

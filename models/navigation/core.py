@@ -27,6 +27,7 @@ class NavigationCore:
         self.P0 = g("initial_sigma") ** 2
         self.cam_scale = float(params["camera_noise_scale"])
         self.seed = int(params["seed"])
+        self.confirm, self.dvl_lockout = int(params["confirm"]), int(params["dvl_lockout"])
 
     def reset(self, start, inputs):
         self.rng = np.random.default_rng([44, self.seed])
@@ -34,7 +35,8 @@ class NavigationCore:
         R = Rzyx(*eta[3:])
         p0 = eta[:3] + self.rng.normal(0.0, np.sqrt(self.P0[:3]))
         v0 = R @ nu[:3] + self.rng.normal(0.0, np.sqrt(self.P0[3:]))
-        self.ekf = EKFSLAM(p0, v0, self.P0, self.q, self.T_BC)
+        self.ekf = EKFSLAM(p0, v0, self.P0, self.q, self.T_BC, confirm=self.confirm,
+                           dvl_lockout=self.dvl_lockout)
         self.frame = None
         self.since_dvl = 0.0
         self.nis = np.zeros(3)
@@ -87,6 +89,22 @@ class NavigationCore:
         nu_hat = np.concatenate([R_WB.T @ f.x[3:6], rates])
         lm = f.x[6:12] if f.has_landmark else np.zeros(6)
         lsig = np.sqrt(np.diag(f.P)[6:9]) if f.has_landmark else np.zeros(3)
-        return {"eta": eta_hat, "nu": nu_hat, "panel_pose": lm.copy(),
-                "landmark": f.has_landmark, "position_sigma": np.sqrt(np.diag(f.P)[:3]),
-                "landmark_sigma": lsig, "nis": self.nis.copy()}
+        out = {"eta": eta_hat, "nu": nu_hat, "panel_pose": lm.copy(),
+               "landmark": f.has_landmark, "position_sigma": np.sqrt(np.diag(f.P)[:3]),
+               "landmark_sigma": lsig, "nis": self.nis.copy(), "dvl_resets": f.dvl_resets}
+        out.update(self._consistency(inputs))
+        return out
+
+    def _consistency(self, inputs) -> dict:
+        """NEES and the vehicle-to-panel error against the truth (evaluation only)."""
+        f = self.ekf
+        e_p = f.x[:3] - np.asarray(inputs["true_eta"], float)[:3]
+        nees = [float(e_p @ np.linalg.solve(f.P[:3, :3], e_p)), -1.0]
+        rel, rsig = np.zeros(3), np.zeros(3)
+        if f.has_landmark:
+            e_l = f.x[6:9] - np.asarray(inputs["true_panel_pose"], float)[:3]
+            nees[1] = float(e_l @ np.linalg.solve(f.P[6:9, 6:9], e_l))
+            rel = e_l - e_p
+            C = f.P[6:9, 6:9] + f.P[:3, :3] - f.P[6:9, :3] - f.P[:3, 6:9]
+            rsig = np.sqrt(np.diag(C))
+        return {"nees": np.array(nees), "relative_error": rel, "relative_sigma": rsig}

@@ -21,7 +21,9 @@ PORTS = (
     Output("panel_in_camera", 6, _POSE, "T_CP, the panel's pose in the camera frame (the last "
            "found while none is)"),
     Output("covariance", 6, ("m2",) * 3 + ("rad2",) * 3, "the diagonal of its covariance "
-           "(translation, rotation vector) for a 1 px pixel noise; 0 when not found"),
+           "(translation, rotation vector in the camera frame): the detector's for 1 px of pixel "
+           "noise, calibrated by the noise model; the model's own in the geometric mode; 0 when "
+           "not found"),
     Output("inliers", 1, "1", "RANSAC inliers of the homography", type="Integer"),
     Output("reprojection_px", 1, "px", "mean reprojection error of the inliers"),
     Output("handle_angle", 4, "rad", "the handles' angles found (the last ones where not)"),
@@ -37,6 +39,12 @@ PORTS = (
     Param("valve_centres", 12, "m", "valve centres in the panel frame, (x, y, z) x 4",
           default=(-0.25, -0.125, 0.11, 0.0, -0.125, 0.11, 0.0, 0.125, 0.11,
                    0.25, -0.125, 0.11), source=UDG),
+    Param("mode", 1, "", "image: render each frame and detect in it; geometric: the true pose "
+          "with the noise model's noise, no image (for sweeps)", default="image",
+          type="String", source="chosen (issue 13)"),
+    Param("noise_model", 1, "", "the geometric mode's noise model and the image mode's "
+          "covariance calibration; empty: the one shipped with the unit (valvesim noise-model)",
+          default="", type="String", source="measured by valvesim noise-model", file=True),
     Param("seed", 1, "1", "the frames' noise", default=0, type="Integer",
           source="scenario seed", min=0, max=INT32[1]),
     Param("frames_dir", 1, "", "a folder to save every frame in, the detection drawn on it "

@@ -10,6 +10,7 @@ import numpy as np
 from ..lib import vision
 from ..lib.arm5e import pose_matrix, pose_vector
 from ..lib.camera import Camera, inverse
+from .noise import NoiseModel
 
 DEFAULT_TEMPLATE = Path(__file__).resolve().parent / "template.png"
 
@@ -23,10 +24,16 @@ def load_template(path: str) -> np.ndarray:
     return img
 
 
+MODES = ("image", "geometric")
+
+
 class VisionCore:
-    """Each step: the frame the camera takes at the vehicle's true pose (the panel and handles
-    at their true poses, the preset's degradation, noise from ``seed`` and the frame's number),
-    the panel found in it and each handle's angle."""
+    """Each step, in the image mode: the frame the camera takes at the vehicle's true pose
+    (the panel and handles at their true poses, the preset's degradation, noise from ``seed``
+    and the frame's number), the panel found in it (near the last pose first, when the last
+    frame found it) and each handle's angle; the detector's covariance is scaled by the noise
+    model's calibration. In the geometric mode: no image, the true relative pose and angles
+    with the noise model's noise (:mod:`models.vision.noise`)."""
 
     def __init__(self, params):
         self.cam = Camera.from_params(params)
@@ -37,6 +44,11 @@ class VisionCore:
         self.template = load_template(str(params["template"]))
         self.centres = np.asarray(params["valve_centres"], dtype=float).reshape(4, 3)
         self.seed = int(params["seed"])
+        self.mode = str(params["mode"])
+        if self.mode not in MODES:
+            raise ValueError(f"vision: mode {self.mode!r}; allowed: {', '.join(MODES)}")
+        self.noise = NoiseModel.load(str(params["noise_model"]))
+        self.scale = np.sqrt(np.outer(self.noise.image_scale, self.noise.image_scale))
         self.renderer = vision.Renderer(self.cam, self.template, seed=self.seed)
         self.detector = vision.Detector(self.cam, self.template)
         self.T_BC = self.cam.T_BC()
@@ -48,23 +60,32 @@ class VisionCore:
         self.k = 0
         self.angles = np.zeros(4)
         self.last = None
+        self.found_last = False
+        self.rng = np.random.default_rng([46, self.seed])
         return self._see(inputs)
 
     def step(self, t, dt, inputs):
         self.k += 1
         return self._see(inputs)
 
-    def frame(self, inputs) -> tuple[np.ndarray, np.ndarray]:
-        """The rendered frame and the world's up in the camera frame, for this step."""
+    def true_view(self, inputs):
+        """(T_CP, the world's up in the camera frame) at the true poses."""
         T_WC = pose_matrix(inputs["eta"]) @ self.T_BC
         T_CP = inverse(T_WC) @ pose_matrix(inputs["panel_pose"])
+        return T_CP, T_WC[:3, :3].T @ np.array([0.0, 0.0, -1.0])
+
+    def frame(self, inputs) -> tuple[np.ndarray, np.ndarray]:
+        """The rendered frame and the world's up in the camera frame, for this step."""
+        T_CP, up = self.true_view(inputs)
         scene = vision.Scene(T_CP, self.centres, np.asarray(inputs["true_handle_angle"], float))
         img = self.renderer.render(scene, self.preset, seed=self.seed * 1_000_003 + self.k)
-        return img, T_WC[:3, :3].T @ np.array([0.0, 0.0, -1.0])
+        return img, up
 
     def _see(self, inputs):
+        if self.mode == "geometric":
+            return self._geometric(inputs)
         img, up = self.frame(inputs)
-        d = self.detector.detect(img, up=up)
+        d = self.detector.detect(img, up=up, prior=self.last.T_CP if self.found_last else None)
         seen = 0
         if d is not None:
             gray = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
@@ -73,13 +94,35 @@ class VisionCore:
                 if a is not None:
                     self.angles[j] = a
                     seen += 1
+            d.covariance = d.covariance * self.scale
             self.last = d
+        self.found_last = d is not None
         if self.frames_dir is not None:
             label = f"frame {self.k}" + (f": {d.inliers} inliers, {d.T_CP[2, 3]:.2f} m"
                                          if d is not None else ": no panel")
             cv2.imwrite(str(self.frames_dir / f"frame_{self.k:05d}.jpg"),
                         vision.draw(img, self.cam, d, self.centres, self.angles, label),
                         [cv2.IMWRITE_JPEG_QUALITY, 85])
+        return self._outputs(d, seen)
+
+    def _geometric(self, inputs):
+        T_CP, _ = self.true_view(inputs)
+        found = self.noise.detect(self.rng, self.cam, T_CP)
+        seen, d = 0, None
+        if found is not None:
+            d = vision.Detection(found[0], found[1], 0, 0.0)
+            r = float(np.linalg.norm(T_CP[:3, 3]))
+            truth = np.asarray(inputs["true_handle_angle"], float)
+            for j, c in enumerate(self.centres):
+                H = vision.handle_patch_homography(self.cam, T_CP, c)
+                if vision.handle_in_view(self.cam, H):
+                    a = truth[j] + self.rng.normal(0.0, self.noise.handle(r))
+                    self.angles[j] = (a + np.pi / 2) % np.pi - np.pi / 2
+                    seen += 1
+            self.last = d
+        return self._outputs(d, seen)
+
+    def _outputs(self, d, seen):
         out = {"detected": d is not None, "handles_seen": seen, "frame": self.k,
                "handle_angle": self.angles.copy()}
         if d is not None:
