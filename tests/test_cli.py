@@ -71,7 +71,8 @@ def test_bench_master_prints_figures_beside_their_baselines(capsys):
 @pytest.mark.parametrize("name, figures", [
     ("vehicle", ["vehicle core step, compiled kernel", "the same step by the numpy reference"]),
     ("arm", ["forward kinematics, closed form", "the generic DH chain", "analytic position IK",
-             "reachable targets (analytic IK)", "targets beyond reach (NLP)"])])
+             "reachable targets (analytic IK)", "targets beyond reach (NLP)"]),
+    ("navigation", ["predict [us]", "camera update", "predict plus a camera update [us]"])])
 def test_unit_benchmarks_print_their_figures_and_ratios(capsys, name, figures):
     """Speed is not asserted here (benchmarks measure it): each figure is printed with a
     baseline from the same run, a ratio and its budget."""

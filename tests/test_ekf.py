@@ -103,6 +103,26 @@ def test_the_landmark_joins_with_its_cross_covariance_and_outliers_are_gated():
     assert f.update_camera(T_CP, CAM_COV, R_WB) == pytest.approx(0.0, abs=1e-6)
 
 
+def test_the_filter_s_structured_steps_equal_the_textbook_ones():
+    """The predict by blocks and the update with the Joseph form multiplied out and a Cholesky
+    solve (what valvesim bench navigation times) give the dense textbook forms' numbers."""
+    import copy
+    from models.navigation.bench import filter_with_landmark, textbook_predict, textbook_update
+    f, T = filter_with_landmark()
+    ref = copy.deepcopy(f)
+    for k in range(5):
+        f.predict(0.05)
+        textbook_predict(ref, 0.05)
+    np.testing.assert_allclose(f.x, ref.x, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(f.P, ref.P, rtol=1e-12, atol=1e-15)
+    nis = f.update_camera(T, CAM_COV, np.eye(3), 1e-3)
+    # the same update from the model's own H, R and innovation
+    ref_nis = textbook_update(ref, f._nu_camera, f._H_camera, f._R_camera)
+    assert nis == pytest.approx(ref_nis, rel=1e-9)
+    np.testing.assert_allclose(f.x, ref.x, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(f.P, 0.5 * (ref.P + ref.P.T), rtol=1e-9, atol=1e-15)
+
+
 def test_the_landmark_waits_for_four_agreeing_sightings_so_one_wrong_one_cannot_seed_it():
     f = EKFSLAM([0.5, 0.0, 0.2], [0.0, 0.0, 0.0], P0, 0.001, T_BC)
     R_WB = np.eye(3)
@@ -268,3 +288,20 @@ def test_the_ekf_is_consistent_over_20_runs_of_the_vehicle_moving_before_the_pan
         assert not np.any(np.asarray(r["vision.detected"])[gap] > 0)
         i55, i85, i95 = (np.searchsorted(t, x) for x in (55.0, 84.9, 95.0))
         assert s[i85, 0] > 2 * s[i55, 0] and s[i95, 0] < 0.5 * s[i85, 0]
+
+
+def test_with_a_heading_bias_the_same_figures_are_printed(tmp_path):
+    """The same 20 runs with the IMU's heading 0.5 deg off (DESIGN 4.4: bias on for the
+    figures; the filter does not know it): printed, not asserted, beside the run-averaged
+    vehicle-to-panel error."""
+    bias = math.radians(0.5)
+    runs = _consistency_runs(tmp_path, extra=[f"navigation.heading_bias={bias!r}"])
+    figs, t, sel = _bands(runs)
+    for name, (share, mean, lo, hi, gated) in figs.items():
+        print(f"heading bias 0.5 deg: {name}: run-averaged in [{lo:.2f}, {hi:.2f}] at "
+              f"{100 * share:.1f} % of the times; mean {mean:.2f}; gated out {100 * gated:.2f} %")
+    e = np.array([np.linalg.norm(np.column_stack(
+        [r[f"navigation.relative_error[{i}]"] for i in (1, 2, 3)]), axis=1) for r in runs])
+    print(f"heading bias 0.5 deg: vehicle-to-panel error, run-averaged: median "
+          f"{1000 * np.median(e.mean(axis=0)[sel]):.1f} mm, max {1000 * e.max():.1f} mm")
+    assert len(runs) == N_RUNS and all(r["navigation.landmark"][-1] > 0 for r in runs)

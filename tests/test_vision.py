@@ -130,6 +130,37 @@ def test_the_panel_is_found_in_50_moderate_frames_at_1_to_3_m():
     assert rows[:, 1].max() <= 100.0 and rows[:, 2].max() <= 10.0
 
 
+def test_severe_water_the_figures_printed_and_no_false_detection():
+    """Preset severe, the same 50 views: the figures printed per range bin; every accepted
+    detection is the panel (within 100 mm and 10 deg), and 25 frames of the wall alone and 25
+    of another panel give none."""
+    tpl = make_template(0)
+    r, det, decoy = Renderer(CAM, tpl), Detector(CAM, tpl), Renderer(CAM, make_template(1))
+    rows, n = [], {}
+    for k, back, T, up, angles in _random_views(50, seed=1):
+        b = min(int((back - 1.0) / 0.5), 3)
+        n[b] = n.get(b, 0) + 1
+        d = det.detect(r.render(Scene(T, CENTRES, angles), "severe", seed=k), up=up)
+        if d is not None:
+            rows.append((b, 1000 * np.linalg.norm(d.T_CP[:3, 3] - T[:3, 3]),
+                         _rotation_deg(d.T_CP, T)))
+    rows = np.array(rows).reshape(-1, 3)
+    for b in range(4):
+        m = rows[:, 0] == b
+        med = (f"median {np.median(rows[m, 1]):.1f} mm, {np.median(rows[m, 2]):.2f} deg"
+               if m.any() else "none")
+        print(f"severe, {1 + 0.5 * b:.1f}-{1.5 + 0.5 * b:.1f} m: {int(m.sum())} of "
+              f"{n.get(b, 0)} detected; {med}")
+    print(f"severe: {len(rows)} of 50 detected")
+    assert np.all(rows[:, 1] <= 100.0) and np.all(rows[:, 2] <= 10.0)
+    for k, back, T, up, angles in _random_views(25, seed=2):
+        away = T.copy()
+        away[:3, 3] = -away[:3, 3]
+        assert det.detect(r.render(Scene(away, CENTRES, angles), "severe", seed=k)) is None
+        assert det.detect(decoy.render(Scene(T, CENTRES, angles), "severe", seed=k), up=up) \
+            is None
+
+
 def test_no_detection_without_the_panel_even_beside_another_one():
     """25 frames of the tank wall alone (the camera turned away) and 25 of another panel (a
     template of another seed where ours would be): never a detection."""

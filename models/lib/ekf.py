@@ -36,6 +36,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.linalg.lapack import dpotrf, dpotrs
 
 from .gnc import euler_zyx
 
@@ -56,12 +57,10 @@ def _euler_jacobian_of_rotation(angles) -> np.ndarray:
     """d(ZYX angles)/d(small rotation in the world frame), (3, 3): angles' rates from the
     world-frame angular velocity, T^-1 of Fossen with the world-frame form."""
     phi, theta, psi = angles
-    c, s = math.cos, math.sin
-    # world-frame angular velocity w = E(angles) * angle rates, E for ZYX (intrinsic)
-    E = np.array([[c(theta) * c(psi), -s(psi), 0.0],
-                  [c(theta) * s(psi), c(psi), 0.0],
-                  [-s(theta), 0.0, 1.0]])
-    return np.linalg.inv(E)
+    # the world-frame angular velocity is w = E (angle rates), E = [[c0 cp, -sp, 0],
+    # [c0 sp, cp, 0], [-s0, 0, 1]] for ZYX (0: theta, p: psi); its inverse in closed form
+    cp, sp, c0, t0 = math.cos(psi), math.sin(psi), math.cos(theta), math.tan(theta)
+    return np.array([[cp / c0, sp / c0, 0.0], [-sp, cp, 0.0], [t0 * cp, t0 * sp, 1.0]])
 
 
 class EKFSLAM:
@@ -74,6 +73,7 @@ class EKFSLAM:
         self.P = np.diag(np.asarray(P0_diag, float))
         self.q = float(q)
         self.T_BC = np.asarray(T_BC, float)
+        self.R_BC, self.t_BC = self.T_BC[:3, :3].copy(), self.T_BC[:3, 3].copy()
         self.gate = gate
         self.confirm, self.dvl_lockout = int(confirm), int(dvl_lockout)
         self.candidate = None   # the last unconfirmed sighting: (l, a, its covariance, count)
@@ -81,6 +81,10 @@ class EKFSLAM:
         self.dvl_resets = 0
         self.dvl_manoeuvres = 0
         self.since_dvl = 0.0   # s: prediction time since the last DVL update
+        self._Q = (None, None)
+        self._H_camera = np.zeros((6, 12))
+        self._H_camera[3:6, 9:12] = np.eye(3)
+        self._R_camera, self._nu_camera = np.zeros((6, 6)), np.zeros(6)  # buffers
 
     @property
     def has_landmark(self) -> bool:
@@ -88,30 +92,36 @@ class EKFSLAM:
 
     # ------------------------------------------------------------------ predict
     def predict(self, dt: float):
-        n = len(self.x)
-        F = np.eye(n)
-        F[0:3, 3:6] = dt * np.eye(3)
-        self.x = F @ self.x
-        Q = np.zeros((n, n))
-        q = self.q
-        Q[0:3, 0:3] = q * dt ** 3 / 3 * np.eye(3)
-        Q[0:3, 3:6] = Q[3:6, 0:3] = q * dt ** 2 / 2 * np.eye(3)
-        Q[3:6, 3:6] = q * dt * np.eye(3)
-        self.P = F @ self.P @ F.T + Q
+        """x <- F x, P <- F P F^T + Q with F = I + dt [[0, I], [0, 0]] on (p, v): done by
+        its blocks (rows, then columns, of p gain dt times those of v)."""
+        x, P, q = self.x, self.P, self.q
+        x[0:3] += dt * x[3:6]
+        P[0:3, :] += dt * P[3:6, :]
+        P[:, 0:3] += dt * P[:, 3:6]
+        if self._Q[0] != dt:  # Q of (p, v) for this dt, kept while dt stays the same
+            I3 = np.eye(3)
+            self._Q = (dt, np.block([[q * dt ** 3 / 3 * I3, q * dt ** 2 / 2 * I3],
+                                     [q * dt ** 2 / 2 * I3, q * dt * I3]]))
+        P[0:6, 0:6] += self._Q[1]
         self.since_dvl += dt
 
     # ------------------------------------------------------------------ updates
     def _update(self, nu, H, R, dof: int) -> float | None:
-        S = H @ self.P @ H.T + R
-        Si = np.linalg.inv(S)
-        nis = float(nu @ Si @ nu)
+        PHt = self.P @ H.T
+        S = H @ PHt + R
+        c, info = dpotrf(S)  # Cholesky: S is symmetric positive definite
+        if info != 0:
+            return None
+        nis = float(nu @ dpotrs(c, nu)[0])
         if nis > CHI2_999[dof]:
             return None
-        K = self.P @ H.T @ Si
+        K = dpotrs(c, PHt.T)[0].T  # P H^T S^-1
         self.x = self.x + K @ nu
-        IKH = np.eye(len(self.x)) - K @ H
-        self.P = IKH @ self.P @ IKH.T + K @ R @ K.T  # Joseph form: stays symmetric PSD
-        self.P = 0.5 * (self.P + self.P.T)
+        # Joseph form, (I - KH) P (I - KH)^T + K R K^T, multiplied out: P - K (PH^T)^T
+        # - (PH^T) K^T + K S K^T (valid for any gain; stays symmetric PSD)
+        KPHt = K @ PHt.T
+        P = self.P - KPHt - KPHt.T + K @ S @ K.T
+        self.P = 0.5 * (P + P.T)
         return nis
 
     def update_dvl(self, z, sigma: float, R_WB, sigma_att: float = 0.0) -> float | None:
@@ -163,32 +173,35 @@ class EKFSLAM:
         vector in the camera frame). Adds the landmark on the first sighting (returns 0.0)."""
         T_CP = np.asarray(T_CP, float)
         cov6 = np.asarray(cov6, float)
-        R_CW, c_W = self._camera_model(R_WB)
-        R_WC = R_CW.T
-        R_WP = R_WC @ T_CP[:3, :3]
-        angles = np.array(euler_zyx(R_WP))
+        R_WC = R_WB @ self.R_BC
+        R_CW = R_WC.T
+        t_W = R_WB @ self.t_BC                           # the camera from the vehicle, world
+        c_W = self.x[0:3] + t_W
+        angles = np.array(euler_zyx(R_WC @ T_CP[:3, :3]))
         Je = _euler_jacobian_of_rotation(angles)
         # the measurement's noise: the detection's, plus the attitude's, carried through the
         # model (an attitude error dth in the world moves z_p by R_CW [l - p]x dth)
-        d = R_WC @ T_CP[:3, 3] + R_WB @ self.T_BC[:3, 3]       # l - p
-        J = R_CW @ skew(d)
-        R_pos_C = cov6[:3, :3] + sigma_att ** 2 * J @ J.T
-        R_ang = Je @ (R_WC @ cov6[3:, 3:] @ R_WC.T + sigma_att ** 2 * np.eye(3)) @ Je.T
+        z_W = R_WC @ T_CP[:3, 3]
+        # J J^T for J = R_CW [d]x, d = l - p: |d|^2 I - e e^T with e = R_CW d
+        e = T_CP[:3, 3] + R_CW @ t_W
+        s2 = sigma_att ** 2
+        R = self._R_camera  # its off-diagonal blocks stay 0
+        R[:3, :3] = cov6[:3, :3] - s2 * np.outer(e, e)
+        R.flat[0:19:7] += s2 * float(e @ e)
+        A = R_WC @ cov6[3:, 3:] @ R_CW
+        A.flat[::4] += s2
+        R[3:, 3:] = Je @ A @ Je.T
         if not self.has_landmark:
-            l = c_W + R_WC @ T_CP[:3, 3]
-            if self._confirmed(l, angles, R_WC @ R_pos_C @ R_WC.T, R_ang):
-                self._add_landmark(l, angles, R_WC, R_pos_C, R_ang)
+            l = c_W + z_W
+            if self._confirmed(l, angles, R_WC @ R[:3, :3] @ R_CW, R[3:, 3:]):
+                self._add_landmark(l, angles, R_WC, R[:3, :3], R[3:, 3:])
             return 0.0
-        n = len(self.x)
-        H = np.zeros((6, n))
+        H = self._H_camera
         H[0:3, 0:3] = -R_CW
         H[0:3, 6:9] = R_CW
-        H[3:6, 9:12] = np.eye(3)
-        nu = np.concatenate([T_CP[:3, 3] - R_CW @ (self.x[6:9] - c_W),
-                             _wrap(angles - self.x[9:12])])
-        R = np.zeros((6, 6))
-        R[:3, :3] = R_pos_C
-        R[3:, 3:] = R_ang
+        nu = self._nu_camera
+        nu[:3] = T_CP[:3, 3] - R_CW @ (self.x[6:9] - c_W)
+        nu[3:] = _wrap(angles - self.x[9:12])
         return self._update(nu, H, R, 6)
 
     def _confirmed(self, l, a, C_pos, C_ang) -> bool:
