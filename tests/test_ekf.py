@@ -115,6 +115,14 @@ def test_the_filter_s_structured_steps_equal_the_textbook_ones():
         textbook_predict(ref, 0.05)
     np.testing.assert_allclose(f.x, ref.x, rtol=0, atol=1e-14)
     np.testing.assert_allclose(f.P, ref.P, rtol=1e-12, atol=1e-15)
+    dv, C = np.array([0.01, -0.02, 0.005]), np.diag([1e-8, 2e-8, 3e-8])
+    F, G = np.eye(12), np.zeros((12, 3))
+    F[0:3, 3:6], G[0:3], G[3:6] = 0.05 * np.eye(3), 0.025 * np.eye(3), np.eye(3)
+    x, P = F @ ref.x + G @ dv, F @ ref.P @ F.T + G @ C @ G.T
+    f.predict_with_delta_velocity(0.05, dv, C)
+    ref.x, ref.P = x, P
+    np.testing.assert_allclose(f.x, x, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(f.P, P, rtol=1e-12, atol=1e-15)
     nis = f.update_camera(T, CAM_COV, np.eye(3), 1e-3)
     # the same update from the model's own H, R and innovation
     ref_nis = textbook_update(ref, f._nu_camera, f._H_camera, f._R_camera)
@@ -288,6 +296,19 @@ def test_the_ekf_is_consistent_over_20_runs_of_the_vehicle_moving_before_the_pan
         assert not np.any(np.asarray(r["vision.detected"])[gap] > 0)
         i55, i85, i95 = (np.searchsorted(t, x) for x in (55.0, 84.9, 95.0))
         assert s[i85, 0] > 2 * s[i55, 0] and s[i95, 0] < 0.5 * s[i85, 0]
+
+
+def test_with_the_imu_s_delta_velocities_every_nis_is_in_its_band_too(tmp_path):
+    """The same 20 runs, the prediction driven by the IMU's delta-velocities (its
+    accelerometers, navigation.delta_velocity) instead of the constant-velocity model: then
+    the DVL's NIS is in its band too, and all five figures at >= 90 % of the times."""
+    runs = _consistency_runs(tmp_path, extra=["navigation.delta_velocity=true"])
+    figs, t, sel = _bands(runs)
+    for name, (share, mean, lo, hi, gated) in figs.items():
+        print(f"delta-velocity: {name}: run-averaged in [{lo:.2f}, {hi:.2f}] at "
+              f"{100 * share:.1f} % of the times; mean {mean:.2f}; gated out {100 * gated:.2f} %")
+    for name, fig in figs.items():
+        assert fig[0] >= 0.90, (name, fig)
 
 
 def test_with_a_heading_bias_the_same_figures_are_printed(tmp_path):

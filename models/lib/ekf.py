@@ -105,6 +105,24 @@ class EKFSLAM:
         P[0:6, 0:6] += self._Q[1]
         self.since_dvl += dt
 
+    def predict_with_delta_velocity(self, dt: float, dv, dv_cov):
+        """The prediction driven by the IMU's delta-velocity ``dv`` over the step (world
+        frame; what an IMU's accelerometers integrate, gravity removed) with its covariance
+        ``dv_cov`` (3, 3): v <- v + dv, p <- p + dt v + dt dv / 2; the only process noise is
+        the delta-velocity's (``q`` is not used)."""
+        x, P = self.x, self.P
+        dv = np.asarray(dv, float)
+        x[0:3] += dt * x[3:6] + 0.5 * dt * dv
+        x[3:6] += dv
+        P[0:3, :] += dt * P[3:6, :]
+        P[:, 0:3] += dt * P[:, 3:6]
+        # the noise enters through G = [dt/2 I; I]: G C G^T
+        P[0:3, 0:3] += 0.25 * dt * dt * dv_cov
+        P[0:3, 3:6] += 0.5 * dt * dv_cov
+        P[3:6, 0:3] += 0.5 * dt * dv_cov
+        P[3:6, 3:6] += dv_cov
+        self.since_dvl += dt
+
     # ------------------------------------------------------------------ updates
     def _update(self, nu, H, R, dof: int) -> float | None:
         PHt = self.P @ H.T

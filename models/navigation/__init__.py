@@ -51,6 +51,12 @@ PORTS = (
           "(a refused DVL ping is tried again as a manoeuvre: 10 and 100 times it)",
           default=0.005, source="measured (ekf_consistency): the camera NIS in its band; COLA2 "
           "cola2_nav: Q = diag(0.02) (DESIGN 4.4): 87 % of the times", min=0.0),
+    Param("delta_velocity", 1, "1", "the prediction driven by the IMU's delta-velocities (its "
+          "accelerometers) instead of the constant-velocity model", default=False,
+          type="Boolean", source="chosen (the paper's IMU gives attitude and rates only)"),
+    Param("delta_velocity_sigma", 1, "m/s", "the IMU's delta-velocity noise per sample (20 Hz)",
+          default=1.9e-4, source="a MEMS IMU's velocity random walk, 0.05 m/s/sqrt(h) "
+          "(Xsens MTi class): 0.05 / 60 * sqrt(0.05 s)", min=0.0),
     Param("initial_sigma", 6, ("m",) * 3 + ("m/s",) * 3, "initial standard deviations of the "
           "position and velocity", default=(2.0 ** 0.5, 2.0 ** 0.5, 0.5 ** 0.5,
                                             0.02 ** 0.5, 0.02 ** 0.5, 0.02 ** 0.5),

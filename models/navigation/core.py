@@ -9,6 +9,8 @@ from ..lib.camera import Camera
 from ..lib.ekf import EKFSLAM
 from ..lib.gnc import Rzyx, ssa
 
+GRAVITY = 9.81  # m/s^2
+
 
 class NavigationCore:
     """Every step (the IMU's period): the IMU's attitude and rates (noise, a heading bias);
@@ -28,6 +30,8 @@ class NavigationCore:
         self.cam_scale = float(params["camera_noise_scale"])
         self.seed = int(params["seed"])
         self.confirm, self.dvl_lockout = int(params["confirm"]), int(params["dvl_lockout"])
+        self.use_dv = bool(params["delta_velocity"])
+        self.dv_sigma = float(params["delta_velocity_sigma"])
 
     def reset(self, start, inputs):
         self.rng = np.random.default_rng([44, self.seed])
@@ -39,6 +43,7 @@ class NavigationCore:
                            dvl_lockout=self.dvl_lockout)
         self.frame = None
         self.since_dvl = 0.0
+        self.v_prev = R @ nu[:3]  # the true world velocity, for the IMU's delta-velocity
         self.nis = np.zeros(3)
         self._camera(inputs, Rzyx(*self._imu_attitude(inputs)))  # a detection at the start
         return self._outputs(inputs)
@@ -57,10 +62,13 @@ class NavigationCore:
 
     def step(self, t, dt, inputs):
         f = self.ekf
-        f.predict(dt)
         att = self._imu_attitude(inputs)
         R_WB = Rzyx(*att)
         sig = float(np.max(self.att_sigma))
+        if self.use_dv:
+            f.predict_with_delta_velocity(dt, *self._delta_velocity(inputs, R_WB, dt, sig))
+        else:
+            f.predict(dt)
         self.since_dvl += dt
         if self.since_dvl >= self.dvl_period - 1e-9:
             self.since_dvl = 0.0
@@ -71,6 +79,19 @@ class NavigationCore:
             self.nis[1] = f.update_depth(d, self.depth_sigma) or -1.0
         self._camera(inputs, R_WB)
         return self._outputs(inputs, att)
+
+    def _delta_velocity(self, inputs, R_WB, dt, sigma_att):
+        """The IMU's delta-velocity over the step, body frame, white noise of
+        ``delta_velocity_sigma`` a sample, rotated to the world by the IMU's own attitude;
+        its covariance adds the gravity the attitude's noise leaves in (g sigma_att dt). The
+        truth is the change of the true world velocity over the step."""
+        eta, nu = np.asarray(inputs["true_eta"], float), np.asarray(inputs["true_nu"], float)
+        v = Rzyx(*eta[3:]) @ nu[:3]
+        dv_true, self.v_prev = v - self.v_prev, v
+        R_true = Rzyx(*eta[3:])
+        dv_body = R_true.T @ dv_true + self.rng.normal(0.0, self.dv_sigma, 3)
+        var = self.dv_sigma ** 2 + (GRAVITY * sigma_att * dt) ** 2
+        return R_WB @ dv_body, var * np.eye(3)
 
     def _imu_attitude(self, inputs) -> np.ndarray:
         eta = np.asarray(inputs["true_eta"], float)
