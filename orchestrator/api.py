@@ -17,7 +17,9 @@ from .plan import Plan, make_plan
 # by force; CLAIM is made first, exclusively, so that two runs never share a folder
 CLAIM = ".valvesim-run"
 RESULTS_FILES = ("scenario.toml", "system.toml", "trace.csv", "metrics.json", "log.txt",
-                 "signals.json", "trace.png", ".metrics.json.tmp", CLAIM)
+                 "signals.json", "trace.png", ".metrics.json.tmp", CLAIM, "frames",
+                 "contact_sheet.png")
+FRAMES_DIR = "frames"  # [record] frames = true: the units' frames, and contact_sheet.png
 RESULTS_MARKERS = ("metrics.json", "scenario.toml", "trace.csv")
 # bytes per recorded value in trace.csv (a shortest round-trip double and its comma, at most
 # 25; 20 is typical of the signals here) and in memory (the metrics' columns)
@@ -87,6 +89,43 @@ def claim_out(plan: Plan, out: Path | None, force: bool = False,
     return out
 
 
+def _remove_frames(folder: Path) -> None:
+    """An earlier run's frames folder: its frame_*.jpg (in it or one folder down, one per
+    unit) and the folders, nothing else (a file no run writes stays, and so does its folder)."""
+    for d in [folder, *[c for c in folder.iterdir() if c.is_dir() and not c.is_symlink()]]:
+        for f in d.glob("frame_*.jpg"):
+            f.unlink(missing_ok=True)
+    for d in sorted(folder.iterdir(), reverse=True):
+        if d.is_dir() and not d.is_symlink():
+            try:
+                d.rmdir()
+            except OSError:
+                pass
+    try:
+        folder.rmdir()
+    except OSError:
+        pass
+
+
+def frames_contact_sheet(out: Path, every: int = 8, columns: int = 6) -> Path | None:
+    """After a run with [record] frames: out/contact_sheet.png of every ``every``-th frame
+    saved under out/frames (the first unit's folder when there are several), or None."""
+    folder = Path(out) / FRAMES_DIR
+    files = sorted(folder.glob("frame_*.jpg"))
+    if not files and folder.is_dir():
+        subs = sorted(d for d in folder.iterdir() if d.is_dir())
+        files = sorted(subs[0].glob("frame_*.jpg")) if subs else []
+    if not files:
+        return None
+    import cv2
+    from models.lib.vision import contact_sheet
+    images = [im for im in (cv2.imread(str(f)) for f in files[::every]) if im is not None]
+    sheet = Path(out) / "contact_sheet.png"
+    if images and cv2.imwrite(str(sheet), contact_sheet(images, columns=columns)):
+        return sheet
+    return None
+
+
 def prepare_out(out: Path, force: bool = False, option: str = "--out") -> None:
     """Claim the results folder ``out`` for one run: new, or empty, or (with ``force``) an
     earlier results folder holding only what runs write and no run still writing, whose files
@@ -142,7 +181,9 @@ def _prepare(out: Path, force: bool, where: str) -> None:
                     _refuse(where, "another run is replacing this folder at the same moment",
                             "another folder", FolderTaken)
             for e in entries:  # files only, known by name: never the folder itself
-                if e != CLAIM and not e.startswith(CLAIM + "."):
+                if e == FRAMES_DIR and (out / e).is_dir():
+                    _remove_frames(out / e)
+                elif e != CLAIM and not e.startswith(CLAIM + "."):
                     (out / e).unlink(missing_ok=True)
             _claim(out, where)
             mine.unlink(missing_ok=True)  # after the new claim: the folder is never unclaimed
@@ -257,4 +298,7 @@ def run(scenario: str | Path | Plan, out: Path | None = None, sets=(), progress:
     plan = scenario if isinstance(scenario, Plan) else load(scenario, sets, build_dir)
     check_sizes(plan, Path(out) if out is not None else Path("results"))
     out = claim_out(plan, Path(out) if out is not None else None, force, option="out")
-    return Master(plan, out, progress=progress).run()
+    result = Master(plan, out, progress=progress).run()
+    if plan.frames:
+        frames_contact_sheet(out)
+    return result

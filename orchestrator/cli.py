@@ -41,7 +41,7 @@ def _fail(msg: str) -> int:
 
 
 def cmd_run(args) -> int:
-    from .api import check_sizes, claim_out, load
+    from .api import check_sizes, claim_out, frames_contact_sheet, load
     from .interrupts import interrupt_pending
     from .master import Master
     plan = load(args.scenario, args.set)
@@ -59,6 +59,7 @@ def cmd_run(args) -> int:
         print(f"running {plan.scenario.path.name}: {_n(len(plan.units), 'unit')}, "
               f"{_n(plan.n_steps, 'step')} of {plan.base_step} s -> {out}", file=sys.stderr)
     result = Master(plan, out, progress=not args.quiet).run()
+    sheet = frames_contact_sheet(out) if plan.frames else None
     if args.quiet:
         if result.exit_code not in (0, 130, 143):
             print(f"valvesim: {result.status} (results in {out})", file=sys.stderr)
@@ -66,6 +67,8 @@ def cmd_run(args) -> int:
     m = result.metrics
     print(f"status: {result.status}")
     print(f"results: {out}")
+    if sheet is not None:
+        print(f"frames: {out / 'frames'}, contact sheet {sheet}")
     since = (f" ({m['process_startup_s']:.2f} s from the process's start)"
              if m.get("process_startup_s") is not None else "")
     print(f"simulated {m['sim_time_s']:.6g} s in {m['wall_time_s']:.3g} s wall: start-up "

@@ -65,6 +65,7 @@ class ScenarioConfig:
     events: list = field(default_factory=list)
     record_signals: list = field(default_factory=lambda: ["*"])
     record_every: int = 1
+    record_frames: bool = False  # units with a frames_dir parameter save frames in the run
     metrics: dict = field(default_factory=dict)  # name -> "fn(unit.var)"
     system_config: SystemConfig | None = None
 
@@ -91,6 +92,7 @@ _KINDS = {
     "seed": (lambda v: isinstance(v, int) and not isinstance(v, bool) and 0 <= v < 2 ** 63,
              "an integer from 0 to 2^63 - 1"),
     "str": (lambda v: isinstance(v, str), "a string"),
+    "bool": (lambda v: isinstance(v, bool), "true or false"),
     "strlist": (lambda v: isinstance(v, list) and all(isinstance(x, str) for x in v),
                 "an array of strings"),
     "table": (lambda v: isinstance(v, dict), "a table"),
@@ -217,7 +219,7 @@ SCENARIO_SCHEMA = {"system": "str", "description": "str", "seed": "seed",
                    "events": "tables", "record": "table", "metrics": "table"}
 EVENT_SCHEMA = {"time": "nonneg", "variable": "str", "action": "str", "value": "event_value",
                 "duration": "positive"}
-RECORD_SCHEMA = {"signals": "strlist", "every": "int>=1"}
+RECORD_SCHEMA = {"signals": "strlist", "every": "int>=1", "frames": "bool"}
 
 
 def load_scenario(path: Path, problems: Problems) -> ScenarioConfig | None:
@@ -262,6 +264,7 @@ def load_scenario(path: Path, problems: Problems) -> ScenarioConfig | None:
     if "signals" in rec:
         sc.record_signals = rec["signals"]
     sc.record_every = rec.get("every", 1)
+    sc.record_frames = rec.get("frames", False)
     for name, expr in top.get("metrics", {}).items():
         if not isinstance(expr, str):
             problems.add(path, f"metrics.{name}", f"{expr!r} is not a string",

@@ -194,8 +194,12 @@ class Master:
         stop = p.n_steps * p.base_step
         for u in self.units.values():
             u.inst.setup(0.0, stop)
+        frames = {u: (v, str(self.out / "frames" if len(p.frames) == 1 else
+                              self.out / "frames" / u)) for u, v in p.frames}
         for name, values in p.start_values.items():
             u = self.units[name]
+            if name in frames:  # [record] frames: the unit saves its frames in the run's folder
+                values = [*values, frames[name]]
             by_type: dict = {}
             for v, x in values:
                 by_type.setdefault(v.type, ([], []))

@@ -165,6 +165,8 @@ class Plan:
     seeds: dict = field(default_factory=dict)
     warnings: list = field(default_factory=list)  # texts for stderr and log.txt
     labels: dict = field(default_factory=dict)  # the system's labels, "{unit.param}" resolved
+    frames: list = field(default_factory=list)  # (unit, Var): [record] frames sets it to a
+    #                                              folder of the run's results
 
 
 def _settable_before_init(v: Var) -> bool:
@@ -354,6 +356,7 @@ def make_plan(sc: ScenarioConfig, problems: Problems, build_dir: Path | None = N
     record, metrics = _recording(sc, sys_cfg, units, problems)
     seeds = _seeds(sc, units, start_values)
     labels = _labels(sys_cfg, start_values, refs, problems)
+    frames = _frames(sc, units, start_values, problems)
     if problems:
         return None
     return Plan(scenario=sc, system=sys_cfg, base_step=h, n_steps=n_steps,
@@ -361,7 +364,28 @@ def make_plan(sc: ScenarioConfig, problems: Problems, build_dir: Path | None = N
                 algorithm=sys_cfg.algorithm, connections=connections,
                 start_values={u: list(d.values()) for u, d in start_values.items()},
                 events=events, record=record, metrics=metrics, stop_when=stop, seeds=seeds,
-                warnings=warnings, labels=labels)
+                warnings=warnings, labels=labels, frames=frames)
+
+
+FRAMES_PARAMETER = "frames_dir"  # the String parameter [record] frames = true fills in
+
+
+def _frames(sc, units, start_values, problems) -> list:
+    """The units whose frames [record] frames = true saves: those with a String parameter
+    ``frames_dir`` that nothing else sets."""
+    if not sc.record_frames:
+        return []
+    out = []
+    for u, ru in units.items():
+        v = ru.vars.scalars.get(FRAMES_PARAMETER)
+        if v is not None and v.type == "String" and v.causality == "parameter":
+            if FRAMES_PARAMETER not in start_values.get(u, {}):
+                out.append((u, v))
+    if not out and not any(FRAMES_PARAMETER in start_values.get(u, {}) for u in units):
+        problems.add(sc.path, "record.frames", "no unit of the system saves frames (a String "
+                     f"parameter {FRAMES_PARAMETER})", "false, or a system with such a unit "
+                     "(valve_task_vision's vision unit)")
+    return out
 
 
 _LABEL_REF = re.compile(r"^\{([^{}]+)\}$")

@@ -348,3 +348,23 @@ def test_a_bad_vision_mode_or_noise_model_is_refused_by_name(tmp_path):
     bad.write_text('{"format": "something else"}')
     with pytest.raises(ValueError, match="not a vision noise model"):
         UNIT.make_core({"noise_model": str(bad)}, inp)
+
+
+def test_record_frames_saves_every_frame_and_a_contact_sheet_in_the_run(tmp_path, write):
+    """[record] frames = true: the vision unit's frames in OUT/frames (one per 0.25 s), the
+    contact sheet beside them; --force replaces them; a system without such a unit refuses."""
+    from orchestrator.api import run
+    from orchestrator.errors import ConfigError
+    sc = write("s.toml", 'system = "valve_task_vision"\nduration = 3.0\n[set]\n'
+               '"controller.mode" = 1\n[record]\nsignals = ["vision.detected"]\n'
+               'frames = true\n')
+    out = tmp_path / "run"
+    run(sc, out)
+    assert len(list((out / "frames").glob("frame_*.jpg"))) == 13  # 0 to 3 s at 4 Hz
+    assert (out / "contact_sheet.png").is_file()
+    run(sc, out, force=True)
+    assert len(list((out / "frames").glob("frame_*.jpg"))) == 13
+    bad = write("b.toml", sc.read_text().replace("valve_task_vision", "valve_task")
+                .replace('"vision.detected"', '"panel.success"'))
+    with pytest.raises(ConfigError, match="record.frames: no unit of the system saves frames"):
+        run(bad, tmp_path / "bad")
