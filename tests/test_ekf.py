@@ -326,3 +326,27 @@ def test_with_a_heading_bias_the_same_figures_are_printed(tmp_path):
     print(f"heading bias 0.5 deg: vehicle-to-panel error, run-averaged: median "
           f"{1000 * np.median(e.mean(axis=0)[sel]):.1f} mm, max {1000 * e.max():.1f} mm")
     assert len(runs) == N_RUNS and all(r["navigation.landmark"][-1] > 0 for r in runs)
+
+
+def test_grasp_vision_pushed_is_thrown_off_the_path_and_still_grasps(tmp_path):
+    """grasp_vision_pushed: 250 N sideways for 1 s at 20 s, the panel in view: the true grasp
+    point is thrown over 10 cm off the path of the same start unpushed, the navigation follows
+    (no DVL lockout reset needed), and the grasp, judged on the truth, ends within 2 cm and
+    5 deg."""
+    from analysis.traces import load_trace
+    from orchestrator.api import run
+    free = run("grasp_vision", tmp_path / "free").metrics
+    pushed = run("grasp_vision_pushed", tmp_path / "pushed").metrics
+    assert free["success"] == 1.0 and pushed["success"] == 1.0
+    assert pushed["final_position_error_m"] <= 0.02 and pushed["final_roll_error_deg"] <= 5.0
+    assert pushed["dvl_resets"] == 0.0
+    a, b = load_trace(tmp_path / "free"), load_trace(tmp_path / "pushed")
+    assert b["vehicle.force_ext[2]"].max() == 250.0
+    A = np.column_stack([a[f"panel.grasp_pose[{i}]"] for i in (1, 2, 3)])
+    B = np.column_stack([b[f"panel.grasp_pose[{i}]"] for i in (1, 2, 3)])
+    off = np.linalg.norm(B[:, None, :] - A[None, :, :], axis=2).min(axis=1)
+    k0 = int(np.searchsorted(b["time"], 20.0))
+    print(f"pushed: off the path by {100 * off.max():.1f} cm; grasp "
+          f"{1000 * pushed['final_position_error_m']:.1f} mm, "
+          f"{pushed['final_roll_error_deg']:.2f} deg")
+    assert off[:k0].max() < 1e-9 and off.max() >= 0.10
