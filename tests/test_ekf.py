@@ -350,3 +350,24 @@ def test_grasp_vision_pushed_is_thrown_off_the_path_and_still_grasps(tmp_path):
           f"{1000 * pushed['final_position_error_m']:.1f} mm, "
           f"{pushed['final_roll_error_deg']:.2f} deg")
     assert off[:k0].max() < 1e-9 and off.max() >= 0.10
+
+
+def test_grasp_vision_occluded_the_arm_hides_the_handle_and_the_landmark_carries_it(tmp_path):
+    """grasp_vision_occluded: the camera pitched 55 deg, the arm in the image from below; its
+    jaws hide the handle they go for in the last seconds (vision.handles_occluded), after the
+    last detection: the grasp is flown on the landmark and ends within 2 cm, 5 deg; the frames
+    and their contact sheet are kept."""
+    from analysis.traces import load_trace
+    from orchestrator.api import run
+    m = run("grasp_vision_occluded", tmp_path / "run").metrics
+    tr = load_trace(tmp_path / "run")
+    t = np.asarray(tr["time"])
+    hidden, seen = np.asarray(tr["vision.handles_occluded"]), np.asarray(tr["vision.detected"])
+    print(f"occluded: handle hidden from {t[hidden > 0].min():.1f} s, last detection "
+          f"{t[seen > 0].max():.1f} s, grasp {1000 * m['final_position_error_m']:.1f} mm, "
+          f"{m['final_roll_error_deg']:.2f} deg")
+    assert m["success"] == 1.0 and m["final_position_error_m"] <= 0.02
+    assert m["final_roll_error_deg"] <= 5.0
+    assert hidden[-1] >= 1 and m["handles_occluded_s"] > 1.0
+    assert len(list((tmp_path / "run" / "frames").glob("frame_*.jpg"))) > 150
+    assert (tmp_path / "run" / "contact_sheet.png").is_file()

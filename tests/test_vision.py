@@ -212,7 +212,7 @@ def test_the_vision_fmu_gives_its_core_s_numbers(unit_alone):
     from models.vision import UNIT
     T, eta = _facing(2.0, lateral=0.1, yaw=0.05)
     inp = {"eta": eta, "panel_pose": np.array([3.5, 0.0, 1.0, -math.pi / 2, 0.0, math.pi / 2]),
-           "true_handle_angle": np.array([0.0, 0.4, -0.7, 1.2])}
+           "true_handle_angle": np.array([0.0, 0.4, -0.7, 1.2]), "q": np.zeros(4)}
     # the seed set, else the master derives it from the scenario's
     tr = unit_alone("vision", inp, 0.25, 1.0, sets=[("seed", 0)])
     core, out = UNIT.make_core({}, inp)
@@ -320,7 +320,8 @@ def test_the_geometric_mode_errs_as_the_model_says_and_names_itself(tmp_path):
     from models.lib.arm5e import pose_vector
     from models.vision.noise import NoiseModel, rotation_error, view_angle
     T, eta = _facing(2.0, lateral=0.1, yaw=0.05)
-    inp = {"eta": eta, "panel_pose": pose_vector(T_WP), "true_handle_angle": np.zeros(4)}
+    inp = {"eta": eta, "panel_pose": pose_vector(T_WP), "true_handle_angle": np.zeros(4),
+           "q": np.zeros(4)}
     core, out = UNIT.make_core({"mode": "geometric", "seed": 3}, inp)
     errs = []
     for k in range(400):
@@ -368,3 +369,32 @@ def test_record_frames_saves_every_frame_and_a_contact_sheet_in_the_run(tmp_path
                 .replace('"vision.detected"', '"panel.success"'))
     with pytest.raises(ConfigError, match="record.frames: no unit of the system saves frames"):
         run(bad, tmp_path / "bad")
+
+
+# ------------------------------------------------------------------ the arm in the image
+def test_the_arm_is_drawn_only_where_it_is_in_front_of_a_steep_camera():
+    """The ARM5E in valve_task's carrying pose (jaws ahead): seen by a camera pitched 55 deg
+    down, its jaws are in the image (projected inside it) and change the pixels they cover,
+    redder than the wall behind (0.5 m of water instead of 8); with PANDORA's 10 deg nothing
+    of it is in the image (DESIGN 4.3)."""
+    from models.lib.arm5e import pose_vector
+    from models.lib.vision import clipped_links
+    from models.vision import UNIT
+    q = np.array([0.0, 1.0723, 1.5269, 0.0])
+    for pitch, seen in ((math.radians(55.0), True), (math.radians(10.0), False)):
+        inp = {"eta": np.array([1.5, -0.05, -0.3, 0.0, 0.0, 0.02]),
+               "panel_pose": pose_vector(T_WP), "true_handle_angle": np.zeros(4), "q": q}
+        imgs = {}
+        for draw in (True, False):
+            core, _ = UNIT.make_core({"pitch": pitch, "draw_arm": draw}, inp)
+            imgs[draw] = core.frame(inp)[0].astype(int)
+            if draw:
+                links, radii = core.arm_links(inp), core.arm_radius
+        cam = Camera(pitch=pitch)
+        jaws = clipped_links(cam, links, radii)[-1][0]  # the grasp point's end
+        assert bool(cam.sees(jaws[1:], np.ones(1))[0]) == seen, pitch
+        changed = np.abs(imgs[True] - imgs[False]).sum(axis=2) > 30
+        assert changed.any() == seen, pitch
+        if seen:  # near, the arm keeps the red that the water takes from the far wall
+            red = imgs[True][..., 2][changed].mean(), imgs[False][..., 2][changed].mean()
+            assert red[0] > red[1] + 10

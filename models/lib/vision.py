@@ -87,11 +87,53 @@ def make_template(seed: int = 0, size=TEMPLATE_SIZE, valve_centres=None) -> np.n
 @dataclass
 class Scene:
     """What the camera looks at: the panel's pose in the camera frame (4, 4), the valve
-    centres in the panel frame (4, 3), the handle angles (4,)."""
+    centres in the panel frame (4, 3), the handle angles (4,), and optionally the arm: its
+    links as segments in the camera frame (k, 2, 3) with their radii (k,), m."""
 
     T_CP: np.ndarray
     centres: np.ndarray
     angles: np.ndarray
+    arm: np.ndarray | None = None
+    arm_radius: np.ndarray | None = None
+
+
+ARM_GREY = 0.22    # the arm's anodised grey, fraction of full scale
+NEAR = 0.05        # m: the near clipping plane
+
+
+def arm_segments(T_CB, points_B) -> np.ndarray:
+    """The arm's links (k, 2, 3) in the camera frame from its joint points (k + 1, 3) in the
+    vehicle frame (T_CB: the vehicle frame in the camera's)."""
+    P = np.asarray(points_B, float) @ T_CB[:3, :3].T + T_CB[:3, 3]
+    return np.stack([P[:-1], P[1:]], axis=1)
+
+
+def clipped_links(cam: Camera, segments, radii):
+    """Each link in front of the near plane, projected: (uv (2, 2), width px, mean depth)."""
+    out = []
+    for (a, b), r in zip(np.asarray(segments, float), np.asarray(radii, float)):
+        if a[2] < NEAR and b[2] < NEAR:
+            continue
+        if a[2] < NEAR or b[2] < NEAR:  # cut at the near plane
+            t = (NEAR - a[2]) / (b[2] - a[2])
+            c = a + t * (b - a)
+            a, b = (c, b) if a[2] < NEAR else (a, c)
+        uv, z = cam.project(np.eye(4), np.array([a, b]))
+        zm = float(z.mean())
+        out.append((uv, max(1.0, 2.0 * r * cam.fx / zm), zm))
+    return out
+
+
+def occluded(cam: Camera, uv_points, segments, radii) -> np.ndarray:
+    """Which image points (N, 2) the arm's projected links cover."""
+    uv_points = np.asarray(uv_points, float)
+    hit = np.zeros(len(uv_points), bool)
+    for uv, w, _ in clipped_links(cam, segments, radii):
+        a, d = uv[0], uv[1] - uv[0]
+        L2 = float(d @ d)
+        t = np.clip(((uv_points - a) @ d) / L2, 0.0, 1.0) if L2 > 0 else np.zeros(len(hit))
+        hit |= np.linalg.norm(uv_points - (a + t[:, None] * d), axis=1) <= 0.5 * w
+    return hit
 
 
 def _handle_segments(scene: Scene):
@@ -177,7 +219,19 @@ class Renderer:
                 if p["blur"] > 0:  # the wall around is blurred already (the cache)
                     sub = img[y0:y1, x0:x1]
                     cv2.GaussianBlur(sub, (0, 0), p["blur"], dst=sub)
+        if scene.arm is not None:
+            self._arm(img, scene, p)
         return self._noise(img, seed, p)
+
+    def _arm(self, img, scene, p):
+        """The arm's links over the scene (they are nearer than the panel), farthest first,
+        each a capsule of its radius in the grey the water leaves of it at its range."""
+        links = clipped_links(self.cam, scene.arm, scene.arm_radius)
+        for uv, w, z in sorted(links, key=lambda x: -x[2]):
+            colour = tuple(float(255 * (ARM_GREY * math.exp(-c * z) + v * (1 - math.exp(-c * z))))
+                           for c, v in zip(p["c"], VEIL))
+            q = [tuple(int(round(c * 16)) for c in pt) for pt in uv]
+            cv2.line(img, q[0], q[1], colour, int(round(w)), cv2.LINE_AA, shift=4)
 
     def _panel(self, img, scene, box, uvc, segs, p):
         """The panel and its handles, degraded, into ``img`` inside ``box``."""

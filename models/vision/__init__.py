@@ -17,6 +17,7 @@ PORTS = (
     Input("eta", 6, _POSE, "the vehicle's true pose (the camera is where the vehicle is)"),
     Input("panel_pose", 6, _POSE, "the panel's true pose in the world"),
     Input("true_handle_angle", 4, "rad", "the handles' true angles (the panel's)"),
+    Input("q", 4, "rad", "the arm's joint angles (drawn in front of the camera; see draw_arm)"),
     Output("detected", 1, "1", "the panel was found in this frame", type="Boolean"),
     Output("panel_in_camera", 6, _POSE, "T_CP, the panel's pose in the camera frame (the last "
            "found while none is)"),
@@ -28,6 +29,10 @@ PORTS = (
     Output("reprojection_px", 1, "px", "mean reprojection error of the inliers"),
     Output("handle_angle", 4, "rad", "the handles' angles found (the last ones where not)"),
     Output("handles_seen", 1, "1", "how many handles' angles this frame gave", type="Integer"),
+    Output("occluded", 1, "1", "the fraction of the panel's face in the image that the arm "
+           "hides (from the true geometry)"),
+    Output("handles_occluded", 1, "1", "how many handles' centres in the image the arm hides "
+           "(true geometry)", type="Integer"),
     Output("frame", 1, "1", "the frame's number (0 at the start): a new one is a new detection",
            type="Integer"),
     *Camera.param_ports(),
@@ -45,6 +50,12 @@ PORTS = (
     Param("noise_model", 1, "", "the geometric mode's noise model and the image mode's "
           "covariance calibration; empty: the one shipped with the unit (valvesim noise-model)",
           default="", type="String", source="measured by valvesim noise-model", file=True),
+    Param("draw_arm", 1, "1", "draw the ARM5E's links (its default geometry at the input q) "
+          "where they are in front of the camera", default=True, type="Boolean",
+          source="chosen (issue 13)"),
+    Param("arm_radius", 5, "m", "the links' radii: base, upper arm, elbow, forearm, jaws",
+          default=(0.05, 0.045, 0.045, 0.04, 0.02),
+          source="chosen: CSIP Micro ARM 5E, links about 90 mm across (DESIGN 4.2)", min=0.0),
     Param("seed", 1, "1", "the frames' noise", default=0, type="Integer",
           source="scenario seed", min=0, max=INT32[1]),
     Param("frames_dir", 1, "", "a folder to save every frame in, the detection drawn on it "

@@ -7,10 +7,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ..lib import vision
+from ..lib import arm5e, vision
 from ..lib.arm5e import pose_matrix, pose_vector
 from ..lib.camera import Camera, inverse
-from .noise import NoiseModel
+from .noise import NoiseModel, visible_fraction
 
 DEFAULT_TEMPLATE = Path(__file__).resolve().parent / "template.png"
 
@@ -52,6 +52,10 @@ class VisionCore:
         self.renderer = vision.Renderer(self.cam, self.template, seed=self.seed)
         self.detector = vision.Detector(self.cam, self.template)
         self.T_BC = self.cam.T_BC()
+        self.T_CB = inverse(self.T_BC)
+        self.draw_arm = bool(params["draw_arm"])
+        self.arm = arm5e.ARM5E()
+        self.arm_radius = np.asarray(params["arm_radius"], dtype=float)
         self.frames_dir = Path(str(params["frames_dir"])) if params["frames_dir"] else None
         if self.frames_dir is not None:
             self.frames_dir.mkdir(parents=True, exist_ok=True)
@@ -68,6 +72,17 @@ class VisionCore:
         self.k += 1
         return self._see(inputs)
 
+    def arm_links(self, inputs):
+        """The arm's links in the camera frame (5, 2, 3): base to shoulder, the upper arm,
+        the elbow, the forearm to the wrist, the jaws to the grasp point; None if not drawn."""
+        if not self.draw_arm:
+            return None
+        frames = arm5e.chain(self.arm, [float(x) for x in np.asarray(inputs["q"], float)])
+        pts = [np.array(arm5e.mount(self.arm))[:3, 3]] + [np.array(T)[:3, 3] for T in frames]
+        wrist = np.array(frames[3])  # the jaws: the last 0.12 m before the grasp point
+        pts.insert(4, wrist[:3, 3] - 0.12 * wrist[:3, 2])
+        return vision.arm_segments(self.T_CB, np.array(pts))
+
     def true_view(self, inputs):
         """(T_CP, the world's up in the camera frame) at the true poses."""
         T_WC = pose_matrix(inputs["eta"]) @ self.T_BC
@@ -77,11 +92,30 @@ class VisionCore:
     def frame(self, inputs) -> tuple[np.ndarray, np.ndarray]:
         """The rendered frame and the world's up in the camera frame, for this step."""
         T_CP, up = self.true_view(inputs)
-        scene = vision.Scene(T_CP, self.centres, np.asarray(inputs["true_handle_angle"], float))
+        scene = vision.Scene(T_CP, self.centres, np.asarray(inputs["true_handle_angle"], float),
+                             self.arm_links(inputs), self.arm_radius)
         img = self.renderer.render(scene, self.preset, seed=self.seed * 1_000_003 + self.k)
         return img, up
 
+    def _occluded(self, inputs) -> tuple[float, int]:
+        """The part of the panel's face in the image that the arm hides, and how many
+        handles' centres (true geometry)."""
+        links = self.arm_links(inputs)
+        if links is None:
+            return 0.0, 0
+        T_CP, _ = self.true_view(inputs)
+        seen = visible_fraction(self.cam, T_CP)
+        face = 0.0 if seen == 0.0 else \
+            1.0 - visible_fraction(self.cam, T_CP, links, self.arm_radius) / seen
+        c = self.centres.copy()
+        c[:, 2] = vision.HANDLE_OFFSET
+        uv, z = self.cam.project(T_CP, c)
+        inside = self.cam.sees(uv, z)
+        hidden = vision.occluded(self.cam, uv[inside], links, self.arm_radius)
+        return face, int(hidden.sum())
+
     def _see(self, inputs):
+        self.occlusion, self.handles_hidden = self._occluded(inputs)
         if self.mode == "geometric":
             return self._geometric(inputs)
         img, up = self.frame(inputs)
@@ -107,7 +141,8 @@ class VisionCore:
 
     def _geometric(self, inputs):
         T_CP, _ = self.true_view(inputs)
-        found = self.noise.detect(self.rng, self.cam, T_CP)
+        found = self.noise.detect(self.rng, self.cam, T_CP, self.arm_links(inputs),
+                                  self.arm_radius)
         seen, d = 0, None
         if found is not None:
             d = vision.Detection(found[0], found[1], 0, 0.0)
@@ -124,6 +159,7 @@ class VisionCore:
 
     def _outputs(self, d, seen):
         out = {"detected": d is not None, "handles_seen": seen, "frame": self.k,
+               "occluded": self.occlusion, "handles_occluded": self.handles_hidden,
                "handle_angle": self.angles.copy()}
         if d is not None:
             out.update(panel_in_camera=pose_vector(d.T_CP),

@@ -42,10 +42,14 @@ _GRID = np.array([(x, y, 0.0) for x in np.linspace(-0.4, 0.4, 17)
                   for y in np.linspace(-0.25, 0.25, 11)])
 
 
-def visible_fraction(cam: Camera, T_CP) -> float:
-    """The fraction of the panel's face inside the image (on a 17 x 11 grid of its points)."""
+def visible_fraction(cam: Camera, T_CP, arm=None, arm_radius=None) -> float:
+    """The fraction of the panel's face inside the image (on a 17 x 11 grid of its points),
+    not hidden by the arm's links (camera-frame segments, radii) if given."""
     uv, z = cam.project(T_CP, _GRID)
-    return float(np.mean(cam.sees(uv, z)))
+    seen = cam.sees(uv, z)
+    if arm is not None and seen.any():
+        seen[seen] &= ~vision.occluded(cam, uv[seen], arm, arm_radius)
+    return float(np.mean(seen))
 
 
 def view_angle(T_CP) -> float:
@@ -232,10 +236,10 @@ class NoiseModel:
         c = 0.5 * (self.range_edges[:-1] + self.range_edges[1:])
         return float(np.interp(r, c, self.handle_sigma))
 
-    def detect(self, rng, cam: Camera, T_CP):
-        """The geometric mode's detection of the panel at the true T_CP: None (not found), or
-        (the measured T_CP, its covariance (6, 6))."""
-        fraction = visible_fraction(cam, T_CP)
+    def detect(self, rng, cam: Camera, T_CP, arm=None, arm_radius=None):
+        """The geometric mode's detection of the panel at the true T_CP (the arm, if given,
+        hiding part of it): None (not found), or (the measured T_CP, its covariance (6, 6))."""
+        fraction = visible_fraction(cam, T_CP, arm, arm_radius)
         r = float(np.linalg.norm(T_CP[:3, 3]))
         if T_CP[2, 3] <= 0 or rng.uniform() >= self.p_detect(r, fraction):
             return None
