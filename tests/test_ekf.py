@@ -354,9 +354,9 @@ def test_grasp_vision_pushed_is_thrown_off_the_path_and_still_grasps(tmp_path):
 
 def test_grasp_vision_occluded_the_arm_hides_the_handle_and_the_landmark_carries_it(tmp_path):
     """grasp_vision_occluded: the camera pitched 55 deg, the arm in the image from below; its
-    jaws hide the handle they go for in the last seconds (vision.handles_occluded), after the
-    last detection: the grasp is flown on the landmark and ends within 2 cm, 5 deg; the frames
-    and their contact sheet are kept."""
+    jaws hide the handle they go for in the last seconds (vision.handles_occluded), whose
+    angle the vision unit then no longer takes (the arm's edges are not the bar's); the grasp
+    ends within 2 cm, 5 deg; the frames and their contact sheet are kept."""
     from analysis.traces import load_trace
     from orchestrator.api import run
     m = run("grasp_vision_occluded", tmp_path / "run").metrics

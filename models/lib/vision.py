@@ -19,6 +19,7 @@ y = 0.25 - (v + 0.5) / H * 0.5, z = 0.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 from dataclasses import dataclass
 
 import cv2
@@ -284,6 +285,20 @@ class Detection:
     inliers: int
     reprojection_px: float
     points: np.ndarray | None = None  # (inliers, 2): the inlier keypoints in the image
+    object_points: np.ndarray | None = None  # (inliers, 3): theirs on the panel (its frame)
+    image: np.ndarray | None = None   # the grey frame it was found in (for tracking)
+    matched: int = 0                  # inliers of the last detection by matching (tracking
+    #                                   keeps it: fewer than half of them left, match again)
+    tracked: bool = False             # found by tracking the previous detection's points
+
+
+# the panel's outline in its own plane (m), for the convexity check
+_OUTLINE = np.float32([[[-0.4, 0.25]], [[0.4, 0.25]], [[0.4, -0.25]], [[-0.4, -0.25]]])
+SCALE_PROBE = 400  # the frame's strongest keypoints that find the panel's scale first
+MAX_TRACKED = 120  # the previous inliers followed at most (PnP's error grows as 1/sqrt(n))
+# pyramidal Lucas-Kanade: 21 px windows, 4 levels (a 4 Hz frame moves the panel tens of px)
+_LK = {"winSize": (21, 21), "maxLevel": 3,
+       "criteria": (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 30, 0.01)}
 
 
 def _left_jacobian(phi) -> np.ndarray:
@@ -312,6 +327,12 @@ class Detector:
         S = template_to_panel(template.shape[1], template.shape[0])
         uv = np.array([k.pt for k in kp], dtype=np.float64)
         self.pts_t = uv.astype(np.float32)
+        oct_t = np.array([k.octave for k in kp])
+        self.by_octave = {o: np.flatnonzero(oct_t == o) for o in range(int(oct_t.max()) + 1)}
+        self.oct_t = oct_t
+        # the scale probe's share of the template: its strongest keypoints, a slice per octave
+        strong = np.argsort([-k.response for k in kp], kind="stable")[:n_template // 2]
+        self.probe_t = np.sort(strong)
         xy = np.column_stack([uv, np.ones(len(uv))]) @ S.T
         self.obj_t = np.column_stack([xy[:, :2], np.zeros(len(uv))])  # panel frame, m
         self.matcher = cv2.BFMatcher(cv2.NORM_HAMMING)
@@ -323,20 +344,54 @@ class Detector:
         """The panel in ``image``, or None. ``up`` (3,), the world's up direction in the camera
         frame (from the IMU's attitude and the mount), if given, resolves PnP's two-fold
         ambiguity by the panel being vertical (its y axis up) and refuses a pose tilted more
-        than ``max_tilt`` from it. ``prior`` (4, 4), a predicted T_CP (the previous one, say):
-        the search runs first in the panel's predicted box only, with each match within a gate
-        of where the prior puts its template point; from scratch if that finds nothing."""
-        gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY) if image.ndim == 3 else image
-        if self.clahe is not None:  # the veil flattens the contrast: stretch it locally
-            gray = self.clahe.apply(gray)
-        if prior is not None:
-            found = self._near(gray, up, prior)
+        than ``max_tilt`` from it. ``prior``: the previous frame's Detection, whose inliers are
+        then tracked into this frame by optical flow first (:meth:`_track`); or (4, 4) a
+        predicted T_CP, and then (or when tracking fails) the search runs in the panel's
+        predicted box only, each match within a gate of where the prior puts its template
+        point; from scratch if that finds nothing."""
+        raw = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY) if image.ndim == 3 else image
+        if isinstance(prior, Detection):
+            found = self._track(raw, up, prior)
+            if found is not None:
+                return found
+            prior = prior.T_CP
+        gray = self.clahe.apply(raw) if self.clahe is not None else raw  # the veil flattens
+        if prior is not None:                                             # the contrast
+            found = self._near(gray, up, prior, raw)
             if found is not None:
                 return found
         kp, des = self.orb.detectAndCompute(gray, None)
-        return self._solve(kp, des, up)
+        return self._solve(kp, des, up, image=raw)
 
-    def _near(self, gray, up, prior) -> Detection | None:
+    def _track(self, gray, up, prev: Detection) -> Detection | None:
+        """The previous detection's inliers (at most MAX_TRACKED) followed into this grey
+        frame by pyramidal Lucas-Kanade optical flow (their panel points known; on the frames
+        as taken: the flow is blind to contrast, and CLAHE's tiles would change between
+        frames), then the same homography, checks and PnP as a match; None when fewer than
+        half of them are left (match again, near the prior) or the flow fails."""
+        if prev.image is None or prev.points is None or prev.object_points is None:
+            return None
+        pts, obj = prev.points, prev.object_points
+        if len(pts) > MAX_TRACKED:  # evenly through the list (the matches' order: spread)
+            keep = np.linspace(0, len(pts) - 1, MAX_TRACKED).round().astype(int)
+            pts, obj = pts[keep], obj[keep]
+        p0 = pts.astype(np.float32).reshape(-1, 1, 2)
+        p1, st, _ = cv2.calcOpticalFlowPyrLK(prev.image, gray, p0, None, **_LK)
+        if p1 is None:
+            return None
+        p1 = p1.reshape(-1, 2)
+        ok = st.ravel().astype(bool) & (p1[:, 0] >= 0) & (p1[:, 1] >= 0) & \
+            (p1[:, 0] <= self.cam.width - 1) & (p1[:, 1] <= self.cam.height - 1)
+        floor = max(self.min_inliers, min(prev.matched, MAX_TRACKED) // 2)
+        if ok.sum() < floor:
+            return None
+        d = self._pose(obj[ok], p1[ok], up, gray, prev.matched)
+        if d is None or d.inliers < floor:
+            return None
+        d.tracked = True
+        return d
+
+    def _near(self, gray, up, prior, raw=None) -> Detection | None:
         """The search inside the box the prior predicts (its outline grown by a quarter and
         20 px), matches gated within a fifth of the panel's apparent size of their prediction."""
         Wt, Ht = TEMPLATE_SIZE
@@ -360,14 +415,16 @@ class Detector:
         for k in kp:
             k.pt = (k.pt[0] + x0, k.pt[1] + y0)
         gate = 0.2 * float(np.max(hi - lo)) + 10.0
-        return self._solve(kp, des, up, Hp, gate)
+        return self._solve(kp, des, up, Hp, gate, image=raw)
 
-    def _solve(self, kp, des, up, Hp=None, gate=None) -> Detection | None:
+    def _solve(self, kp, des, up, Hp=None, gate=None, image=None) -> Detection | None:
         """Matches, homography, PnP and the checks, from the frame's keypoints."""
         if des is None or len(kp) < self.min_inliers:
             return None
-        pairs = self.matcher.knnMatch(des, self.des_t, k=2)
-        good = [m for m, *rest in pairs if rest and m.distance < self.ratio * rest[0].distance]
+        if Hp is None:
+            good = self._match_by_scale(kp, des)
+        else:
+            good = self._ratio(self.matcher.knnMatch(des, self.des_t, k=2))
         if Hp is not None and good:  # within the gate of where the prior puts them
             pred = cv2.perspectiveTransform(self.pts_t[[m.trainIdx for m in good]][:, None],
                                             Hp).reshape(-1, 2)
@@ -377,38 +434,82 @@ class Detector:
         if len(good) < self.min_inliers:
             return None
         img_pts = np.float32([kp[m.queryIdx].pt for m in good])
-        tpl_pts = self.pts_t[[m.trainIdx for m in good]]
-        H, inl = cv2.findHomography(tpl_pts, img_pts, cv2.RANSAC, 3.0)
+        return self._pose(self.obj_t[[m.trainIdx for m in good]], img_pts, up, image, None)
+
+    def _ratio(self, pairs) -> list:
+        """Lowe's ratio test on k = 2 matches."""
+        return [m for m, *rest in pairs if rest and m.distance < self.ratio * rest[0].distance]
+
+    def _match_by_scale(self, kp, des) -> list:
+        """Matches from scratch, in two passes. The frame's SCALE_PROBE strongest keypoints
+        against the template's strongest half give the panel's scale in the image: the most common
+        difference of pyramid octave between the matched pairs, d, and of its neighbours the
+        one with more votes, d'. Then each of the frame's octaves o is matched against the
+        template's octaves o + d and o + d' only, where the same feature can be at this scale
+        (ORB's levels are 1.2 apart): a fraction of the brute-force work, and the ratio test
+        among those alone. Too few probe matches:
+        every keypoint against every template keypoint."""
+        oct_f = np.array([k.octave for k in kp])
+        probe = np.argsort([-k.response for k in kp], kind="stable")[:SCALE_PROBE]
+        first = self._ratio(self.matcher.knnMatch(des[probe], self.des_t[self.probe_t], k=2))
+        if len(first) < self.min_inliers:
+            return self._ratio(self.matcher.knnMatch(des, self.des_t, k=2))
+        diff = self.oct_t[self.probe_t[[m.trainIdx for m in first]]] - \
+            oct_f[probe[[m.queryIdx for m in first]]]
+        votes = np.bincount(diff - diff.min())
+        d = int(votes.argmax())  # the most common difference, and its likelier neighbour
+        near = d - 1 if d > 0 and (d + 1 >= len(votes) or votes[d - 1] >= votes[d + 1]) else d + 1
+        ks = sorted((d + int(diff.min()), near + int(diff.min())))
+        good = []
+        for o in np.unique(oct_f):
+            t_idx = np.concatenate([self.by_octave.get(o + k, np.zeros(0, int))
+                                    for k in ks]).astype(int)
+            if len(t_idx) < 2:
+                continue
+            q_idx = np.flatnonzero(oct_f == o)
+            for m in self._ratio(self.matcher.knnMatch(des[q_idx], self.des_t[t_idx], k=2)):
+                good.append(cv2.DMatch(int(q_idx[m.queryIdx]), int(t_idx[m.trainIdx]),
+                                       m.distance))
+        return good
+
+    def _pose(self, obj, img_pts, up, image, matched) -> Detection | None:
+        """From correspondences (panel points (N, 3), image points (N, 2)): a RANSAC
+        homography of the panel's plane, its outline a convex quadrilateral, then IPPE PnP on
+        the inliers refined by Levenberg-Marquardt, the ambiguity and tilt checks, and the
+        covariance. ``matched``: the inliers of the matching this came from (None: this one)."""
+        img_pts = np.asarray(img_pts, np.float32)
+        H, inl = cv2.findHomography(np.float32(obj[:, :2]), img_pts, cv2.RANSAC, 3.0)
         if H is None or int(inl.sum()) < self.min_inliers:
             return None
         inl = inl.ravel().astype(bool)
         # sanity: the panel's outline must be a convex quadrilateral in the image
-        Wt, Ht = TEMPLATE_SIZE
-        quad = cv2.perspectiveTransform(
-            np.float32([[[0, 0]], [[Wt, 0]], [[Wt, Ht]], [[0, Ht]]]), H).reshape(4, 2)
+        quad = cv2.perspectiveTransform(_OUTLINE, H).reshape(4, 2)
         if not cv2.isContourConvex(quad.astype(np.float32)):
             return None
-        obj = self.obj_t[[m.trainIdx for m in good]][inl]
+        obj = obj[inl]
         pts = img_pts[inl].astype(np.float64)
         n, rvecs, tvecs, errs = cv2.solvePnPGeneric(obj, pts, self.K, None,
                                                     flags=cv2.SOLVEPNP_IPPE)
         if n == 0:
             return None
-        best = None
-        for rv, tv in zip(rvecs, tvecs):
-            rv, tv = cv2.solvePnPRefineLM(obj, pts, self.K, None, rv.copy(), tv.copy())
-            proj, _ = cv2.projectPoints(obj, rv, tv, self.K, None)
-            err = float(np.mean(np.linalg.norm(proj.reshape(-1, 2) - pts, axis=1)))
+        best = None  # of IPPE's two solutions: facing the camera, upright, then the error
+        for rv, tv, e in zip(rvecs, tvecs, np.ravel(errs)):
             R = cv2.Rodrigues(rv)[0]
             facing = R[2, 2] < 0  # the panel's z (out of the face) toward the camera
             tilt = 0.0 if up is None else math.acos(max(-1.0, min(1.0, float(R[:, 1] @ up))))
-            key = (not facing, tilt > self.max_tilt, err)
+            key = (not facing, tilt > self.max_tilt, float(e))
             if best is None or key < best[0]:
-                best = (key, rv, tv, err, R)
-        key, rv, tv, err, R = best
-        if err > self.max_rep or tv[2, 0] <= 0 or key[0] or key[1]:
+                best = (key, rv, tv)
+        key, rv, tv = best
+        if key[0] or key[1]:
             return None
-        _, jac = cv2.projectPoints(obj, rv, tv, self.K, None)
+        rv, tv = cv2.solvePnPRefineLM(obj, pts, self.K, None, rv.copy(), tv.copy())  # the one
+        R = cv2.Rodrigues(rv)[0]
+        tilt = 0.0 if up is None else math.acos(max(-1.0, min(1.0, float(R[:, 1] @ up))))
+        proj, jac = cv2.projectPoints(obj, rv, tv, self.K, None)
+        err = float(np.mean(np.linalg.norm(proj.reshape(-1, 2) - pts, axis=1)))
+        if err > self.max_rep or tv[2, 0] <= 0 or R[2, 2] >= 0 or tilt > self.max_tilt:
+            return None
         Jr, Jt = jac[:, :3], jac[:, 3:6]
         J = np.hstack([Jt, Jr])
         cov = np.linalg.pinv(J.T @ J)  # (1 px)^2 per coordinate; rotation in rvec's terms
@@ -418,7 +519,8 @@ class Detector:
         T = np.eye(4)
         T[:3, :3] = R
         T[:3, 3] = tv.ravel()
-        return Detection(T, cov, int(inl.sum()), err, pts)
+        n = int(inl.sum())
+        return Detection(T, cov, n, err, pts, obj, image, n if matched is None else matched)
 
 
 HANDLE_PATCH_M = 0.16    # m: the square of the handle plane rectified around a handle
@@ -444,19 +546,34 @@ def handle_in_view(cam: Camera, H) -> bool:
                 and np.all(corners[:, 1] <= cam.height - 1))
 
 
+SPOKE_OFFSETS_PX = (-4.0, -2.0, 0.0, 2.0, 4.0)  # the lines' distances from the centre
+
+
 def _spokes():
-    """Sample points (180, n) along the bar's length through the patch's centre, one row per
-    direction (1 deg apart): the lines a Hough transform restricted to the known centre and the
-    bar's length would vote along."""
+    """Sample points (5 x 180, n) along the bar's length, one row per direction (1 deg apart)
+    and per distance from the patch's centre (SPOKE_OFFSETS_PX: 2 px apart, under the bar's
+    5 px width; the centre comes from the detected pose, a few mm off at range): the lines a
+    Hough transform restricted to near the known centre and to the bar's length votes along."""
     px = HANDLE_PATCH_PX / HANDLE_PATCH_M
     half = 0.5 * HANDLE_LENGTH * px
     c = (HANDLE_PATCH_PX - 1) / 2
-    th = np.radians(np.arange(180.0))[:, None]
-    r = np.linspace(-half, half, int(2 * half) + 1)[None, :]
-    return (c + r * np.cos(th)).astype(np.float32), (c + r * np.sin(th)).astype(np.float32)
+    th = np.radians(np.arange(180.0))[None, :, None]
+    rho = np.array(SPOKE_OFFSETS_PX)[:, None, None]
+    r = np.linspace(-half, half, int(2 * half) + 1)[None, None, :]
+    x = c + r * np.cos(th) - rho * np.sin(th)
+    y = c + r * np.sin(th) + rho * np.cos(th)
+    n = len(SPOKE_OFFSETS_PX) * 180
+    return x.reshape(n, -1).astype(np.float32), y.reshape(n, -1).astype(np.float32)
 
 
 _SPOKES = _spokes()
+
+
+@lru_cache(maxsize=8)
+def _square(k: int) -> np.ndarray:
+    """A k x k square structuring element: its opening, unlike an ellipse's, is separable
+    (8 times faster here), and a bar 5 px wide fits it no better."""
+    return cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
 
 
 def handle_angle(gray: np.ndarray, cam: Camera, T_CP, centre,
@@ -465,9 +582,10 @@ def handle_angle(gray: np.ndarray, cam: Camera, T_CP, centre,
     frame), from its patch of the handle's own plane (rectified through that plane's
     homography, so the bar keeps its length and angle whatever the view): a white top-hat
     keeps what is brighter than its surroundings and narrower than 5 bar widths (the bar, not
-    the panel behind), then each line through the centre over the bar's length gets the mean
-    of the patch along it (a Hough transform with the line's position and length given); the
-    best one, refined by a parabola through its neighbours, is the angle. None when it does
+    the panel behind), then each line within 4 px of the centre over the bar's length gets
+    the mean of the patch along it (a Hough transform with the line's length given and its
+    position nearly); each direction keeps its best line, and the best direction, refined by a
+    parabola through its neighbours, is the angle. None when it does
     not stand out (its mean less than ``min_contrast`` grey levels above the median line's),
     or when the patch is not all inside the image."""
     H = handle_patch_homography(cam, T_CP, centre)
@@ -478,9 +596,10 @@ def handle_angle(gray: np.ndarray, cam: Camera, T_CP, centre,
     px = HANDLE_PATCH_PX / HANDLE_PATCH_M
     k = 2 * int(round(5 * HANDLE_RADIUS * px)) + 1
     tophat = cv2.morphologyEx(patch, cv2.MORPH_TOPHAT,
-                              cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
+                              _square(k))
     votes = cv2.remap(tophat.astype(np.float32), _SPOKES[0], _SPOKES[1],
-                      cv2.INTER_LINEAR).mean(axis=1)
+                      cv2.INTER_LINEAR).mean(axis=1).reshape(len(SPOKE_OFFSETS_PX), 180)
+    votes = votes.max(axis=0)  # each direction's best line near the centre
     j = int(np.argmax(votes))
     if votes[j] - float(np.median(votes)) < min_contrast:
         return None

@@ -97,10 +97,21 @@ class VisionCore:
         img = self.renderer.render(scene, self.preset, seed=self.seed * 1_000_003 + self.k)
         return img, up
 
+    def _hidden(self, T_CP, centre) -> bool:
+        """Whether the arm (as the unit knows it, from q) covers the handle at ``centre``: its
+        centre or a bar's half length from it along the panel's x or y, on its plane."""
+        if self.links is None:
+            return False
+        h = 0.5 * vision.HANDLE_LENGTH
+        pts = np.array([[0, 0], [h, 0], [-h, 0], [0, h], [0, -h]]) + centre[:2]
+        pts = np.column_stack([pts, np.full(5, vision.HANDLE_OFFSET)])
+        uv, z = self.cam.project(T_CP, pts)
+        return bool(vision.occluded(self.cam, uv, self.links, self.arm_radius).any())
+
     def _occluded(self, inputs) -> tuple[float, int]:
         """The part of the panel's face in the image that the arm hides, and how many
         handles' centres (true geometry)."""
-        links = self.arm_links(inputs)
+        links = self.links = self.arm_links(inputs)
         if links is None:
             return 0.0, 0
         T_CP, _ = self.true_view(inputs)
@@ -119,11 +130,13 @@ class VisionCore:
         if self.mode == "geometric":
             return self._geometric(inputs)
         img, up = self.frame(inputs)
-        d = self.detector.detect(img, up=up, prior=self.last.T_CP if self.found_last else None)
+        d = self.detector.detect(img, up=up, prior=self.last if self.found_last else None)
         seen = 0
         if d is not None:
             gray = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
             for j, c in enumerate(self.centres):
+                if self._hidden(d.T_CP, c):
+                    continue  # the arm is over it: its edges are not the bar's
                 a = vision.handle_angle(gray, self.cam, d.T_CP, c)
                 if a is not None:
                     self.angles[j] = a
@@ -150,7 +163,7 @@ class VisionCore:
             truth = np.asarray(inputs["true_handle_angle"], float)
             for j, c in enumerate(self.centres):
                 H = vision.handle_patch_homography(self.cam, T_CP, c)
-                if vision.handle_in_view(self.cam, H):
+                if vision.handle_in_view(self.cam, H) and not self._hidden(T_CP, c):
                     a = truth[j] + self.rng.normal(0.0, self.noise.handle(r))
                     self.angles[j] = (a + np.pi / 2) % np.pi - np.pi / 2
                     seen += 1
