@@ -393,13 +393,22 @@ def cmd_frames(args) -> int:
                      "'vision.frames_dir=\"DIR\"'), or a folder holding it as frames/")
     if args.every < 1:
         return _fail(f"--every {args.every}: allowed: an integer >= 1")
+    if args.columns < 1:
+        return _fail(f"--columns {args.columns}: allowed: an integer >= 1")
     out = Path(args.out) if args.out else folder.parent / "contact_sheet.png"
+    if out.suffix.lower() not in (".png", ".jpg", ".jpeg"):
+        return _fail(f"--out {_cut(str(out), 300)}: not a .png or .jpg file name")
     picked = files[::args.every]
     images = [cv2.imread(str(f)) for f in picked]
     bad = [f for f, im in zip(picked, images) if im is None]
     if bad:
         return _fail(f"{_cut(str(bad[0]), 300)}: not an image OpenCV can read")
-    if not cv2.imwrite(str(out), contact_sheet(images, columns=args.columns)):
+    sheet = contact_sheet(images, columns=min(args.columns, len(images)))
+    try:
+        written = cv2.imwrite(str(out), sheet)
+    except cv2.error:
+        written = False
+    if not written:
         return _fail(f"--out {_cut(str(out), 300)}: cannot be written (a .png or .jpg name "
                      "in a writable folder)")
     print(f"{out}: {_n(len(picked), 'frame')} of {len(files)}")
@@ -458,8 +467,9 @@ def cmd_noise_model(args) -> int:
         return _fail(problem)
     if args.preset not in PRESETS:
         return _fail(f"--preset {_cut(args.preset, 40)}: allowed: {', '.join(PRESETS)}")
-    if not 50 <= args.frames <= 100_000:
-        return _fail(f"--frames {args.frames}: allowed: 50 to 100000")
+    if not 200 <= args.frames <= 100_000:
+        return _fail(f"--frames {args.frames}: allowed: 200 to 100000 (fewer leave the model's "
+                     "bins empty)")
 
     def progress(i, n):
         if i % 100 == 0 or i == n:

@@ -14,6 +14,7 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 from fmpy import read_model_description
 
 from .config import (ScenarioConfig, SystemConfig, builtin_names, find_system, load_system,
@@ -355,8 +356,9 @@ def make_plan(sc: ScenarioConfig, problems: Problems, build_dir: Path | None = N
     stop = _stop_condition(sc, refs, problems)
     record, metrics = _recording(sc, sys_cfg, units, problems)
     seeds = _seeds(sc, units, start_values)
-    labels = _labels(sys_cfg, start_values, refs, problems)
     frames = _frames(sc, units, start_values, problems)
+    _unit_checks(sc, sys_cfg, units, start_values, frames, problems)
+    labels = _labels(sys_cfg, start_values, refs, problems)
     if problems:
         return None
     return Plan(scenario=sc, system=sys_cfg, base_step=h, n_steps=n_steps,
@@ -388,27 +390,71 @@ def _frames(sc, units, start_values, problems) -> list:
     return out
 
 
-_LABEL_REF = re.compile(r"^\{([^{}]+)\}$")
+def _unit_checks(sc, sys_cfg, units, start_values, frames, problems) -> None:
+    """A built-in unit's own check of its parameters (UnitSpec.check: a String's choices, a
+    file's contents), each problem named where the value was set ([record] frames included:
+    it sets the units' frames_dir)."""
+    from models.framework.build import unit_spec
+    for name, ru in units.items():
+        spec = unit_spec(ru.builtin) if ru.builtin else None
+        if spec is None or spec.check is None:
+            continue
+        values = {k: v for k, v in spec.defaults("parameter").items()
+                  if not isinstance(v, (list, np.ndarray))}
+        given = {v.name: x for v, x in start_values.get(name, {}).values()}
+        values.update({k: given[k] for k in values if k in given})
+        recorded = any(u == name for u, _ in frames)
+        if recorded:
+            values[FRAMES_PARAMETER] = "frames"
+        for param, what, allowed in spec.check(values):
+            ref = f"{name}.{param}"
+            if recorded and param == FRAMES_PARAMETER:
+                file, key = sc.path, "record.frames"
+            elif ref in sc.set:
+                origin = sc.set_origin.get(ref, str(sc.path))
+                file, key = (origin, f"set.{ref}") if origin == str(sc.path) else \
+                    (origin, f"--set {ref}")
+            else:
+                file, key = sys_cfg.path, f"units.{name}.parameters.{param}"
+            problems.add(file, key, what, allowed)
+
+
+_LABEL_REF = re.compile(r"\{([^{}]*)\}")
 
 
 def _labels(sys_cfg, start_values, refs, problems) -> dict:
-    """The system's labels; one written "{unit.parameter}" is that scalar's value in this run
-    (as set, or its default), so that a result names, say, the vision mode it used."""
+    """The system's labels; each "{unit.parameter}" in one is that scalar parameter's value
+    in this run (as set, or its default), so that a result names, say, the vision mode it
+    used. A label that is one reference alone keeps the value's type."""
     out = {}
     for name, text in sys_cfg.labels.items():
-        m = _LABEL_REF.match(text)
-        if m is None:
-            out[name] = text
+        key = f"labels.{name}"
+        found = list(_LABEL_REF.finditer(text))
+        rest = _LABEL_REF.sub("", text)
+        if "{" in rest or "}" in rest:
+            problems.add(sys_cfg.path, key, f"{_short(text)} has an unmatched brace",
+                         'plain text with {unit.parameter} references, e.g. "{vision.mode}"')
             continue
-        u, vs = refs(sys_cfg.path, f"labels.{name}", m[1])
-        if vs is None:
+        values, ok = [], True
+        for m in found:
+            u, vs = refs(sys_cfg.path, key, m[1])
+            if vs is None:
+                ok = False
+                continue
+            v = vs[0]
+            if len(vs) != 1 or v.causality != "parameter":
+                problems.add(sys_cfg.path, key, f"{_short(m[1])} is " + (
+                    "a vector" if len(vs) != 1 else _a(v.causality)), "a scalar parameter")
+                ok = False
+                continue
+            values.append(start_values.get(u, {}).get(v.name, (v, v.start))[1])
+        if not ok:
             continue
-        if len(vs) != 1:
-            problems.add(sys_cfg.path, f"labels.{name}", f"{m[1]} is a vector",
-                         "a scalar variable")
-            continue
-        v = vs[0]
-        out[name] = start_values.get(u, {}).get(v.name, (v, v.start))[1]
+        if len(found) == 1 and found[0].group(0) == text:
+            out[name] = values[0]
+        else:
+            it = iter(values)
+            out[name] = _LABEL_REF.sub(lambda m: str(next(it)), text)
     return out
 
 

@@ -371,3 +371,18 @@ def test_grasp_vision_occluded_the_arm_hides_the_handle_and_the_landmark_carries
     assert hidden[-1] >= 1 and m["handles_occluded_s"] > 1.0
     assert len(list((tmp_path / "run" / "frames").glob("frame_*.jpg"))) > 150
     assert (tmp_path / "run" / "contact_sheet.png").is_file()
+
+
+def test_the_navigation_unit_takes_its_camera_mount_from_the_vision_unit():
+    """One mount for both units: the navigation's T_BC is its camera_mount input, which the
+    vision systems feed from vision.camera_mount (a steeper vision.pitch reaches the EKF)."""
+    from models.lib.arm5e import pose_vector
+    from models.navigation import UNIT
+    from orchestrator.api import load
+    steep = Camera(pitch=math.radians(55.0)).T_BC()
+    core, _ = UNIT.make_core({}, {"camera_mount": pose_vector(steep), "true_eta": np.zeros(6)})
+    np.testing.assert_allclose(core.ekf.T_BC, steep, atol=1e-12)
+    for name in ("grasp_vision", "ekf_consistency"):
+        plan = load(name)
+        assert any(su == "vision" and s.name.startswith("camera_mount") and du == "navigation"
+                   and d.name.startswith("camera_mount") for su, s, du, d in plan.connections)

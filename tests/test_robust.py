@@ -681,3 +681,29 @@ def test_system_labels_reach_metrics_json_and_reserved_names_are_refused(write, 
     text = str(e.value)
     assert "labels.status: 'status' is a key that metrics.json has of its own" in text
     assert "labels.steps: 3 is not a string label" in text
+
+
+def test_a_label_names_parameters_in_braces_and_anything_else_is_refused(write, tmp_path):
+    """"{unit.parameter}" in a label is that parameter's value in the run (as set, or its
+    default), alone (its type kept) or within text; an output, a vector, an unknown name or an
+    unmatched brace is refused by name."""
+    from orchestrator.api import run as api_run
+    from orchestrator.errors import ConfigError
+
+    def system(labels):
+        write("system.toml", f"[labels]\n{labels}\n[master]\nbase_step = 0.1\n"
+              '[units.lp]\nfmu = "lowpass"\n')
+    sc = write("scenario.toml", 'system = "system.toml"\nduration = 0.2\n[set]\n'
+               '"lp.settle_tol" = 0.25\n')
+    system('tol = "{lp.settle_tol}"\ntext = "tol {lp.settle_tol}, tau {lp.tau[2]}"')
+    m = api_run(sc, out=tmp_path / "a").metrics
+    assert m["tol"] == 0.25 and m["text"] == "tol 0.25, tau 0.2"
+    for labels, said in (('x = "{lp.settled}"', "labels.x: 'lp.settled' is an output; allowed: a "
+                          "scalar parameter"),
+                         ('x = "{lp.tau}"', "labels.x: 'lp.tau' is a vector"),
+                         ('x = "{lp.nosuch}"', "labels.x: unit 'lp' has no variable 'nosuch'"),
+                         ('x = "{lp.settle_tol"', "labels.x: '{lp.settle_tol' has an unmatched "
+                          "brace")):
+        system(labels)
+        with pytest.raises(ConfigError, match=re.escape(said)):
+            api_run(sc, out=tmp_path / "b")

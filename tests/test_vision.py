@@ -3,6 +3,7 @@ geometry, determinism, and the detector's accuracy on seeded poses."""
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -288,9 +289,13 @@ def test_a_run_saves_its_frames_with_the_detection_and_frames_makes_a_contact_sh
     assert yellow.sum() > 200  # the panel's outline is drawn: it was found
     assert main(["frames", str(tmp_path), "--every", "2"]) == 0
     sheet = cv2.imread(str(tmp_path / "contact_sheet.png"))
-    assert sheet.shape == (160, 6 * 213, 3)  # 5 thumbnails: one row of 6, one blank
+    assert sheet.shape == (160, 5 * 213, 3)  # 5 thumbnails: one row (no wider than them)
     assert main(["frames", str(tmp_path / "run")]) == 2
     assert "no frame_*.jpg there" in capsys.readouterr().err
+    for args, said in ((["--columns", "0"], "--columns 0: allowed: an integer >= 1"),
+                       (["--out", str(tmp_path / "s.txt")], "not a .png or .jpg file name")):
+        assert main(["frames", str(tmp_path), *args]) == 2
+        assert said in capsys.readouterr().err
 
 
 # ------------------------------------------------------------------ the geometric mode
@@ -355,6 +360,60 @@ def test_a_bad_vision_mode_or_noise_model_is_refused_by_name(tmp_path):
     bad.write_text('{"format": "something else"}')
     with pytest.raises(ValueError, match="not a vision noise model"):
         UNIT.make_core({"noise_model": str(bad)}, inp)
+
+
+def test_bad_vision_settings_are_refused_before_the_run_naming_where_they_were_set(
+        tmp_path, write):
+    """The vision unit's own check, run by the plan: a mode or preset not among the choices,
+    a noise model that is not one (another format, a list, a key missing, not JSON), frames
+    in the geometric mode; each refused before anything runs, where it was set."""
+    import json
+    from orchestrator.api import load
+    from orchestrator.errors import ConfigError
+    from models.vision.noise import DEFAULT_NOISE_MODEL
+    good = json.loads(DEFAULT_NOISE_MODEL.read_text())
+    files = {"list": [1, 2], "format": {**good, "format": "x"},
+             "missing": {k: v for k, v in good.items() if k != "handle_sigma_rad"}}
+    for name, data in files.items():
+        (tmp_path / f"{name}.json").write_text(json.dumps(data))
+    (tmp_path / "text.json").write_text("{not json")
+    cases = [('vision.mode="stereo"', "--set vision.mode: 'stereo' is not a mode; allowed: "
+              "image, geometric"),
+             ('vision.preset="murky"', "'murky' is not a preset; allowed: clean, mild"),
+             (f'vision.noise_model="{tmp_path / "list.json"}"', "not a vision noise model"),
+             (f'vision.noise_model="{tmp_path / "format.json"}"', "not a vision noise model"),
+             (f'vision.noise_model="{tmp_path / "missing.json"}"',
+              "handle_sigma_rad: missing or not 1-D numbers"),
+             (f'vision.noise_model="{tmp_path / "text.json"}"', "cannot read a vision noise"),
+             ('vision.mode="geometric"', None)]
+    for setting, said in cases:
+        if said is None:
+            load("grasp_vision", [setting])  # fine: no frames asked for
+            continue
+        with pytest.raises(ConfigError, match=re.escape(said)):
+            load("grasp_vision", [setting])
+    sc = write("s.toml", 'system = "valve_task_vision"\nduration = 1.0\n[set]\n'
+               '"vision.mode" = "geometric"\n[record]\nframes = true\n')
+    with pytest.raises(ConfigError, match=r"record\.frames: the geometric mode renders no "
+                       "frames to save"):
+        load(sc)
+
+
+def test_a_handle_s_angle_is_the_mean_of_its_last_readings_until_it_turns():
+    from models.vision import UNIT
+    from models.lib.arm5e import pose_vector
+    inp = {"eta": np.zeros(6), "panel_pose": pose_vector(T_WP), "true_handle_angle": np.zeros(4),
+           "q": np.zeros(4)}
+    core, _ = UNIT.make_core({}, inp)
+    for a in (math.pi / 2 - 0.01, -math.pi / 2 + 0.03, math.pi / 2 - 0.01):  # across +-pi/2
+        core._reading(0, a)
+    from models.lib.task import bar_angle
+    assert bar_angle(core.angles[0] - (math.pi / 2 + 0.01 / 3)) == pytest.approx(0.0, abs=1e-4)
+    for k in range(12):
+        core._reading(0, 0.1)
+    assert core.angles[0] == pytest.approx(0.1, abs=1e-12)  # the last 8 alone
+    core._reading(0, 0.6)  # turned 29 deg: starts afresh
+    assert core.angles[0] == pytest.approx(0.6, abs=1e-12)
 
 
 def test_record_frames_saves_every_frame_and_a_contact_sheet_in_the_run(tmp_path, write):

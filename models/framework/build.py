@@ -52,6 +52,12 @@ def builtin_units() -> list[str]:
     return list(UNITS)
 
 
+def unit_spec(name: str):
+    """The UnitSpec of the built-in unit ``name`` (its package's UNIT)."""
+    import importlib
+    return importlib.import_module(f"models.{name}").UNIT
+
+
 # files of a unit package that are tools, not part of the unit: never packaged into its FMU
 TOOL_FILES = ("bench.py",)
 # data files in a unit's own folder travel with it (hashed and packaged): a shipped skill, say

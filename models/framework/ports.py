@@ -199,6 +199,11 @@ class UnitSpec:
     ``artifacts``, if given, is called at FMU build time and returns extra files for the FMU
     (relative name -> bytes), placed in the unit's package folder among its sources: a
     compiled kernel, for instance, so that the FMU needs no compiler.
+
+    ``check``, if given, is called by the master's plan, before anything runs, with the
+    unit's parameters as the core would receive them (scalars only); it returns a list of
+    (parameter, what is wrong, what is allowed) for values the port table cannot express
+    (a String's choices, a file's contents), so that bad input is refused before the run.
     """
 
     name: str
@@ -208,6 +213,7 @@ class UnitSpec:
     author: str = "valvesim developers"
     default_step: float = 0.01
     artifacts: Callable | None = None
+    check: Callable | None = None
 
     def __post_init__(self):
         names = [p.name for p in self.ports]

@@ -74,6 +74,7 @@ class EKFSLAM:
         self.q = float(q)
         self.T_BC = np.asarray(T_BC, float)
         self.R_BC, self.t_BC = self.T_BC[:3, :3].copy(), self.T_BC[:3, 3].copy()
+        self.t_BC_in_C = self.R_BC.T @ self.t_BC  # the vehicle's origin to the camera, in C
         self.gate = gate
         self.confirm, self.dvl_lockout = int(confirm), int(dvl_lockout)
         self.candidate = None   # the last unconfirmed sighting: (l, a, its covariance, count)
@@ -134,12 +135,16 @@ class EKFSLAM:
         if nis > CHI2_999[dof]:
             return None
         K = dpotrs(c, PHt.T)[0].T  # P H^T S^-1
-        self.x = self.x + K @ nu
+        self.x += K @ nu
         # Joseph form, (I - KH) P (I - KH)^T + K R K^T, multiplied out: P - K (PH^T)^T
         # - (PH^T) K^T + K S K^T (valid for any gain; stays symmetric PSD)
         KPHt = K @ PHt.T
-        P = self.P - KPHt - KPHt.T + K @ S @ K.T
-        self.P = 0.5 * (P + P.T)
+        P = self.P - KPHt
+        P -= KPHt.T
+        P += K @ (S @ K.T)
+        P += P.T
+        P *= 0.5
+        self.P = P
         return nis
 
     def update_dvl(self, z, sigma: float, R_WB, sigma_att: float = 0.0) -> float | None:
@@ -200,11 +205,11 @@ class EKFSLAM:
         # the measurement's noise: the detection's, plus the attitude's, carried through the
         # model (an attitude error dth in the world moves z_p by R_CW [l - p]x dth)
         z_W = R_WC @ T_CP[:3, 3]
-        # J J^T for J = R_CW [d]x, d = l - p: |d|^2 I - e e^T with e = R_CW d
-        e = T_CP[:3, 3] + R_CW @ t_W
+        # J J^T for J = R_CW [d]x, d = l - p: |d|^2 I - e e^T with e = R_CW d = t_CP + R_CB t_BC
+        e = T_CP[:3, 3] + self.t_BC_in_C
         s2 = sigma_att ** 2
         R = self._R_camera  # its off-diagonal blocks stay 0
-        R[:3, :3] = cov6[:3, :3] - s2 * np.outer(e, e)
+        R[:3, :3] = cov6[:3, :3] - s2 * (e[:, None] * e[None, :])
         R.flat[0:19:7] += s2 * float(e @ e)
         A = R_WC @ cov6[3:, 3:] @ R_CW
         A.flat[::4] += s2

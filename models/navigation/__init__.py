@@ -4,7 +4,9 @@ the EKF-SLAM of the vehicle and the panel landmark fed by them and by the vision
 the controller, the reach unit and the autopilot see in place of the truth.
 """
 from ..framework.ports import INT32, Input, Output, Param, UnitSpec
+from ..lib.arm5e import pose_vector
 from ..lib.camera import Camera
+from ..lib.params import POSITIVE
 from .core import NavigationCore
 
 _POSE = ("m",) * 3 + ("rad",) * 3
@@ -17,6 +19,9 @@ PORTS = (
     Input("frame", 1, "1", "the vision unit's frame number", type="Integer"),
     Input("panel_in_camera", 6, _POSE, "T_CP from the vision unit"),
     Input("camera_covariance", 6, ("m2",) * 3 + ("rad2",) * 3, "its covariance's diagonal"),
+    Input("camera_mount", 6, _POSE, "T_BC, the camera's pose in the vehicle frame (connect the "
+          "vision unit's camera_mount: one mount for both)",
+          default=tuple(float(v) for v in pose_vector(Camera().T_BC()))),
     Input("true_panel_pose", 6, _POSE, "the panel's true pose: for the consistency outputs "
           "only (nees, relative_error), never for the estimate"),
     Output("eta", 6, _POSE, "estimated pose: the EKF's position, the IMU's attitude"),
@@ -33,7 +38,6 @@ PORTS = (
     Output("relative_sigma", 3, "m", "its standard deviations from the covariance"),
     Output("dvl_resets", 1, "1", "times the velocity was re-initialised after a DVL lockout",
            type="Integer"),
-    *Camera.param_ports(exclude=("width", "height", "fx", "fy", "cx", "cy")),
     Param("attitude_sigma", 3, "rad", "IMU attitude noise (roll, pitch, heading)",
           default=(0.01 * _DEG, 0.01 * _DEG, 0.05 * _DEG),
           source="DESIGN 4.4: a realistic 0.05 deg heading noise (Stonefish gives 0.0001 deg)"),
@@ -46,7 +50,7 @@ PORTS = (
     Param("depth_sigma", 1, "m", "depth noise", default=0.02, source="UWSim (DESIGN 4.4)",
           min=0.0),
     Param("dvl_period", 1, "s", "DVL and depth period (5 Hz)", default=0.2,
-          source="DESIGN 4.4", min=0.0),
+          source="DESIGN 4.4", min=POSITIVE),
     Param("acceleration_noise", 1, "m2/s3", "the process model's white acceleration noise "
           "(a refused DVL ping is tried again as a manoeuvre: 10 and 100 times it)",
           default=0.005, source="measured (ekf_consistency): the camera NIS in its band; COLA2 "
@@ -68,7 +72,7 @@ PORTS = (
           "re-initialised from the DVL", default=3, type="Integer",
           source="chosen: 0.6 s at 5 Hz", min=1, max=1000),
     Param("camera_noise_scale", 1, "1", "the detector's covariance (for 1 px) times this",
-          default=1.0, source="chosen", min=0.0),
+          default=1.0, source="chosen", min=POSITIVE),
     Param("seed", 1, "1", "the sensors' noise and the initial estimate", default=0,
           type="Integer", source="scenario seed", min=0, max=INT32[1]),
 )

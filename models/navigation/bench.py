@@ -60,7 +60,7 @@ def filter_with_landmark(seed: int = 0) -> tuple[EKFSLAM, np.ndarray]:
 
 
 def run_navigation_bench(quick: bool = False, out=None) -> dict:
-    repeats, n = (3, 500) if quick else (9, 4000)
+    repeats, n = (5, 1000) if quick else (9, 4000)
     r = Report(f"valvesim bench navigation  (EKF-SLAM, 12 states; median of {repeats} "
                "interleaved repeats)", out)
     f, T = filter_with_landmark()

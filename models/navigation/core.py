@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 
 from ..lib.arm5e import pose_matrix
-from ..lib.camera import Camera
 from ..lib.ekf import EKFSLAM
 from ..lib.gnc import Rzyx, ssa
 
@@ -19,7 +18,6 @@ class NavigationCore:
     the initial covariance around the truth (seeded)."""
 
     def __init__(self, params):
-        self.T_BC = Camera.from_params(params).T_BC()
         g = lambda k: np.asarray(params[k], dtype=float)  # noqa: E731
         self.att_sigma, self.rate_sigma = g("attitude_sigma"), float(params["rate_sigma"])
         self.heading_bias = float(params["heading_bias"])
@@ -34,6 +32,7 @@ class NavigationCore:
         self.dv_sigma = float(params["delta_velocity_sigma"])
 
     def reset(self, start, inputs):
+        self.T_BC = pose_matrix(np.asarray(inputs["camera_mount"], float))  # the camera's
         self.rng = np.random.default_rng([44, self.seed])
         eta, nu = np.asarray(inputs["true_eta"], float), np.asarray(inputs["true_nu"], float)
         R = Rzyx(*eta[3:])

@@ -27,8 +27,11 @@ PORTS = (
            "not found"),
     Output("inliers", 1, "1", "RANSAC inliers of the homography", type="Integer"),
     Output("reprojection_px", 1, "px", "mean reprojection error of the inliers"),
-    Output("handle_angle", 4, "rad", "the handles' angles found (the last ones where not)"),
+    Output("handle_angle", 4, "rad", "the handles' angles: the mean, modulo pi, of each one's "
+           "last 8 readings (the last where none now)"),
     Output("handles_seen", 1, "1", "how many handles' angles this frame gave", type="Integer"),
+    Output("camera_mount", 6, _POSE, "T_BC, the camera's pose in the vehicle frame (its optical "
+           "frame; for the navigation unit)"),
     Output("occluded", 1, "1", "the fraction of the panel's face in the image that the arm "
            "hides (from the true geometry)"),
     Output("handles_occluded", 1, "1", "how many handles' centres in the image the arm hides "
@@ -63,6 +66,29 @@ PORTS = (
           source="chosen"),
 )
 
+def check(params) -> list:
+    """The parameters the port table cannot check: the mode and preset's choices, the noise
+    model's and the template's files, frames only where there are images."""
+    from ..lib.vision import PRESETS
+    from .core import MODES, load_template
+    from .noise import NoiseModel
+    out = []
+    if params["mode"] not in MODES:
+        out.append(("mode", f"{params['mode']!r} is not a mode", ", ".join(MODES)))
+    if params["preset"] not in PRESETS:
+        out.append(("preset", f"{params['preset']!r} is not a preset", ", ".join(PRESETS)))
+    for name, load, what in (("noise_model", NoiseModel.load, "noise model"),
+                             ("template", load_template, "template")):
+        try:
+            load(str(params[name]))
+        except ValueError as e:
+            out.append((name, str(e), f"a {what} file (or empty for the shipped one)"))
+    if params["mode"] == "geometric" and params["frames_dir"]:
+        out.append(("frames_dir", "the geometric mode renders no frames to save",
+                    'empty, or mode = "image"'))
+    return out
+
+
 UNIT = UnitSpec(name="vision", description="front camera rendered from the true scene; panel "
                 "pose by ORB, homography and PnP; handle angles by Hough", ports=PORTS,
-                core=VisionCore, default_step=0.25)
+                core=VisionCore, default_step=0.25, check=check)

@@ -2,6 +2,7 @@
 the handles' angles in it (models.lib.vision). Plain numpy and OpenCV, no FMI."""
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import cv2
@@ -25,6 +26,13 @@ def load_template(path: str) -> np.ndarray:
 
 
 MODES = ("image", "geometric")
+HANDLE_READINGS = 8                 # frames (2 s at 4 Hz) a handle's angle is averaged over
+HANDLE_TURNED = math.radians(15.0)  # a reading this far from the mean: the handle turned
+
+
+def _bar(a: float) -> float:
+    """An angle difference of the symmetric bar, in [-pi/2, pi/2)."""
+    return (a + math.pi / 2) % math.pi - math.pi / 2
 
 
 class VisionCore:
@@ -53,6 +61,7 @@ class VisionCore:
         self.detector = vision.Detector(self.cam, self.template)
         self.T_BC = self.cam.T_BC()
         self.T_CB = inverse(self.T_BC)
+        self.mount = pose_vector(self.T_BC)
         self.draw_arm = bool(params["draw_arm"])
         self.arm = arm5e.ARM5E()
         self.arm_radius = np.asarray(params["arm_radius"], dtype=float)
@@ -65,6 +74,7 @@ class VisionCore:
         self.angles = np.zeros(4)
         self.last = None
         self.found_last = False
+        self.readings = [[] for _ in range(len(self.centres))]
         self.rng = np.random.default_rng([46, self.seed])
         return self._see(inputs)
 
@@ -96,6 +106,18 @@ class VisionCore:
                              self.arm_links(inputs), self.arm_radius)
         img = self.renderer.render(scene, self.preset, seed=self.seed * 1_000_003 + self.k)
         return img, up
+
+    def _reading(self, j: int, a: float) -> None:
+        """A new reading of handle j: its angle becomes the mean, modulo pi, of its last
+        HANDLE_READINGS readings (a single frame's is off by a few degrees); a reading more
+        than HANDLE_TURNED from that mean starts afresh (the handle was turned)."""
+        r = self.readings[j]
+        if r and abs(_bar(a - self.angles[j])) > HANDLE_TURNED:
+            r.clear()
+        r.append(a)
+        del r[:-HANDLE_READINGS]
+        self.angles[j] = 0.5 * math.atan2(sum(math.sin(2 * x) for x in r),
+                                          sum(math.cos(2 * x) for x in r))
 
     def _hidden(self, T_CP, centre) -> bool:
         """Whether the arm (as the unit knows it, from q) covers the handle at ``centre``: its
@@ -139,7 +161,7 @@ class VisionCore:
                     continue  # the arm is over it: its edges are not the bar's
                 a = vision.handle_angle(gray, self.cam, d.T_CP, c)
                 if a is not None:
-                    self.angles[j] = a
+                    self._reading(j, a)
                     seen += 1
             d.covariance = d.covariance * self.scale
             self.last = d
@@ -164,14 +186,14 @@ class VisionCore:
             for j, c in enumerate(self.centres):
                 H = vision.handle_patch_homography(self.cam, T_CP, c)
                 if vision.handle_in_view(self.cam, H) and not self._hidden(T_CP, c):
-                    a = truth[j] + self.rng.normal(0.0, self.noise.handle(r))
-                    self.angles[j] = (a + np.pi / 2) % np.pi - np.pi / 2
+                    self._reading(j, truth[j] + self.rng.normal(0.0, self.noise.handle(r)))
                     seen += 1
             self.last = d
         return self._outputs(d, seen)
 
     def _outputs(self, d, seen):
         out = {"detected": d is not None, "handles_seen": seen, "frame": self.k,
+               "camera_mount": self.mount,
                "occluded": self.occlusion, "handles_occluded": self.handles_hidden,
                "handle_angle": self.angles.copy()}
         if d is not None:

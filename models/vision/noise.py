@@ -156,6 +156,11 @@ def fit(rows: list[dict], preset: str, seed: int) -> dict:
         j = i if len(hand[i]) >= MIN_IN_BIN else min(near, key=lambda j: abs(j - i))
         hsig.append(float(np.sqrt(np.mean(np.square(hand[j])))))
     p = np.where(seen > 0, found / np.maximum(seen, 1), 0.0)
+    for f in range(nf):  # a bin with no view takes the nearest viewed one's (same fraction),
+        viewed = [i for i in range(nr) if seen[i, f] > 0]  # but never beyond the farthest
+        for i in range(nr):                                  # view: the table ends there
+            if seen[i, f] == 0 and viewed and i < max(viewed):
+                p[i, f] = p[min(viewed, key=lambda j: abs(j - i)), f]
     R = np.array(ratios)
     scale = [float(np.mean(R[:, :3])), float(np.mean(R[:, 3:]))]
     return {"format": FORMAT, "preset": preset, "seed": seed, "frames": len(rows),
@@ -171,15 +176,19 @@ def summary(model: dict) -> str:
     """A table of the model: per range bin, the detections, the found fraction (whole panel in
     view), the RMS translation (mm) and rotation (deg) errors at the smaller view angles and the
     handles' angle error (deg)."""
-    lines = ["range (m)   found  detections  translation rms (mm)  rotation rms (deg)  handle"]
+    lines = ["found: the share of views with the panel whole in view that found it; the errors"
+             " at view angles under 15 deg",
+             "range (m)   found  detections  translation rms (mm)  rotation rms (deg)  handle"]
     e = model["range_edges_m"]
     for i in range(len(e) - 1):
         s = np.asarray(model["sigma"][i][0])
+        n = model["detections"][i][0]
         lines.append(f"{e[i]:.1f}-{e[i + 1]:.1f}   {model['p_detect'][i][-1]:5.2f}  "
                      f"{sum(model['detections'][i]):10d}  "
                      f"{' '.join(f'{1000 * v:5.1f}' for v in s[:3])}        "
                      f"{' '.join(f'{math.degrees(v):5.2f}' for v in s[3:])}  "
-                     f"{math.degrees(model['handle_sigma_rad'][i]):6.2f}")
+                     f"{math.degrees(model['handle_sigma_rad'][i]):6.2f}"
+                     + ("" if n >= MIN_IN_BIN else "  (errors: too few here, a nearer bin's)"))
     sc = model["image_covariance_scale"]
     lines.append(f"image mode covariance calibration: translation x {sc[0]:.2f}, rotation x "
                  f"{sc[1]:.2f} (mean squared error over the detector's variance)")
@@ -194,9 +203,22 @@ class NoiseModel:
     """The table of a noise-model file, looked up by range, view angle and visible fraction."""
 
     def __init__(self, data: dict, path: str = "noise model"):
-        if data.get("format") != FORMAT:
+        if not isinstance(data, dict) or data.get("format") != FORMAT:
             raise ValueError(f"{path}: not a vision noise model (format {FORMAT!r}); "
                              "write one with valvesim noise-model")
+        nr, na = len(RANGE_EDGES) - 1, len(ANGLE_EDGES) - 1
+        shapes = {"range_edges_m": (nr + 1,), "angle_edges_rad": (na + 1,),
+                  "fraction_edges": (len(FRACTION_EDGES),), "sigma": (nr, na, 6),
+                  "handle_sigma_rad": (nr,), "p_detect": (nr, len(FRACTION_EDGES) - 1),
+                  "image_covariance_scale": (2,)}
+        for key, shape in shapes.items():
+            try:
+                ok = np.asarray(data[key], dtype=float).shape == shape
+            except (KeyError, TypeError, ValueError):
+                ok = False
+            if not ok or not np.all(np.isfinite(np.asarray(data[key], dtype=float))):
+                raise ValueError(f"{path}: {key}: missing or not {len(shape)}-D numbers of "
+                                 f"shape {shape}; write the file with valvesim noise-model")
         self.data = data
         self.range_edges = np.asarray(data["range_edges_m"])
         self.angle_edges = np.asarray(data["angle_edges_rad"])
