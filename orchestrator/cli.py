@@ -2,6 +2,7 @@
 
     valvesim run SCENARIO [--out DIR] [--set unit.var=value ...] [--quiet]
     valvesim validate SCENARIO [--set ...]
+    valvesim sweep SWEEP [--out DIR] [--workers N] [--quiet]
     valvesim build [UNIT ...] [--force] [--dest DIR]
     valvesim info FMU_OR_UNIT_OR_SYSTEM
     valvesim list
@@ -84,6 +85,22 @@ def cmd_run(args) -> int:
 SUMMARY_KEYS = ("status", "sim_time_s", "wall_time_s", "steps", "failure", "base_step_s",
                 "seed", "algorithm", "real_time_factor", "loop_wall_time_s",
                 "startup_wall_time_s", "process_startup_s")
+
+
+def cmd_sweep(args) -> int:
+    """Run a sweep (orchestrator.sweep) into a folder: every run's results under runs/ID/,
+    one row per run in sweep.csv; the same sweep into the same folder resumes it."""
+    from .sweep import load_sweep, run_sweep
+    if args.workers is not None and args.workers < 1:
+        return _fail(f"--workers {args.workers}: allowed: an integer >= 1")
+    sw = load_sweep(args.sweep)
+    out = Path(args.out) if args.out else Path("results") / "sweeps" / sw.path.stem
+    c = run_sweep(sw, out, workers=args.workers, progress=not args.quiet)
+    if not args.quiet:
+        print(f"{out / 'sweep.csv'}: {_n(c['runs'], 'run')}; {c['done']} run now, "
+              f"{c['skipped']} done before; {c['failed']} failed, {c['retried']} retried after "
+              "their worker died")
+    return 0
 
 
 def cmd_validate(args) -> int:
@@ -518,6 +535,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="print nothing (a failure's status "
                    "still goes to stderr); everything is in the results folder")
     p.set_defaults(func=cmd_run)
+    p = sub.add_parser("sweep", help="run a sweep file's runs on worker processes into one "
+                       "table (sweep.csv); the same folder again resumes it")
+    p.add_argument("sweep", help="a sweep .toml file or a built-in sweep name")
+    p.add_argument("--out", help="the sweep's folder (default results/sweeps/NAME)")
+    p.add_argument("--workers", type=int, help="worker processes (default: one per core)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    p.set_defaults(func=cmd_sweep)
     p = sub.add_parser("validate", help="check a scenario and its system without running")
     p.add_argument("scenario")
     p.add_argument("--set", action="append", default=[], metavar="UNIT.VAR=VALUE")

@@ -6,6 +6,7 @@ in :mod:`orchestrator.plan`. Every problem is collected, none stops the check ea
 from __future__ import annotations
 
 import math
+import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -50,6 +51,7 @@ class Event:
     value: object = None
     duration: float | None = None
     key: str = ""  # where it came from, for messages
+    name: str | None = None  # for events.NAME.FIELD overrides (sweeps)
 
 
 @dataclass
@@ -92,6 +94,8 @@ _KINDS = {
     "seed": (lambda v: isinstance(v, int) and not isinstance(v, bool) and 0 <= v < 2 ** 63,
              "an integer from 0 to 2^63 - 1"),
     "str": (lambda v: isinstance(v, str), "a string"),
+    "name": (lambda v: isinstance(v, str) and re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", v)
+             is not None, "a name of letters, digits and _ (not starting with a digit)"),
     "bool": (lambda v: isinstance(v, bool), "true or false"),
     "strlist": (lambda v: isinstance(v, list) and all(isinstance(x, str) for x in v),
                 "an array of strings"),
@@ -218,7 +222,8 @@ SCENARIO_SCHEMA = {"system": "str", "description": "str", "seed": "seed",
                    "duration": "positive", "stop_when": "str", "set": "table",
                    "events": "tables", "record": "table", "metrics": "table"}
 EVENT_SCHEMA = {"time": "nonneg", "variable": "str", "action": "str", "value": "event_value",
-                "duration": "positive"}
+                "duration": "positive", "name": "name"}
+EVENT_FIELDS = ("time", "value", "duration")  # what events.NAME.FIELD may set
 RECORD_SCHEMA = {"signals": "strlist", "every": "int>=1", "frames": "bool"}
 
 
@@ -257,9 +262,13 @@ def load_scenario(path: Path, problems: Problems) -> ScenarioConfig | None:
         if action in ("override", "bias") and "value" not in ec:
             continue  # its value had the wrong type: said above
         if {"time", "variable", "action"} <= set(ec):
+            name = ec.get("name")
+            if name is not None and any(x.name == name for x in sc.events):
+                problems.add(path, key + ".name", f"{name!r} names an earlier event too",
+                             "a name of its own")
             sc.events.append(Event(time=float(ec["time"]), variable=ec["variable"],
                                    action=action, value=ec.get("value"),
-                                   duration=ec.get("duration"), key=key))
+                                   duration=ec.get("duration"), key=key, name=name))
     rec = _check_table(problems, path, "record.", top.get("record", {}), RECORD_SCHEMA)
     if "signals" in rec:
         sc.record_signals = rec["signals"]
@@ -307,6 +316,8 @@ def apply_sets(sc: ScenarioConfig, sets: list[tuple[str, object]], problems: Pro
                 problems.add("command line (--set)", where, f"{value!r} is not {text}", text)
             else:
                 setattr(sc, key, value)
+        elif key.startswith("events."):
+            _set_event(sc, key, value, problems)
         elif "." in key:
             if not _is_value(value):
                 problems.add("command line (--set)", where, f"{value!r} is not a value",
@@ -317,6 +328,34 @@ def apply_sets(sc: ScenarioConfig, sets: list[tuple[str, object]], problems: Pro
         else:
             problems.add("command line (--set)", where, "not a unit.variable",
                          "unit.variable=value or one of " + ", ".join(SCENARIO_TOP_KEYS))
+
+
+def _set_event(sc: ScenarioConfig, key: str, value, problems: Problems) -> None:
+    """``events.NAME.FIELD = value``: the time, value or duration of the named event."""
+    where = f"--set {key}"
+    _, _, rest = key.partition(".")
+    name, _, field_ = rest.rpartition(".")
+    named = {e.name: e for e in sc.events if e.name}
+    if name not in named:
+        problems.add("command line (--set)", where, f"no event named {name!r} in "
+                     f"{sc.path.name}", "events.NAME.FIELD with NAME one of: " +
+                     (", ".join(sorted(named)) or "(none: give an event a name = \"...\")"))
+        return
+    if field_ not in EVENT_FIELDS:
+        problems.add("command line (--set)", where, f"{field_!r} is not a field an override "
+                     "may set", ", ".join(EVENT_FIELDS))
+        return
+    e = named[name]
+    kind = {"time": "nonneg", "value": "event_value", "duration": "positive"}[field_]
+    test, text = _KINDS[kind]
+    if not test(value) or (field_ == "value" and e.action == "bias" and isinstance(value, bool)):
+        problems.add("command line (--set)", where, f"{value!r} is not {text}", text)
+        return
+    if field_ == "duration" and e.action == "reset":
+        problems.add("command line (--set)", where, "a reset takes no duration",
+                     "time, for a reset")
+        return
+    setattr(e, field_, float(value) if field_ == "time" else value)
 
 
 def builtin_names(directory: Path) -> list[str]:

@@ -91,10 +91,14 @@ def resolved_documents(plan) -> tuple[dict, dict]:
             d["value"] = e.value
         if e.duration is not None:
             d["duration"] = e.duration
+        if e.name is not None:
+            d["name"] = e.name
         events.append(d)
     if events:
         scenario["events"] = events
     scenario["record"] = {"signals": list(sc.record_signals), "every": sc.record_every}
+    if sc.record_frames:
+        scenario["record"]["frames"] = True
     if sc.metrics:
         scenario["metrics"] = dict(sc.metrics)
     return scenario, system

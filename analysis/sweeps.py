@@ -1,0 +1,156 @@
+"""Sweep tables (``OUT/sweep.csv`` of ``valvesim sweep``): grouped by a varied parameter, the
+success rate with its Wilson 95 % interval, a metric's mean with a bootstrap 95 % interval,
+and a figure of either against the parameter.
+
+    from analysis.sweeps import read_sweep, summary, plot
+    rows = read_sweep("results/sweeps/push_magnitude")
+    table = summary(rows, "events.push.value", "max_deviation_m")
+    plot(rows, "events.push.value", "max_deviation_m").savefig("push.png")
+"""
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+
+OK_STATUS = ("completed", "stopped")
+
+
+def read_sweep(path) -> list[dict]:
+    """The rows of a sweep's table (its folder or the csv itself); numbers as floats, empty
+    cells as None."""
+    p = Path(path)
+    if p.is_dir():
+        p = p / "sweep.csv"
+    with open(p, newline="") as f:
+        rows = list(csv.DictReader(f))
+    for r in rows:
+        for k, v in r.items():
+            if k in ("run_id", "status"):
+                continue
+            try:
+                r[k] = float(v) if v != "" else None
+            except ValueError:
+                pass
+    return rows
+
+
+def group(rows: list[dict], by: str) -> dict:
+    """Rows by their value of ``by``, in the values' order."""
+    out: dict = {}
+    for r in rows:
+        out.setdefault(r[by], []).append(r)
+    return dict(sorted(out.items(), key=lambda kv: (kv[0] is None, kv[0])))
+
+
+def wilson(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float, float]:
+    """The success rate k/n and its Wilson score interval (95 % by default)."""
+    if n == 0:
+        return math.nan, math.nan, math.nan
+    p = k / n
+    d = 1 + z * z / n
+    c = (p + z * z / (2 * n)) / d
+    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+    return p, max(0.0, c - h), min(1.0, c + h)
+
+
+def bootstrap_mean(values, n_boot: int = 2000, seed: int = 0,
+                   level: float = 0.95) -> tuple[float, float, float]:
+    """The mean and its percentile bootstrap interval (seeded: the same numbers every time)."""
+    x = np.asarray([v for v in values if v is not None and math.isfinite(v)], dtype=float)
+    if len(x) == 0:
+        return math.nan, math.nan, math.nan
+    rng = np.random.default_rng(seed)
+    means = x[rng.integers(0, len(x), (n_boot, len(x)))].mean(axis=1)
+    a = (1 - level) / 2
+    return float(x.mean()), float(np.quantile(means, a)), float(np.quantile(means, 1 - a))
+
+
+def success_of(row: dict, metric: str = "success") -> bool:
+    """A run's success: its ``metric`` (when the table has it) is 1, and it ended well."""
+    if row.get("status") not in OK_STATUS:
+        return False
+    v = row.get(metric)
+    return True if v is None and metric not in row else bool(v)
+
+
+def summary(rows: list[dict], by: str, metric: str | None = None,
+            success: str = "success") -> list[dict]:
+    """Per value of ``by``: runs, successes, the success rate and its Wilson interval, and the
+    metric's mean with its bootstrap interval (over the runs that ended well)."""
+    out = []
+    for value, rs in group(rows, by).items():
+        k = sum(success_of(r, success) for r in rs)
+        p, lo, hi = wilson(k, len(rs))
+        row = {by: value, "runs": len(rs), "successes": k, "rate": p, "rate_low": lo,
+               "rate_high": hi}
+        if metric is not None:
+            m, mlo, mhi = bootstrap_mean([r.get(metric) for r in rs if r["status"] in OK_STATUS])
+            row.update({metric: m, f"{metric}_low": mlo, f"{metric}_high": mhi})
+        out.append(row)
+    return out
+
+
+def plot(rows: list[dict], by: str, metric: str | None = None, success: str = "success",
+         ax=None):
+    """A metric's mean (or, with ``metric`` None, the success rate) against ``by``, with its
+    95 % intervals as error bars; returns the figure."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    s = summary(rows, by, metric, success)
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    else:
+        fig = ax.figure
+    x = np.array([r[by] for r in s], dtype=float)
+    key = metric if metric is not None else "rate"
+    lo_k, hi_k = (f"{metric}_low", f"{metric}_high") if metric else ("rate_low", "rate_high")
+    y = np.array([r[key] for r in s])
+    err = np.vstack([y - np.array([r[lo_k] for r in s]), np.array([r[hi_k] for r in s]) - y])
+    ax.errorbar(x, y, yerr=err, marker="o", capsize=3)
+    ax.set_xlabel(by)
+    ax.set_ylabel(metric if metric else f"success rate ({success})")
+    ax.set_title(f"{len(rows)} runs; 95 % intervals ("
+                 + ("bootstrap)" if metric else "Wilson)"))
+    ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
+def main(argv=None) -> int:
+    """``python -m analysis.sweeps SWEEP_DIR --by KEY [--metric NAME] --out FILE.png``."""
+    import argparse
+    ap = argparse.ArgumentParser(prog="python -m analysis.sweeps", description="a sweep's "
+                                 "metric (or success rate) against a varied parameter")
+    ap.add_argument("sweep", help="the sweep's folder (its sweep.csv)")
+    ap.add_argument("--by", required=True, help="the varied parameter (a sweep.csv column)")
+    ap.add_argument("--metric", help="a metric column (default: the success rate)")
+    ap.add_argument("--success", default="success", help="the success metric's column")
+    ap.add_argument("--out", required=True, help="the figure (.png, .pdf, .svg)")
+    a = ap.parse_args(argv)
+    try:
+        rows = read_sweep(a.sweep)
+    except OSError as e:
+        print(f"analysis.sweeps: {a.sweep}: cannot read its sweep.csv: {e.strerror or e}")
+        return 2
+    if not rows:
+        print(f"analysis.sweeps: {a.sweep}: sweep.csv has no runs yet")
+        return 2
+    for col in [a.by] + ([a.metric] if a.metric else []):
+        if col not in rows[0]:
+            print(f"analysis.sweeps: {a.sweep}: no column {col!r}; allowed: "
+                  + ", ".join(rows[0]))
+            return 2
+    plot(rows, a.by, a.metric, a.success).savefig(a.out, dpi=110)
+    for r in summary(rows, a.by, a.metric, a.success):
+        print(", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}"
+                        for k, v in r.items()))
+    print(f"{a.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,444 @@
+"""Parameter sweeps: a sweep file, its runs, and a pool of persistent worker processes.
+
+A sweep file (TOML)::
+
+    scenario = "station_keeping"      # built-in name, or a path relative to this file
+    description = "..."
+    seed = 0                          # the sweep's seed (default 0)
+    replicates = 3                    # seeds per point (default 1)
+    [grid]                            # every combination of these values
+    "events.push.value" = [0.0, 50.0, 100.0]
+    [random]                          # optional: draws points of their own
+    draws = 10
+    "vehicle.current_mean[1]" = { uniform = [0.0, 0.3] }   # or normal = [mean, sd],
+                                                           # or choice = [a, b, ...]
+
+Anything a scenario sets can vary: ``unit.variable``, ``duration``, ``seed`` and a named
+event's ``time``, ``value`` or ``duration`` (``events.NAME.FIELD``).
+
+The points are the grid's combinations times the random draws; each point runs
+``replicates`` times. Seeds: replicate r of every point gets the same scenario seed, derived
+from the sweep's seed and r (common random numbers: points differ only in what the sweep
+varies); the random draws have a stream of their own (the sweep's seed and the draw's index).
+A run's id is a hash of its resolved content (the scenario's and its system's file contents
+and the overrides, never paths or times); its results folder is ``OUT/runs/ID/``.
+
+``OUT/sweep.csv`` gets one row per run as runs finish (so a crash loses at most the runs in
+flight); running the same sweep into the same folder again skips the runs it has rows for.
+"""
+from __future__ import annotations
+
+import csv
+import hashlib
+import itertools
+import json
+import math
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .config import _KINDS, _check_table, read_toml
+from .errors import ConfigError, Problems, cut
+
+SWEEPS_DIR = Path(__file__).resolve().parent / "sweeps"
+SWEEP_SCHEMA = {"scenario": "str", "description": "str", "seed": "seed",
+                "replicates": "int>=1", "grid": "table", "random": "table"}
+DISTRIBUTIONS = ("uniform", "normal", "choice")
+FIXED_COLUMNS = ("run_id", "point", "replicate", "seed", "status", "wall_time_s", "attempts")
+TOP_SETTABLE = ("duration", "seed")
+
+
+@dataclass
+class Sweep:
+    path: Path
+    scenario: Path
+    description: str = ""
+    seed: int = 0
+    replicates: int = 1
+    grid: dict = field(default_factory=dict)    # key -> [values]
+    draws: int = 0
+    random: dict = field(default_factory=dict)  # key -> (distribution, args)
+
+    @property
+    def varied(self) -> list[str]:
+        return list(self.grid) + [k for k in self.random if k not in self.grid]
+
+
+@dataclass
+class Run:
+    run_id: str
+    point: int
+    replicate: int
+    seed: int
+    values: dict          # varied key -> value
+    sets: list            # --set texts, the seed's included
+
+
+def find_sweep(name_or_path: str) -> Path:
+    p = Path(name_or_path)
+    if p.suffix == ".toml" or p.exists() or "/" in name_or_path:
+        return p
+    return SWEEPS_DIR / f"{name_or_path}.toml"
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, float):
+        return repr(v)
+    return str(v)
+
+
+def load_sweep(name_or_path: str) -> Sweep:
+    """The sweep file, checked: its keys, every varied key and value against the scenario
+    (each grid value and a draw of each distribution, through the scenario's own checks).
+    Raises ConfigError listing every problem."""
+    from .api import load
+    from .config import find_scenario
+    problems = Problems()
+    path = find_sweep(str(name_or_path))
+    if not path.is_file() and path.parent == SWEEPS_DIR:
+        names = sorted(p.stem for p in SWEEPS_DIR.glob("*.toml"))
+        problems.add(path, "", f"no sweep {cut(str(name_or_path), 80)!r}",
+                     "a path to a sweep .toml file, or a built-in sweep: " + ", ".join(names))
+        problems.raise_if_any()
+    top = read_toml(path, problems)
+    problems.raise_if_any()
+    t = _check_table(problems, path, "", top, SWEEP_SCHEMA, required=("scenario",))
+    sw = Sweep(path=path, scenario=Path(), description=t.get("description", ""),
+               seed=t.get("seed", 0), replicates=t.get("replicates", 1))
+    if "scenario" in t:
+        s = t["scenario"]
+        sc = find_scenario(s)
+        if not sc.is_absolute() and (path.parent / s).exists():
+            sc = path.parent / s
+        sw.scenario = sc
+        if not sc.is_file():
+            problems.add(path, "scenario", f"{cut(s, 80)!r} is not a scenario file or a "
+                         "built-in scenario", "a built-in scenario name (valvesim list) or a "
+                         "path relative to the sweep file")
+    for key, values in t.get("grid", {}).items():
+        if not isinstance(values, list) or not values:
+            problems.add(path, f"grid.{key}", f"{cut(repr(values), 60)} is not a non-empty "
+                         "array of values", "[value, value, ...]")
+            continue
+        sw.grid[key] = values
+    rnd = dict(t.get("random", {}))
+    if rnd:
+        draws = rnd.pop("draws", None)
+        test, text = _KINDS["int>=1"]
+        if draws is None or not test(draws):
+            problems.add(path, "random.draws", "missing or not an integer >= 1",
+                         "the number of random points, an integer >= 1")
+        else:
+            sw.draws = draws
+        for key, spec in rnd.items():
+            ok = isinstance(spec, dict) and len(spec) == 1 and next(iter(spec)) in DISTRIBUTIONS
+            if ok:
+                dist, args = next(iter(spec.items()))
+                ok = isinstance(args, list) and (
+                    (dist in ("uniform", "normal") and len(args) == 2
+                     and all(isinstance(a, (int, float)) and not isinstance(a, bool)
+                             and math.isfinite(a) for a in args)
+                     and (args[0] <= args[1] if dist == "uniform" else args[1] >= 0))
+                    or (dist == "choice" and len(args) >= 1))
+            if not ok:
+                problems.add(path, f"random.{key}", f"{cut(repr(spec), 60)} is not a "
+                             "distribution", "{ uniform = [low, high] }, { normal = [mean, "
+                             "sd >= 0] } or { choice = [value, ...] }")
+                continue
+            if key in sw.grid:
+                problems.add(path, f"random.{key}", "is in [grid] too", "one of the two")
+                continue
+            sw.random[key] = (dist, list(args))
+    for key in sw.varied:
+        if key == "seed":
+            problems.add(path, f"grid.{key}" if key in sw.grid else f"random.{key}",
+                         "the seed is the replicates' (common random numbers)",
+                         "replicates = N, and the sweep's seed")
+    problems.raise_if_any()
+    _check_against_scenario(sw, load, problems)
+    problems.raise_if_any()
+    return sw
+
+
+def _check_against_scenario(sw: Sweep, load, problems: Problems) -> None:
+    """Every grid value, and one draw of each random key, through the scenario's checks."""
+    first = {k: v[0] for k, v in sw.grid.items()}
+    rng = np.random.default_rng([sw.seed, 0x5EED, 0])
+    draw = {k: _draw(rng, *spec) for k, spec in sorted(sw.random.items())}
+    trials = [dict(first, **draw)]
+    for key, values in sw.grid.items():
+        trials += [dict(trials[0], **{key: v}) for v in values[1:]]
+    seen = set()
+    for values in trials:
+        sets = tuple(f"{k}={_toml_value(v)}" for k, v in values.items())
+        if sets in seen:
+            continue
+        seen.add(sets)
+        try:
+            load(sw.scenario, list(sets))
+        except ConfigError as e:
+            where = ", ".join(f"{k} = {_toml_value(v)}" for k, v in values.items())
+            for line in str(e).splitlines()[1:]:
+                problems.add(sw.path, "grid/random", f"with {cut(where, 120)}: "
+                             f"{line.strip()}", "values the scenario accepts")
+            return
+
+
+def _draw(rng, dist, args):
+    if dist == "uniform":
+        return float(rng.uniform(args[0], args[1]))
+    if dist == "normal":
+        return float(rng.normal(args[0], args[1]))
+    return args[int(rng.integers(len(args)))]
+
+
+def replicate_seed(sweep_seed: int, r: int) -> int:
+    """The scenario seed of replicate r, the same at every point."""
+    return int(np.random.SeedSequence([sweep_seed, r]).generate_state(2, np.uint64)[0]
+               % (2 ** 63))
+
+
+def _content(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def runs(sw: Sweep) -> list[Run]:
+    """Every run of the sweep, in order: point by point, replicates within."""
+    from .config import find_system, read_toml as _rt
+    scen_hash = _content(sw.scenario)
+    top = _rt(sw.scenario, Problems()) or {}
+    system = find_system(str(top.get("system", "")), sw.scenario)
+    sys_hash = _content(system) if system.is_file() else ""
+    grid_points = [dict(zip(sw.grid, combo)) for combo in itertools.product(*sw.grid.values())]
+    points = []
+    for g in grid_points:
+        if sw.random:
+            for d in range(sw.draws):
+                rng = np.random.default_rng([sw.seed, 0x5EED, d])
+                points.append(dict(g, **{k: _draw(rng, *spec)
+                                         for k, spec in sorted(sw.random.items())}))
+        else:
+            points.append(g)
+    out = []
+    for i, values in enumerate(points):
+        for r in range(sw.replicates):
+            seed = replicate_seed(sw.seed, r)
+            sets = [f"{k}={_toml_value(v)}" for k, v in values.items()] + [f"seed={seed}"]
+            key = json.dumps({"scenario": scen_hash, "system": sys_hash, "sets": sorted(sets)},
+                             sort_keys=True)
+            rid = hashlib.sha256(key.encode()).hexdigest()[:16]
+            out.append(Run(rid, i, r, seed, values, sets))
+    return out
+
+
+# ------------------------------------------------------------------ the table
+def columns(sw: Sweep, metric_names: list[str]) -> list[str]:
+    return [FIXED_COLUMNS[0], *sw.varied, *FIXED_COLUMNS[1:], *metric_names]
+
+
+def read_rows(path: Path) -> list[dict]:
+    if not path.is_file():
+        return []
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _cell(v) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, float):
+        return repr(v)
+    if isinstance(v, (list, dict)):
+        return json.dumps(v)
+    return str(v)
+
+
+class Table:
+    """sweep.csv, appended a row at a time (flushed and synced: a crash keeps every row)."""
+
+    def __init__(self, path: Path, header: list[str]):
+        self.path, self.header = path, header
+        old = read_rows(path)
+        if path.is_file() and path.stat().st_size > 0:
+            with open(path, newline="") as f:
+                have = next(csv.reader(f), [])
+            if have != header:
+                raise ConfigError(f"{path}: its columns are another sweep's "
+                                  f"({cut(','.join(have), 120)}); allowed: the same sweep's "
+                                  "folder to resume it, or a new --out")
+        else:
+            with open(path, "w", newline="") as f:
+                csv.writer(f).writerow(header)
+        self.done = {r["run_id"] for r in old}
+
+    def append(self, row: dict) -> None:
+        with open(self.path, "a", newline="") as f:
+            csv.writer(f).writerow([_cell(row.get(c)) for c in self.header])
+            f.flush()
+            os.fsync(f.fileno())
+        self.done.add(row["run_id"])
+
+
+# ------------------------------------------------------------------ workers
+def _worker(conn) -> None:
+    """A worker process: runs one scenario at a time, for as long as the master sends them.
+    Ctrl-C is the master's to handle: the worker ignores it and is stopped by the master."""
+    import signal
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    from .api import run
+    from .errors import ConfigError as _CE
+    while True:
+        try:
+            task = conn.recv()
+        except EOFError:
+            return
+        if task is None:
+            return
+        rid, scenario, sets, out = task
+        t0 = time.perf_counter()
+        try:
+            r = run(scenario, Path(out), sets=sets, force=True)
+            status, metrics = r.status, dict(r.metrics)
+        except _CE as e:
+            status, metrics = "invalid", {"failure": str(e).splitlines()[-1].strip()}
+        except Exception as e:  # the run's own failures are results; this is the rest
+            status, metrics = "failed", {"failure": f"{type(e).__name__}: {e}"}
+        conn.send((rid, status, metrics, time.perf_counter() - t0))
+
+
+BLAS_THREADS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
+                "NUMEXPR_NUM_THREADS")
+
+
+class Pool:
+    """Persistent worker processes (spawned, BLAS threads 1), one run each at a time, so that
+    the master knows which run a dead worker held."""
+
+    def __init__(self, n: int):
+        import multiprocessing as mp
+        self.ctx = mp.get_context("spawn")
+        self.workers = [self._start() for _ in range(n)]
+
+    def _start(self):
+        saved = {k: os.environ.get(k) for k in BLAS_THREADS}
+        os.environ.update({k: "1" for k in BLAS_THREADS})
+        try:
+            here, there = self.ctx.Pipe()
+            p = self.ctx.Process(target=_worker, args=(there,), daemon=True)
+            p.start()
+        finally:
+            for k, v in saved.items():
+                if v is None:
+                    os.environ.pop(k, None)
+                else:
+                    os.environ[k] = v
+        there.close()
+        return {"proc": p, "conn": here, "task": None}
+
+    def replace(self, w) -> dict:
+        i = self.workers.index(w)
+        try:
+            w["conn"].close()
+        except OSError:
+            pass
+        self.workers[i] = self._start()
+        return self.workers[i]
+
+    def close(self) -> None:
+        for w in self.workers:
+            try:
+                w["conn"].send(None)
+            except (OSError, BrokenPipeError):
+                pass
+        for w in self.workers:
+            w["proc"].join(timeout=10)
+            if w["proc"].is_alive():
+                w["proc"].kill()
+                w["proc"].join()
+
+
+def run_sweep(sw: Sweep, out: Path, workers: int | None = None, progress: bool = False,
+              max_attempts: int = 2) -> dict:
+    """Run every run of the sweep not yet in OUT/sweep.csv on ``workers`` processes (default:
+    one per core). A run whose worker dies is given to another worker; one that killed
+    ``max_attempts`` workers is a failed row. Returns counts."""
+    from multiprocessing.connection import wait
+    from .api import load
+    all_runs = runs(sw)
+    first = load(sw.scenario, all_runs[0].sets)
+    metric_names = ["sim_time_s", *first.metrics]
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "runs").mkdir(exist_ok=True)
+    table = Table(out / "sweep.csv", columns(sw, metric_names))
+    todo = [r for r in all_runs if r.run_id not in table.done]
+    n_workers = max(1, min(workers or os.cpu_count() or 1, len(todo) or 1))
+    counts = {"runs": len(all_runs), "skipped": len(all_runs) - len(todo), "done": 0,
+              "failed": 0, "retried": 0}
+    if not todo:
+        return counts
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=len(todo), unit="run", dynamic_ncols=True, delay=0.5)
+    attempts = {r.run_id: 0 for r in todo}
+    queue = list(todo)
+    pool = Pool(n_workers)
+
+    def record(run, status, metrics, wall):
+        row = {"run_id": run.run_id, "point": run.point, "replicate": run.replicate,
+               "seed": run.seed, "status": status, "wall_time_s": wall,
+               "attempts": attempts[run.run_id], **run.values}
+        row.update({k: metrics.get(k) for k in metric_names})
+        table.append(row)
+        counts["done"] += 1
+        if status not in ("completed", "stopped"):
+            counts["failed"] += 1
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(failed=counts["failed"])
+
+    try:
+        while queue or any(w["task"] for w in pool.workers):
+            for w in pool.workers:
+                if w["task"] is None and queue:
+                    run = queue.pop(0)
+                    attempts[run.run_id] += 1
+                    w["task"] = run
+                    w["conn"].send((run.run_id, str(sw.scenario), run.sets,
+                                    str(out / "runs" / run.run_id)))
+            busy = [w for w in pool.workers if w["task"] is not None]
+            ready = wait([w["conn"] for w in busy] + [w["proc"].sentinel for w in busy])
+            for w in busy:
+                run = w["task"]
+                if w["conn"] in ready:
+                    try:
+                        rid, status, metrics, wall = w["conn"].recv()
+                    except (EOFError, OSError):
+                        rid = None
+                    if rid is not None:
+                        w["task"] = None
+                        record(run, status, metrics, wall)
+                        continue
+                if w["proc"].sentinel in ready or not w["proc"].is_alive():
+                    w["proc"].join()
+                    pool.replace(w)
+                    if attempts[run.run_id] >= max_attempts:
+                        record(run, "failed", {"failure": "its worker died "
+                                               f"{attempts[run.run_id]} times"}, float("nan"))
+                    else:
+                        counts["retried"] += 1
+                        queue.insert(0, run)
+    finally:
+        pool.close()
+        if bar is not None:
+            bar.close()
+    return counts

@@ -1,0 +1,166 @@
+"""Sweeps (issue 14, local pool part): the sweep file and its runs (grid, random draws,
+replicates with common random numbers, content-hashed run ids), the worker pool (a killed
+worker costs its run one retry), sweep.csv appended as runs finish and resumed, and
+analysis.sweeps (Wilson and bootstrap intervals, the push sweep's physics)."""
+from __future__ import annotations
+
+import math
+import multiprocessing
+import os
+import shutil
+import signal
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from analysis.sweeps import bootstrap_mean, plot, read_sweep, summary, wilson
+from orchestrator.errors import ConfigError
+from orchestrator.sweep import load_sweep, replicate_seed, run_sweep, runs
+
+TWO_MASS = '''scenario = "two_mass"
+seed = 4
+replicates = 2
+[grid]
+"mass1.stiffness" = [8.0, 10.0, 12.0]
+"duration" = [{duration}]
+[random]
+draws = 2
+"mass2.mass" = {{ uniform = [0.8, 1.2] }}
+'''
+
+
+def _sweep(tmp_path, duration=2.0, name="s.toml"):
+    p = tmp_path / name
+    p.write_text(TWO_MASS.format(duration=duration))
+    return load_sweep(str(p))
+
+
+def test_points_are_the_grid_times_the_draws_and_replicates_share_their_seeds(tmp_path):
+    sw = _sweep(tmp_path)
+    rs = runs(sw)
+    assert len(rs) == 3 * 2 * 2  # grid 3 x 1, 2 draws, 2 replicates
+    assert sw.varied == ["mass1.stiffness", "duration", "mass2.mass"]
+    # common random numbers: replicate r has the same seed at every point, r's differ
+    for r in (0, 1):
+        assert {x.seed for x in rs if x.replicate == r} == {replicate_seed(4, r)}
+    assert replicate_seed(4, 0) != replicate_seed(4, 1)
+    draws = sorted({x.values["mass2.mass"] for x in rs})
+    assert len(draws) == 2 and all(0.8 <= d <= 1.2 for d in draws)
+    assert len({x.run_id for x in rs}) == len(rs)
+    # the ids are the content's: the same sweep elsewhere (another folder) gives the same ids
+    other = tmp_path / "elsewhere"
+    other.mkdir()
+    assert [x.run_id for x in runs(_sweep(other))] == [x.run_id for x in rs]
+    assert [x.run_id for x in runs(_sweep(other, duration=3.0))] != [x.run_id for x in rs]
+
+
+def test_a_bad_sweep_file_is_refused_with_every_problem_at_once(tmp_path):
+    p = tmp_path / "bad.toml"
+    p.write_text('scenario = "two_mass"\nreplicates = 0\nextra = 1\n[grid]\n'
+                 '"mass1.stiffness" = []\n[random]\n"mass2.mass" = { triangle = [0, 1] }\n')
+    with pytest.raises(ConfigError) as e:
+        load_sweep(str(p))
+    text = str(e.value)
+    for said in ("replicates: 0 is not an integer >= 1", "extra: unknown key",
+                 "grid.mass1.stiffness: [] is not a non-empty array",
+                 "random.draws: missing", "random.mass2.mass: {'triangle': [0, 1]} is not a "
+                 "distribution"):
+        assert said in text, (said, text)
+    p.write_text('scenario = "two_mass"\n[grid]\n"mass1.nosuch" = [1.0, 2.0]\n')
+    with pytest.raises(ConfigError, match="unit 'mass1' has no variable 'nosuch'"):
+        load_sweep(str(p))
+    p.write_text('scenario = "two_mass"\n[grid]\n"events.kick.value" = [1.0]\n')
+    with pytest.raises(ConfigError, match="no event named 'kick'"):
+        load_sweep(str(p))
+    with pytest.raises(ConfigError, match="no sweep 'nosuch'; allowed: .*push_magnitude"):
+        load_sweep("nosuch")
+
+
+def _rows_by_id(out):
+    return {r["run_id"]: {k: v for k, v in r.items() if k not in ("wall_time_s", "attempts")}
+            for r in read_sweep(out)}
+
+
+def test_a_sweep_interrupted_halfway_resumes_to_the_same_table(tmp_path):
+    """The table of a sweep cut after half its runs (the other half's rows never written)
+    and run again equals the uninterrupted one's, order and wall times aside; the second run
+    only runs the missing half."""
+    sw = _sweep(tmp_path)
+    whole = tmp_path / "whole"
+    c = run_sweep(sw, whole, workers=2)
+    assert c["done"] == 12 and c["failed"] == 0
+    assert all(r["status"] == "completed" for r in read_sweep(whole))
+    cut = tmp_path / "cut"
+    run_sweep(sw, cut, workers=2)
+    lines = (cut / "sweep.csv").read_text().splitlines(keepends=True)
+    (cut / "sweep.csv").write_text("".join(lines[:7]))  # the header and 6 rows survive
+    c = run_sweep(sw, cut, workers=2)
+    assert c["skipped"] == 6 and c["done"] == 6
+    assert _rows_by_id(cut) == _rows_by_id(whole)
+    assert run_sweep(sw, cut, workers=2)["done"] == 0  # all done: nothing runs
+    assert (cut / "runs" / read_sweep(cut)[0]["run_id"] / "metrics.json").is_file()
+
+
+def test_a_worker_killed_mid_run_costs_that_run_one_retry(tmp_path):
+    sw = _sweep(tmp_path, duration=20.0)
+    killed = []
+
+    def killer():
+        for _ in range(300):
+            kids = multiprocessing.active_children()
+            if kids:
+                time.sleep(1.5)  # mid-run
+                os.kill(kids[0].pid, signal.SIGKILL)
+                killed.append(kids[0].pid)
+                return
+            time.sleep(0.05)
+    t = threading.Thread(target=killer)
+    t.start()
+    c = run_sweep(sw, tmp_path / "out", workers=2)
+    t.join()
+    assert killed and c["retried"] >= 1 and c["failed"] == 0 and c["done"] == 12
+    rows = read_sweep(tmp_path / "out")
+    assert all(r["status"] == "completed" for r in rows)
+    assert max(r["attempts"] for r in rows) == 2.0
+
+
+def test_wilson_and_bootstrap_intervals():
+    p, lo, hi = wilson(5, 10)
+    assert p == 0.5 and lo == pytest.approx(0.2366, abs=1e-4) and hi == pytest.approx(0.7634,
+                                                                                      abs=1e-4)
+    assert wilson(0, 20)[1] == 0.0 and wilson(20, 20)[2] == 1.0
+    x = np.random.default_rng(1).normal(3.0, 1.0, 400)
+    m, lo, hi = bootstrap_mean(x)
+    assert lo < m < hi and hi - lo == pytest.approx(2 * 1.96 / 20, rel=0.15)  # ~ 2 z sd/sqrt(n)
+    assert bootstrap_mean(x) == bootstrap_mean(x)  # seeded
+
+
+def test_the_push_sweep_deviation_grows_with_the_push(tmp_path):
+    """push_magnitude: station keeping pushed 0 to 150 N: the peak deviation grows with the
+    force, in proportion while the thrusters have room (a linear loop), faster once the sway
+    thruster saturates."""
+    sw = load_sweep("push_magnitude")
+    out = tmp_path / "push"
+    c = run_sweep(sw, out, workers=2)
+    assert c["failed"] == 0
+    rows = read_sweep(out)
+    s = summary(rows, "events.push.value", "max_deviation_m")
+    f = np.array([r["events.push.value"] for r in s])
+    dev = np.array([r["max_deviation_m"] for r in s])
+    print("push (N) -> peak deviation (mm): " + ", ".join(
+        f"{a:.0f}: {1000 * b:.1f}" for a, b in zip(f, dev)))
+    assert np.all(np.diff(dev) > 0)
+    # up to 100 N the loop is linear: the deviation (beyond the current's 2 mm) in
+    # proportion to the push; beyond, the sway thruster (153.8 N, some of it holding against
+    # the current) saturates and the deviation outgrows the line
+    lin = (f > 0) & (f <= 100)
+    k = np.polyfit(f[lin], dev[lin] - dev[0], 1)
+    np.testing.assert_allclose(dev[lin] - dev[0], np.polyval(k, f[lin]), rtol=0.03)
+    assert np.all(dev[f > 100] > 1.2 * (dev[0] + np.polyval(k, f[f > 100])))
+    assert all(r["rate"] == 1.0 for r in s)  # every run ended well (no success metric here)
+    fig = plot(rows, "events.push.value", "max_deviation_m")
+    fig.savefig(tmp_path / "push.png")
+    assert (tmp_path / "push.png").stat().st_size > 1000
