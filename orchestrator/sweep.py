@@ -34,6 +34,7 @@ import itertools
 import json
 import math
 import os
+import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -47,7 +48,8 @@ SWEEPS_DIR = Path(__file__).resolve().parent / "sweeps"
 SWEEP_SCHEMA = {"scenario": "str", "description": "str", "seed": "seed",
                 "replicates": "int>=1", "grid": "table", "random": "table"}
 DISTRIBUTIONS = ("uniform", "normal", "choice")
-FIXED_COLUMNS = ("run_id", "point", "replicate", "seed", "status", "wall_time_s", "attempts")
+FIXED_COLUMNS = ("run_id", "point", "replicate", "seed", "status", "failure", "wall_time_s",
+                 "attempts")
 TOP_SETTABLE = ("duration", "seed")
 
 
@@ -306,7 +308,9 @@ def _worker(conn) -> None:
         rid, scenario, sets, out = task
         t0 = time.perf_counter()
         try:
-            r = run(scenario, Path(out), sets=sets, force=True)
+            if Path(out).is_dir():  # an earlier attempt's, cut short: the sweep owns runs/
+                shutil.rmtree(out)
+            r = run(scenario, Path(out), sets=sets)
             status, metrics = r.status, dict(r.metrics)
         except _CE as e:
             status, metrics = "invalid", {"failure": str(e).splitlines()[-1].strip()}
@@ -395,7 +399,8 @@ def run_sweep(sw: Sweep, out: Path, workers: int | None = None, progress: bool =
 
     def record(run, status, metrics, wall):
         row = {"run_id": run.run_id, "point": run.point, "replicate": run.replicate,
-               "seed": run.seed, "status": status, "wall_time_s": wall,
+               "seed": run.seed, "status": status, "failure": metrics.get("failure"),
+               "wall_time_s": wall,
                "attempts": attempts[run.run_id], **run.values}
         row.update({k: metrics.get(k) for k in metric_names})
         table.append(row)

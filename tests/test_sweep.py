@@ -121,8 +121,9 @@ def test_a_worker_killed_mid_run_costs_that_run_one_retry(tmp_path):
     t.start()
     c = run_sweep(sw, tmp_path / "out", workers=2)
     t.join()
-    assert killed and c["retried"] >= 1 and c["failed"] == 0 and c["done"] == 12
     rows = read_sweep(tmp_path / "out")
+    bad = [(r["status"], r["failure"]) for r in rows if r["status"] != "completed"]
+    assert killed and c["retried"] >= 1 and c["failed"] == 0 and c["done"] == 12, bad
     assert all(r["status"] == "completed" for r in rows)
     assert max(r["attempts"] for r in rows) == 2.0
 
@@ -163,4 +164,18 @@ def test_the_push_sweep_deviation_grows_with_the_push(tmp_path):
     assert all(r["rate"] == 1.0 for r in s)  # every run ended well (no success metric here)
     fig = plot(rows, "events.push.value", "max_deviation_m")
     fig.savefig(tmp_path / "push.png")
+    import matplotlib.pyplot as plt
+    plt.close(fig)
     assert (tmp_path / "push.png").stat().st_size > 1000
+
+
+def test_a_run_cut_short_right_after_claiming_its_folder_is_run_again_cleanly(tmp_path):
+    """A worker killed just after its run claimed runs/ID (only the claim there, not yet a
+    results folder) must not make the retry fail: the sweep owns runs/ and starts it afresh."""
+    sw = _sweep(tmp_path)
+    out = tmp_path / "out"
+    first = runs(sw)[0]
+    (out / "runs" / first.run_id).mkdir(parents=True)
+    (out / "runs" / first.run_id / ".valvesim-run").write_text("999999999 0\n")
+    c = run_sweep(sw, out, workers=1)
+    assert c["failed"] == 0 and c["done"] == 12
