@@ -156,6 +156,14 @@ def run_master_bench(quick: bool = False, out=None) -> dict:
 BENCHMARKS = {"master": run_master_bench}
 
 
+def _sweep_bench(quick: bool = False, out=None) -> dict:
+    from .sweep_bench import run_sweep_bench
+    return run_sweep_bench(quick, out)
+
+
+BENCHMARKS["sweep"] = _sweep_bench
+
+
 def find() -> dict:
     """Every registered benchmark: name -> function(quick=False, out=None). The master's own
     (here), each registered unit's ``bench.py`` and the analysis package's, if they have one."""

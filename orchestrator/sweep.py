@@ -316,7 +316,18 @@ def _worker(conn) -> None:
             status, metrics = "invalid", {"failure": str(e).splitlines()[-1].strip()}
         except Exception as e:  # the run's own failures are results; this is the rest
             status, metrics = "failed", {"failure": f"{type(e).__name__}: {e}"}
-        conn.send((rid, status, metrics, time.perf_counter() - t0))
+        conn.send((rid, status, metrics, time.perf_counter() - t0, _rss_kb()))
+
+
+def _rss_kb() -> int:
+    """This process's resident memory (kB; Linux's /proc, else 0)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1])
+    except OSError:
+        pass
+    return 0
 
 
 BLAS_THREADS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
@@ -386,7 +397,7 @@ def run_sweep(sw: Sweep, out: Path, workers: int | None = None, progress: bool =
     todo = [r for r in all_runs if r.run_id not in table.done]
     n_workers = max(1, min(workers or os.cpu_count() or 1, len(todo) or 1))
     counts = {"runs": len(all_runs), "skipped": len(all_runs) - len(todo), "done": 0,
-              "failed": 0, "retried": 0}
+              "failed": 0, "retried": 0, "rss_kb": []}  # rss_kb: (worker pid, kB) per run
     if not todo:
         return counts
     bar = None
@@ -426,11 +437,12 @@ def run_sweep(sw: Sweep, out: Path, workers: int | None = None, progress: bool =
                 run = w["task"]
                 if w["conn"] in ready:
                     try:
-                        rid, status, metrics, wall = w["conn"].recv()
+                        rid, status, metrics, wall, rss = w["conn"].recv()
                     except (EOFError, OSError):
                         rid = None
                     if rid is not None:
                         w["task"] = None
+                        counts["rss_kb"].append((w["proc"].pid, rss))
                         record(run, status, metrics, wall)
                         continue
                 if w["proc"].sentinel in ready or not w["proc"].is_alive():

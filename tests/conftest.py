@@ -54,3 +54,12 @@ def unit_alone(write, tmp_path):
         run(sc, out=tmp_path / f"{unit}_alone")
         return read_trace(tmp_path / f"{unit}_alone" / "trace.csv")
     return _run
+
+
+@pytest.fixture(autouse=True)
+def _close_figures():
+    """Figures a test made are closed after it (pyplot keeps them otherwise)."""
+    yield
+    import sys
+    if "matplotlib.pyplot" in sys.modules:
+        sys.modules["matplotlib.pyplot"].close("all")

@@ -179,3 +179,63 @@ def test_a_run_cut_short_right_after_claiming_its_folder_is_run_again_cleanly(tm
     (out / "runs" / first.run_id / ".valvesim-run").write_text("999999999 0\n")
     c = run_sweep(sw, out, workers=1)
     assert c["failed"] == 0 and c["done"] == 12
+
+
+def test_a_run_that_kills_its_worker_twice_is_a_failed_row_and_the_sweep_ends(tmp_path):
+    """One run, one worker, each worker it is given killed: after its second worker dies the
+    run is recorded as failed (attempts 2) and the sweep returns."""
+    p = tmp_path / "one.toml"
+    p.write_text('scenario = "two_mass"\n[grid]\n"duration" = [30.0]\n')
+    sw = load_sweep(str(p))
+    killed = []
+
+    def killer():
+        for _ in range(600):
+            kids = [k for k in multiprocessing.active_children() if k.pid not in killed]
+            if kids:
+                time.sleep(0.8)
+                os.kill(kids[0].pid, signal.SIGKILL)
+                killed.append(kids[0].pid)
+                if len(killed) == 2:
+                    return
+            time.sleep(0.05)
+    t = threading.Thread(target=killer)
+    t.start()
+    c = run_sweep(sw, tmp_path / "out", workers=1)
+    t.join()
+    rows = read_sweep(tmp_path / "out")
+    assert len(killed) == 2 and c["failed"] == 1 and c["retried"] == 1
+    assert len(rows) == 1 and rows[0]["status"] == "failed" and rows[0]["attempts"] == 2.0
+    assert "its worker died 2 times" in rows[0]["failure"]
+
+
+def test_the_grasp_push_sweep_grasps_at_every_push_and_takes_longer_the_harder_it_is(tmp_path):
+    """grasp_push_magnitude (grasp_oracle_pushed, 0 to 1000 N for 1 s mid-approach): the skill
+    absorbs every push (success 1, within 1 cm), and the grasp comes later the harder the
+    push, as the vehicle has further to come back."""
+    sw = load_sweep("grasp_push_magnitude")
+    out = tmp_path / "grasp"
+    assert run_sweep(sw, out, workers=2)["failed"] == 0
+    rows = read_sweep(out)
+    s = summary(rows, "events.push.value", "time_to_grasp_s")
+    assert all(r["rate"] == 1.0 and r["rate_low"] > 0.2 for r in s)  # Wilson, 1 run each
+    assert all(r["final_position_error_m"] <= 0.01 for r in rows)
+    t = [r["time_to_grasp_s"] for r in s]
+    print("push (N) -> grasp at (s): " + ", ".join(
+        f"{r['events.push.value']:.0f}: {r['time_to_grasp_s']:.1f}" for r in s))
+    assert all(b >= a for a, b in zip(t, t[1:])) and t[-1] > t[0] + 10.0
+
+
+def test_one_worker_runs_200_runs_without_growing(tmp_path):
+    """The stress test: one worker, 200 runs of a 1 s g500 scenario (surge_step cut to 1 s,
+    each its own seed): no failure, and the worker's memory after 200 runs within 20 MB of
+    its memory after 50 (valvesim bench sweep runs 1000)."""
+    p = tmp_path / "stress.toml"
+    p.write_text('scenario = "surge_step"\nreplicates = 200\n[grid]\n"duration" = [1.0]\n')
+    c = run_sweep(load_sweep(str(p)), tmp_path / "out", workers=1)
+    assert c["failed"] == 0 and c["done"] == 200
+    pids = {pid for pid, _ in c["rss_kb"]}
+    rss = [kb for _, kb in c["rss_kb"]]
+    print(f"worker memory: {rss[49] / 1024:.1f} MB after 50 runs, {rss[-1] / 1024:.1f} MB "
+          "after 200")
+    assert len(pids) == 1 and rss[-1] - rss[49] <= 20 * 1024

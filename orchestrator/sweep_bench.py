@@ -1,0 +1,77 @@
+"""``valvesim bench sweep``: the sweep pool's costs, each beside a baseline from the same run.
+
+1. overhead per run beyond the run itself: N runs of a short ``two_mass`` (0.5 s) on one pool
+   worker against the same runs one after another in this process (warm); budget: at most
+   50 ms a run;
+2. the speed-up of 2 workers over 1 on 16 runs of about 1 s of wall time each (``two_mass``
+   lengthened to that); budget: at least 1.8 times on 2 cores;
+3. one worker's memory over 1000 runs of a 1 s ``surge_step`` (200 with --quick): after the
+   last run against after the 50th; budget: at most 20 MB more.
+"""
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+from models.framework.timing import Report
+
+
+def _sweep_file(folder: Path, scenario: str, duration: float, replicates: int) -> Path:
+    p = folder / f"{scenario}_{duration:g}_{replicates}.toml"
+    p.write_text(f'scenario = "{scenario}"\nreplicates = {replicates}\n[grid]\n'
+                 f'"duration" = [{duration!r}]\n')
+    return p
+
+
+def run_sweep_bench(quick: bool = False, out=None) -> dict:
+    from .api import run
+    from .sweep import load_sweep, run_sweep, runs
+    n, n_mem = (40, 200) if quick else (200, 1000)
+    r = Report(f"valvesim bench sweep  ({n} short runs; speed-up on 1 s runs; memory over "
+               f"{n_mem} runs)", out)
+    figures = {}
+    with tempfile.TemporaryDirectory(prefix="valvesim_sweep_bench_") as tmp:
+        tmp = Path(tmp)
+        sw = load_sweep(str(_sweep_file(tmp, "two_mass", 0.5, n)))
+        todo = runs(sw)
+        run(sw.scenario, tmp / "warm", sets=todo[0].sets)  # FMUs built, imports warm
+        t0 = time.perf_counter()
+        for i, x in enumerate(todo):
+            run(sw.scenario, tmp / "seq" / str(i), sets=x.sets)
+        seq = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        run_sweep(sw, tmp / "pool1", workers=1)
+        pool = time.perf_counter() - t0
+        per = 1e3 * (pool - seq) / n
+        r.row("overhead per run on the pool [ms]", per, 1e3 * seq / n, "<= 50 ms", per <= 50)
+        r.note("baseline: one run, the same runs one after another in this process")
+        figures["overhead_ms"] = per
+        # speed-up: runs of about 1 s
+        t0 = time.perf_counter()
+        run(sw.scenario, tmp / "probe", sets=[*todo[0].sets[:-1], "duration=20.0"])
+        per_sim_s = (time.perf_counter() - t0) / 20.0
+        d = round(max(1.0, 1.0 / max(per_sim_s, 1e-3)), 1)
+        long = load_sweep(str(_sweep_file(tmp, "two_mass", d, 16)))
+        walls = {}
+        for k in (1, 2):
+            t0 = time.perf_counter()
+            run_sweep(long, tmp / f"long{k}", workers=k)
+            walls[k] = time.perf_counter() - t0
+        speed = walls[1] / walls[2]
+        r.row("speed-up of 2 workers over 1 (16 runs of ~1 s) [x]", speed, 1.0, ">= 1.8 x",
+              speed >= 1.8)
+        r.note(f"1 worker {walls[1]:.1f} s, 2 workers {walls[2]:.1f} s; two_mass {d:g} s a run")
+        figures["speedup"] = speed
+        mem = load_sweep(str(_sweep_file(tmp, "surge_step", 1.0, n_mem)))
+        c = run_sweep(mem, tmp / "mem", workers=1)
+        rss = [kb / 1024 for _, kb in c["rss_kb"]]
+        grow = rss[-1] - rss[49]
+        r.row(f"worker memory after {n_mem} runs minus after 50 [MB]", grow, rss[49],
+              "<= 20 MB", grow <= 20)
+        r.note(f"baseline: its memory after 50 runs ({rss[49]:.1f} MB); {c['failed']} failed")
+        figures["memory_mb"] = grow
+    return figures
+
+
+BENCHMARKS = {"sweep": run_sweep_bench}
