@@ -2,7 +2,7 @@
 
     valvesim run SCENARIO [--out DIR] [--set unit.var=value ...] [--quiet]
     valvesim validate SCENARIO [--set ...]
-    valvesim sweep SWEEP [--out DIR] [--workers N] [--quiet]
+    valvesim sweep SWEEP [--out DIR] [--workers N] [--scheduler ADDRESS | local] [--quiet]
     valvesim build [UNIT ...] [--force] [--dest DIR]
     valvesim info FMU_OR_UNIT_OR_SYSTEM
     valvesim list
@@ -95,7 +95,8 @@ def cmd_sweep(args) -> int:
         return _fail(f"--workers {args.workers}: allowed: an integer >= 1")
     sw = load_sweep(args.sweep)
     out = Path(args.out) if args.out else Path("results") / "sweeps" / sw.path.stem
-    c = run_sweep(sw, out, workers=args.workers, progress=not args.quiet)
+    c = run_sweep(sw, out, workers=args.workers, progress=not args.quiet,
+                  scheduler=args.scheduler)
     if not args.quiet:
         print(f"{out / 'sweep.csv'}: {_n(c['runs'], 'run')}; {c['done']} run now, "
               f"{c['skipped']} done before; {c['failed']} failed, {c['retried']} retried after "
@@ -540,6 +541,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("sweep", help="a sweep .toml file or a built-in sweep name")
     p.add_argument("--out", help="the sweep's folder (default results/sweeps/NAME)")
     p.add_argument("--workers", type=int, help="worker processes (default: one per core)")
+    p.add_argument("--scheduler", help="a Dask scheduler's address (tcp://HOST:PORT), or "
+                   "local for a LocalCluster here (default: this machine's pool)")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     p.set_defaults(func=cmd_sweep)
     p = sub.add_parser("validate", help="check a scenario and its system without running")

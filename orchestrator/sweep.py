@@ -296,8 +296,6 @@ def _worker(conn) -> None:
     Ctrl-C is the master's to handle: the worker ignores it and is stopped by the master."""
     import signal
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    from .api import run
-    from .errors import ConfigError as _CE
     while True:
         try:
             task = conn.recv()
@@ -306,17 +304,24 @@ def _worker(conn) -> None:
         if task is None:
             return
         rid, scenario, sets, out = task
-        t0 = time.perf_counter()
-        try:
-            if Path(out).is_dir():  # an earlier attempt's, cut short: the sweep owns runs/
-                shutil.rmtree(out)
-            r = run(scenario, Path(out), sets=sets)
-            status, metrics = r.status, dict(r.metrics)
-        except _CE as e:
-            status, metrics = "invalid", {"failure": str(e).splitlines()[-1].strip()}
-        except Exception as e:  # the run's own failures are results; this is the rest
-            status, metrics = "failed", {"failure": f"{type(e).__name__}: {e}"}
-        conn.send((rid, status, metrics, time.perf_counter() - t0, _rss_kb()))
+        conn.send((rid, *run_one(scenario, sets, out)))
+
+
+def run_one(scenario: str, sets: list, out: str) -> tuple:
+    """One run of a sweep, in the process it is given to (a pool worker, a Dask worker):
+    (status, metrics, wall time, this process's memory in kB)."""
+    from .api import run
+    t0 = time.perf_counter()
+    try:
+        if Path(out).is_dir():  # an earlier attempt's, cut short: the sweep owns runs/
+            shutil.rmtree(out)
+        r = run(scenario, Path(out), sets=sets)
+        status, metrics = r.status, dict(r.metrics)
+    except ConfigError as e:
+        status, metrics = "invalid", {"failure": str(e).splitlines()[-1].strip()}
+    except Exception as e:  # the run's own failures are results; this is the rest
+        status, metrics = "failed", {"failure": f"{type(e).__name__}: {e}"}
+    return status, metrics, time.perf_counter() - t0, _rss_kb()
 
 
 def _rss_kb() -> int:
@@ -382,7 +387,7 @@ class Pool:
 
 
 def run_sweep(sw: Sweep, out: Path, workers: int | None = None, progress: bool = False,
-              max_attempts: int = 2) -> dict:
+              max_attempts: int = 2, scheduler: str | None = None) -> dict:
     """Run every run of the sweep not yet in OUT/sweep.csv on ``workers`` processes (default:
     one per core). A run whose worker dies is given to another worker; one that killed
     ``max_attempts`` workers is a failed row. Returns counts."""
@@ -406,7 +411,6 @@ def run_sweep(sw: Sweep, out: Path, workers: int | None = None, progress: bool =
         bar = tqdm(total=len(todo), unit="run", dynamic_ncols=True, delay=0.5)
     attempts = {r.run_id: 0 for r in todo}
     queue = list(todo)
-    pool = Pool(n_workers)
 
     def record(run, status, metrics, wall):
         row = {"run_id": run.run_id, "point": run.point, "replicate": run.replicate,
@@ -422,6 +426,14 @@ def run_sweep(sw: Sweep, out: Path, workers: int | None = None, progress: bool =
             bar.update(1)
             bar.set_postfix(failed=counts["failed"])
 
+    if scheduler is not None:
+        try:
+            _run_dask(sw, out, todo, scheduler, workers, record, attempts, counts)
+        finally:
+            if bar is not None:
+                bar.close()
+        return counts
+    pool = Pool(n_workers)
     try:
         while queue or any(w["task"] for w in pool.workers):
             for w in pool.workers:
@@ -459,3 +471,52 @@ def run_sweep(sw: Sweep, out: Path, workers: int | None = None, progress: bool =
         if bar is not None:
             bar.close()
     return counts
+
+
+def _run_dask(sw, out, todo, scheduler, workers, record, attempts, counts) -> None:
+    """The runs on a Dask distributed cluster: ``scheduler`` its address (tcp://HOST:PORT;
+    start its workers with one thread each: pythonfmu FMUs cannot share a process in
+    parallel, and with the scheduler's allowed-failures at 1, so that a run that kills its
+    worker is retried once), or "local" for a LocalCluster on this machine (one single-thread
+    worker process per core, allowed-failures 1)."""
+    try:
+        import dask
+        from distributed import Client, LocalCluster, as_completed
+    except ImportError:
+        raise ConfigError("--scheduler: Dask is not installed; allowed: pip install "
+                          "'dask[distributed]', or no --scheduler (this machine's pool)") from None
+    cluster = None
+    with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
+        if scheduler == "local":
+            cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1,
+                                   threads_per_worker=1, processes=True,
+                                   dashboard_address=None)
+            client = Client(cluster)
+        else:
+            try:
+                client = Client(scheduler, timeout=10)
+            except (OSError, TimeoutError) as e:
+                raise ConfigError(f"--scheduler {cut(scheduler, 100)}: no Dask scheduler "
+                                  f"answers there ({e}); allowed: tcp://HOST:PORT of a running "
+                                  "scheduler, or local") from None
+    try:
+        futures = {}
+        for run in todo:
+            attempts[run.run_id] = 1
+            f = client.submit(run_one, str(sw.scenario), run.sets,
+                              str(out / "runs" / run.run_id), key=f"valvesim-{run.run_id}",
+                              pure=False)
+            futures[f] = run
+        for f in as_completed(futures):
+            run = futures[f]
+            try:
+                status, metrics, wall, rss = f.result()
+                counts["rss_kb"].append((None, rss))
+            except Exception as e:  # KilledWorker: it killed its workers; or worse
+                status, metrics, wall = "failed", {"failure": f"{type(e).__name__}: {e}"}, \
+                    float("nan")
+            record(run, status, metrics, wall)
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()

@@ -2,7 +2,7 @@
 
 1. overhead per run beyond the run itself: N runs of a short ``two_mass`` (0.5 s) on one pool
    worker against the same runs one after another in this process (warm); budget: at most
-   50 ms a run;
+   50 ms a run; the same on Dask (a LocalCluster with one worker); budget: at most 0.2 s;
 2. the speed-up of 2 workers over 1 on 16 runs of about 1 s of wall time each (``two_mass``
    lengthened to that); budget: at least 1.8 times on 2 cores;
 3. one worker's memory over 1000 runs of a 1 s ``surge_step`` (200 with --quick): after the
@@ -47,6 +47,18 @@ def run_sweep_bench(quick: bool = False, out=None) -> dict:
         r.row("overhead per run on the pool [ms]", per, 1e3 * seq / n, "<= 50 ms", per <= 50)
         r.note("baseline: one run, the same runs one after another in this process")
         figures["overhead_ms"] = per
+        try:
+            import distributed  # noqa: F401
+        except ImportError:
+            r.note("Dask: not installed (pip install 'dask[distributed]'): not measured")
+        else:
+            t0 = time.perf_counter()
+            run_sweep(sw, tmp / "dask1", workers=1, scheduler="local")
+            dask_per = (time.perf_counter() - t0 - seq) / n
+            r.row("overhead per run on Dask (a LocalCluster, 1 worker) [s]", dask_per, seq / n,
+                  "<= 0.2 s", dask_per <= 0.2, digits=3)
+            r.note("baseline: one run, as above; the cluster's start and stop included")
+            figures["dask_overhead_s"] = dask_per
         # speed-up: runs of about 1 s
         t0 = time.perf_counter()
         run(sw.scenario, tmp / "probe", sets=[*todo[0].sets[:-1], "duration=20.0"])

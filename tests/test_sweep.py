@@ -9,6 +9,7 @@ import os
 import signal
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -229,3 +230,43 @@ def test_one_worker_runs_200_runs_without_growing(tmp_path):
     print(f"worker memory: {rss[49] / 1024:.1f} MB after 50 runs, {rss[-1] / 1024:.1f} MB "
           "after 200")
     assert len(pids) == 1 and rss[-1] - rss[49] <= 20 * 1024
+
+
+def test_a_sweep_on_a_real_dask_scheduler_and_two_workers_gives_the_pool_s_table(tmp_path):
+    """A `dask scheduler` and two `dask worker` processes (one thread each, allowed-failures
+    1) on localhost: the sweep's rows equal the local pool's (run ids, values, seeds, statuses
+    and metrics), order and wall times aside."""
+    import socket
+    import subprocess
+    import sys
+    pytest.importorskip("distributed")
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    dask = str(Path(sys.executable).with_name("dask"))
+    env = dict(os.environ, DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES="1")
+    procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                               "--no-dashboard"], env=env, stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL)]
+    address = f"tcp://127.0.0.1:{port}"
+    try:
+        procs += [subprocess.Popen([dask, "worker", address, "--nthreads", "1",
+                                    "--no-dashboard"], env=env, stdout=subprocess.DEVNULL,
+                                   stderr=subprocess.DEVNULL) for _ in range(2)]
+        from distributed import Client
+        with Client(address, timeout=30) as client:
+            client.wait_for_workers(2, timeout=60)
+        sw = _sweep(tmp_path)
+        c = run_sweep(sw, tmp_path / "dask", scheduler=address)
+        assert c["done"] == 12 and c["failed"] == 0
+        run_sweep(sw, tmp_path / "pool", workers=2)
+        assert _rows_by_id(tmp_path / "dask") == _rows_by_id(tmp_path / "pool")
+        assert run_sweep(sw, tmp_path / "dask", scheduler=address)["done"] == 0  # resumed
+    finally:
+        for p in procs:
+            p.terminate()
+        for p in procs:
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                p.kill()
