@@ -270,3 +270,31 @@ def test_a_sweep_on_a_real_dask_scheduler_and_two_workers_gives_the_pool_s_table
                 p.wait(timeout=20)
             except subprocess.TimeoutExpired:
                 p.kill()
+
+
+def test_ctrl_c_halfway_then_again_runs_only_the_rest_to_the_same_table(tmp_path):
+    """`valvesim sweep` interrupted with Ctrl-C (SIGINT) once half its rows are written exits
+    130 keeping them; started again it runs only the rest, and its table equals an
+    uninterrupted sweep's, order and wall times aside."""
+    import subprocess
+    import sys
+    p = tmp_path / "s.toml"
+    p.write_text(TWO_MASS.format(duration=6.0))
+    cli = [sys.executable, "-m", "orchestrator.cli", "sweep", str(p), "--workers", "2",
+           "--quiet", "--out"]
+    out = tmp_path / "cut"
+    proc = subprocess.Popen(cli + [str(out)])
+    for _ in range(1200):
+        if (out / "sweep.csv").is_file() and \
+                len((out / "sweep.csv").read_text().splitlines()) >= 7:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(timeout=120) == 130
+    kept = len(read_sweep(out))
+    assert 6 <= kept < 12
+    again = subprocess.run(cli + [str(out)], capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0
+    whole = tmp_path / "whole"
+    run_sweep(load_sweep(str(p)), whole, workers=2)
+    assert _rows_by_id(out) == _rows_by_id(whole) and len(read_sweep(out)) == 12
