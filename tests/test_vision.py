@@ -93,16 +93,12 @@ def test_attenuation_darkens_the_panel_with_range_and_the_presets_in_order():
 
 
 def _random_views(n, seed):
+    from models.vision.noise import random_view
     rng = np.random.default_rng(seed)
-    for k in range(n):
-        back = rng.uniform(1.0, 3.0)
-        eta = np.array([3.5 - back - 0.45, rng.uniform(-0.25, 0.25),
-                        1.0 - back * math.tan(CAM.pitch) + 0.12 + rng.uniform(-0.1, 0.1),
-                        rng.uniform(-0.03, 0.03), rng.uniform(-0.05, 0.05),
-                        rng.uniform(-0.2, 0.2)])
-        T_WC = pose_matrix(eta) @ CAM.T_BC()
-        yield k, back, inverse(T_WC) @ T_WP, T_WC[:3, :3].T @ np.array([0.0, 0.0, -1.0]), \
-            rng.uniform(-1.0, 1.0, 4)
+    for k in range(n):  # the panel in view at 1 to 3 m
+        T, up, back = random_view(rng, CAM, back=(1.0, 3.0), lateral=0.25, height=0.1,
+                                  roll=0.03, pitch=0.05, yaw=0.2)
+        yield k, back, T, up, rng.uniform(-1.0, 1.0, 4)
 
 
 def _rotation_deg(A, B):

@@ -99,11 +99,13 @@ class VisionCore:
         T_CP = inverse(T_WC) @ pose_matrix(inputs["panel_pose"])
         return T_CP, T_WC[:3, :3].T @ np.array([0.0, 0.0, -1.0])
 
-    def frame(self, inputs) -> tuple[np.ndarray, np.ndarray]:
-        """The rendered frame and the world's up in the camera frame, for this step."""
+    def frame(self, inputs, links=None) -> tuple[np.ndarray, np.ndarray]:
+        """The rendered frame and the world's up in the camera frame, for this step (``links``:
+        the arm's, if already computed for these inputs)."""
         T_CP, up = self.true_view(inputs)
         scene = vision.Scene(T_CP, self.centres, np.asarray(inputs["true_handle_angle"], float),
-                             self.arm_links(inputs), self.arm_radius)
+                             self.arm_links(inputs) if links is None else links,
+                             self.arm_radius)
         img = self.renderer.render(scene, self.preset, seed=self.seed * 1_000_003 + self.k)
         return img, up
 
@@ -151,7 +153,7 @@ class VisionCore:
         self.occlusion, self.handles_hidden = self._occluded(inputs)
         if self.mode == "geometric":
             return self._geometric(inputs)
-        img, up = self.frame(inputs)
+        img, up = self.frame(inputs, self.links)
         d = self.detector.detect(img, up=up, prior=self.last if self.found_last else None)
         seen = 0
         if d is not None:
@@ -176,8 +178,7 @@ class VisionCore:
 
     def _geometric(self, inputs):
         T_CP, _ = self.true_view(inputs)
-        found = self.noise.detect(self.rng, self.cam, T_CP, self.arm_links(inputs),
-                                  self.arm_radius)
+        found = self.noise.detect(self.rng, self.cam, T_CP, self.links, self.arm_radius)
         seen, d = 0, None
         if found is not None:
             d = vision.Detection(found[0], found[1], 0, 0.0)

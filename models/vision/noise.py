@@ -63,17 +63,19 @@ def rotation_error(T_est, T_true) -> np.ndarray:
     return cv2.Rodrigues(T_est[:3, :3] @ T_true[:3, :3].T)[0].ravel()
 
 
-def random_view(rng, cam: Camera):
-    """A seeded view: the vehicle 0.6 to 4.2 m (camera to panel) in front of T_WP, off to the
-    side and in height, yawed and rolled a little; the panel whole, in part or not in view.
-    Returns (T_CP, the world's up in the camera frame)."""
-    back = rng.uniform(0.6, 4.2)
-    eta = np.array([3.5 - back - 0.45, rng.uniform(-0.6, 0.6),
-                    1.0 - back * math.tan(cam.pitch) + 0.12 + rng.uniform(-0.4, 0.4),
-                    rng.uniform(-0.05, 0.05), rng.uniform(-0.08, 0.08),
-                    rng.uniform(-0.5, 0.5)])
+def random_view(rng, cam: Camera, back=(0.6, 4.2), lateral=0.6, height=0.4, roll=0.05,
+                pitch=0.08, yaw=0.5):
+    """A seeded view: the vehicle ``back`` (m, camera to panel, uniform) in front of T_WP,
+    off to the side and in height, rolled, pitched and yawed, each uniform within +- its
+    span; by default the panel is whole, in part or not in view. Returns (T_CP, the world's
+    up in the camera frame, back)."""
+    b = rng.uniform(*back)
+    eta = np.array([3.5 - b - 0.45, rng.uniform(-lateral, lateral),
+                    1.0 - b * math.tan(cam.pitch) + 0.12 + rng.uniform(-height, height),
+                    rng.uniform(-roll, roll), rng.uniform(-pitch, pitch),
+                    rng.uniform(-yaw, yaw)])
     T_WC = pose_matrix(eta) @ cam.T_BC()
-    return inverse(T_WC) @ T_WP, T_WC[:3, :3].T @ np.array([0.0, 0.0, -1.0])
+    return inverse(T_WC) @ T_WP, T_WC[:3, :3].T @ np.array([0.0, 0.0, -1.0]), b
 
 
 def measure(n: int, preset: str = "moderate", seed: int = 0, cam: Camera | None = None,
@@ -86,7 +88,7 @@ def measure(n: int, preset: str = "moderate", seed: int = 0, cam: Camera | None 
     rng = np.random.default_rng([45, seed])
     rows = []
     for k in range(n):
-        T, up = random_view(rng, cam)
+        T, up, _ = random_view(rng, cam)
         angles = rng.uniform(-math.pi / 2, math.pi / 2, 4)
         img = ren.render(vision.Scene(T, CENTRES, angles), preset, seed=k)
         d = det.detect(img, up=up)
