@@ -309,11 +309,14 @@ def _worker(conn) -> None:
 
 def run_one(scenario: str, sets: list, out: str) -> tuple:
     """One run of a sweep, in the process it is given to (a pool worker, a Dask worker):
-    (status, metrics, wall time, this process's memory in kB)."""
+    (status, metrics, wall time, this process's memory in kB, whether an earlier attempt's
+    folder was found: on Dask, where the scheduler retries a run whose worker died, that is how
+    the retry is known)."""
     from .api import run
     t0 = time.perf_counter()
+    earlier = Path(out).is_dir()
     try:
-        if Path(out).is_dir():  # an earlier attempt's, cut short: the sweep owns runs/
+        if earlier:  # an earlier attempt's, cut short: the sweep owns runs/
             shutil.rmtree(out)
         r = run(scenario, Path(out), sets=sets)
         status, metrics = r.status, dict(r.metrics)
@@ -321,7 +324,7 @@ def run_one(scenario: str, sets: list, out: str) -> tuple:
         status, metrics = "invalid", {"failure": str(e).splitlines()[-1].strip()}
     except Exception as e:  # the run's own failures are results; this is the rest
         status, metrics = "failed", {"failure": f"{type(e).__name__}: {e}"}
-    return status, metrics, time.perf_counter() - t0, _rss_kb()
+    return status, metrics, time.perf_counter() - t0, _rss_kb(), earlier
 
 
 def _rss_kb() -> int:
@@ -449,7 +452,7 @@ def run_sweep(sw: Sweep, out: Path, workers: int | None = None, progress: bool =
                 run = w["task"]
                 if w["conn"] in ready:
                     try:
-                        rid, status, metrics, wall, rss = w["conn"].recv()
+                        rid, status, metrics, wall, rss, _ = w["conn"].recv()
                     except (EOFError, OSError):
                         rid = None
                     if rid is not None:
@@ -510,11 +513,17 @@ def _run_dask(sw, out, todo, scheduler, workers, record, attempts, counts) -> No
         for f in as_completed(futures):
             run = futures[f]
             try:
-                status, metrics, wall, rss = f.result()
+                status, metrics, wall, rss, earlier = f.result()
                 counts["rss_kb"].append((None, rss))
+                if earlier:  # the scheduler ran it again after its worker died
+                    attempts[run.run_id] = 2
+                    counts["retried"] += 1
             except Exception as e:  # KilledWorker: it killed its workers; or worse
                 status, metrics, wall = "failed", {"failure": f"{type(e).__name__}: {e}"}, \
                     float("nan")
+                if type(e).__name__ == "KilledWorker":
+                    attempts[run.run_id] = 2
+                    counts["retried"] += 1
             record(run, status, metrics, wall)
     finally:
         client.close()

@@ -232,10 +232,10 @@ def test_one_worker_runs_200_runs_without_growing(tmp_path):
     assert len(pids) == 1 and rss[-1] - rss[49] <= 20 * 1024
 
 
-def test_a_sweep_on_a_real_dask_scheduler_and_two_workers_gives_the_pool_s_table(tmp_path):
-    """A `dask scheduler` and two `dask worker` processes (one thread each, allowed-failures
-    1) on localhost: the sweep's rows equal the local pool's (run ids, values, seeds, statuses
-    and metrics), order and wall times aside."""
+@pytest.fixture
+def dask_cluster():
+    """A real `dask scheduler` and two `dask worker` processes (one thread each, a nanny each,
+    allowed-failures 1) on localhost: (its address, the two nanny processes)."""
     import socket
     import subprocess
     import sys
@@ -256,12 +256,7 @@ def test_a_sweep_on_a_real_dask_scheduler_and_two_workers_gives_the_pool_s_table
         from distributed import Client
         with Client(address, timeout=30) as client:
             client.wait_for_workers(2, timeout=60)
-        sw = _sweep(tmp_path)
-        c = run_sweep(sw, tmp_path / "dask", scheduler=address)
-        assert c["done"] == 12 and c["failed"] == 0
-        run_sweep(sw, tmp_path / "pool", workers=2)
-        assert _rows_by_id(tmp_path / "dask") == _rows_by_id(tmp_path / "pool")
-        assert run_sweep(sw, tmp_path / "dask", scheduler=address)["done"] == 0  # resumed
+        yield address, procs[1:]
     finally:
         for p in procs:
             p.terminate()
@@ -270,6 +265,92 @@ def test_a_sweep_on_a_real_dask_scheduler_and_two_workers_gives_the_pool_s_table
                 p.wait(timeout=20)
             except subprocess.TimeoutExpired:
                 p.kill()
+
+
+def _dask_workers(nannies):
+    """The worker processes under the `dask worker` nannies (each nanny restarts its own)."""
+    import psutil
+    kids = []
+    for n in nannies:
+        try:
+            kids += [k for k in psutil.Process(n.pid).children()
+                     if "spawn_main" in " ".join(k.cmdline())]  # not its resource tracker
+        except psutil.NoSuchProcess:
+            pass
+    return kids
+
+
+def test_a_sweep_on_a_real_dask_scheduler_and_two_workers_gives_the_pool_s_table(
+        tmp_path, dask_cluster):
+    """The sweep's rows on the Dask cluster equal the local pool's (run ids, values, seeds,
+    statuses and metrics), order and wall times aside; run again, nothing runs."""
+    address, _ = dask_cluster
+    sw = _sweep(tmp_path)
+    c = run_sweep(sw, tmp_path / "dask", scheduler=address)
+    assert c["done"] == 12 and c["failed"] == 0
+    run_sweep(sw, tmp_path / "pool", workers=2)
+    assert _rows_by_id(tmp_path / "dask") == _rows_by_id(tmp_path / "pool")
+    assert run_sweep(sw, tmp_path / "dask", scheduler=address)["done"] == 0  # resumed
+
+
+def _kill_dask_workers_when_running(nannies, runs_dir, times, after, stop, each=1):
+    """SIGKILL ``each`` Dask worker process(es) ``after`` seconds after a run folder appears
+    and the workers are up, ``times`` times (the nannies restart them); the pids killed."""
+    killed = []
+    deadline = time.monotonic() + 180
+    while len(killed) < times * each and not stop.is_set() and time.monotonic() < deadline:
+        kids = [k for k in _dask_workers(nannies) if k.pid not in killed]
+        if len(kids) == len(nannies) and runs_dir.is_dir() and any(runs_dir.iterdir()):
+            time.sleep(after)
+            for k in kids[:each]:
+                try:
+                    os.kill(k.pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    continue
+                killed.append(k.pid)
+        time.sleep(0.1)
+    return killed
+
+
+def _dask_sweep_killing(sw, out, address, nannies, times, after, each):
+    """run_sweep on the Dask cluster while its workers are killed as above: (counts, pids)."""
+    stop = threading.Event()
+    killed = []
+    t = threading.Thread(target=lambda: killed.extend(_kill_dask_workers_when_running(
+        nannies, out / "runs", times, after, stop, each)))
+    t.start()
+    try:
+        return run_sweep(sw, out, scheduler=address), killed
+    finally:
+        stop.set()
+        t.join()
+
+
+def test_on_dask_a_killed_worker_costs_its_run_one_retry_and_two_a_failed_row(
+        tmp_path, dask_cluster):
+    """On the Dask cluster: one worker SIGKILLed mid-run (runs of about 3 s, killed 1.5 s
+    after the first began), the run it held is run again on another worker (attempts 2) and
+    every row completes; a single long run whose workers are killed each time it is running
+    is, after the second death, a failed row (KilledWorker, allowed-failures 1), and the sweep
+    returns."""
+    address, nannies = dask_cluster
+    p = tmp_path / "four.toml"
+    p.write_text('scenario = "two_mass"\nreplicates = 2\n[grid]\n'
+                 '"mass1.stiffness" = [8.0, 12.0]\n"duration" = [100.0]\n')
+    sw = load_sweep(str(p))
+    c, killed = _dask_sweep_killing(sw, tmp_path / "out", address, nannies, 1, 1.5, 1)
+    rows = read_sweep(tmp_path / "out")
+    assert len(killed) == 1 and c["failed"] == 0 and c["done"] == 4, c
+    assert all(r["status"] == "completed" for r in rows)
+    assert sum(r["attempts"] == 2.0 for r in rows) == 1 and c["retried"] == 1
+
+    p = tmp_path / "one.toml"
+    p.write_text('scenario = "two_mass"\n[grid]\n"duration" = [600.0]\n')
+    one = load_sweep(str(p))
+    c, _ = _dask_sweep_killing(one, tmp_path / "one", address, nannies, 2, 3.0, 2)
+    rows = read_sweep(tmp_path / "one")
+    assert c["failed"] == 1 and len(rows) == 1 and rows[0]["status"] == "failed", rows
+    assert "KilledWorker" in rows[0]["failure"] and rows[0]["attempts"] == 2.0
 
 
 def test_ctrl_c_halfway_then_again_runs_only_the_rest_to_the_same_table(tmp_path):
