@@ -3,8 +3,9 @@
 1. overhead per run beyond the run itself: N runs of a short ``two_mass`` (0.5 s) on one pool
    worker against the same runs one after another in this process (warm); budget: at most
    50 ms a run; the same on Dask (a LocalCluster with one worker); budget: at most 0.2 s;
-2. the speed-up of 2 workers over 1 on 16 runs of about 1 s of wall time each (``two_mass``
-   lengthened to that); budget: at least 1.8 times on 2 cores;
+2. the speed-up of 2 workers over 1 on 24 runs of about 1 s of wall time each (``two_mass``
+   lengthened to that); budget: at least 1.8 times on 2 cores; beside it the machine's
+   ceiling, two processes over one on a pure-Python loop;
 3. one worker's memory over 1000 runs of a 1 s ``surge_step`` (200 with --quick): after the
    last run against after the 50th; budget: at most 20 MB more.
 """
@@ -22,6 +23,30 @@ def _sweep_file(folder: Path, scenario: str, duration: float, replicates: int) -
     p.write_text(f'scenario = "{scenario}"\nreplicates = {replicates}\n[grid]\n'
                  f'"duration" = [{duration!r}]\n')
     return p
+
+
+def _spin(n: int) -> int:
+    s = 0
+    for i in range(n):
+        s += i * i % 7
+    return s
+
+
+def machine_ceiling(n: int = 4_000_000, tasks: int = 8) -> float:
+    """The speed-up two spawned processes get over one on this machine for pure CPU work (a
+    Python loop, no memory traffic): the most a sweep on 2 workers can get here (on a 2-vCPU
+    virtual machine it is below 2)."""
+    import multiprocessing as mp
+    with mp.get_context("spawn").Pool(2) as pool:
+        pool.map(_spin, [1000, 1000])  # both started
+        t0 = time.perf_counter()
+        for _ in range(tasks):
+            _spin(n)
+        one = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        pool.map(_spin, [n] * tasks, chunksize=1)
+        two = time.perf_counter() - t0
+    return one / two
 
 
 def run_sweep_bench(quick: bool = False, out=None) -> dict:
@@ -64,17 +89,22 @@ def run_sweep_bench(quick: bool = False, out=None) -> dict:
         run(sw.scenario, tmp / "probe", sets=[*todo[0].sets[:-1], "duration=20.0"])
         per_sim_s = (time.perf_counter() - t0) / 20.0
         d = round(max(1.0, 1.0 / max(per_sim_s, 1e-3)), 1)
-        long = load_sweep(str(_sweep_file(tmp, "two_mass", d, 16)))
+        long = load_sweep(str(_sweep_file(tmp, "two_mass", d, 24)))
         walls = {}
         for k in (1, 2):
             t0 = time.perf_counter()
             run_sweep(long, tmp / f"long{k}", workers=k)
             walls[k] = time.perf_counter() - t0
         speed = walls[1] / walls[2]
-        r.row("speed-up of 2 workers over 1 (16 runs of ~1 s) [x]", speed, 1.0, ">= 1.8 x",
+        r.row("speed-up of 2 workers over 1 (24 runs of ~1 s) [x]", speed, 1.0, ">= 1.8 x",
               speed >= 1.8)
         r.note(f"1 worker {walls[1]:.1f} s, 2 workers {walls[2]:.1f} s; two_mass {d:g} s a run")
         figures["speedup"] = speed
+        ceiling = machine_ceiling()
+        r.row("this machine's ceiling: 2 processes over 1, a pure-Python loop [x]", ceiling,
+              1.0, "(what 2 cores give)", True)
+        r.note(f"the sweep's speed-up is {speed / ceiling:.0%} of it")
+        figures["ceiling"] = ceiling
         mem = load_sweep(str(_sweep_file(tmp, "surge_step", 1.0, n_mem)))
         c = run_sweep(mem, tmp / "mem", workers=1)
         rss = [kb / 1024 for _, kb in c["rss_kb"]]
