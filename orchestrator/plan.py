@@ -161,7 +161,7 @@ class Plan:
     start_values: dict  # unit -> list of (Var, value)
     events: list  # PlannedEvent sorted by step
     record: list  # "unit.scalar" names
-    metrics: dict  # name -> (fn, "unit.scalar", threshold or None)
+    metrics: dict  # name -> (fn, "unit.scalar" or a vector's components, threshold or None)
     stop_when: tuple | None  # (unit, Var)
     seeds: dict = field(default_factory=dict)
     warnings: list = field(default_factory=list)  # texts for stderr and log.txt
@@ -801,13 +801,16 @@ def _recording(sc, sys_cfg, units, problems) -> tuple[list, dict]:
             continue
         if sig.split(".")[0] in failed:
             continue
-        if sig not in all_names:
-            problems.add(sc.path, f"metrics.{name}", f"{_short(sig)} is not a scalar variable",
+        u, _, var = sig.partition(".")
+        if sig not in all_names and u in units and var in units[u].vars.vectors:
+            sig = tuple(f"{u}.{n}" for n in units[u].vars.vectors[var])  # its norm
+        elif sig not in all_names:
+            problems.add(sc.path, f"metrics.{name}", f"{_short(sig)} is not a variable",
+                         "a scalar, or a vector by its name (its Euclidean norm); " +
                          close_matches(sig, all_names, n=4))
             continue
         metrics[name] = (fn, sig, arg)
-        if sig not in record:
-            record.append(sig)
+        record += [c for c in ((sig,) if isinstance(sig, str) else sig) if c not in record]
     return record, metrics
 
 

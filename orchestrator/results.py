@@ -133,7 +133,8 @@ class ResultsWriter:
         self._pending: list[str] = []
         self._last_flush = time.monotonic()
         # only what the metrics need stays in memory, as compact columns of doubles
-        needed = {sig for _, sig, _ in plan.metrics.values()} if columns else set()
+        needed = {c for _, sig, _ in plan.metrics.values()
+                  for c in ((sig,) if isinstance(sig, str) else sig)} if columns else set()
         self.kept = {c: array("d") for c in columns if c in needed}
         self._kept = [(i, self.kept[c]) for i, c in enumerate(columns) if c in self.kept]
         self.times = array("d")
@@ -213,7 +214,11 @@ class ResultsWriter:
             return {name: None for name in metrics}
         t = np.frombuffer(self.times, dtype=float)
         for name, (fn, sig, arg) in metrics.items():
-            out[name] = _reduce(fn, t, np.frombuffer(self.kept[sig], dtype=float), arg)
+            if isinstance(sig, str):
+                x = np.frombuffer(self.kept[sig], dtype=float)
+            else:  # a vector: its Euclidean norm at each sample
+                x = np.sqrt(sum(np.frombuffer(self.kept[c], dtype=float) ** 2 for c in sig))
+            out[name] = _reduce(fn, t, x, arg)
         return out
 
 

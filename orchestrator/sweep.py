@@ -11,7 +11,7 @@ A sweep file (TOML)::
     [random]                          # optional: draws points of their own
     draws = 10
     "vehicle.current_mean[1]" = { uniform = [0.0, 0.3] }   # or normal = [mean, sd],
-                                                           # or choice = [a, b, ...]
+                                         # integers = [low, high) or choice = [a, b, ...]
 
 Anything a scenario sets can vary: ``unit.variable``, ``duration``, ``seed`` and a named
 event's ``time``, ``value`` or ``duration`` (``events.NAME.FIELD``).
@@ -20,6 +20,8 @@ The points are the grid's combinations times the random draws; each point runs
 ``replicates`` times. Seeds: replicate r of every point gets the same scenario seed, derived
 from the sweep's seed and r (common random numbers: points differ only in what the sweep
 varies); the random draws have a stream of their own (the sweep's seed and the draw's index).
+A point that sets ``seed`` itself (a Monte Carlo: ``"seed" = { integers = [0, 1000000] }``, each
+draw its own noise) runs replicate 0 with that seed and replicate r with one derived from it.
 A run's id is a hash of its resolved content (the scenario's and its system's file contents
 and the overrides, never paths or times); its results folder is ``OUT/runs/ID/``.
 
@@ -47,7 +49,7 @@ from .errors import ConfigError, Problems, cut
 SWEEPS_DIR = Path(__file__).resolve().parent / "sweeps"
 SWEEP_SCHEMA = {"scenario": "str", "description": "str", "seed": "seed",
                 "replicates": "int>=1", "grid": "table", "random": "table"}
-DISTRIBUTIONS = ("uniform", "normal", "choice")
+DISTRIBUTIONS = ("uniform", "normal", "integers", "choice")
 FIXED_COLUMNS = ("run_id", "point", "replicate", "seed", "status", "failure", "wall_time_s",
                  "attempts")
 TOP_SETTABLE = ("duration", "seed")
@@ -150,21 +152,27 @@ def load_sweep(name_or_path: str) -> Sweep:
                      and all(isinstance(a, (int, float)) and not isinstance(a, bool)
                              and math.isfinite(a) for a in args)
                      and (args[0] <= args[1] if dist == "uniform" else args[1] >= 0))
-                    or (dist == "choice" and len(args) >= 1))
+                    or (dist == "choice" and len(args) >= 1)
+                    or (dist == "integers" and len(args) == 2
+                        and all(type(a) is int for a in args) and args[0] < args[1]))
             if not ok:
                 problems.add(path, f"random.{key}", f"{cut(repr(spec), 60)} is not a "
                              "distribution", "{ uniform = [low, high] }, { normal = [mean, "
-                             "sd >= 0] } or { choice = [value, ...] }")
+                             "sd >= 0] }, { integers = [low, high] } (high excluded) or "
+                             "{ choice = [value, ...] }")
                 continue
             if key in sw.grid:
                 problems.add(path, f"random.{key}", "is in [grid] too", "one of the two")
                 continue
             sw.random[key] = (dist, list(args))
-    for key in sw.varied:
-        if key == "seed":
-            problems.add(path, f"grid.{key}" if key in sw.grid else f"random.{key}",
-                         "the seed is the replicates' (common random numbers)",
-                         "replicates = N, and the sweep's seed")
+    seeds = sw.grid.get("seed", [])
+    if "seed" in sw.random:
+        d, a = sw.random["seed"]
+        seeds = a if d == "choice" else [a[0], a[1] - 1] if d == "integers" else [-1]
+    if any(type(v) is not int or v < 0 for v in seeds):
+        problems.add(path, "grid.seed" if "seed" in sw.grid else "random.seed",
+                     "a seed is an integer >= 0", "[0, 1, ...], { integers = [low >= 0, high] }"
+                     " or { choice = [...] } of integers >= 0")
     problems.raise_if_any()
     _check_against_scenario(sw, load, problems)
     problems.raise_if_any()
@@ -200,6 +208,8 @@ def _draw(rng, dist, args):
         return float(rng.uniform(args[0], args[1]))
     if dist == "normal":
         return float(rng.normal(args[0], args[1]))
+    if dist == "integers":
+        return int(rng.integers(args[0], args[1]))
     return args[int(rng.integers(len(args)))]
 
 
@@ -233,8 +243,12 @@ def runs(sw: Sweep) -> list[Run]:
     out = []
     for i, values in enumerate(points):
         for r in range(sw.replicates):
-            seed = replicate_seed(sw.seed, r)
-            sets = [f"{k}={_toml_value(v)}" for k, v in values.items()] + [f"seed={seed}"]
+            if "seed" in values:  # the point's own seed; its replicates' derived from it
+                seed = values["seed"] if r == 0 else replicate_seed(values["seed"], r)
+            else:
+                seed = replicate_seed(sw.seed, r)
+            sets = [f"{k}={_toml_value(v)}" for k, v in values.items() if k != "seed"] + \
+                [f"seed={seed}"]
             key = json.dumps({"scenario": scen_hash, "system": sys_hash, "sets": sorted(sets)},
                              sort_keys=True)
             rid = hashlib.sha256(key.encode()).hexdigest()[:16]

@@ -55,6 +55,34 @@ def test_points_are_the_grid_times_the_draws_and_replicates_share_their_seeds(tm
     assert [x.run_id for x in runs(_sweep(other, duration=3.0))] != [x.run_id for x in rs]
 
 
+def test_a_sweep_may_vary_the_seed_itself_each_draw_its_own_noise(tmp_path):
+    """The issue's "seed" varied: a grid of seeds runs each exactly (replicate 0) and derives
+    its replicates from it; a Monte Carlo's { integers = [...] } seed gives each draw its own
+    seed, beside the other draws; the seed is not among the --set values twice; a bad seed
+    is refused."""
+    p = tmp_path / "seeds.toml"
+    p.write_text('scenario = "two_mass"\nreplicates = 2\n[grid]\n"seed" = [7, 11]\n')
+    rs = runs(load_sweep(str(p)))
+    assert [(x.values["seed"], x.replicate, x.seed) for x in rs] == [
+        (7, 0, 7), (7, 1, replicate_seed(7, 1)), (11, 0, 11), (11, 1, replicate_seed(11, 1))]
+    assert all(sum(t.startswith("seed=") for t in x.sets) == 1 for x in rs)
+    p.write_text('scenario = "two_mass"\n[random]\ndraws = 50\n'
+                 '"seed" = { integers = [0, 1000000] }\n"mass2.mass" = { uniform = [0.8, 1.2] }\n')
+    rs = runs(load_sweep(str(p)))
+    seeds = [x.seed for x in rs]
+    assert len(set(seeds)) == 50 and all(0 <= v < 1000000 and type(v) is int for v in seeds)
+    assert len({x.values["mass2.mass"] for x in rs}) == 50
+    for bad in ('[grid]\n"seed" = [-1, 2]\n', '[grid]\n"seed" = [1.5]\n',
+                '[random]\ndraws = 2\n"seed" = { integers = [-5, 3] }\n',
+                '[random]\ndraws = 2\n"seed" = { uniform = [0, 3] }\n'):
+        p.write_text('scenario = "two_mass"\n' + bad)
+        with pytest.raises(ConfigError, match="seed: a seed is an integer >= 0"):
+            load_sweep(str(p))
+    p.write_text('scenario = "two_mass"\n[random]\ndraws = 2\n"x.y" = { integers = [3, 3] }\n')
+    with pytest.raises(ConfigError, match="is not a distribution"):
+        load_sweep(str(p))
+
+
 def test_a_bad_sweep_file_is_refused_with_every_problem_at_once(tmp_path):
     p = tmp_path / "bad.toml"
     p.write_text('scenario = "two_mass"\nreplicates = 0\nextra = 1\n[grid]\n'

@@ -55,7 +55,8 @@ PORTS = (
     Output("done", 1, "1", "holding, or failed", type="Boolean"),
     Output("closed_at", 1, "s", "when the jaws were told to close (0 until then)"),
     Output("mean_demo_error", 1, "m", "distance from the grasp point to the demonstrations' "
-           "time-aligned mean at the same time (held at its end; 0 in teleoperation)"),
+           "time-aligned mean at the skill's time (the phase's; held at its end; 0 before the "
+           "skill starts and in teleoperation)"),
     Output("valve_index", 1, "1", "the valve it grasps (its parameter), for the pilot and the "
            "panel's judgement", type="Integer", default=2),
     Param("mode", 1, "1", "0 teleoperation, 1 autonomous (the DMP)", default=1, type="Integer",

@@ -190,7 +190,9 @@ class ControllerCore:
             elif t - self.closed_at >= self.close_time - 1e-9:
                 self.state = HOLDING
         dur = self.dmp.duration_ if self.dmp is not None else 0.0
-        mean = self.dmp.mean_at(t) if self.dmp is not None else None
+        # the skill's clock: it starts once the panel is known (and waits with phase stopping)
+        mean = self.dmp.mean_at(self.t_phase) if self.dmp is not None and self.started \
+            else None
         ref = float(np.linalg.norm(x[:3] - mean[:3])) if mean is not None else 0.0
         return {"ee_target": pose_vector(self.target), "ee_velocity": self.velocity_w,
                 "gripper_cmd": self.gripper,

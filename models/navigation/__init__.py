@@ -38,6 +38,12 @@ PORTS = (
     Output("relative_sigma", 3, "m", "its standard deviations from the covariance"),
     Output("dvl_resets", 1, "1", "times the velocity was re-initialised after a DVL lockout",
            type="Integer"),
+    Output("camera_updates", 1, "1", "the camera's detections taken into the filter so far "
+           "(the landmark's first among them)", type="Integer"),
+    Output("camera_gated", 1, "1", "the camera's detections the innovation gate refused so far",
+           type="Integer"),
+    Output("since_camera", 1, "s", "the time since the last detection taken into the filter "
+           "(since the start before any)"),
     Param("attitude_sigma", 3, "rad", "IMU attitude noise (roll, pitch, heading)",
           default=(0.01 * _DEG, 0.01 * _DEG, 0.05 * _DEG),
           source="DESIGN 4.4: a realistic 0.05 deg heading noise (Stonefish gives 0.0001 deg)"),

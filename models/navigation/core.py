@@ -44,6 +44,8 @@ class NavigationCore:
         self.since_dvl = 0.0
         self.v_prev = R @ nu[:3]  # the true world velocity, for the IMU's delta-velocity
         self.nis = np.zeros(3)
+        self.accepted = self.gated = 0
+        self.t = self.last_accepted = 0.0  # the start: t = 0
         self._camera(inputs, Rzyx(*self._imu_attitude(inputs)))  # a detection at the start
         return self._outputs(inputs)
 
@@ -58,9 +60,15 @@ class NavigationCore:
             r = self.ekf.update_camera(pose_matrix(inputs["panel_in_camera"]), cov, R_WB,
                                        float(np.max(self.att_sigma)))
             self.nis[2] = -1.0 if r is None else r
+            if r is None:
+                self.gated += 1
+            elif self.ekf.has_landmark:  # into the filter (not a sighting still to confirm)
+                self.accepted += 1
+                self.last_accepted = self.t
 
     def step(self, t, dt, inputs):
         f = self.ekf
+        self.t = t + dt
         att = self._imu_attitude(inputs)
         R_WB = Rzyx(*att)
         sig = float(np.max(self.att_sigma))
@@ -111,7 +119,9 @@ class NavigationCore:
         lsig = np.sqrt(np.diag(f.P)[6:9]) if f.has_landmark else np.zeros(3)
         out = {"eta": eta_hat, "nu": nu_hat, "panel_pose": lm.copy(),
                "landmark": f.has_landmark, "position_sigma": np.sqrt(np.diag(f.P)[:3]),
-               "landmark_sigma": lsig, "nis": self.nis.copy(), "dvl_resets": f.dvl_resets}
+               "landmark_sigma": lsig, "nis": self.nis.copy(), "dvl_resets": f.dvl_resets,
+               "camera_updates": self.accepted, "camera_gated": self.gated,
+               "since_camera": self.t - self.last_accepted}
         out.update(self._consistency(inputs))
         return out
 

@@ -36,6 +36,10 @@ PORTS = (
            "hides (from the true geometry)"),
     Output("handles_occluded", 1, "1", "how many handles' centres in the image the arm hides "
            "(true geometry)", type="Integer"),
+    Output("in_view", 1, "1", "the fraction of the panel's face inside the image (true "
+           "geometry, the arm aside)"),
+    Output("out_of_view", 1, "1", "less than half the panel's face is in the image (chosen: "
+           "the noise model's lowest bin of that fraction; core.OUT_OF_VIEW)", type="Boolean"),
     Output("frame", 1, "1", "the frame's number (0 at the start): a new one is a new detection",
            type="Integer"),
     *Camera.param_ports(),

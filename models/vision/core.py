@@ -28,6 +28,7 @@ def load_template(path: str) -> np.ndarray:
 MODES = ("image", "geometric")
 HANDLE_READINGS = 8                 # frames (2 s at 4 Hz) a handle's angle is averaged over
 HANDLE_TURNED = math.radians(15.0)  # a reading this far from the mean: the handle turned
+OUT_OF_VIEW = 0.5                   # less of the face in the image than this: out of view
 
 
 def _bar(a: float) -> float:
@@ -134,12 +135,13 @@ class VisionCore:
 
     def _occluded(self, inputs) -> tuple[float, int]:
         """The part of the panel's face in the image that the arm hides, and how many
-        handles' centres (true geometry)."""
+        handles' centres (true geometry); sets ``in_view``, the part of the face in the
+        image."""
         links = self.links = self.arm_links(inputs)
+        T_CP, _ = self.true_view(inputs)
+        seen = self.in_view = visible_fraction(self.cam, T_CP)
         if links is None:
             return 0.0, 0
-        T_CP, _ = self.true_view(inputs)
-        seen = visible_fraction(self.cam, T_CP)
         face = 0.0 if seen == 0.0 else \
             1.0 - visible_fraction(self.cam, T_CP, links, self.arm_radius) / seen
         c = self.centres.copy()
@@ -196,6 +198,7 @@ class VisionCore:
         out = {"detected": d is not None, "handles_seen": seen, "frame": self.k,
                "camera_mount": self.mount,
                "occluded": self.occlusion, "handles_occluded": self.handles_hidden,
+               "in_view": self.in_view, "out_of_view": self.in_view < OUT_OF_VIEW,
                "handle_angle": self.angles.copy()}
         if d is not None:
             out.update(panel_in_camera=pose_vector(d.T_CP),
