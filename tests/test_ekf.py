@@ -275,19 +275,18 @@ def _bands(runs):
 
 def test_the_ekf_is_consistent_over_20_runs_of_the_vehicle_moving_before_the_panel(tmp_path):
     """Issue 13: 20 seeded runs of ekf_consistency (120 s, six waypoints, the vision unit in its
-    geometric mode): the run-averaged NEES of the vehicle's and the landmark's positions and
-    the NIS of the depth and camera updates in their 95 % bands at >= 90 % of the sampled
-    times. The DVL's NIS is printed: the constant-velocity model's white acceleration cannot
-    match both the autopilot's bursts and its calm (the README's "Perception"). Through the
-    30 s with the panel out of view the vehicle-to-panel error stays inside 3 sigma, the
-    sigma grows and shrinks back once the panel is seen again."""
+    geometric mode), the prediction driven by the IMU's delta-velocities (the default since
+    issue 15): the run-averaged NEES of the vehicle's and the landmark's positions and the NIS
+    of the DVL, depth and camera updates in their 95 % bands at >= 90 % of the sampled times.
+    Through the 30 s with the panel out of view the vehicle-to-panel error stays inside 3
+    sigma, the sigma grows and shrinks back once the panel is seen again."""
     runs = _consistency_runs(tmp_path)
     figs, t, sel = _bands(runs)
     for name, (share, mean, lo, hi, gated) in figs.items():
         print(f"{name}: run-averaged in [{lo:.2f}, {hi:.2f}] at {100 * share:.1f} % of the "
               f"times; mean {mean:.2f}; gated out {100 * gated:.2f} %")
-    for name in ("vehicle NEES", "landmark NEES", "depth NIS", "camera NIS"):
-        assert figs[name][0] >= 0.90, (name, figs[name])
+    for name, fig in figs.items():
+        assert fig[0] >= 0.90, (name, fig)
     gap = (t >= 60.0) & (t < 85.0)
     for r in runs:
         e = np.column_stack([r[f"navigation.relative_error[{i}]"] for i in (1, 2, 3)])
@@ -298,17 +297,18 @@ def test_the_ekf_is_consistent_over_20_runs_of_the_vehicle_moving_before_the_pan
         assert s[i85, 0] > 2 * s[i55, 0] and s[i95, 0] < 0.5 * s[i85, 0]
 
 
-def test_with_the_imu_s_delta_velocities_every_nis_is_in_its_band_too(tmp_path):
-    """The same 20 runs, the prediction driven by the IMU's delta-velocities (its
-    accelerometers, navigation.delta_velocity) instead of the constant-velocity model: then
-    the DVL's NIS is in its band too, and all five figures at >= 90 % of the times."""
-    runs = _consistency_runs(tmp_path, extra=["navigation.delta_velocity=true"])
+def test_with_the_constant_velocity_model_all_but_the_dvl_nis_are_in_band(tmp_path):
+    """The same 20 runs with the constant-velocity model (navigation.delta_velocity false, the
+    default before issue 15): the NEES and the depth and camera NIS still in band at >= 90 %
+    of the times; the DVL's NIS is printed, not asserted: one white acceleration cannot match
+    both the autopilot's bursts and its calm (the README's "Perception")."""
+    runs = _consistency_runs(tmp_path, extra=["navigation.delta_velocity=false"])
     figs, t, sel = _bands(runs)
     for name, (share, mean, lo, hi, gated) in figs.items():
-        print(f"delta-velocity: {name}: run-averaged in [{lo:.2f}, {hi:.2f}] at "
+        print(f"constant velocity: {name}: run-averaged in [{lo:.2f}, {hi:.2f}] at "
               f"{100 * share:.1f} % of the times; mean {mean:.2f}; gated out {100 * gated:.2f} %")
-    for name, fig in figs.items():
-        assert fig[0] >= 0.90, (name, fig)
+    for name in ("vehicle NEES", "landmark NEES", "depth NIS", "camera NIS"):
+        assert figs[name][0] >= 0.90, (name, figs[name])
 
 
 def test_with_a_heading_bias_the_same_figures_are_printed(tmp_path):

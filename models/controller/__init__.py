@@ -89,6 +89,14 @@ PORTS = (
           source="the ARM5E's full jaw stroke (DESIGN 4.2)", min=0.0),
     Param("leash", 1, "m", "teleoperation: the largest distance of the target from the grasp "
           "point", default=0.1, source="chosen", min=POSITIVE),
+    Param("search_after", 1, "s", "autonomous, the panel not yet known: hold this long, then "
+          "move the grasp point ahead along the heading (a start too far for the detector)",
+          default=5.0, source="chosen (issue 15)", min=0.0),
+    Param("search_speed", 1, "m/s", "... at this speed", default=0.05,
+          source="chosen (issue 15): the skill's own pace near its start", min=0.0),
+    Param("search_distance", 1, "m", "... at most this far (0: no search)", default=1.0,
+          source="chosen (issue 15): from the start region's farthest (camera 3.15 m from the "
+          "panel) into the detector's sure range (within 2.5 m, noise model)", min=0.0),
     Param("jaw_command", 2, "rad", "the jaws' open and closed commands",
           default=(1.337696, -0.05816), source="uwsim g500ARM5.urdf jaw limits (DESIGN 4.2)"),
 )

@@ -59,6 +59,9 @@ class ControllerCore:
         self.timeout = float(params["timeout"])
         self.close_time = float(params["close_time"])
         self.leash = float(params["leash"])
+        self.search_after = float(params["search_after"])
+        self.search_speed, self.search_distance = (float(params["search_speed"]),
+                                                   float(params["search_distance"]))
         self.velocity = "measured" if int(params["measured_velocity"]) else "skill"
         self.jaw_open, self.jaw_closed = (float(v) for v in params["jaw_command"])
         if self.dmp is not None:  # the exact step at the paper's 10 Hz, once (any other
@@ -90,6 +93,8 @@ class ControllerCore:
         self.close_output = 0.0
         self.desired = x.copy()
         self.target = T_WG  # teleoperation: the target, kept in the world
+        self.unknown_for = 0.0
+        self.search_from = None
         self.velocity_w = np.zeros(3)
         self.gripper = self.jaw_open
         return self._outputs(x, T_WV, 0.0)
@@ -109,8 +114,10 @@ class ControllerCore:
     def step(self, t, dt, inputs):
         T_WV = self._valve(inputs)
         x, T_WG = self._measure(inputs, T_WV)
-        if not bool(inputs["panel_known"]):  # nothing to go by yet: hold where it is
-            self.target, self.velocity_w, self.x_prev = T_WG, np.zeros(3), x
+        if not bool(inputs["panel_known"]):  # nothing to go by yet: hold, then search
+            self.unknown_for += dt
+            self.target, self.velocity_w = self._search(inputs, T_WG), np.zeros(3)
+            self.x_prev = x
             return self._outputs(x, T_WV, t + dt)
         if not self.started:
             self._start(x)
@@ -121,6 +128,25 @@ class ControllerCore:
             self._reproduce(t, dt, x, T_WV)
         self.x_prev = x
         return self._outputs(x, T_WV, t + dt)
+
+    def _search(self, inputs, T_WG) -> np.ndarray:
+        """Before the panel is known: hold the grasp frame where it is for ``search_after``
+        seconds, then move it ahead along the vehicle's heading (level) at ``search_speed``,
+        at most ``search_distance``, so that a start too far for the detector closes in on
+        the panel ahead (autonomous mode only: a pilot flies the teleoperation)."""
+        if self.mode != AUTONOMOUS or self.started or self.search_distance <= 0 \
+                or self.unknown_for <= self.search_after:
+            self.search_from = None
+            return T_WG
+        if self.search_from is None:
+            yaw = float(np.asarray(inputs["eta"], float)[5])
+            self.search_from = (T_WG.copy(), np.array([math.cos(yaw), math.sin(yaw), 0.0]),
+                                self.unknown_for)
+        T0, ahead, t0 = self.search_from
+        T = T0.copy()
+        T[:3, 3] += ahead * min(self.search_distance,
+                                self.search_speed * (self.unknown_for - t0))
+        return T
 
     def _teleop(self, dt, inputs, T_WG):
         j = np.asarray(inputs["joystick"], dtype=float)

@@ -62,8 +62,12 @@ PORTS = (
           default=0.005, source="measured (ekf_consistency): the camera NIS in its band; COLA2 "
           "cola2_nav: Q = diag(0.02) (DESIGN 4.4): 87 % of the times", min=0.0),
     Param("delta_velocity", 1, "1", "the prediction driven by the IMU's delta-velocities (its "
-          "accelerometers) instead of the constant-velocity model", default=False,
-          type="Boolean", source="chosen (the paper's IMU gives attitude and rates only)"),
+          "accelerometers) instead of the constant-velocity model", default=True,
+          type="Boolean", source="chosen (issue 15; the paper's IMU reports attitude and rates "
+          "only): the constant-velocity model lags a manoeuvring vehicle; after a push at the "
+          "final position the arm and vehicle fed by it limit-cycle (1.25 Hz, 2.7 cm, the "
+          "thrusters saturated) and valve_grasp_perturbed succeeds in 9 of 20 start poses, "
+          "18 of 20 with it; its DVL NIS is in band (README, Perception)"),
     Param("delta_velocity_sigma", 1, "m/s", "the IMU's delta-velocity noise per sample (20 Hz)",
           default=1.9e-4, source="a MEMS IMU's velocity random walk, 0.05 m/s/sqrt(h) "
           "(Xsens MTi class): 0.05 / 60 * sqrt(0.05 s)", min=0.0),

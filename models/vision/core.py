@@ -28,6 +28,8 @@ def load_template(path: str) -> np.ndarray:
 MODES = ("image", "geometric")
 HANDLE_READINGS = 8                 # frames (2 s at 4 Hz) a handle's angle is averaged over
 HANDLE_TURNED = math.radians(15.0)  # a reading this far from the mean: the handle turned
+_g = np.linspace(-0.5, 0.5, 9) * vision.HANDLE_PATCH_M  # 2 cm apart: no jaw slips through
+_PATCH_GRID = np.array([[a, b] for a in _g for b in _g])  # the handle's patch, panel x and y
 OUT_OF_VIEW = 0.5                   # less of the face in the image than this: out of view
 
 
@@ -123,13 +125,14 @@ class VisionCore:
                                           sum(math.cos(2 * x) for x in r))
 
     def _hidden(self, T_CP, centre) -> bool:
-        """Whether the arm (as the unit knows it, from q) covers the handle at ``centre``: its
-        centre or a bar's half length from it along the panel's x or y, on its plane."""
+        """Whether the arm (as the unit knows it, from q) covers any of the patch the handle
+        at ``centre`` is read from (a 9 x 9 grid over its square on the handle's plane): the
+        jaws' edges inside the patch, before they cover the bar itself, would enter its
+        Hough vote (the centre and bar ends alone let them in; issue 15)."""
         if self.links is None:
             return False
-        h = 0.5 * vision.HANDLE_LENGTH
-        pts = np.array([[0, 0], [h, 0], [-h, 0], [0, h], [0, -h]]) + centre[:2]
-        pts = np.column_stack([pts, np.full(5, vision.HANDLE_OFFSET)])
+        pts = _PATCH_GRID + centre[:2]
+        pts = np.column_stack([pts, np.full(len(pts), vision.HANDLE_OFFSET)])
         uv, z = self.cam.project(T_CP, pts)
         return bool(vision.occluded(self.cam, uv, self.links, self.arm_radius).any())
 

@@ -1,0 +1,167 @@
+"""The paper's experiments beyond one run (issue 15): how often the grasp succeeds, and why it
+fails when it does, from a sweep's results folders.
+
+A failed run is classified from its trace by these rules, the first that holds:
+
+- ``lost panel``: the navigation never had its landmark, or for more than ``LOST_S`` seconds
+  in a row the panel was in view (at least half its face in the image, ``vision.in_view``)
+  and no camera detection was taken into the filter (``navigation.since_camera``): the
+  detector lost it or the filter's gate refused it;
+- ``grasp missed``: the jaws closed (``controller.grasp_state`` >= 1) but do not hold the
+  task's bar (``panel.success`` 0 at the end);
+- ``IK dead end``: the run ended on the reach unit's vehicle branch (``reach.branch`` 1): the
+  arm alone could not reach the target;
+- ``timeout``: the controller gave up (``grasp_state`` 3, the skill's end plus its timeout)
+  or the scenario's duration came first, without a grasp;
+- ``other``: none of these (the run failed outright, say).
+
+``python -m analysis.experiments DIR [--out FILE.png]`` prints the success rate with its
+Wilson 95 % interval, the final errors' distribution and the failures by class, and draws
+them.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .sweeps import read_sweep, success_of, wilson
+from .traces import load_trace
+
+LOST_S = 5.0  # s: the panel in view this long without an accepted detection: lost
+CLASSES = ("lost panel", "grasp missed", "IK dead end", "timeout", "other")
+
+
+def _longest_run(t: np.ndarray, flag: np.ndarray) -> float:
+    """The longest stretch of time (s) over which ``flag`` holds at every sample."""
+    best, start = 0.0, None
+    for ti, f in zip(t, flag):
+        if f and start is None:
+            start = ti
+        elif not f and start is not None:
+            best, start = max(best, ti - start), None
+    if start is not None:
+        best = max(best, t[-1] - start)
+    return float(best)
+
+
+def classify(tr: dict) -> str:
+    """The class of a failed run's trace (module docstring's rules, in their order)."""
+    need = ("navigation.landmark", "navigation.since_camera", "vision.in_view",
+            "controller.grasp_state", "panel.success", "reach.branch")
+    missing = [k for k in need if k not in tr]
+    if missing:
+        raise KeyError(f"the trace lacks {', '.join(missing)}: record them to classify")
+    t = np.asarray(tr["time"], float)
+    if not np.any(np.asarray(tr["navigation.landmark"]) > 0):
+        return "lost panel"
+    since = np.asarray(tr["navigation.since_camera"], float)
+    blind = (np.asarray(tr["vision.in_view"], float) >= 0.5) & (since > 0.5)
+    if _longest_run(t, blind) > LOST_S:
+        return "lost panel"
+    state = np.asarray(tr["controller.grasp_state"], float)
+    closed = np.any((state == 1) | (state == 2))  # closing, holding (3: failed, never closed)
+    if closed and not tr["panel.success"][-1] > 0:
+        return "grasp missed"
+    if tr["reach.branch"][-1] > 0:
+        return "IK dead end"
+    if state[-1] == 3 or not np.any(state >= 1):
+        return "timeout"
+    return "other"
+
+
+def monte_carlo(folder) -> dict:
+    """A sweep's runs: success count and rate with its Wilson interval, the final errors
+    (position, m; roll, deg) of every completed run, and each failure's class by run id."""
+    folder = Path(folder)
+    rows = read_sweep(folder)
+    ok = [r for r in rows if success_of(r)]
+    k, n = len(ok), len(rows)
+    p, lo, hi = wilson(k, n)
+    failures = {}
+    for r in rows:
+        if success_of(r):
+            continue
+        run = folder / "runs" / r["run_id"]
+        try:
+            failures[r["run_id"]] = classify(load_trace(run))
+        except (OSError, KeyError, ValueError):
+            failures[r["run_id"]] = "other"
+    pos = np.array([r["final_position_error_m"] for r in rows
+                    if r.get("final_position_error_m") is not None], float)
+    roll = np.array([r["final_roll_error_deg"] for r in rows
+                     if r.get("final_roll_error_deg") is not None], float)
+    wall = [r["wall_time_s"] for r in rows if r.get("wall_time_s") is not None]
+    return {"runs": n, "successes": k, "rate": p, "interval": (lo, hi),
+            "position_error_m": pos, "roll_error_deg": roll, "failures": failures,
+            "by_class": {c: sum(v == c for v in failures.values()) for c in CLASSES},
+            "wall_time_s": float(np.nansum(wall))}
+
+
+def report(mc: dict) -> str:
+    lo, hi = mc["interval"]
+    pos, roll = mc["position_error_m"], mc["roll_error_deg"]
+    lines = [f"success: {mc['successes']} of {mc['runs']} ({100 * mc['rate']:.1f} %), Wilson "
+             f"95 % interval {100 * lo:.1f} to {100 * hi:.1f} %"]
+    if pos.size:
+        q = np.percentile(1e3 * pos, [50, 90, 100])
+        lines.append(f"final position error: median {q[0]:.1f} mm, 90 % {q[1]:.1f} mm, "
+                     f"worst {q[2]:.1f} mm")
+    if roll.size:
+        q = np.percentile(roll, [50, 90, 100])
+        lines.append(f"final roll error: median {q[0]:.2f} deg, 90 % {q[1]:.2f} deg, "
+                     f"worst {q[2]:.2f} deg")
+    lines.append("failures: " + ", ".join(f"{c} {k}" for c, k in mc["by_class"].items()))
+    lines.append(f"run time, summed over the runs: {mc['wall_time_s']:.0f} s")
+    return "\n".join(lines)
+
+
+def plot_monte_carlo(mc: dict, title: str = "valve_grasp_perturbed, new start poses"):
+    """The final errors' histograms (success threshold marked) and the failures by class."""
+    from .responses import _plt
+    plt = _plt()
+    fig, ax = plt.subplots(1, 3, figsize=(13, 3.8))
+    ax[0].hist(1e3 * mc["position_error_m"], bins=30, color="C0")
+    ax[0].set_xlabel("final grasp-point error [mm]")
+    ax[0].set_ylabel("runs")
+    ax[1].hist(mc["roll_error_deg"], bins=30, color="C1")
+    ax[1].set_xlabel("final roll error [deg]")
+    names = list(mc["by_class"])
+    ax[2].barh(names, [mc["by_class"][c] for c in names], color="C3")
+    ax[2].set_xlabel("failed runs")
+    ax[2].invert_yaxis()
+    lo, hi = mc["interval"]
+    fig.suptitle(f"{title}: {mc['successes']} of {mc['runs']} succeed "
+                 f"(Wilson 95 %: {100 * lo:.1f} to {100 * hi:.1f} %)", fontsize=10)
+    for a in ax:
+        a.grid(True, alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m analysis.experiments",
+                                 description="a Monte Carlo sweep's success rate, final "
+                                 "errors and failure classes")
+    ap.add_argument("folder", help="the sweep's output folder (its sweep.csv and runs/)")
+    ap.add_argument("--out", help="write the figure to this PNG")
+    a = ap.parse_args(argv)
+    if not (Path(a.folder) / "sweep.csv").is_file():
+        print(f"analysis.experiments: {a.folder}: no sweep.csv there; allowed: the output "
+              "folder of valvesim sweep", file=sys.stderr)
+        return 2
+    mc = monte_carlo(a.folder)
+    print(report(mc))
+    for rid, c in sorted(mc["failures"].items()):
+        print(f"  {rid}: {c}")
+    if a.out:
+        fig = plot_monte_carlo(mc)
+        fig.savefig(a.out, dpi=110)
+        print(f"figure: {a.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
