@@ -87,6 +87,19 @@ SUMMARY_KEYS = ("status", "sim_time_s", "wall_time_s", "steps", "failure", "base
                 "startup_wall_time_s", "process_startup_s")
 
 
+def cmd_regress(args) -> int:
+    """Each golden's scenario run and compared (orchestrator.regress); exit 1 on a failure."""
+    from .regress import GOLDEN_DIR, regress
+    folder = Path(args.goldens) if args.goldens else GOLDEN_DIR
+    outcomes = regress(args.scenarios or None, update=args.update, extra_sets=args.set,
+                       folder=folder)
+    failed = [o.name for o in outcomes if not o.passed]
+    if not args.update:
+        print(f"{len(outcomes) - len(failed)} of {len(outcomes)} passed" +
+              (f"; failed: {', '.join(failed)}" if failed else ""))
+    return 1 if failed else 0
+
+
 def cmd_sweep(args) -> int:
     """Run a sweep (orchestrator.sweep) into a folder: every run's results under runs/ID/,
     one row per run in sweep.csv; the same sweep into the same folder resumes it."""
@@ -545,6 +558,16 @@ def build_parser() -> argparse.ArgumentParser:
                    "local for a LocalCluster here (default: this machine's pool)")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     p.set_defaults(func=cmd_sweep)
+    p = sub.add_parser("regress", help="run scenarios against their golden traces in "
+                       "tests/golden (a signal out of its band fails, and says where)")
+    p.add_argument("scenarios", nargs="*", help="scenario names (default: every golden)")
+    p.add_argument("--update", action="store_true", help="rewrite the goldens on purpose, "
+                   "printing what moved")
+    p.add_argument("--set", action="append", default=[], metavar="UNIT.VAR=VALUE",
+                   help="an override for every scenario whose system has that unit (the "
+                   "others run as they are)")
+    p.add_argument("--goldens", help="the goldens' folder (default tests/golden)")
+    p.set_defaults(func=cmd_regress)
     p = sub.add_parser("validate", help="check a scenario and its system without running")
     p.add_argument("scenario")
     p.add_argument("--set", action="append", default=[], metavar="UNIT.VAR=VALUE")

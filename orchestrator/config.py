@@ -318,6 +318,12 @@ def apply_sets(sc: ScenarioConfig, sets: list[tuple[str, object]], problems: Pro
                 setattr(sc, key, value)
         elif key.startswith("events."):
             _set_event(sc, key, value, problems)
+        elif key == "record.frames":  # a sweep's runs without the frames, a run with them
+            if not isinstance(value, bool):
+                problems.add("command line (--set)", where, f"{value!r} is not true or false",
+                             "true or false")
+            else:
+                sc.record_frames = value
         elif "." in key:
             if not _is_value(value):
                 problems.add("command line (--set)", where, f"{value!r} is not a value",
@@ -327,7 +333,8 @@ def apply_sets(sc: ScenarioConfig, sets: list[tuple[str, object]], problems: Pro
                 sc.set_origin[key] = "command line (--set)"
         else:
             problems.add("command line (--set)", where, "not a unit.variable",
-                         "unit.variable=value or one of " + ", ".join(SCENARIO_TOP_KEYS))
+                         "unit.variable=value, events.NAME.FIELD=value, record.frames=true|"
+                         "false or one of " + ", ".join(SCENARIO_TOP_KEYS))
 
 
 def _set_event(sc: ScenarioConfig, key: str, value, problems: Problems) -> None:

@@ -290,12 +290,17 @@ class Detection:
     matched: int = 0                  # inliers of the last detection by matching (tracking
     #                                   keeps it: fewer than half of them left, match again)
     tracked: bool = False             # found by tracking the previous detection's points
+    age: int = 0                      # frames tracked since the last matching
 
 
 # the panel's outline in its own plane (m), for the convexity check
 _OUTLINE = np.float32([[[-0.4, 0.25]], [[0.4, 0.25]], [[0.4, -0.25]], [[-0.4, -0.25]]])
 SCALE_PROBE = 400  # the frame's strongest keypoints that find the panel's scale first
 MAX_TRACKED = 120  # the previous inliers followed at most (PnP's error grows as 1/sqrt(n))
+# frames a track may run before the template is matched again: chained frame to frame, the
+# flow's windows slide as the panel grows in view (3 times from 3 m to 1 m), and a track kept
+# 20 s had put the panel 3 to 4 cm too near, the true detections then gated out (issue 15)
+MAX_TRACK_AGE = 3
 # pyramidal Lucas-Kanade: 21 px windows, 4 levels (a 4 Hz frame moves the panel tens of px)
 _LK = {"winSize": (21, 21), "maxLevel": 3,
        "criteria": (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 30, 0.01)}
@@ -369,7 +374,8 @@ class Detector:
         as taken: the flow is blind to contrast, and CLAHE's tiles would change between
         frames), then the same homography, checks and PnP as a match; None when fewer than
         half of them are left (match again, near the prior) or the flow fails."""
-        if prev.image is None or prev.points is None or prev.object_points is None:
+        if prev.image is None or prev.points is None or prev.object_points is None \
+                or prev.age >= MAX_TRACK_AGE:
             return None
         pts, obj = prev.points, prev.object_points
         if len(pts) > MAX_TRACKED:  # evenly through the list (the matches' order: spread)
@@ -389,6 +395,7 @@ class Detector:
         if d is None or d.inliers < floor:
             return None
         d.tracked = True
+        d.age = prev.age + 1
         return d
 
     def _near(self, gray, up, prior, raw=None) -> Detection | None:

@@ -1,0 +1,100 @@
+"""Regression tests on stepped traces (issue 15): every built-in scenario against its golden in
+tests/golden (orchestrator.regress), the goldens small and each band with its reason; a 1 %
+change of one vehicle parameter fails the scenarios with a vehicle and names its signals,
+while the others pass; --update rewrites a golden and says what moved."""
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from orchestrator.config import SCENARIOS_DIR, builtin_names
+from orchestrator.errors import ConfigError
+from orchestrator.regress import (GOLDEN_DIR, MAX_GOLDEN_BYTES, compare, goldens, read_golden,
+                                  read_golden_csv, regress, run_golden)
+
+ALL = builtin_names(SCENARIOS_DIR)
+
+
+def test_every_built_in_scenario_has_a_small_golden_with_reasons():
+    have = {g.name: g for g in goldens()}
+    assert sorted(have) == sorted(ALL)
+    for g in have.values():
+        assert g.csv.is_file() and g.csv.stat().st_size <= MAX_GOLDEN_BYTES, g.name
+        assert all(t.reason.strip() for t in g.tolerances)
+        cols = read_golden_csv(g)
+        assert all(g.band(c) is not None for c in cols if c != "time")
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_the_scenario_stays_in_the_bands_of_its_golden(name, tmp_path):
+    g = goldens([name])[0]
+    o = compare(g, run_golden(g, tmp_path / "run"), read_golden_csv(g))
+    assert o.passed, "\n".join(o.problems + [d.text() for d in o.deviations])
+
+
+def _vehicle_mass():
+    from models.registry import UNITS  # noqa: F401 (the registry knows the units)
+    from models.vehicle import UNIT
+    return float(UNIT.defaults("parameter")["mass"])
+
+
+def test_a_1_percent_heavier_vehicle_fails_the_vehicle_scenarios_and_names_their_signals(
+        capsys):
+    """vehicle.mass 1 % up: station_keeping, surge_step and grasp_oracle leave their bands,
+    each failure naming vehicle signals (eta, nu) with the time they left; two_mass, which
+    has no vehicle, runs as it is and passes."""
+    mass = 1.01 * _vehicle_mass()
+    names = ["station_keeping", "surge_step", "grasp_oracle", "two_mass"]
+    out = {o.name: o for o in regress(names, extra_sets=[f"vehicle.mass={mass!r}"])}
+    text = capsys.readouterr().out
+    assert out["two_mass"].passed
+    for n in names[:3]:
+        o = out[n]
+        assert not o.passed, n
+        named = {d.signal for d in o.deviations}
+        assert any(s.startswith(("vehicle.eta", "vehicle.nu")) for s in named), (n, named)
+        assert all(d.first_time >= 0 and d.worst > d.allowed for d in o.deviations)
+    assert "surge_step: FAILED" in text and "left its band at t =" in text
+    assert "two_mass: ok" in text
+
+
+def test_update_rewrites_a_golden_and_says_what_moved(tmp_path):
+    """A copy of two_mass's golden with one signal nudged: the comparison fails naming it;
+    --update says it moved and rewrites the trace, after which it passes; the CLI exits 1 on
+    a failure and 0 on a pass."""
+    for ext in (".toml", ".csv"):
+        shutil.copy(GOLDEN_DIR / f"two_mass{ext}", tmp_path / f"two_mass{ext}")
+    lines = (tmp_path / "two_mass.csv").read_text().splitlines()
+    head = lines[0].split(",")
+    col = next(i for i, c in enumerate(head) if c != "time")
+    row = lines[5].split(",")
+    row[col] = repr(float(row[col]) + 0.5)
+    lines[5] = ",".join(row)
+    (tmp_path / "two_mass.csv").write_text("\n".join(lines) + "\n")
+    cli = [sys.executable, "-m", "orchestrator.cli", "regress", "two_mass", "--goldens",
+           str(tmp_path)]
+    r = subprocess.run(cli, capture_output=True, text=True)
+    assert r.returncode == 1 and f"{head[col]}: left its band at t =" in r.stdout, r.stdout
+    said = []
+    regress(["two_mass"], update=True, folder=tmp_path, say=said.append)
+    assert any("moved: " + head[col] in s for s in said), said
+    r = subprocess.run(cli, capture_output=True, text=True)
+    assert r.returncode == 0 and "two_mass: ok" in r.stdout, r.stdout + r.stderr
+
+
+def test_a_bad_golden_file_is_refused_with_every_problem_at_once(tmp_path):
+    p = tmp_path / "x.toml"
+    p.write_text('scenario = "nosuch"\nkeep_every = 0\nsets = ["a=1"]\nodd = 1\n'
+                 '[[tolerance]]\nsignals = "*"\nabs = -1\nrel = 0\nreason = ""\n')
+    with pytest.raises(ConfigError) as e:
+        read_golden(p)
+    text = str(e.value)
+    for said in ("scenario: 'nosuch' is not a built-in scenario", "keep_every: 0 is not",
+                 "why_sets: missing", "odd: unknown key", "tolerance[0]: not a tolerance",
+                 "tolerance: no tolerance"):
+        assert said in text, (said, text)
+    with pytest.raises(ConfigError, match="no golden for nosuch"):
+        goldens(["nosuch"])
