@@ -141,6 +141,46 @@ def plot_monte_carlo(mc: dict, title: str = "valve_grasp_perturbed, new start po
     return fig
 
 
+def _rate_bar(ax, labels, rows_list, title):
+    k = [sum(success_of(r) for r in rows) for rows in rows_list]
+    n = [len(rows) for rows in rows_list]
+    est = [wilson(a, b) if b else (float("nan"),) * 3 for a, b in zip(k, n)]
+    y = np.array([e[0] for e in est])
+    err = np.array([[e[0] - e[1] for e in est], [e[2] - e[0] for e in est]])
+    ax.bar(range(len(labels)), y, yerr=err, capsize=4, color="C0", alpha=0.8)
+    ax.set_xticks(range(len(labels)), [f"{lab}\n{a}/{b}" for lab, a, b in zip(labels, k, n)],
+                  fontsize=8)
+    ax.set_ylim(0.0, 1.05)
+    ax.set_ylabel("success rate (Wilson 95 %)")
+    ax.set_title(title, fontsize=9)
+    ax.grid(True, axis="y", alpha=0.3)
+
+
+def plot_ablations(ablation_dir, oracle_dir, vision_dir):
+    """Three panels side by side: oracle against vision (the oracle sweep against the same
+    starts of the Monte Carlo), phase stopping off and on, and the camera presets (the
+    ablation sweep's grid)."""
+    from .responses import _plt
+    plt = _plt()
+    fig, ax = plt.subplots(1, 3, figsize=(13, 3.8))
+    oracle = read_sweep(oracle_dir)
+    n = len(oracle)
+    vision = [r for r in read_sweep(vision_dir) if r["point"] < n]  # its first n draws
+    _rate_bar(ax[0], ["oracle", "vision (images)"], [oracle, vision],
+              f"navigation: the truth or the perception chain (the same {n} starts)")
+    rows = read_sweep(ablation_dir)
+    stops = sorted({r["controller.phase_stop"] for r in rows})
+    _rate_bar(ax[1], [f"phase stop {s:g}" for s in stops],
+              [[r for r in rows if r["controller.phase_stop"] == s] for s in stops],
+              "phase stopping (every preset)")
+    presets = [p for p in ("clean", "mild", "moderate", "severe")
+               if any(r["vision.preset"] == p for r in rows)]
+    _rate_bar(ax[2], presets, [[r for r in rows if r["vision.preset"] == p] for p in presets],
+              "the water: camera presets (phase stop on and off)")
+    fig.tight_layout()
+    return fig
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m analysis.experiments",
                                  description="a Monte Carlo sweep's success rate, final "

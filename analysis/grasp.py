@@ -10,6 +10,15 @@ MEASURED = [f"controller.measured[{i}]" for i in range(1, 7)]
 DESIRED = [f"controller.desired[{i}]" for i in range(1, 7)]
 
 
+def default_demonstrations() -> list:
+    """The default skill's five demonstrations, (t, pose (N, 6)) in the valve frame, their
+    rolls brought to the bar's (models.lib.demos.align_rolls)."""
+    from models.controller.core import DEFAULT_SKILL
+    from models.lib import demos as _demos
+    return _demos.align_rolls([_demos.read_demo(f) for f in
+                               _demos.demo_files(DEFAULT_SKILL.parent / "demos")])
+
+
 def _pose(tr: dict, cols) -> np.ndarray:
     return np.column_stack([tr[c] for c in cols])
 
@@ -17,9 +26,10 @@ def _pose(tr: dict, cols) -> np.ndarray:
 def plot_reproduction(demos: list, tr: dict, title: str, push=None):
     """``demos``: (t, pose (N, 6)) pairs in the valve frame; ``tr``: a grasp_oracle trace.
     Top: the grasp point's path seen from above (x, y) and from the side (x, z), Fig. 9 (and
-    Fig. 14 with ``push`` = (t0, t1), the pushed part drawn red); bottom: roll, pitch and yaw
-    against time, Fig. 10 to 12."""
+    Fig. 14 with ``push`` = (t0, t1), or a list of them, the pushed parts drawn red);
+    bottom: roll, pitch and yaw against time, Fig. 10 to 12."""
     plt = _plt()
+    pushes = [] if push is None else [push] if np.isscalar(push[0]) else list(push)
     t = tr["time"]
     x = _pose(tr, MEASURED)
     d = _pose(tr, DESIRED)
@@ -32,9 +42,11 @@ def plot_reproduction(demos: list, tr: dict, title: str, push=None):
                    label="demonstrations" if n == 0 else None)
         a.plot(x[:, 0], x[:, j], "b-", lw=1.5, label="reproduction (measured)")
         a.plot(d[:, 0], d[:, j], "c:", lw=1.0, label="desired (DMP, one tick ahead)")
-        if push is not None:
-            m = (t >= push[0]) & (t <= push[1] + 3.0)
-            a.plot(x[m, 0], x[m, j], "r-", lw=2.0, label="push and the 3 s after")
+        for n, (t0, t1) in enumerate(pushes):
+            m = (t >= t0) & (t <= t1 + 3.0)
+            a.plot(x[m, 0], x[m, j], "r-", lw=2.0,
+                   label="pushes and the 3 s after" if n == 0 else None)
+            a.plot([x[m, 0][0]], [x[m, j][0]], "r>", ms=7)
         a.plot([0], [0], "go", ms=8, label="goal (the handle)")
         a.plot([x[-1, 0]], [x[-1, j]], "rx", ms=9, mew=2, label="final")
         a.set_xlabel("x [m] (along the approach)")
@@ -61,8 +73,8 @@ def plot_reproduction(demos: list, tr: dict, title: str, push=None):
         a.semilogy(t, np.maximum(tr["controller.mean_demo_error"], 1e-4), "k-", lw=0.8,
                    label="to the mean demonstration at the same time")
     a.axhline(0.01, color="g", ls=":", lw=0.8, label="1 cm")
-    if push is not None:
-        a.axvspan(*push, color="orange", alpha=0.3, label="push")
+    for n, (t0, t1) in enumerate(pushes):
+        a.axvspan(t0, t1, color="orange", alpha=0.3, label="pushes" if n == 0 else None)
     a.set_xlabel("time [s]")
     a.set_ylabel("distance [m]")
     a.legend(fontsize=7)

@@ -187,11 +187,8 @@ def _figures(out: Path):
     plot_reach(run_into("reach_beyond", runs / "reach_beyond")).savefig(
         out / "reach_beyond.png", dpi=90)
     print(out / "reach_beyond.png")
-    from models.controller.core import DEFAULT_SKILL
-    from models.lib import demos as _demos
-    from .grasp import plot_reproduction
-    shown = _demos.align_rolls([_demos.read_demo(f) for f in
-                                _demos.demo_files(DEFAULT_SKILL.parent / "demos")])
+    from .grasp import default_demonstrations, plot_reproduction
+    shown = default_demonstrations()
     for name, push in (("grasp_oracle", None), ("grasp_oracle_pushed", (20.0, 21.0))):
         tr = run_into(name, runs / name, stopped=True)
         e = 1000 * float(np.linalg.norm([tr[f"controller.measured[{i}]"][-1]

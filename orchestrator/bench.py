@@ -164,6 +164,14 @@ def _sweep_bench(quick: bool = False, out=None) -> dict:
 BENCHMARKS["sweep"] = _sweep_bench
 
 
+def _task_bench(quick: bool = False, out=None) -> dict:
+    from .task_bench import run_task_bench
+    return run_task_bench(quick, out)
+
+
+BENCHMARKS["task"] = _task_bench
+
+
 def find() -> dict:
     """Every registered benchmark: name -> function(quick=False, out=None). The master's own
     (here), each registered unit's ``bench.py`` and the analysis package's, if they have one."""

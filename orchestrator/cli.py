@@ -87,6 +87,14 @@ SUMMARY_KEYS = ("status", "sim_time_s", "wall_time_s", "steps", "failure", "base
                 "startup_wall_time_s", "process_startup_s")
 
 
+def cmd_figures(args) -> int:
+    """analysis.figures: the runs, sweeps and notebooks behind every figure."""
+    from analysis.figures import main as figures_main
+    argv = [args.out] + (["--quick"] if args.quick else []) + \
+        (["--workers", str(args.workers)] if args.workers else [])
+    return figures_main(argv)
+
+
 def cmd_regress(args) -> int:
     """Each golden's scenario run and compared (orchestrator.regress); exit 1 on a failure."""
     from .regress import GOLDEN_DIR, regress
@@ -558,6 +566,13 @@ def build_parser() -> argparse.ArgumentParser:
                    "local for a LocalCluster here (default: this machine's pool)")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     p.set_defaults(func=cmd_sweep)
+    p = sub.add_parser("figures", help="run what the paper's figures need (the two "
+                       "experiments, the sweeps) and write every figure as PNG, the notebooks "
+                       "executed")
+    p.add_argument("out", help="the folder for the figures, runs, sweeps and notebooks")
+    p.add_argument("--quick", action="store_true", help="a few runs per sweep (a minute)")
+    p.add_argument("--workers", type=int, help="sweep workers (default: one per core)")
+    p.set_defaults(func=cmd_figures)
     p = sub.add_parser("regress", help="run scenarios against their golden traces in "
                        "tests/golden (a signal out of its band fails, and says where)")
     p.add_argument("scenarios", nargs="*", help="scenario names (default: every golden)")

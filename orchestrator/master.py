@@ -119,8 +119,12 @@ def _apply(arr, i, action, value, base):
 class Master:
     """Runs one :class:`Plan` into a results folder."""
 
-    def __init__(self, plan: Plan, out: Path, progress: bool = True, unzip_root=None):
+    def __init__(self, plan: Plan, out: Path, progress: bool = True, unzip_root=None,
+                 profile: bool = False):
         self.plan = plan
+        # profile: each unit's time in the master's FMI calls (inputs set, doStep, outputs
+        # got) and the master's own (events, recording), into metrics.json's "profile"
+        self.profile = {} if profile else None
         self.out = Path(out)
         self.progress = progress
         self.unzip_root = unzip_root
@@ -353,6 +357,9 @@ class Master:
                    "loop_wall_time_s": loop_wall, "process_startup_s": process_startup,
                    "base_step_s": h, "seed": p.scenario.seed, "algorithm": p.algorithm,
                    "real_time_factor": (self.k * h / wall) if wall > 0 else None}
+        if self.profile:
+            metrics["profile"] = {k: {"set_inputs_s": v[0], "do_step_s": v[1],
+                                      "get_outputs_s": v[2]} for k, v in self.profile.items()}
         # the system's labels (its navigation, say; the plan refuses the master's own keys)
         metrics.update(p.labels)
         if stop_time is not None:
@@ -459,6 +466,13 @@ class Master:
             stop_arr = b.values
         jacobi = p.algorithm == "jacobi"
         write, read = self._write_inputs, self._read_outputs
+        prof = None
+        if self.profile is not None and not jacobi:
+            prof = self.profile
+            for u in order:
+                prof[u.name] = [0.0, 0.0, 0.0]
+            prof["(master: recording)"] = [0.0, 0.0, 0.0]
+        clock = time.perf_counter
         tick = 0
         for k in range(n):
             if self.interrupted:
@@ -478,6 +492,19 @@ class Master:
                     u.inst.do_step(t, u.h)
                 for u in due:
                     read(u, t)
+            elif prof is not None:  # Gauss-Seidel, each call timed
+                for u in due:
+                    c = prof[u.name]
+                    t0 = clock()
+                    write(u)
+                    t1 = clock()
+                    u.inst.do_step(t, u.h)
+                    t2 = clock()
+                    read(u, t)
+                    t3 = clock()
+                    c[0] += t1 - t0
+                    c[1] += t2 - t1
+                    c[2] += t3 - t2
             else:  # Gauss-Seidel: each unit sees what its predecessors produced this step
                 for u in due:
                     write(u)
@@ -486,7 +513,12 @@ class Master:
             k1 = k + 1
             self.k = k1
             if k1 % every == 0 or k1 == n:
-                self._sample(k1 * h)
+                if prof is not None:
+                    t0 = clock()
+                    self._sample(k1 * h)
+                    prof["(master: recording)"][0] += clock() - t0
+                else:
+                    self._sample(k1 * h)
             if stop_arr is not None and stop_arr[stop_i]:
                 if k1 % every != 0 and k1 != n:
                     self._sample(k1 * h)

@@ -743,7 +743,7 @@ def _stop_condition(sc, refs, problems):
 # keys of metrics.json that the master writes itself: no scenario metric may take one
 RESERVED_METRICS = ("status", "sim_time_s", "wall_time_s", "steps", "startup_wall_time_s",
                     "loop_wall_time_s", "process_startup_s", "base_step_s", "seed", "algorithm",
-                    "real_time_factor", "stop_time_s", "stop_when", "failure")
+                    "real_time_factor", "stop_time_s", "stop_when", "failure", "profile")
 
 
 def _recording(sc, sys_cfg, units, problems) -> tuple[list, dict]:

@@ -11,6 +11,9 @@ as read-only numpy views of the buffer, without copies.
 """
 from __future__ import annotations
 
+import json
+import os
+import time
 import traceback
 
 import numpy as np
@@ -70,6 +73,9 @@ class UnitSlave(_PythonFmuSlave):
         self._core = None
         self._tuned = False
         self._initialized = False
+        # VALVESIM_PROFILE=FILE: the core's own time in doStep, one JSON line at fmi2Terminate
+        self._profile = os.environ.get("VALVESIM_PROFILE") or None
+        self._core_s, self._core_steps = 0.0, 0
 
     # ---------------------------------------------------------------- helpers
     def _value(self, name):
@@ -144,11 +150,30 @@ class UnitSlave(_PythonFmuSlave):
                 if tune is not None:
                     tune(self._params)
                 self._tuned = False
-            self._write(self._core.step(current_time, step_size, self._read_inputs()))
+            if self._profile is None:
+                self._write(self._core.step(current_time, step_size, self._read_inputs()))
+            else:
+                inputs = self._read_inputs()
+                t0 = time.perf_counter()
+                out = self._core.step(current_time, step_size, inputs)
+                self._core_s += time.perf_counter() - t0
+                self._core_steps += 1
+                self._write(out)
         except Exception:
             self._fail(f"step at t={current_time!r} failed")
             raise
         return True
+
+    def terminate(self):
+        if self._profile is not None:
+            try:
+                with open(self._profile, "a") as f:
+                    f.write(json.dumps({"unit": self.unit.name, "instance": self.instance_name,
+                                        "core_s": self._core_s,
+                                        "steps": self._core_steps}) + "\n")
+            except OSError:
+                pass
+        return super().terminate()
 
     def _check_settable(self, vr, typ):
         kind = self._kind.get(vr)

@@ -1,0 +1,118 @@
+"""``valvesim figures OUT [--quick]``: run what the figures need and write every figure as PNG.
+
+1. the foundation's figures (analysis.responses: surge_step, station_keeping, reach_beyond,
+   grasp_oracle, grasp_oracle_pushed);
+2. the paper's two experiments, ``valve_grasp`` and ``valve_grasp_perturbed`` (images in
+   the loop, the second with its frames), into ``OUT/runs/``;
+3. the sweeps: ``valve_grasp_monte_carlo`` (200 runs, images), ``valve_grasp_push_magnitude``
+   (10 magnitudes x 50 runs, geometric vision), ``valve_grasp_ablations`` (200 runs, images),
+   ``valve_grasp_oracle_monte_carlo`` (50 runs), into ``OUT/sweeps/NAME`` (resumed when run
+   again: only the missing runs run);
+4. the notebooks in ``analysis/notebooks/`` executed by papermill with those folders as
+   parameters, each executed copy in ``OUT/notebooks/``, their PNGs in ``OUT``.
+
+``--quick`` runs every sweep with 2 draws (1 for the ablations) and 2 magnitudes: the same
+figures from a few runs, in about a minute (the tests use it).
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+NOTEBOOKS = Path(__file__).resolve().parent / "notebooks"
+SWEEPS = ("valve_grasp_monte_carlo", "valve_grasp_push_magnitude", "valve_grasp_ablations",
+          "valve_grasp_oracle_monte_carlo")
+
+
+def _sweep(name: str, out: Path, quick: bool, workers, say) -> Path:
+    from orchestrator.sweep import load_sweep, run_sweep
+    sw = load_sweep(name)
+    if quick:
+        sw.draws = 1 if name == "valve_grasp_ablations" else 2
+        for k, v in sw.grid.items():
+            if k.startswith("events.") and len(v) > 2:
+                sw.grid[k] = [v[0], v[-1]]
+    folder = out / "sweeps" / name
+    c = run_sweep(sw, folder, workers=workers, progress=not quick)
+    say(f"{folder}: {c['runs']} runs ({c['skipped']} done before), {c['failed']} failed")
+    return folder
+
+
+def _run(name: str, folder: Path, say) -> Path:
+    from orchestrator.api import run
+    r = run(name, folder, force=True)
+    if r.status not in ("completed", "stopped"):
+        raise RuntimeError(f"{name}: {r.status} (results in {folder})")
+    say(f"{folder}: {name} {r.status}, success {r.metrics.get('success')}")
+    return folder
+
+
+def notebook_parameters(out: Path, runs: dict, sweeps: dict) -> dict:
+    """Each notebook's papermill parameters."""
+    o = str(out)
+    return {
+        "fig3_4_dmp_2d.ipynb": {"out_dir": o},
+        "fig9_12_valve_grasp.ipynb": {"run_dir": str(runs["valve_grasp"]), "out_dir": o},
+        "fig13_14_valve_grasp_perturbed.ipynb": {"run_dir": str(runs["valve_grasp_perturbed"]),
+                                                 "out_dir": o},
+        "sweeps.ipynb": {"monte_carlo_dir": str(sweeps["valve_grasp_monte_carlo"]),
+                         "magnitude_dir": str(sweeps["valve_grasp_push_magnitude"]),
+                         "ablation_dir": str(sweeps["valve_grasp_ablations"]),
+                         "oracle_dir": str(sweeps["valve_grasp_oracle_monte_carlo"]),
+                         "out_dir": o},
+    }
+
+
+def execute_notebooks(params: dict, out: Path, say=print) -> list:
+    """Run each notebook with its parameters (papermill); the executed copies in
+    OUT/notebooks. Returns the executed copies' paths."""
+    import papermill as pm
+    done = []
+    (out / "notebooks").mkdir(parents=True, exist_ok=True)
+    root = Path(__file__).resolve().parent.parent
+    for name, p in params.items():
+        dest = out / "notebooks" / name
+        pm.execute_notebook(str(NOTEBOOKS / name), str(dest), parameters=p,
+                            kernel_name="python3", cwd=str(root), progress_bar=False)
+        say(f"{dest}: executed")
+        done.append(dest)
+    return done
+
+
+def make(out: Path, quick: bool = False, workers=None, say=print) -> list:
+    """Everything above into ``out``; returns the PNGs written."""
+    from .responses import _figures
+    out.mkdir(parents=True, exist_ok=True)
+    if not quick:
+        _figures(out)
+    runs = {n: _run(n, out / "runs" / n, say) for n in ("valve_grasp", "valve_grasp_perturbed")}
+    sweeps = {n: _sweep(n, out, quick, workers, say) for n in SWEEPS}
+    execute_notebooks(notebook_parameters(out, runs, sweeps), out, say)
+    pngs = sorted(out.glob("*.png"))
+    for p in pngs:
+        say(f"figure: {p}")
+    return pngs
+
+
+def main(argv=None) -> int:
+    from orchestrator.errors import ConfigError
+    ap = argparse.ArgumentParser(prog="valvesim figures", description=__doc__.splitlines()[0])
+    ap.add_argument("out", help="the folder for the figures, runs and sweeps")
+    ap.add_argument("--quick", action="store_true", help="a few runs per sweep")
+    ap.add_argument("--workers", type=int, help="sweep workers (default: one per core)")
+    a = ap.parse_args(argv)
+    try:
+        make(Path(a.out), a.quick, a.workers)
+    except ConfigError as e:
+        print(f"valvesim figures: {e}", file=sys.stderr)
+        return 2
+    except ImportError as e:
+        print(f"valvesim figures: {e.name or e}: not installed; allowed: pip install -e "
+              "'.[test]' (papermill and ipykernel run the notebooks)", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

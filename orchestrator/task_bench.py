@@ -1,0 +1,110 @@
+"""``valvesim bench task``: one ``valve_grasp_perturbed`` run, its loop time beside the time it
+simulates (the baseline: real time), with images and in the geometric mode; and where the
+time goes: each unit's FMI calls (inputs set, doStep, outputs got) and, inside its doStep, its
+core's own step, per simulated second. The parts must add up to the loop time within 10 %.
+
+Each run goes to a child process pinned to one core (os.sched_setaffinity), BLAS threads 1,
+the frames off (their JPEG writing is the recording's, not the loop's); start-up (FMUs
+loaded, initialisation) is reported apart. Budgets (issue 15): with images at least 8 times
+faster than real time, in the geometric mode at least 30 times.
+"""
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+from models.framework.timing import Report
+
+BUDGETS = {"image": 8.0, "geometric": 30.0}
+
+
+def _child(mode: str, folder: str, q) -> None:
+    try:
+        if hasattr(os, "sched_setaffinity"):
+            os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+        prof = Path(folder) / "profile.jsonl"
+        os.environ["VALVESIM_PROFILE"] = str(prof)
+        from .api import load
+        from .master import Master
+        plan = load("valve_grasp_perturbed", [f'vision.mode="{mode}"', "record.frames=false"])
+        r = Master(plan, Path(folder) / "run", progress=False, profile=True).run()
+        cores = {}
+        if prof.is_file():
+            for line in prof.read_text().splitlines():
+                d = json.loads(line)
+                cores[d["unit"]] = d["core_s"]
+        q.put((r.status, r.metrics, cores))
+    except Exception as e:  # the parent says what failed
+        q.put((f"failed: {type(e).__name__}: {e}", {}, {}))
+
+
+def measure(mode: str) -> tuple[str, dict, dict]:
+    """(status, metrics with "profile", core seconds per unit) of one run in a pinned child."""
+    import multiprocessing as mp
+    ctx = mp.get_context("spawn")
+    saved = {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS")}
+    os.environ.update({"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"})
+    try:
+        with tempfile.TemporaryDirectory(prefix="valvesim_task_bench_") as tmp:
+            q = ctx.Queue()
+            p = ctx.Process(target=_child, args=(mode, tmp, q))
+            p.start()
+            out = q.get()
+            p.join()
+            return out
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def table(metrics: dict, cores: dict) -> tuple[list, float]:
+    """Rows (name, FMI calls s per simulated s, core s per simulated s or None) and the parts'
+    sum per simulated second."""
+    sim = metrics["sim_time_s"]
+    rows, total = [], 0.0
+    for name, c in metrics["profile"].items():
+        calls = c["set_inputs_s"] + c["do_step_s"] + c["get_outputs_s"]
+        total += calls
+        core = cores.get(name)
+        rows.append((name, calls / sim, None if core is None else core / sim))
+    rows.sort(key=lambda r: -r[1])
+    return rows, total / sim
+
+
+def run_task_bench(quick: bool = False, out=None) -> dict:
+    r = Report("valvesim bench task  (valve_grasp_perturbed, one core; baseline: real time)",
+               out)
+    figures = {}
+    for mode in ("image", "geometric"):
+        status, m, cores = measure(mode)
+        if status not in ("completed", "stopped"):
+            r.note(f"{mode}: the run {status}")
+            figures[mode] = None
+            continue
+        sim, loop = m["sim_time_s"], m["loop_wall_time_s"]
+        speed = sim / loop
+        r.row(f"{mode}: simulated seconds per loop second [x]", speed, 1.0,
+              f">= {BUDGETS[mode]:g} x", speed >= BUDGETS[mode], digits=1, ratio_digits=1)
+        r.note(f"{sim:.1f} s simulated, loop {loop:.2f} s, start-up {m['startup_wall_time_s']:.2f}"
+               f" s apart; success {m.get('success')}")
+        rows, parts = table(m, cores)
+        r.note(f"where the time goes, ms per simulated second (FMI calls; the core inside):")
+        for name, calls, core in rows:
+            r.note(f"  {name:<22}{1e3 * calls:9.2f}" +
+                   (f"{1e3 * core:9.2f}" if core is not None else f"{'':>9}"))
+        per_loop = loop / sim
+        rest = per_loop - parts
+        r.note(f"  {'(master: the loop)':<22}{1e3 * rest:9.2f}")
+        share = parts / per_loop
+        r.row(f"{mode}: the parts' sum against the loop time [share]", share, 1.0,
+              "within 10 %", abs(1.0 - share) <= 0.10, digits=3, ratio_digits=3)
+        figures[mode] = {"speed": speed, "share": share, "rows": rows}
+    return figures
+
+
+BENCHMARKS = {"task": run_task_bench}
