@@ -34,11 +34,15 @@ from pathlib import Path
 import numpy as np
 
 from .config import SCENARIOS_DIR, builtin_names
-from .errors import ConfigError, Problems
+from .errors import ConfigError, Problem, Problems
 
 GOLDEN_DIR = Path(__file__).resolve().parent.parent / "tests" / "golden"
 GOLDEN_SCHEMA = {"scenario", "sets", "why_sets", "keep_every", "tolerance"}
 MAX_GOLDEN_BYTES = 200 * 1024
+
+
+class RunFailed(RuntimeError):
+    """A golden's run that did not complete: a regression, not bad input."""
 
 
 @dataclass
@@ -149,9 +153,10 @@ def goldens(names=None, folder: Path = GOLDEN_DIR) -> list[Golden]:
         return [read_golden(p) for p in have.values()]
     missing = [n for n in names if n not in have]
     if missing:
-        raise ConfigError(f"valvesim regress: no golden for {', '.join(missing)} in {folder}; "
-                          f"allowed: {', '.join(have) or '(none)'} (write NAME.toml there, "
-                          "then --update)")
+        known = ", ".join(have) or "(none)"
+        raise ConfigError([Problem("valvesim regress", "SCENARIO", f"no golden for "
+                                   f"{', '.join(missing)} in {folder}",
+                                   f"{known} (or write NAME.toml there, then --update)")])
     return [read_golden(have[n]) for n in names]
 
 
@@ -168,7 +173,7 @@ def run_golden(g: Golden, out: Path, extra_sets=()) -> dict:
     sets = list(g.sets) + _applicable(list(extra_sets), plan0.units)
     r = run(g.scenario, out, sets=sets)
     if r.status not in ("completed", "stopped"):
-        raise ConfigError(f"valvesim regress: {g.name}: the run {r.status} (results in {out})")
+        raise RunFailed(f"the run {r.status}")
     tr = load_trace(out)
     return {k: v[::g.keep_every] for k, v in tr.items()}
 
@@ -225,8 +230,8 @@ def compare(g: Golden, tr: dict, gold: dict) -> Outcome:
 def read_golden_csv(g: Golden) -> dict:
     from analysis.traces import load_trace
     if not g.csv.is_file():
-        raise ConfigError(f"valvesim regress: {g.name}: no golden trace {g.csv}; allowed: "
-                          f"write it with valvesim regress {g.name} --update")
+        raise ConfigError([Problem(g.csv, "", "no golden trace",
+                                   f"write it with valvesim regress {g.name} --update")])
     with tempfile.TemporaryDirectory() as tmp:
         (Path(tmp) / "trace.csv").write_bytes(g.csv.read_bytes())
         return load_trace(tmp)
@@ -239,7 +244,12 @@ def regress(names=None, update: bool = False, extra_sets=(), folder: Path = GOLD
     outcomes = []
     for g in goldens(names, folder):
         with tempfile.TemporaryDirectory(prefix=f"valvesim_regress_{g.name}_") as tmp:
-            tr = run_golden(g, Path(tmp) / "run", extra_sets)
+            try:
+                tr = run_golden(g, Path(tmp) / "run", extra_sets)
+            except RunFailed as e:
+                say(f"{g.name}: FAILED\n  {e}")
+                outcomes.append(Outcome(g.name, False, [], [str(e)], [], {}))
+                continue
         old = read_golden_csv(g) if g.csv.is_file() else None
         if update:
             if old is not None:

@@ -30,6 +30,7 @@ flight); running the same sweep into the same folder again skips the runs it has
 """
 from __future__ import annotations
 
+import contextlib
 import csv
 import hashlib
 import itertools
@@ -44,7 +45,7 @@ from pathlib import Path
 import numpy as np
 
 from .config import _KINDS, _check_table, read_toml
-from .errors import ConfigError, Problems, cut
+from .errors import ConfigError, Problem, Problems, cut
 
 SWEEPS_DIR = Path(__file__).resolve().parent / "sweeps"
 SWEEP_SCHEMA = {"scenario": "str", "description": "str", "seed": "seed",
@@ -288,9 +289,9 @@ class Table:
             with open(path, newline="") as f:
                 have = next(csv.reader(f), [])
             if have != header:
-                raise ConfigError(f"{path}: its columns are another sweep's "
-                                  f"({cut(','.join(have), 120)}); allowed: the same sweep's "
-                                  "folder to resume it, or a new --out")
+                raise ConfigError([Problem(path, "", "its columns are another sweep's ("
+                                           f"{cut(','.join(have), 120)})", "the same sweep's "
+                                           "folder to resume it, or a new --out")])
         else:
             with open(path, "w", newline="") as f:
                 csv.writer(f).writerow(header)
@@ -356,6 +357,22 @@ BLAS_THREADS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
                 "NUMEXPR_NUM_THREADS")
 
 
+@contextlib.contextmanager
+def one_blas_thread():
+    """BLAS and OpenMP at one thread (BLAS_THREADS) for the processes started inside: they
+    read it from the environment as they start; this process's is restored after."""
+    saved = {k: os.environ.get(k) for k in BLAS_THREADS}
+    os.environ.update({k: "1" for k in BLAS_THREADS})
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
 class Pool:
     """Persistent worker processes (spawned, BLAS threads 1), one run each at a time, so that
     the master knows which run a dead worker held."""
@@ -366,18 +383,10 @@ class Pool:
         self.workers = [self._start() for _ in range(n)]
 
     def _start(self):
-        saved = {k: os.environ.get(k) for k in BLAS_THREADS}
-        os.environ.update({k: "1" for k in BLAS_THREADS})
-        try:
+        with one_blas_thread():
             here, there = self.ctx.Pipe()
             p = self.ctx.Process(target=_worker, args=(there,), daemon=True)
             p.start()
-        finally:
-            for k, v in saved.items():
-                if v is None:
-                    os.environ.pop(k, None)
-                else:
-                    os.environ[k] = v
         there.close()
         return {"proc": p, "conn": here, "task": None}
 
@@ -500,8 +509,9 @@ def _run_dask(sw, out, todo, scheduler, workers, record, attempts, counts) -> No
         import dask
         from distributed import Client, LocalCluster, as_completed
     except ImportError:
-        raise ConfigError("--scheduler: Dask is not installed; allowed: pip install "
-                          "'dask[distributed]', or no --scheduler (this machine's pool)") from None
+        raise ConfigError([Problem("--scheduler", "", "Dask is not installed",
+                                   "pip install 'dask[distributed]', or no --scheduler (this "
+                                   "machine's pool)")]) from None
     cluster = None
     with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
         if scheduler == "local":
@@ -513,9 +523,10 @@ def _run_dask(sw, out, todo, scheduler, workers, record, attempts, counts) -> No
             try:
                 client = Client(scheduler, timeout=10)
             except (OSError, TimeoutError) as e:
-                raise ConfigError(f"--scheduler {cut(scheduler, 100)}: no Dask scheduler "
-                                  f"answers there ({e}); allowed: tcp://HOST:PORT of a running "
-                                  "scheduler, or local") from None
+                raise ConfigError([Problem(f"--scheduler {cut(scheduler, 100)}", "",
+                                           f"no Dask scheduler answers there ({e})",
+                                           "tcp://HOST:PORT of a running scheduler, or "
+                                           "local")]) from None
     try:
         futures = {}
         for run in todo:

@@ -43,23 +43,16 @@ def _child(mode: str, folder: str, q) -> None:
 def measure(mode: str) -> tuple[str, dict, dict]:
     """(status, metrics with "profile", core seconds per unit) of one run in a pinned child."""
     import multiprocessing as mp
+    from .sweep import one_blas_thread
     ctx = mp.get_context("spawn")
-    saved = {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS")}
-    os.environ.update({"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"})
-    try:
-        with tempfile.TemporaryDirectory(prefix="valvesim_task_bench_") as tmp:
-            q = ctx.Queue()
+    with tempfile.TemporaryDirectory(prefix="valvesim_task_bench_") as tmp:
+        q = ctx.Queue()
+        with one_blas_thread():
             p = ctx.Process(target=_child, args=(mode, tmp, q))
             p.start()
-            out = q.get()
-            p.join()
-            return out
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
+        out = q.get()
+        p.join()
+        return out
 
 
 def table(metrics: dict, cores: dict) -> tuple[list, float]:

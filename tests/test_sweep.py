@@ -407,3 +407,27 @@ def test_ctrl_c_halfway_then_again_runs_only_the_rest_to_the_same_table(tmp_path
     whole = tmp_path / "whole"
     run_sweep(load_sweep(str(p)), whole, workers=2)
     assert _rows_by_id(out) == _rows_by_id(whole) and len(read_sweep(out)) == 12
+
+
+def test_a_folder_of_another_sweep_and_a_scheduler_that_is_not_there_are_clear_errors(
+        tmp_path):
+    """A folder whose sweep.csv has another sweep's columns is refused, naming the file; a
+    --scheduler address where no Dask scheduler answers is refused naming it; neither runs."""
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "sweep.csv").write_text("run_id,other,status\n")
+    with pytest.raises(ConfigError) as e:
+        run_sweep(_sweep(tmp_path), out, workers=1)
+    text = str(e.value)
+    assert text.startswith("1 problem found") and "sweep.csv: its columns are another " \
+        "sweep's (run_id,other,status); allowed: the same sweep's folder" in text, text
+    pytest.importorskip("distributed")
+    import socket
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    with pytest.raises(ConfigError) as e:
+        run_sweep(_sweep(tmp_path), tmp_path / "d", scheduler=f"tcp://127.0.0.1:{port}")
+    assert f"--scheduler tcp://127.0.0.1:{port}: no Dask scheduler answers there" in \
+        str(e.value) and "allowed: tcp://HOST:PORT" in str(e.value)
+    assert not (tmp_path / "d" / "runs").exists() or not any((tmp_path / "d" / "runs").iterdir())
