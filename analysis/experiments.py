@@ -181,6 +181,22 @@ def plot_ablations(ablation_dir, oracle_dir, vision_dir):
     return fig
 
 
+def plot_phase_stop(folder, by: str = "events.push_y.value"):
+    """Success with the phase stopping off and on, at each push of the phase-stop sweep."""
+    from .responses import _plt
+    plt = _plt()
+    rows = read_sweep(folder)
+    pushes = sorted({r[by] for r in rows})
+    stops = sorted({r["controller.phase_stop"] for r in rows})
+    fig, ax = plt.subplots(1, len(pushes), figsize=(4.2 * len(pushes), 3.8), squeeze=False)
+    for a, v in zip(ax[0], pushes):
+        _rate_bar(a, [f"phase stop {s:g}" for s in stops],
+                  [[r for r in rows if r[by] == v and r["controller.phase_stop"] == s]
+                   for s in stops], f"push_y {v:g} N for 1 s")
+    fig.tight_layout()
+    return fig
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m analysis.experiments",
                                  description="a Monte Carlo sweep's success rate, final "

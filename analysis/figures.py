@@ -6,8 +6,8 @@
    the loop, the second with its frames), into ``OUT/runs/``;
 3. the sweeps: ``valve_grasp_monte_carlo`` (200 runs, images), ``valve_grasp_push_magnitude``
    (10 magnitudes x 50 runs, geometric vision), ``valve_grasp_ablations`` (200 runs, images),
-   ``valve_grasp_oracle_monte_carlo`` (50 runs), into ``OUT/sweeps/NAME`` (resumed when run
-   again: only the missing runs run);
+   ``valve_grasp_oracle_monte_carlo`` (50 runs), ``valve_grasp_phase_stop`` (300 runs,
+   geometric), into ``OUT/sweeps/NAME`` (resumed when run again: only the missing runs run);
 4. the notebooks in ``analysis/notebooks/`` executed by papermill with those folders as
    parameters, each executed copy in ``OUT/notebooks/``, their PNGs in ``OUT``.
 
@@ -22,7 +22,7 @@ from pathlib import Path
 
 NOTEBOOKS = Path(__file__).resolve().parent / "notebooks"
 SWEEPS = ("valve_grasp_monte_carlo", "valve_grasp_push_magnitude", "valve_grasp_ablations",
-          "valve_grasp_oracle_monte_carlo")
+          "valve_grasp_oracle_monte_carlo", "valve_grasp_phase_stop")
 
 
 def _sweep(name: str, out: Path, quick: bool, workers, say) -> Path:
@@ -60,6 +60,7 @@ def notebook_parameters(out: Path, runs: dict, sweeps: dict) -> dict:
                          "magnitude_dir": str(sweeps["valve_grasp_push_magnitude"]),
                          "ablation_dir": str(sweeps["valve_grasp_ablations"]),
                          "oracle_dir": str(sweeps["valve_grasp_oracle_monte_carlo"]),
+                         "phase_stop_dir": str(sweeps["valve_grasp_phase_stop"]),
                          "out_dir": o},
     }
 

@@ -30,6 +30,8 @@ def plot_reproduction(demos: list, tr: dict, title: str, push=None):
     bottom: roll, pitch and yaw against time, Fig. 10 to 12."""
     plt = _plt()
     pushes = [] if push is None else [push] if np.isscalar(push[0]) else list(push)
+    if "navigation.landmark" in tr:  # with perception: from when the panel is known
+        tr = {k: v[np.asarray(tr["navigation.landmark"]) > 0] for k, v in tr.items()}
     t = tr["time"]
     x = _pose(tr, MEASURED)
     d = _pose(tr, DESIRED)

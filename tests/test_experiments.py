@@ -14,9 +14,9 @@ from orchestrator.api import run
 from orchestrator.demos import valve_transform
 from orchestrator.sweep import load_sweep
 
-# the start region's farthest corner that the detector misses from where it starts (image
-# mode, the moderate preset): the panel whole in view 3.2 m away and never found
-FAR = "vehicle.eta=[-0.2022, 0.2598, 0.1668, 0.0, 0.0, 0.0358]"
+# beyond the start region, the camera 4.2 m from the panel, where the noise model (measured
+# from the image mode, moderate water) finds it in no frame: the panel in view, never found
+FAR = "vehicle.eta=[-1.15, 0.0, 0.167, 0.0, 0.0, 0.0]"
 
 
 def _position(tr):
@@ -72,7 +72,7 @@ def test_a_start_too_far_for_the_detector_is_searched_out(tmp_path):
                sets=[FAR, "controller.search_distance=0.0", "duration=40.0"])
     tr = load_trace(tmp_path / "held")
     assert not np.any(tr["navigation.landmark"] > 0)
-    assert np.ptp(tr["vehicle.eta[1]"]) < 0.05
+    assert np.ptp(tr["vehicle.eta[1]"]) < 0.1  # held (in the current)
     assert classify(tr) == "lost panel"
     found = run("valve_grasp", tmp_path / "found", sets=[FAR])
     tr = load_trace(tmp_path / "found")

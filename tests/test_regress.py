@@ -43,22 +43,23 @@ def _vehicle_mass():
 
 def test_a_1_percent_heavier_vehicle_fails_the_vehicle_scenarios_and_names_their_signals(
         capsys):
-    """vehicle.mass 1 % up: station_keeping, surge_step and grasp_oracle leave their bands,
-    each failure naming vehicle signals (eta, nu) with the time they left; two_mass, which
-    has no vehicle, runs as it is and passes."""
+    """vehicle.mass 1 % up, over every golden: each scenario whose system has the vehicle
+    leaves its bands, each failure naming vehicle signals (pose, velocity) with the time they
+    left; two_mass, which has no vehicle, runs as it is and passes."""
+    from orchestrator.api import load
     mass = 1.01 * _vehicle_mass()
-    names = ["station_keeping", "surge_step", "grasp_oracle", "two_mass"]
-    out = {o.name: o for o in regress(names, extra_sets=[f"vehicle.mass={mass!r}"])}
+    with_vehicle = {g.name for g in goldens() if "vehicle" in load(g.scenario, g.sets).units}
+    assert "two_mass" not in with_vehicle and len(with_vehicle) == len(ALL) - 1
+    out = {o.name: o for o in regress(extra_sets=[f"vehicle.mass={mass!r}"])}
     text = capsys.readouterr().out
-    assert out["two_mass"].passed
-    for n in names[:3]:
+    assert out["two_mass"].passed and "two_mass: ok" in text
+    for n in sorted(with_vehicle):
         o = out[n]
         assert not o.passed, n
         named = {d.signal for d in o.deviations}
         assert any(s.startswith(("vehicle.eta", "vehicle.nu")) for s in named), (n, named)
         assert all(d.first_time >= 0 and d.worst > d.allowed for d in o.deviations)
     assert "surge_step: FAILED" in text and "left its band at t =" in text
-    assert "two_mass: ok" in text
 
 
 def test_update_rewrites_a_golden_and_says_what_moved(tmp_path):
