@@ -5,14 +5,15 @@
 2. the paper's two experiments, ``valve_grasp`` and ``valve_grasp_perturbed`` (images in
    the loop, the second with its frames), into ``OUT/runs/``;
 3. the sweeps: ``valve_grasp_monte_carlo`` (200 runs, images), ``valve_grasp_push_magnitude``
-   (10 magnitudes x 50 runs, geometric vision), ``valve_grasp_ablations`` (200 runs, images),
+   (11 magnitudes x 50 runs, geometric vision), ``valve_grasp_ablations`` (200 runs, images),
    ``valve_grasp_oracle_monte_carlo`` (50 runs), ``valve_grasp_phase_stop`` (300 runs,
    geometric), into ``OUT/sweeps/NAME`` (resumed when run again: only the missing runs run);
 4. the notebooks in ``analysis/notebooks/`` executed by papermill with those folders as
    parameters, each executed copy in ``OUT/notebooks/``, their PNGs in ``OUT``.
 
-``--quick`` runs every sweep with 2 draws (1 for the ablations) and 2 magnitudes: the same
-figures from a few runs, in about a minute (the tests use it).
+``--quick`` skips step 1 and runs every sweep with 2 draws (1 for the ablations), each
+event's grid cut to its first and last values: the same figures from a few runs, in about
+two minutes (the tests use it).
 """
 from __future__ import annotations
 

@@ -53,7 +53,8 @@ def wilson(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float, 
     d = 1 + z * z / n
     c = (p + z * z / (2 * n)) / d
     h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
-    return p, max(0.0, c - h), min(1.0, c + h)
+    # the bounds hold p between them exactly (at k = 0 or n, c - h or c + h is p to rounding)
+    return p, min(p, max(0.0, c - h)), max(p, min(1.0, c + h))
 
 
 def bootstrap_mean(values, n_boot: int = 2000, seed: int = 0,

@@ -1,13 +1,15 @@
 """The ``valvesim`` command line.
 
-    valvesim run SCENARIO [--out DIR] [--set unit.var=value ...] [--quiet]
+    valvesim run SCENARIO [--out DIR] [--force] [--set unit.var=value ...] [--quiet]
     valvesim validate SCENARIO [--set ...]
     valvesim sweep SWEEP [--out DIR] [--workers N] [--scheduler ADDRESS | local] [--quiet]
     valvesim build [UNIT ...] [--force] [--dest DIR]
     valvesim info FMU_OR_UNIT_OR_SYSTEM
     valvesim list
     valvesim plot RESULTS... [--signals GLOB ...] [--out PNG]
-    valvesim bench NAME [--quick]
+    valvesim bench NAME [--quick] | --list
+    valvesim regress [SCENARIO ...] [--update] [--set unit.var=value ...] [--goldens DIR]
+    valvesim figures OUT [--quick] [--workers N]
     valvesim demos record --count N --seed S --out DIR [--set ...] [--force]
     valvesim learn DIR [--states K] --out SKILL.json [--force]
     valvesim skill SKILL.json [--demos DIR]

@@ -8,12 +8,12 @@ Per scenario two files:
       scenario = "grasp_vision"          # the built-in scenario
       sets = ['vision.mode="geometric"'] # --set overrides of the golden run (optional)
       why_sets = "image-mode traces move with OpenCV's version: geometric mode"
-      keep_every = 5                     # keep every 5th trace row (the golden stays small)
+      keep_every = 10                    # keep every 10th trace row (the golden stays small)
       [[tolerance]]                      # the last entry whose glob matches a signal wins
       signals = "*"                      # glob over the trace's columns
-      abs = 1e-9                         # band: |new - golden| <= abs + rel |golden|
-      rel = 1e-9
-      reason = "deterministic: only the floating-point order of another machine moves it"
+      abs = 1e-6                         # band: |new - golden| <= abs + rel |golden|
+      rel = 1e-6
+      reason = "deterministic; room for another machine's floating-point order only"
 
 - ``NAME.csv``: the golden trace (``valvesim regress NAME --update`` writes it), ``time`` and
   every recorded signal at the kept rows, 10 significant digits.
@@ -260,9 +260,9 @@ def regress(names=None, update: bool = False, extra_sets=(), folder: Path = GOLD
                     (f" and {len(moved) - 6} more" if len(moved) > 6 else "") +
                     ("; " + "; ".join(o.problems) if o.problems else "")))
             size = write_golden_csv(g, tr)
-            say(f"{g.name}: golden written, {g.csv} ({size / 1024:.0f} KB)")
+            say(f"{g.name}: golden written, {g.csv} ({size / 1024:.0f} KiB)")
             if size > MAX_GOLDEN_BYTES:
-                say(f"{g.name}: warning: over {MAX_GOLDEN_BYTES // 1024} KB: raise keep_every")
+                say(f"{g.name}: warning: over {MAX_GOLDEN_BYTES // 1024} KiB: raise keep_every")
             outcomes.append(Outcome(g.name, True, [], [], [], {}))
             continue
         o = compare(g, tr, read_golden_csv(g))

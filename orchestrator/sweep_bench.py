@@ -103,7 +103,7 @@ def run_sweep_bench(quick: bool = False, out=None) -> dict:
         ceiling = machine_ceiling()
         r.row("this machine's ceiling: 2 processes over 1, a pure-Python loop [x]", ceiling,
               1.0, "(what 2 cores give)", True)
-        r.note(f"the sweep's speed-up is {speed / ceiling:.0%} of it")
+        r.note("a few seconds of work each way: as noisy as the machine (1.65 to 1.93 here)")
         figures["ceiling"] = ceiling
         mem = load_sweep(str(_sweep_file(tmp, "surge_step", 1.0, n_mem)))
         c = run_sweep(mem, tmp / "mem", workers=1)

@@ -162,6 +162,17 @@ def test_a_worker_killed_mid_run_costs_that_run_one_retry(tmp_path):
     assert max(r["attempts"] for r in rows) == 2.0
 
 
+def test_wilson_at_none_and_all_holds_the_rate_between_its_bounds():
+    for n in (1, 7, 50, 200, 1000):
+        p, lo, hi = wilson(0, n)
+        assert p == 0.0 == lo < hi
+        p, lo, hi = wilson(n, n)
+        assert lo < hi == p == 1.0
+        for k in range(0, n + 1, max(1, n // 7)):
+            p, lo, hi = wilson(k, n)
+            assert 0.0 <= lo <= p <= hi <= 1.0
+
+
 def test_wilson_and_bootstrap_intervals():
     p, lo, hi = wilson(5, 10)
     assert p == 0.5 and lo == pytest.approx(0.2366, abs=1e-4) and hi == pytest.approx(0.7634,
