@@ -8,7 +8,6 @@ parameters, as the run's system.toml resolved them).
 """
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -136,7 +135,3 @@ def events(folder) -> list:
     doc = tomllib.loads((Path(folder) / "scenario.toml").read_text())
     return [(e.get("name", ""), float(e["time"]), float(e.get("duration", 0.0)))
             for e in doc.get("events", [])]
-
-
-def metrics(folder) -> dict:
-    return json.loads((Path(folder) / "metrics.json").read_text())

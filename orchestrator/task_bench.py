@@ -86,7 +86,7 @@ def run_task_bench(quick: bool = False, out=None) -> dict:
         r.note(f"{sim:.1f} s simulated, loop {loop:.2f} s, start-up {m['startup_wall_time_s']:.2f}"
                f" s apart; success {m.get('success')}")
         rows, parts = table(m, cores)
-        r.note(f"where the time goes, ms per simulated second (FMI calls; the core inside):")
+        r.note("where the time goes, ms per simulated second (FMI calls; the core inside):")
         for name, calls, core in rows:
             r.note(f"  {name:<22}{1e3 * calls:9.2f}" +
                    (f"{1e3 * core:9.2f}" if core is not None else f"{'':>9}"))
