@@ -122,8 +122,8 @@ class Master:
     def __init__(self, plan: Plan, out: Path, progress: bool = True, unzip_root=None,
                  profile: bool = False):
         self.plan = plan
-        # profile: each unit's time in the master's FMI calls (inputs set, doStep, outputs
-        # got) and the master's own (events, recording), into metrics.json's "profile"
+        # profile (Gauss-Seidel only): each unit's time in the master's FMI calls (inputs set,
+        # doStep, outputs got) and the master's recording, into metrics.json's "profile"
         self.profile = {} if profile else None
         self.out = Path(out)
         self.progress = progress

@@ -133,3 +133,25 @@ def test_monte_carlo_reads_a_sweep_and_classifies_its_failures(tmp_path):
     assert 0.0 < lo < 0.5 < hi < 1.0
     text = report(mc)
     assert "success: 1 of 2" in text and "timeout 1" in text
+
+
+def test_the_profile_splits_the_loop_time_by_unit_and_the_cores_sit_inside_their_steps(
+        tmp_path, monkeypatch):
+    """The master's profile mode (bench task's): each unit's FMI calls and the recording add up
+    to at most the loop time, and most of it; with VALVESIM_PROFILE each slave writes its core's
+    time at fmi2Terminate, never more than the doStep calls that hold it."""
+    import json
+    from orchestrator.api import load
+    from orchestrator.master import Master
+    prof = tmp_path / "profile.jsonl"
+    monkeypatch.setenv("VALVESIM_PROFILE", str(prof))
+    plan = load("station_keeping", ["duration=5.0"])
+    r = Master(plan, tmp_path / "run", progress=False, profile=True).run()
+    parts = r.metrics["profile"]
+    assert set(plan.units) | {"(master: recording)"} == set(parts)
+    total = sum(sum(v.values()) for v in parts.values())
+    assert 0.5 * r.metrics["loop_wall_time_s"] < total <= r.metrics["loop_wall_time_s"]
+    cores = {d["unit"]: d for d in map(json.loads, prof.read_text().splitlines())}
+    assert set(cores) == set(plan.units)
+    for u, d in cores.items():
+        assert 0.0 < d["core_s"] <= parts[u]["do_step_s"] and d["steps"] > 0
