@@ -19,4 +19,5 @@ UNITS = (
     "controller",   # teleoperation, and the DMP's reproduction of the approach with the grasp
     "vision",       # the front camera rendered; panel pose and handle angles found in it
     "navigation",   # IMU, DVL, depth and the EKF-SLAM with the panel landmark
+    "valve",        # the handle's rotation and the jaws' contact (pymunk)
 )

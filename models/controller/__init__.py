@@ -50,9 +50,32 @@ PORTS = (
     Output("desired", 6, _POSE, "the pose the DMP wants one tick ahead (teleoperation: the "
            "target), valve frame"),
     Output("measured", 6, _POSE, "the grasp frame's measured pose in the valve frame"),
+    Input("contact_force", 1, "N", "the turn task: the jaws' contact force on the bar (the "
+          "valve unit's), for the safety watch"),
+    Input("contact_torque", 1, "N.m", "... and their torque on it"),
+    Input("gripping", 1, "1", "the turn task: the bar between the closed jaws (the valve "
+          "unit's grip)", type="Boolean", default=False),
+    Input("q", 4, "rad", "the arm's joints (the turn task: the wrist roll at the grasp)"),
     Output("grasp_state", 1, "1", "0 approach, 1 closing, 2 holding, 3 failed (no grasp by "
-           "the timeout)", type="Integer"),
-    Output("done", 1, "1", "holding, or failed", type="Boolean"),
+           "the timeout, or the turn task's retries spent); the turn task: 4 turning, "
+           "5 releasing, 6 backing off, 7 viewing, 8 complete, 9 aborting (the safety watch "
+           "tripped: jaws open, backing off), 10 settling (then it approaches again)",
+           type="Integer"),
+    Output("done", 1, "1", "holding, or failed; the turn task: complete, or failed",
+           type="Boolean"),
+    Output("complete", 1, "1", "the turn task done: turned, released, at the viewing pose, "
+           "looked", type="Boolean"),
+    Output("not_complete", 1, "1", "not complete (metrics: recovery_time(controller."
+           "not_complete, 0.5) is the time to complete)", type="Boolean", default=True),
+    Output("roll_ref", 1, "rad", "the wrist roll near which the reach unit picks its roll "
+           "(the turn task: the grasp's, then along the turn)"),
+    Output("roll_ref_on", 1, "1", "roll_ref in force (the turn task)", type="Boolean"),
+    Output("retries", 1, "1", "the approaches begun again after the safety watch tripped or "
+           "a grasp missed", type="Integer"),
+    Output("abort_at", 1, "s", "when the safety watch last opened the jaws (0: never)"),
+    Output("turn_progress", 1, "rad", "the wrist's turn in this grasp (signed)"),
+    Output("handle_seen", 1, "rad", "the task valve's handle angle as the controller's input "
+           "gave it at the viewing pose (0 until complete)"),
     Output("closed_at", 1, "s", "when the jaws were told to close (0 until then)"),
     Output("mean_demo_error", 1, "m", "distance from the grasp point to the demonstrations' "
            "time-aligned mean at the skill's time (the phase's; held at its end; 0 before the "
@@ -99,6 +122,48 @@ PORTS = (
           "panel) into the detector's sure range (within 2.5 m, noise model)", min=0.0),
     Param("jaw_command", 2, "rad", "the jaws' open and closed commands",
           default=(1.337696, -0.05816), source="uwsim g500ARM5.urdf jaw limits (DESIGN 4.2)"),
+    Param("dmp_period", 1, "s", "the DMP's tick; the controller's step may be shorter, the "
+          "safety watch and the turn then run at it", default=0.1,
+          source="the paper's 10 Hz reproduction", min=POSITIVE),
+    Param("turn_angle", 1, "rad", "0: the paper's task, done when holding; else the turn "
+          "task: after the grasp, turn the handle by this much (about the valve's x axis: + "
+          "clockwise seen from the vehicle), release, back off, look", default=0.0,
+          source="chosen (PANDORA's task: a quarter turn, +-1.5708)"),
+    Param("turn_overtravel", 1, "rad", "the wrist turns this much beyond turn_angle: the "
+          "jaws' wind-up at the valve's friction, and a press on the end stop",
+          default=0.14, source="chosen: 8 deg (the jaws' wind-up is about 4.5 deg at the "
+          "valve's Coulomb torque, 6.5 deg at its breakaway; tests)", min=0.0),
+    Param("turn_rate", 1, "rad/s", "the wrist's rate through the turn", default=0.2,
+          source="chosen: well under the wrist's 1.5 rad/s; the quarter turn in 8 s",
+          min=POSITIVE),
+    Param("turn_hold", 1, "s", "hold at the turn's end before opening", default=0.5,
+          source="chosen", min=0.0),
+    Param("back_speed", 1, "m/s", "backing off along the valve's axis", default=0.1,
+          source="chosen", min=POSITIVE),
+    Param("view_distance", 1, "m", "the viewing pose: the vehicle's origin this far behind "
+          "the valve along its axis", default=3.0,
+          source="chosen: the camera 2.55 m from the panel, where it sees it whole (issue 12)",
+          min=0.0),
+    Param("view_time", 1, "s", "at the viewing pose, this long at rest before looking at "
+          "the handle (fresh detections at 4 Hz)", default=3.0, source="chosen", min=0.0),
+    Param("force_limit", 1, "N", "the safety watch: the largest contact force",
+          default=80.0, source="chosen: twice the turn's stick-slip peaks (tests)",
+          min=0.0),
+    Param("torque_limit", 1, "N.m", "... and torque on the bar", default=3.0,
+          source="chosen: twice the valve's breakaway torque", min=0.0),
+    Param("retreat", 1, "m", "the safety watch backs off this far along the valve's axis",
+          default=0.3, source="chosen", min=0.0),
+    Param("settle_time", 1, "s", "then waits this long with the grasp point at rest "
+          "(within rest_radius) before approaching again", default=2.0, source="chosen",
+          min=0.0),
+    Param("rest_radius", 1, "m", "at rest: the grasp point within this of where a wait "
+          "began (settling, viewing)", default=0.01, source="chosen", min=POSITIVE),
+    Param("max_retries", 1, "1", "approaches begun again before the task fails", default=3,
+          type="Integer", source="chosen", min=0),
+    Param("roll_limits", 2, "rad", "the wrist roll's limits", default=(-3.141592653589793,
+          3.141592653589793), source="uwsim g500ARM5.urdf (DESIGN 4.2)"),
+    Param("roll_margin", 1, "rad", "the turn keeps this far inside them", default=0.2,
+          source="chosen", min=0.0),
 )
 
 UNIT = UnitSpec(name="controller", description="teleoperation through the Fig. 6 command, "

@@ -13,6 +13,9 @@ from ..lib.dmp import DMP
 
 TELEOP, AUTONOMOUS = 0, 1
 APPROACH, CLOSING, HOLDING, FAILED = 0, 1, 2, 3
+# the turn task's states after the grasp (turn_angle != 0)
+TURNING, RELEASING, BACKING, VIEWING, COMPLETE, ABORTING, SETTLING = 4, 5, 6, 7, 8, 9, 10
+TOUCHING = (APPROACH, CLOSING, HOLDING, TURNING)  # the jaws may be on the bar
 DEFAULT_SKILL = Path(__file__).resolve().parent / "skill.json"
 PACE_DT = 0.1  # s: the step of the open-loop path that gives the feed-forward's pace
 
@@ -64,12 +67,41 @@ class ControllerCore:
                                                    float(params["search_distance"]))
         self.velocity = "measured" if int(params["measured_velocity"]) else "skill"
         self.jaw_open, self.jaw_closed = (float(v) for v in params["jaw_command"])
+        self.dmp_period = float(params["dmp_period"])
+        self.turn_angle = float(params["turn_angle"])
+        self.turn_sign = 1.0 if self.turn_angle >= 0 else -1.0
+        self.turn_total = abs(self.turn_angle) + float(params["turn_overtravel"])
+        self.turn_rate = float(params["turn_rate"])
+        self.turn_hold = float(params["turn_hold"])
+        self.back_speed = float(params["back_speed"])
+        self.view_distance = float(params["view_distance"])
+        self.view_time = float(params["view_time"])
+        self.force_limit = float(params["force_limit"])
+        self.torque_limit = float(params["torque_limit"])
+        self.retreat = float(params["retreat"])
+        self.settle_time = float(params["settle_time"])
+        self.max_retries = int(params["max_retries"])
+        self.rest_radius = float(params["rest_radius"])
+        self.roll_lo, self.roll_hi = (float(v) for v in params["roll_limits"])
+        self.roll_margin = float(params["roll_margin"])
+        if self.turn_total + 2 * self.roll_margin > self.roll_hi - self.roll_lo:
+            raise ValueError("controller: the turn (turn_angle plus turn_overtravel) does not "
+                             "fit in the wrist's roll_limits less roll_margin at both ends")
         if self.dmp is not None:  # the exact step at the paper's 10 Hz, once (any other
             self.dmp.tabulate(PACE_DT, self.dmp.duration_ + self.timeout)  # tick: solved)
 
     # ------------------------------------------------------------------ frames
-    def _valve(self, inputs) -> np.ndarray:
-        angle = float(inputs["handle_angle"][self.valve - 1])
+    @property
+    def turning_task(self) -> bool:
+        return self.turn_angle != 0.0 and self.mode == AUTONOMOUS
+
+    def _valve(self, inputs, angle: float | None = None) -> np.ndarray:
+        """T_WV of the valve to grasp: at the handle's angle as the controller believes it
+        once it has turned it (the camera rarely sees the handle from the grasp), else at the
+        input's."""
+        if angle is None:
+            angle = self.believed if self.believed is not None \
+                else float(inputs["handle_angle"][self.valve - 1])
         return task.valve_transform(inputs["panel_pose"], self.centre, angle)
 
     def _measure(self, inputs, T_WV):
@@ -81,6 +113,19 @@ class ControllerCore:
 
     # ------------------------------------------------------------------ FMI-facing
     def reset(self, start, inputs):
+        self.believed = None   # the handle's angle as the controller turned it (turn task)
+        self.start_angle = None
+        self.retries = 0
+        self.dmp_clock = 0.0
+        self.timer = 0.0
+        self.delta = 0.0
+        self.abort_at = 0.0
+        self.handle_seen = 0.0
+        self.roll_ref, self.roll_ref_on = 0.0, False
+        self.a_grasp = self.q4_grasp = self.turn_to = self.back = 0.0
+        self.hold_pose = np.zeros(6)
+        self.rest_from = np.zeros(3)
+        self.from_pose = np.eye(4)
         T_WV = self._valve(inputs)
         x, T_WG = self._measure(inputs, T_WV)
         self.started = False
@@ -124,10 +169,140 @@ class ControllerCore:
         if self.mode == TELEOP:
             self._teleop(dt, inputs, T_WG)
             self.desired = task.relative_pose(T_WV, self.target)
+            self.x_prev = x
+        elif self.turning_task and self.state not in (APPROACH, CLOSING):
+            self._task(t, dt, inputs, x, T_WG)
+            self.x_prev = x
         else:
-            self._reproduce(t, dt, x, T_WV)
-        self.x_prev = x
+            if self.turning_task and self.start_angle is None:
+                self.start_angle = float(inputs["handle_angle"][self.valve - 1])
+            self.dmp_clock += dt
+            if self.dmp_clock >= self.dmp_period - 1e-9:  # the DMP's tick
+                self._reproduce(t, self.dmp_clock, x, T_WV)
+                self.dmp_clock = 0.0
+                self.x_prev = x
+            if self.turning_task:
+                self.roll_ref, self.roll_ref_on = self._grasp_roll(), True
+                self._watch(t + dt, inputs, T_WG)
         return self._outputs(x, T_WV, t + dt)
+
+    # ------------------------------------------------------------------ the turn task
+    def _remaining(self) -> float:
+        """The gripper's turn still to go (rad, >= 0): the whole turn with its over-travel,
+        less what the handle has turned already (as the controller believes it)."""
+        done = 0.0 if self.believed is None else \
+            self.turn_sign * (self.believed - self.start_angle)
+        return max(0.0, self.turn_total - done)
+
+    def _grasp_roll(self) -> float:
+        """The wrist roll near which the reach unit picks the grasp's (of its equivalents
+        modulo pi): the middle of the window from which the turn still to go stays inside the
+        roll's limits (less the margin), so that the turn never runs into a limit."""
+        turn = self.turn_sign * self._remaining()
+        lo = self.roll_lo + self.roll_margin - min(0.0, turn)
+        hi = self.roll_hi - self.roll_margin - max(0.0, turn)
+        return 0.5 * (lo + hi)
+
+    def _watch(self, t_end, inputs, T_WG) -> bool:
+        """The safety watch (the paper's introduction: "suspend the task to avoid possible
+        damages"): a contact force or torque beyond its limit while the jaws may be on the
+        bar opens them and backs off. True if it tripped."""
+        if self.state not in TOUCHING:
+            return False
+        if float(inputs["contact_force"]) <= self.force_limit and \
+                abs(float(inputs["contact_torque"])) <= self.torque_limit:
+            return False
+        self._abort(t_end, T_WG)
+        return True
+
+    def _abort(self, t_end, T_WG):
+        if self.state == TURNING:
+            self.believed = self.a_grasp + self.turn_sign * self.delta
+        self.state, self.gripper = ABORTING, self.jaw_open
+        self.abort_at, self.timer = t_end, 0.0
+        self.closed_at = None
+        self.from_pose, self.back = T_WG.copy(), 0.0
+        self.velocity_w = np.zeros(3)
+
+    def _task(self, t, dt, inputs, x, T_WG):
+        """The turn task after the jaws closed: turn, release, back off to the viewing pose
+        and look; or, on the watch's trip, open, back off, settle and approach again."""
+        t_end = t + dt
+        if self.state == HOLDING:  # the angle this grasp turns from
+            self.a_grasp = self.believed if self.believed is not None \
+                else float(inputs["handle_angle"][self.valve - 1])
+        V0 = self._valve(inputs, self.a_grasp if self.state in (HOLDING, TURNING)
+                         else self.believed)
+        if self._watch(t_end, inputs, T_WG):
+            pass
+        elif self.state == HOLDING:  # the jaws closed: on the bar, or missed
+            if bool(inputs["gripping"]):
+                self.state, self.delta, self.timer = TURNING, 0.0, 0.0
+                self.q4_grasp = float(np.asarray(inputs["q"], float)[3])
+                self.turn_to = self._remaining()
+                self.hold_pose = self.desired.copy()
+            else:
+                self._abort(t_end, T_WG)
+        elif self.state == TURNING:
+            if self.delta < self.turn_to:
+                self.delta = min(self.turn_to, self.delta + self.turn_rate * dt)
+            else:
+                self.timer += dt
+                if self.timer >= self.turn_hold - 1e-9:
+                    self.believed = self.a_grasp + self.turn_sign * self.delta
+                    self.state, self.gripper, self.timer = RELEASING, self.jaw_open, 0.0
+            s = self.turn_sign * self.delta
+            d = self.hold_pose
+            self.target = self._valve(inputs, self.a_grasp + s) @ pose_matrix(
+                [d[0], d[1], d[2], d[3], x[4], d[5]])
+            self.roll_ref = self.q4_grasp + s
+        elif self.state == RELEASING:
+            self.timer += dt
+            if self.timer >= self.close_time - 1e-9:
+                self.state, self.back, self.from_pose = BACKING, 0.0, self.target.copy()
+        elif self.state in (BACKING, ABORTING):
+            limit = self.retreat if self.state == ABORTING else math.inf
+            far = self._vehicle_distance(inputs, V0) >= self.view_distance
+            if self.back < limit and not (self.state == BACKING and far):
+                self.back = min(limit, self.back + self.back_speed * dt)
+                self.velocity_w = -V0[:3, 0] * self.back_speed
+            else:
+                self.velocity_w = np.zeros(3)
+            self.target = self.from_pose.copy()
+            self.target[:3, 3] -= V0[:3, 0] * self.back
+            self.timer += dt
+            if self.state == BACKING and far:
+                self.state, self.timer = VIEWING, 0.0
+            elif self.state == ABORTING and self.back >= limit and \
+                    self.timer >= self.close_time - 1e-9:
+                self.state, self.timer = SETTLING, 0.0
+        elif self.state in (VIEWING, SETTLING):
+            self.velocity_w = np.zeros(3)
+            # at rest: the grasp point within settle_radius of where the wait began (the
+            # estimate's steps at the navigation's rate make a speed by difference noisy)
+            if self.timer == 0.0 or np.linalg.norm(x[:3] - self.rest_from) > self.rest_radius:
+                self.rest_from, self.timer = x[:3].copy(), 0.0
+            self.timer += dt
+            wait = self.view_time if self.state == VIEWING else self.settle_time
+            if self.timer >= wait - 1e-9:
+                if self.state == VIEWING:
+                    self.state = COMPLETE
+                    self.handle_seen = float(inputs["handle_angle"][self.valve - 1])
+                elif self.retries >= self.max_retries:
+                    self.state = FAILED
+                else:  # approach again with the DMP, from where it is
+                    self.retries += 1
+                    self.state = APPROACH
+                    self.dmp_clock = 0.0
+                    Tv = self._valve(inputs)
+                    x_now, _ = self._measure(inputs, Tv)
+                    self._start(x_now)
+                    self.desired = x_now.copy()
+
+    def _vehicle_distance(self, inputs, V) -> float:
+        """How far the vehicle's origin is behind the valve along its axis (m)."""
+        eta = np.asarray(inputs["eta"], float)
+        return -float(V[:3, 0] @ (eta[:3] - V[:3, 3]))
 
     def _search(self, inputs, T_WG) -> np.ndarray:
         """Before the panel is known: hold the grasp frame where it is for ``search_after``
@@ -225,6 +400,13 @@ class ControllerCore:
                 "phase": math.exp(-self.dmp.alpha * self.t_phase) if self.dmp else 1.0,
                 "phase_time": self.t_phase, "skill_duration": dur,
                 "desired": self.desired.copy(), "measured": x.copy(),
-                "grasp_state": self.state, "done": self.state in (HOLDING, FAILED),
+                "grasp_state": self.state,
+                "done": self.state in ((COMPLETE, FAILED) if self.turning_task
+                                       else (HOLDING, FAILED)),
+                "complete": self.state == COMPLETE,
+                "not_complete": self.state != COMPLETE,
                 "valve_index": self.valve, "closed_at": self.close_output,
-                "mean_demo_error": ref}
+                "mean_demo_error": ref, "roll_ref": self.roll_ref,
+                "roll_ref_on": self.roll_ref_on, "retries": self.retries,
+                "abort_at": self.abort_at, "turn_progress": self.turn_sign * self.delta,
+                "handle_seen": self.handle_seen}

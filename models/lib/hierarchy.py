@@ -61,7 +61,7 @@ def _velocity(distance: float, direction, gain: float, v_max: float, margin: flo
 def hierarchical_command(p: ARM5E, feasibility: Feasibility, position_d, R_d, q,
                          gain: float = 0.5, v_max: float = 0.15, margin: float = 0.05,
                          previous: Command | None = None, home=None,
-                         feedforward=None) -> Command:
+                         feedforward=None, roll_ref: float | None = None) -> Command:
     """The command for the desired grasp-point position ``position_d`` (3,) and orientation
     ``R_d`` (3, 3), both in the vehicle frame, from the joints ``q`` (4,); ``previous`` is the
     last command (for the hysteresis), or None.
@@ -77,7 +77,13 @@ def hierarchical_command(p: ARM5E, feasibility: Feasibility, position_d, R_d, q,
     is then that velocity plus ``gain`` (residual + margin) along the direction, so that the
     vehicle keeps the target's pace rather than rushing at v_max toward home and handing over
     ahead of it. It must not be measured from the vehicle's motion (it would echo it).
+
+    ``roll_ref`` (rad), if given, is the wrist roll near which the roll is chosen among the
+    equivalents (modulo pi) of the desired orientation, instead of the present roll: a turn
+    of the valve follows it continuously, and a grasp can start where the turn will fit in the
+    roll's limits.
     """
+    roll_near = q[3] if roll_ref is None else float(roll_ref)
     if feedforward is not None and not np.any(feedforward):
         feedforward = None
     q = np.asarray(q, dtype=float)
@@ -86,7 +92,7 @@ def hierarchical_command(p: ARM5E, feasibility: Feasibility, position_d, R_d, q,
     zero3 = np.zeros(3)
     sol = nearest(ik_position(p, position_d), q)
     if sol is not None:
-        q_cmd = np.array([*sol, wrist_roll(p, sol, x_d, q[3])])
+        q_cmd = np.array([*sol, wrist_roll(p, sol, x_d, roll_near)])
         if previous is not None and previous.branch == VEHICLE and margin > 0:
             u = previous.direction
             if not ik_position(p, position_d + margin * u):  # on the edge: creep on
@@ -96,7 +102,7 @@ def hierarchical_command(p: ARM5E, feasibility: Feasibility, position_d, R_d, q,
         return Command(q_cmd, np.zeros(4), ARM, zero3, zero3)
     f = feasibility(position_d, q)
     q_cmd = f.q.copy()
-    q_cmd[3] = wrist_roll(p, q_cmd[:3], x_d, q[3])
+    q_cmd[3] = wrist_roll(p, q_cmd[:3], x_d, roll_near)
     if f.reachable:  # on the workspace's edge, within the NLP's tolerance: the arm does it
         return Command(q_cmd, np.zeros(4), ARM, f.residual, zero3)
     if home is not None:

@@ -12,8 +12,8 @@ Frames (NED world; ZYX Euler angles):
 
 ``panel_heading`` is the heading (yaw) of a vehicle facing the panel; 0: the panel lies north
 of the vehicle, its face toward the south. Handle angles are the tunable parameter
-``handle_angle_0`` here; the valve unit of a later issue drives them (the outputs stay the
-same).
+``handle_angle_0`` here, plus the ``handle_turn`` input, which the valve unit drives (the
+handle it simulates turns; the camera sees it).
 
 The panel also judges grasps on the truth (:mod:`models.lib.task`): from the vehicle's true
 pose and the arm's grasp frame it gives the grasp frame's pose in the nearest valve's frame,
@@ -26,7 +26,7 @@ from ..framework.ports import Input, Output, Param, UnitSpec
 from ..lib.task import Jaws
 from .core import PanelCore
 
-_JUDGE = ("eta", "x_be", "gripper")
+_JUDGE = ("eta", "x_be", "gripper", "handle_turn")
 
 _POSE = ("m",) * 3 + ("rad",) * 3
 UDG = "udg_pandora udg_pandora_sim/config/visual_detector.yaml (DESIGN 4.3)"
@@ -37,10 +37,15 @@ PORTS = (
     Input("gripper", 1, "rad", "the jaws' opening", default=1.337696),
     Input("task_valve", 1, "1", "the valve the task asks for (1 to 4): success is holding it",
           type="Integer", default=2, min=1, max=4),
+    Input("handle_turn", 4, "rad", "each handle's turn from handle_angle_0 (the valve unit's; "
+          "0 without it)"),
     Output("panel_pose", 6, _POSE, "panel frame in the world: centre (NED) and ZYX angles"),
     Output("valve_pose", 24, _POSE * 4, "the four valve frames in the world, 6 values each "
-           "(centre, ZYX angles: roll = handle angle, pitch 0, yaw = panel_heading)"),
-    Output("handle_angle", 4, "rad", "the four handles' angles about their valve's x axis"),
+           "(centre, ZYX angles: roll = handle angle, pitch 0, yaw = panel_heading)",
+           depends_on=("handle_turn",)),
+    Output("handle_angle", 4, "rad", "the four handles' angles about their valve's x axis: "
+           "handle_angle_0 plus handle_turn", depends_on=("handle_turn",)),
+    Output("handle_angle_start", 4, "rad", "handle_angle_0, for the valve unit"),
     Output("nearest_valve", 1, "1", "the valve (1 to 4) whose centre is nearest the grasp "
            "point", type="Integer", depends_on=_JUDGE),
     Output("grasp_pose", 6, _POSE, "the grasp frame in the nearest valve's frame (truth)",

@@ -25,14 +25,23 @@ class PanelCore:
         self.position = np.asarray(params["panel_position"], dtype=float)
         self.heading = float(params["panel_heading"])
         self.centres = np.asarray(params["valve_centres"], dtype=float).reshape(4, 3)
-        self.angles = np.asarray(params["handle_angle_0"], dtype=float)
+        self.angles_0 = np.asarray(params["handle_angle_0"], dtype=float)
+        self.turn = np.zeros(4)
         self.panel_pose = np.concatenate([self.position,
                                           euler_zyx(task.panel_rotation(self.heading))])
+        self._frames()
+
+    def _frames(self):
+        self.angles = self.angles_0 + self.turn
         self.T_WV = [task.valve_transform(self.panel_pose, self.centres[k], self.angles[k])
                      for k in range(4)]
         self.valve_pose = np.concatenate([pose_vector(T) for T in self.T_WV])
 
     def _outputs(self, inputs):
+        turn = np.asarray(inputs["handle_turn"], dtype=float)
+        if not np.array_equal(turn, self.turn):  # the valve unit turned a handle
+            self.turn = turn.copy()
+            self._frames()
         T_WG = task.grasp_in_world(inputs["eta"], inputs["x_be"])
         rel = [task.relative(T, T_WG) for T in self.T_WV]
         k = int(np.argmin([np.linalg.norm(r[:3, 3]) for r in rel]))
@@ -44,7 +53,7 @@ class PanelCore:
             self.grasped = k + 1 if task.holds(self.jaws, g) else 0
         self.was_open = jaw >= self.jaws.jaw_grip_angle
         return {"panel_pose": self.panel_pose, "valve_pose": self.valve_pose,
-                "handle_angle": self.angles, "nearest_valve": k + 1,
+                "handle_angle": self.angles, "handle_angle_start": self.angles_0, "nearest_valve": k + 1,
                 "grasp_pose": pose_vector(rel[k]), "grasp_distance": g["distance"],
                 "grasp_roll_error": g["roll"], "grasp_roll_error_deg": math.degrees(g["roll"]),
                 "grasped": self.grasped,

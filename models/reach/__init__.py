@@ -12,7 +12,7 @@ from ..lib.arm5e import ARM5E
 from ..framework.ports import POSITIVE, Input, Output, Param, UnitSpec
 from .core import ReachCore
 
-_IN = ("ee_target", "ee_velocity", "eta", "q")
+_IN = ("ee_target", "ee_velocity", "eta", "q", "roll_ref", "roll_ref_on")
 
 PORTS = (
     Input("ee_target", 6, ("m",) * 3 + ("rad",) * 3, "desired grasp-point pose, world frame "
@@ -21,6 +21,10 @@ PORTS = (
           "target); on the vehicle branch the vehicle keeps its pace"),
     Input("eta", 6, ("m",) * 3 + ("rad",) * 3, "vehicle pose (navigation estimate, or truth)"),
     Input("q", 4, "rad", "arm joints"),
+    Input("roll_ref", 1, "rad", "with roll_ref_on: the wrist roll near which the roll is "
+          "chosen among the target's equivalents modulo pi (a valve turn, a grasp roll that "
+          "leaves room for it), instead of the present roll"),
+    Input("roll_ref_on", 1, "1", "use roll_ref", type="Boolean", default=False),
     Output("q_cmd", 4, "rad", "joint commands for the arm", depends_on=_IN),
     Output("nu_d", 4, ("m/s", "m/s", "m/s", "rad/s"), "velocity request for the autopilot "
            "(branch 1), else zero", depends_on=_IN),

@@ -62,7 +62,9 @@ class ReachCore:
         R_db = R.T @ Rzyx(target[3], target[4], target[5]) @ arm5e.R_4G.T  # grasp frame to DH 4
         cmd = hierarchical_command(self.p, self.feasibility, pos_b, R_db, q,
                                    gain=self.gain, v_max=self.v_max, margin=self.margin,
-                                   previous=self.last, home=self.home, feedforward=ff)
+                                   previous=self.last, home=self.home, feedforward=ff,
+                                   roll_ref=float(inputs["roll_ref"])
+                                   if bool(inputs["roll_ref_on"]) else None)
         self.last = cmd
         if cmd.branch == ARM:
             if self.branch != ARM:  # the arm takes over: hold the vehicle where it is

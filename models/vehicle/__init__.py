@@ -22,6 +22,11 @@ PORTS = (
     Input("force_ext", 3, "N", "external force at the body origin, world (NED) frame; "
           "scenario events apply perturbations here"),
     Input("torque_ext", 3, "N.m", "external moment about the body origin, world (NED) frame"),
+    Input("contact_force", 3, "N", "contact force at the body origin, world frame: the "
+          "valve unit's reaction (added to force_ext; a separate input, so that an override "
+          "of force_ext cannot erase it)"),
+    Input("contact_torque", 3, "N.m", "contact moment about the body origin, world frame "
+          "(added to torque_ext)"),
     Output("eta", 6, _ETA_UNITS, "pose: NED position, ZYX Euler angles (yaw in [-pi, pi)); "
            "the start value is the initial pose", state=True),
     Output("nu", 6, _NU_UNITS, "body velocity over ground; the start value is the initial one",

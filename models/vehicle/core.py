@@ -88,7 +88,7 @@ class VehicleCore:
         self.n_c = self.sigma_c * self.rng.standard_normal(3)
         v_c = self.mean_c + self.n_c if self.current_on else np.zeros(3)
         tau = self.p.thruster_matrix() @ self.T + g500.body_wrench(
-            self.eta, np.concatenate([inputs["force_ext"], inputs["torque_ext"]]))
+            self.eta, self._wrench(inputs))
         _, nu_dot = g500.derivative(self.p, self.eta, self.nu, tau, v_c)
         out = {"eta": self.eta.copy(), "nu": self.nu.copy(), "thrust": self.T.copy(),
                "nu_dot": nu_dot, "current": v_c, "energy": g500.energy(self.p, self.eta, self.nu),
@@ -99,6 +99,13 @@ class VehicleCore:
             self._T0[:] = self.T
         return out
 
+    @staticmethod
+    def _wrench(inputs) -> np.ndarray:
+        """The external wrench (6,, world frame, about the body origin): the scenario's
+        force_ext and torque_ext plus the contact's."""
+        return np.concatenate([inputs["force_ext"] + inputs["contact_force"],
+                               inputs["torque_ext"] + inputs["contact_torque"]])
+
     def step(self, t, dt, inputs):
         v_c = self._water(dt)
         k = self.kernel
@@ -108,7 +115,9 @@ class VehicleCore:
         self._u[:] = inputs["thrust_cmd"]
         w = self._w
         w[:3] = inputs["force_ext"]
+        w[:3] += inputs["contact_force"]
         w[3:] = inputs["torque_ext"]
+        w[3:] += inputs["contact_torque"]
         self._dt[0] = dt
         k()
         self._x0[:] = self._x1
@@ -118,7 +127,7 @@ class VehicleCore:
         return out
 
     def _step_reference(self, dt, inputs, v_c):
-        w = np.concatenate([inputs["force_ext"], inputs["torque_ext"]])
+        w = self._wrench(inputs)
         self.eta, self.nu, self.T, nu_dot = g500.rk4_step(
             self.p, self.eta, self.nu, self.T, inputs["thrust_cmd"], v_c, w, dt, self.substeps)
         return {"eta": self.eta, "nu": self.nu, "thrust": self.T, "nu_dot": nu_dot,

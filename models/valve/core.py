@@ -1,0 +1,115 @@
+"""Core of the valve unit: the 3-D scene (the vehicle's and the arm's truth, the panel) mapped
+onto the valve's plane, stepped in :class:`models.lib.valve.ValvePhysics`, and its reaction
+mapped back to a wrench on the vehicle. Plain numpy and pymunk, no FMI."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..lib import task
+from ..lib.valve import Valve, ValvePhysics, half_gap
+
+
+class ValveCore:
+    """See the unit's docstring (:mod:`models.valve`)."""
+
+    def __init__(self, params):
+        self.valve = int(params["valve"])
+        if not 1 <= self.valve <= 4:
+            raise ValueError("valve: the valve must be 1 to 4")
+        self.centre = np.asarray(params["valve_centres"], dtype=float).reshape(4, 3)[
+            self.valve - 1]
+        self.v = Valve.from_params(params)
+        self.jaws = task.Jaws.from_params(params)
+        self.slip_angle = float(params["slip_angle"])
+        self.turned_tol = float(params["turned_tolerance"])
+
+    def _plane(self, inputs):
+        """The gripper in the valve's plane: its point (2,), the angle of its y axis, how far
+        it is off the bar's plane along the stem, the tilt of its approach axis from the
+        stem's, and its point in the world (3,)."""
+        T_WV0 = self.T_WV0
+        T_WG = task.grasp_in_world(inputs["eta"], inputs["x_be"])
+        T = task.relative(T_WV0, T_WG)
+        p = T[:3, 3]
+        phi = math.atan2(float(T[2, 1]), float(T[1, 1]))
+        tilt = math.acos(max(-1.0, min(1.0, float(T[0, 0]))))
+        return (float(p[1]), float(p[2])), phi, float(p[0]), tilt, T_WG[:3, 3]
+
+    def _scene(self, inputs):
+        """The valve's frame and the handle's start angle from the inputs; the physics
+        (re)built from them. A master need not have propagated the panel's outputs when it
+        resets this unit, so they are read again at the first step."""
+        self.panel_pose = np.array(inputs["panel_pose"], dtype=float)
+        self.T_WV0 = task.valve_transform(self.panel_pose, self.centre, 0.0)
+        self.start = float(np.asarray(inputs["handle_angle_start"], float)[self.valve - 1])
+        self.physics = ValvePhysics(self.v, self.jaws, self.start)
+
+    def reset(self, start, inputs):
+        self._scene(inputs)
+        self.fresh = True
+        self.grip = self.slip = False
+        self.slips = 0
+        self.rel0 = 0.0
+        self.force = self.torque_w = np.zeros(3)
+        self.max_force = self.max_torque = 0.0
+        p, phi, depth, tilt, _ = self._plane(inputs)
+        self.depth, self.tilt = depth, tilt
+        self.result = {"contact": (0.0, 0.0), "bar_torque": 0.0, "both": False}
+        return self._outputs(inputs)
+
+    def step(self, t, dt, inputs):
+        if self.fresh:
+            self.fresh = False
+            if self.start != float(np.asarray(inputs["handle_angle_start"],
+                                              float)[self.valve - 1]):
+                self._scene(inputs)
+        if not np.array_equal(inputs["panel_pose"], self.panel_pose):  # the panel moved
+            self.panel_pose = np.array(inputs["panel_pose"], dtype=float)
+            self.T_WV0 = task.valve_transform(self.panel_pose, self.centre, 0.0)
+        p, phi, depth, tilt, p_w = self._plane(inputs)
+        self.depth, self.tilt = depth, tilt
+        in_plane = abs(depth) <= self.jaws.jaw_depth / 2 and tilt <= self.jaws.approach_tolerance
+        opening = float(inputs["gripper"])
+        r = self.physics.step(dt, p, phi, half_gap(self.v, self.jaws, opening), in_plane)
+        self.result = r
+        self.max_force = max(self.max_force, max(r["contact"]))
+        self.max_torque = max(self.max_torque, abs(r["bar_torque"]))
+        R = self.T_WV0[:3, :3]
+        f = R[:, 1] * r["force"][0] + R[:, 2] * r["force"][1]  # on the gripper, world
+        tau = R[:, 0] * r["torque"]                             # about the grasp point
+        self.force = f
+        self.torque_w = np.cross(p_w - np.asarray(inputs["eta"], float)[:3], f) + tau
+        closed = opening < self.jaws.jaw_grip_angle
+        grip = bool(r["both"]) and closed and in_plane
+        rel = task.bar_angle(phi - self.physics.angle)
+        slip = False
+        if grip and not self.grip:
+            self.rel0 = rel
+        elif grip:
+            slip = abs(task.bar_angle(rel - self.rel0)) > self.slip_angle
+        elif self.grip and closed:  # the bar out of the closed jaws
+            slip = True
+        if slip and not self.slip:
+            self.slips += 1
+        self.grip, self.slip = grip, slip
+        return self._outputs(inputs)
+
+    def _outputs(self, inputs):
+        ph, r = self.physics, self.result
+        turn = np.zeros(4)
+        turn[self.valve - 1] = ph.angle - self.start
+        seen = float(np.asarray(inputs["seen_angle"], float)[self.valve - 1])
+        goal = self.v.direction * self.v.travel
+        return {"seen_error_deg": math.degrees(abs(task.bar_angle(seen - ph.angle))),
+                "turned": abs(turn[self.valve - 1] - goal) <= self.turned_tol,"handle_angle": ph.angle, "handle_rate": ph.rate, "handle_turn": turn,
+                "turned_deg": math.degrees(ph.angle - self.start),
+                "contact_force": max(r["contact"]), "contact_torque": r["bar_torque"],
+                "jaw_forces": np.array(r["contact"]), "jaws_on": ph.solid,
+                "max_contact_force": self.max_force, "max_contact_torque": self.max_torque,
+                "grip": self.grip, "slip": self.slip, "slips": self.slips,
+                "in_plane": abs(self.depth) <= self.jaws.jaw_depth / 2
+                and self.tilt <= self.jaws.approach_tolerance,
+                "depth": self.depth, "tilt": self.tilt,
+                "reaction_force": self.force, "reaction_torque": self.torque_w}
