@@ -61,8 +61,8 @@ PORTS = (
            "5 releasing, 6 backing off, 7 viewing, 8 complete, 9 aborting (the safety watch "
            "tripped: jaws open, backing off), 10 settling (then it approaches again)",
            type="Integer"),
-    Output("done", 1, "1", "holding, or failed; the turn task: complete, or failed",
-           type="Boolean"),
+    Output("done", 1, "1", "holding, or failed; the turn task: failed, or complete for a "
+           "step (so that handle_seen reaches the units that judge it)", type="Boolean"),
     Output("complete", 1, "1", "the turn task done: turned, released, at the viewing pose, "
            "looked", type="Boolean"),
     Output("not_complete", 1, "1", "not complete (metrics: recovery_time(controller."
@@ -74,8 +74,9 @@ PORTS = (
            "a grasp missed", type="Integer"),
     Output("abort_at", 1, "s", "when the safety watch last opened the jaws (0: never)"),
     Output("turn_progress", 1, "rad", "the wrist's turn in this grasp (signed)"),
-    Output("handle_seen", 1, "rad", "the task valve's handle angle as the controller's input "
-           "gave it at the viewing pose (0 until complete)"),
+    Output("handle_seen", 1, "rad", "the task valve's handle angle as the controller saw it "
+           "at the viewing pose: the mean, modulo pi, of its handle_angle input over the "
+           "view_time at rest (0 until complete)"),
     Output("closed_at", 1, "s", "when the jaws were told to close (0 until then)"),
     Output("mean_demo_error", 1, "m", "distance from the grasp point to the demonstrations' "
            "time-aligned mean at the skill's time (the phase's; held at its end; 0 before the "
@@ -131,8 +132,9 @@ PORTS = (
           source="chosen (PANDORA's task: a quarter turn, +-1.5708)"),
     Param("turn_overtravel", 1, "rad", "the wrist turns this much beyond turn_angle: the "
           "jaws' wind-up at the valve's friction, and a press on the end stop",
-          default=0.14, source="chosen: 8 deg (the jaws' wind-up is about 4.5 deg at the "
-          "valve's Coulomb torque, 6.5 deg at its breakaway; tests)", min=0.0),
+          default=0.09, source="chosen: 5 deg (the jaws' wind-up is about 3.5 deg at the "
+          "valve's breakaway torque; tests); it presses the end stop with about 2 N m",
+          min=0.0),
     Param("turn_rate", 1, "rad/s", "the wrist's rate through the turn", default=0.2,
           source="chosen: well under the wrist's 1.5 rad/s; the quarter turn in 8 s",
           min=POSITIVE),
@@ -144,10 +146,13 @@ PORTS = (
           "the valve along its axis", default=3.0,
           source="chosen: the camera 2.55 m from the panel, where it sees it whole (issue 12)",
           min=0.0),
-    Param("view_time", 1, "s", "at the viewing pose, this long at rest before looking at "
-          "the handle (fresh detections at 4 Hz)", default=3.0, source="chosen", min=0.0),
+    Param("view_time", 1, "s", "at the viewing pose, look this long at rest: handle_seen is "
+          "the mean over it", default=8.0, source="chosen: 32 detections at 4 Hz (one "
+          "reading's angle is good to about 5 deg at 2.55 m; tests)", min=0.0),
     Param("force_limit", 1, "N", "the safety watch: the largest contact force",
-          default=80.0, source="chosen: twice the turn's stick-slip peaks (tests)",
+          default=80.0, source="chosen: above the turn's own peaks (the squeeze's 20 N and "
+          "about 40 N of the breakaway torque on the jaws' 20 mm levers; at most 66 N from "
+          "20 start poses, tests), below what pulls the bar out of the jaws (about 90 N)",
           min=0.0),
     Param("torque_limit", 1, "N.m", "... and torque on the bar", default=3.0,
           source="chosen: twice the valve's breakaway torque", min=0.0),

@@ -125,6 +125,8 @@ class ControllerCore:
         self.a_grasp = self.q4_grasp = self.turn_to = self.back = 0.0
         self.hold_pose = np.zeros(6)
         self.rest_from = np.zeros(3)
+        self.look = np.zeros(2)
+        self.complete_for = 0
         self.from_pose = np.eye(4)
         T_WV = self._valve(inputs)
         x, T_WG = self._measure(inputs, T_WV)
@@ -243,6 +245,8 @@ class ControllerCore:
                 self.hold_pose = self.desired.copy()
             else:
                 self._abort(t_end, T_WG)
+        elif self.state == TURNING and not bool(inputs["gripping"]):
+            self._abort(t_end, T_WG)  # the bar slipped out of the jaws: open, approach again
         elif self.state == TURNING:
             if self.delta < self.turn_to:
                 self.delta = min(self.turn_to, self.delta + self.turn_rate * dt)
@@ -282,12 +286,15 @@ class ControllerCore:
             # estimate's steps at the navigation's rate make a speed by difference noisy)
             if self.timer == 0.0 or np.linalg.norm(x[:3] - self.rest_from) > self.rest_radius:
                 self.rest_from, self.timer = x[:3].copy(), 0.0
+                self.look = np.zeros(2)
             self.timer += dt
+            a = 2.0 * float(inputs["handle_angle"][self.valve - 1])  # the bar: modulo pi
+            self.look += (math.cos(a), math.sin(a))
             wait = self.view_time if self.state == VIEWING else self.settle_time
             if self.timer >= wait - 1e-9:
-                if self.state == VIEWING:
+                if self.state == VIEWING:  # the mean, modulo pi, over the look
                     self.state = COMPLETE
-                    self.handle_seen = float(inputs["handle_angle"][self.valve - 1])
+                    self.handle_seen = 0.5 * math.atan2(self.look[1], self.look[0])
                 elif self.retries >= self.max_retries:
                     self.state = FAILED
                 else:  # approach again with the DMP, from where it is
@@ -384,6 +391,7 @@ class ControllerCore:
         return np.array([np.interp(t, self.nominal_t, self.nominal_v[:, j]) for j in range(3)])
 
     def _outputs(self, x, T_WV, t):
+        self.complete_for = self.complete_for + 1 if self.state == COMPLETE else 0
         if self.state == CLOSING:
             if self.closed_at is None:
                 self.closed_at = t
@@ -401,8 +409,10 @@ class ControllerCore:
                 "phase_time": self.t_phase, "skill_duration": dur,
                 "desired": self.desired.copy(), "measured": x.copy(),
                 "grasp_state": self.state,
-                "done": self.state in ((COMPLETE, FAILED) if self.turning_task
-                                       else (HOLDING, FAILED)),
+                # the turn task is done one step after complete: handle_seen reaches the
+                # units that judge it before a run stopped on done ends
+                "done": self.state == FAILED or self.complete_for > 1 if self.turning_task
+                else self.state in (HOLDING, FAILED),
                 "complete": self.state == COMPLETE,
                 "not_complete": self.state != COMPLETE,
                 "valve_index": self.valve, "closed_at": self.close_output,

@@ -74,8 +74,8 @@ class Valve(_params.Sourced):
                           min=-1.0, max=1.0)
     end_stops: float = _p(1.0, "1", "1: the end stops are in place; 0: removed (physics "
                           "checks)", "chosen", min=0.0, max=1.0)
-    jaw_length: float = _p(0.03, "m", "a jaw's length along the bar (the finger's width)",
-                           "chosen: the ARM5E's fingers are about 3 cm wide",
+    jaw_length: float = _p(0.04, "m", "a jaw's length along the bar (the finger's width)",
+                           "chosen: the ARM5E's fingers are about 4 cm wide",
                            min=_params.POSITIVE)
     jaw_thickness: float = _p(0.006, "m", "a jaw's thickness across the bar", "chosen",
                               min=_params.POSITIVE)
@@ -100,8 +100,10 @@ class Valve(_params.Sourced):
                             min=_params.POSITIVE)
     jaw_damping_ratio: float = _p(0.7, "1", "damping ratio of both springs", "chosen",
                                   min=0.0)
-    jaw_max_force: float = _p(120.0, "N", "the largest force of a jaw's linear spring (the "
-                              "gripper's)", "chosen", min=_params.POSITIVE)
+    jaw_max_force: float = _p(120.0, "N", "the largest force of the palm's and each jaw's "
+                              "linear spring (the arm's and the gripper's)", "chosen: 1.5 "
+                              "times the controller's safety limit (80 N)",
+                              min=_params.POSITIVE)
     jaw_max_torque: float = _p(2.5, "N.m", "the largest torque of a jaw's torsional spring "
                                "(the wrist's share)", "chosen: two jaws turn 5 N m, three "
                                "times the breakaway", min=_params.POSITIVE)
@@ -172,7 +174,9 @@ class ValvePhysics:
         hl = v.jaw_length / 2
         for _ in range(2):
             body = pymunk.Body(v.jaw_mass, v.jaw_moment)
-            shape = pymunk.Segment(body, (-hl, 0.0), (hl, 0.0), v.jaw_thickness / 2)
+            # a box: Chipmunk's capsule-on-capsule contact left nearly parallel jaws 2 mm
+            # inside the bar (tests)
+            shape = pymunk.Poly.create_box(body, (v.jaw_length, v.jaw_thickness))
             shape.friction = v.friction
             shape.elasticity = 0.0
             shape.sensor = True
@@ -200,7 +204,8 @@ class ValvePhysics:
         bar = [self.bar.local_to_world(q) for q in (self.bar_shape.a, self.bar_shape.b)]
         reach = self.bar_shape.radius + self.v.jaw_thickness / 2
         for s in self.jaw_shapes:
-            jaw = [s.body.local_to_world(q) for q in (s.a, s.b)]
+            hl = self.v.jaw_length / 2  # the box as the capsule around its mid-line
+            jaw = [s.body.local_to_world(q) for q in ((-hl, 0.0), (hl, 0.0))]
             if _segment_distance(*bar, *jaw) < reach:
                 return True
         return False

@@ -43,8 +43,8 @@ PORTS = (
     Input("panel_pose", 6, _POSE, "the panel's true pose (read at the start)"),
     Input("handle_angle_start", 4, "rad", "the handles' angles at the start (the panel's "
           "handle_angle_0; read at the start)"),
-    Input("seen_angle", 4, "rad", "the handles' angles as the camera sees them (the vision "
-          "unit's), judged against the truth in seen_error_deg"),
+    Input("seen_angle", 1, "rad", "this handle's angle as the task saw it (the controller's "
+          "handle_seen, from the camera), judged against the truth in seen_error_deg"),
     Output("handle_angle", 1, "rad", "the handle's angle about the valve frame's x axis"),
     Output("handle_rate", 1, "rad/s", "its rate"),
     Output("handle_turn", 4, "rad", "each valve's turn since the start (this valve's alone "
@@ -68,8 +68,8 @@ PORTS = (
            "plane and the approach axis within approach_tolerance", type="Boolean"),
     Output("depth", 1, "m", "the grasp point's offset from the bar's plane along the stem"),
     Output("tilt", 1, "rad", "the angle between the approach axis and the stem"),
-    Output("seen_error_deg", 1, "deg", "the camera's angle of this handle against the truth, "
-           "modulo pi (the T-bar's symmetry), absolute", depends_on=("seen_angle",)),
+    Output("seen_error_deg", 1, "deg", "seen_angle against the truth, modulo pi (the T-bar's "
+           "symmetry), absolute"),
     Output("turned", 1, "1", "the handle turned to within turned_tolerance of travel in its "
            "direction (the quarter turn)", type="Boolean"),
     Output("reaction_force", 3, "N", "the contact's reaction on the gripper, world frame, "

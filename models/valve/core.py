@@ -100,7 +100,7 @@ class ValveCore:
         ph, r = self.physics, self.result
         turn = np.zeros(4)
         turn[self.valve - 1] = ph.angle - self.start
-        seen = float(np.asarray(inputs["seen_angle"], float)[self.valve - 1])
+        seen = float(inputs["seen_angle"])
         goal = self.v.direction * self.v.travel
         return {"seen_error_deg": math.degrees(abs(task.bar_angle(seen - ph.angle))),
                 "turned": abs(turn[self.valve - 1] - goal) <= self.turned_tol,"handle_angle": ph.angle, "handle_rate": ph.rate, "handle_turn": turn,
