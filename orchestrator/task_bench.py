@@ -20,7 +20,7 @@ from models.framework.timing import Report
 BUDGETS = {"image": 8.0, "geometric": 30.0}
 
 
-def _child(mode: str, folder: str, q) -> None:
+def _child(mode: str, folder: str, q, scenario: str = "valve_grasp_perturbed") -> None:
     try:
         if hasattr(os, "sched_setaffinity"):
             os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
@@ -28,7 +28,7 @@ def _child(mode: str, folder: str, q) -> None:
         os.environ["VALVESIM_PROFILE"] = str(prof)
         from .api import load
         from .master import Master
-        plan = load("valve_grasp_perturbed", [f'vision.mode="{mode}"', "record.frames=false"])
+        plan = load(scenario, [f'vision.mode="{mode}"', "record.frames=false"])
         r = Master(plan, Path(folder) / "run", progress=False, profile=True).run()
         cores = {}
         if prof.is_file():
@@ -40,15 +40,16 @@ def _child(mode: str, folder: str, q) -> None:
         q.put((f"failed: {type(e).__name__}: {e}", {}, {}))
 
 
-def measure(mode: str) -> tuple[str, dict, dict]:
-    """(status, metrics with "profile", core seconds per unit) of one run in a pinned child."""
+def measure(mode: str, scenario: str = "valve_grasp_perturbed") -> tuple[str, dict, dict]:
+    """(status, metrics with "profile", core seconds per unit) of one run of ``scenario`` in a
+    pinned child."""
     import multiprocessing as mp
     from .sweep import one_blas_thread
     ctx = mp.get_context("spawn")
     with tempfile.TemporaryDirectory(prefix="valvesim_task_bench_") as tmp:
         q = ctx.Queue()
         with one_blas_thread():
-            p = ctx.Process(target=_child, args=(mode, tmp, q))
+            p = ctx.Process(target=_child, args=(mode, tmp, q, scenario))
             p.start()
         out = q.get()
         p.join()

@@ -13,6 +13,8 @@ import pytest
 from analysis.sweeps import read_sweep
 from analysis.traces import load_trace
 from models.lib import arm5e, task
+from models.autopilot import UNIT as AUTOPILOT
+from models.lib.girona500 import G500, restoring
 from models.lib.gnc import euler_zyx
 from models.lib.valve import Valve, ValvePhysics, half_gap
 from models.valve import UNIT as VALVE
@@ -146,47 +148,64 @@ def _grasped_roll(roll):
 
 def test_a_jammed_valve_held_for_10_s_couples_stably_with_the_vehicle():
     """The jaws close on a jammed handle (breakaway 1000 N m), the wrist wound 10 deg against
-    it; the vehicle (no thrust) feels the reaction at its 0.01 s step for 10 s: the handle
-    does not move, the vehicle rolls to the static balance of the reaction against its
-    restoring moment, and nothing oscillates more at the end than at the start."""
+    it; the vehicle, holding station on its autopilot, feels the reaction at its 0.01 s step
+    for 10 s: the handle does not move, the vehicle rolls to the static balance of the
+    reaction against its restoring moment, and nothing oscillates more at the end than at the
+    start."""
     eta0 = np.array([0.0, 0.0, 0.5, 0.0, 0.0, 0.0])
     core, vin = _valve_core({"breakaway_torque": 1000.0, "coulomb_torque": 1000.0}, eta0,
                             _grasped_roll(0.0))
     veh, vo = VEHICLE.make_core({}, use_kernel=False)
-    veh.reset({"eta": eta0, "nu": np.zeros(6), "thrust": np.zeros(5)},
-              VEHICLE.defaults("input"))
+    vo = veh.reset({"eta": eta0, "nu": np.zeros(6), "thrust": np.zeros(5)},
+                   VEHICLE.defaults("input"))
+    ap, _ = AUTOPILOT.make_core()
+    ain = AUTOPILOT.defaults("input")
+    ain.update(mode=2, eta_d=np.array([0.0, 0.0, 0.5, 0.0]), eta=eta0.copy(), nu=np.zeros(6))
+    ao = ap.reset({}, ain)
     vehin = VEHICLE.defaults("input")
-    eta = eta0.copy()
-    for k in range(300):  # close the jaws (3 s), the vehicle held still
-        vin.update(eta=eta0, gripper=max(CLOSED, OPEN - k * 0.01 * (OPEN - CLOSED) / 2))
+    for k in range(300):  # close the jaws (3 s)
+        vin["gripper"] = max(CLOSED, OPEN - k * 0.01 * (OPEN - CLOSED) / 2)
         core.step(k * 0.01, 0.01, vin)
     vin["x_be"] = _grasped_roll(math.radians(10.0))
-    rolls, nus, torques = [], [], []
+    rolls, rates, torques, grips = [], [], [], []
     for k in range(1000):
-        vin["eta"] = eta
-        out = core.step(3.0 + k * 0.01, 0.01, vin)
-        vehin["contact_force"], vehin["contact_torque"] = out["reaction_force"], \
-            out["reaction_torque"]
-        vo = veh.step(3.0 + k * 0.01, 0.01, vehin)
-        eta = vo["eta"].copy()
-        rolls.append(eta[3])
-        nus.append(np.linalg.norm(vo["nu"][3:]))
+        t = 3.0 + k * 0.01
+        vin["eta"] = vo["eta"].copy()
+        out = core.step(t, 0.01, vin)
+        vehin["contact_force"] = out["reaction_force"]
+        vehin["contact_torque"] = out["reaction_torque"]
+        vehin["thrust_cmd"] = ao["thrust_cmd"].copy()
+        vo = veh.step(t, 0.01, vehin)
+        if k % 5 == 4:
+            ain["eta"], ain["nu"] = vo["eta"].copy(), vo["nu"].copy()
+            ao = ap.step(t, 0.05, ain)
+        rolls.append(vo["eta"][3])
+        rates.append(float(np.linalg.norm(vo["nu"])))
         torques.append(out["contact_torque"])
-    assert out["grip"] and abs(out["handle_angle"]) <= math.radians(0.1)
+        grips.append(out["grip"])
+    assert all(grips) and abs(out["handle_angle"]) <= math.radians(0.1)
     tq = float(np.mean(torques[-100:]))
     assert tq >= 1.0  # the wrist's wind-up holds the jammed handle with over 1 N m
-    # the reaction rolls the vehicle (the stem along its x axis) by about tq / (W BG)
-    from models.lib.girona500 import G500
+    # the static balance of the roll: the reaction's torque about the stem against the
+    # restoring moment (about W BG) and the arm's compliance on the lever from the roll axis
+    # to the grasp point (the vehicle rolling moves the jaws across the bar)
     p = G500()
-    k_roll = p.mass * 9.81 * p.r_bg[2] if hasattr(p, "r_bg") else None
+    d = 1e-6
+    k_roll = (restoring(p, [0, 0, 0, d, 0, 0])[3] - restoring(p, [0, 0, 0, -d, 0, 0])[3]) \
+        / (2 * d)
+    x_be = _grasped_roll(0.0)
+    k_arm = Valve().arm_stiffness * (x_be[1] ** 2 + x_be[2] ** 2)
+    balance = -tq / (k_roll + k_arm)
     first, last = np.ptp(rolls[100:300]), np.ptp(rolls[-200:])
-    print(f"jammed: {tq:.2f} N m held, final roll {math.degrees(rolls[-1]):.3f} deg, "
-          f"roll swing first 2 s {math.degrees(first):.4f} deg, last 2 s "
-          f"{math.degrees(last):.4f} deg, final body rate {nus[-1]:.2e} rad/s")
-    assert last <= first + 1e-6
-    assert nus[-1] <= 1e-3
-    if k_roll:
-        assert abs(rolls[-1]) == pytest.approx(tq / k_roll, rel=0.3)
+    print(f"jammed: {tq:.2f} N m held; roll stiffness {k_roll:.0f} + {k_arm:.0f} N m/rad; "
+          f"final roll {math.degrees(rolls[-1]):.4f} deg (static balance "
+          f"{math.degrees(balance):.4f});"
+          f" roll swing over 1 to 3 s {math.degrees(first):.4f} deg, over the last 2 s "
+          f"{math.degrees(last):.4f} deg; final speed {rates[-1]:.1e}")
+    assert last <= first
+    assert rates[-1] <= 1e-3
+    assert 350.0 <= k_roll <= 420.0  # W BG, about 385 N m/rad (the issue)
+    assert rolls[-1] == pytest.approx(balance, rel=0.4)
 
 
 def test_the_grip_is_lost_when_the_grasp_point_leaves_the_bars_plane():
@@ -271,7 +290,7 @@ def test_valve_turn_from_20_seeded_start_poses(tmp_path):
     assert max(seen) <= 3.0
 
 
-GEOMETRIC = ("vision.mode=geometric",)
+GEOMETRIC = ('vision.mode="geometric"',)
 
 
 @pytest.mark.parametrize("case", ["angle_80_deg", "the_other_way"])

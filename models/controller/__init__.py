@@ -74,6 +74,8 @@ PORTS = (
            "a grasp missed", type="Integer"),
     Output("abort_at", 1, "s", "when the safety watch last opened the jaws (0: never)"),
     Output("turn_progress", 1, "rad", "the wrist's turn in this grasp (signed)"),
+    Output("behind_valve", 1, "m", "the vehicle's origin behind the valve along its axis (the "
+           "estimate; the viewing pose: view_distance)"),
     Output("handle_seen", 1, "rad", "the task valve's handle angle as the controller saw it "
            "at the viewing pose: the mean, modulo pi, of its handle_angle input over the "
            "view_time at rest (0 until complete)"),
@@ -146,6 +148,10 @@ PORTS = (
           "the valve along its axis", default=3.0,
           source="chosen: the camera 2.55 m from the panel, where it sees it whole (issue 12)",
           min=0.0),
+    Param("view_reach", 1, "m", "the grasp point's distance ahead of the vehicle's origin "
+          "with the arm at its centre: backing off ends with the target view_distance less "
+          "this behind the valve", default=0.806,
+          source="the reach unit's centre (0.806, 0, 0.998) m", min=0.0),
     Param("view_time", 1, "s", "at the viewing pose, look this long at rest: handle_seen is "
           "the mean over it", default=8.0, source="chosen: 32 detections at 4 Hz (one "
           "reading's angle is good to about 5 deg at 2.55 m; tests)", min=0.0),
@@ -158,11 +164,10 @@ PORTS = (
           source="chosen: twice the valve's breakaway torque", min=0.0),
     Param("retreat", 1, "m", "the safety watch backs off this far along the valve's axis",
           default=0.3, source="chosen", min=0.0),
-    Param("settle_time", 1, "s", "then waits this long with the grasp point at rest "
-          "(within rest_radius) before approaching again", default=2.0, source="chosen",
-          min=0.0),
-    Param("rest_radius", 1, "m", "at rest: the grasp point within this of where a wait "
-          "began (settling, viewing)", default=0.01, source="chosen", min=POSITIVE),
+    Param("settle_time", 1, "s", "then waits this long with the vehicle at rest (within "
+          "rest_radius) before approaching again", default=2.0, source="chosen", min=0.0),
+    Param("rest_radius", 1, "m", "at rest: the vehicle within this of where a wait began "
+          "(settling, viewing)", default=0.01, source="chosen", min=POSITIVE),
     Param("max_retries", 1, "1", "approaches begun again before the task fails", default=3,
           type="Integer", source="chosen", min=0),
     Param("roll_limits", 2, "rad", "the wrist roll's limits", default=(-3.141592653589793,

@@ -76,6 +76,7 @@ class ControllerCore:
         self.back_speed = float(params["back_speed"])
         self.view_distance = float(params["view_distance"])
         self.view_time = float(params["view_time"])
+        self.view_reach = float(params["view_reach"])
         self.force_limit = float(params["force_limit"])
         self.torque_limit = float(params["torque_limit"])
         self.retreat = float(params["retreat"])
@@ -127,6 +128,7 @@ class ControllerCore:
         self.rest_from = np.zeros(3)
         self.look = np.zeros(2)
         self.complete_for = 0
+        self.behind = 0.0
         self.from_pose = np.eye(4)
         T_WV = self._valve(inputs)
         x, T_WG = self._measure(inputs, T_WV)
@@ -160,6 +162,7 @@ class ControllerCore:
 
     def step(self, t, dt, inputs):
         T_WV = self._valve(inputs)
+        self.behind = self._vehicle_distance(inputs, T_WV)
         x, T_WG = self._measure(inputs, T_WV)
         if not bool(inputs["panel_known"]):  # nothing to go by yet: hold, then search
             self.unknown_for += dt
@@ -266,7 +269,9 @@ class ControllerCore:
                 self.state, self.back, self.from_pose = BACKING, 0.0, self.target.copy()
         elif self.state in (BACKING, ABORTING):
             limit = self.retreat if self.state == ABORTING else math.inf
-            far = self._vehicle_distance(inputs, V0) >= self.view_distance
+            # the viewing pose: the target where, with the arm at its centre, the vehicle is
+            # view_distance behind the valve (the reach unit's centring brings it there)
+            far = self.back >= self.view_distance - self.view_reach
             if self.back < limit and not (self.state == BACKING and far):
                 self.back = min(limit, self.back + self.back_speed * dt)
                 self.velocity_w = -V0[:3, 0] * self.back_speed
@@ -282,10 +287,11 @@ class ControllerCore:
                 self.state, self.timer = SETTLING, 0.0
         elif self.state in (VIEWING, SETTLING):
             self.velocity_w = np.zeros(3)
-            # at rest: the grasp point within settle_radius of where the wait began (the
-            # estimate's steps at the navigation's rate make a speed by difference noisy)
-            if self.timer == 0.0 or np.linalg.norm(x[:3] - self.rest_from) > self.rest_radius:
-                self.rest_from, self.timer = x[:3].copy(), 0.0
+            # at rest: the vehicle within rest_radius of where the wait began (the estimate's
+            # steps at the navigation's rate make a speed by difference noisy)
+            here = np.asarray(inputs["eta"], float)[:3]
+            if self.timer == 0.0 or np.linalg.norm(here - self.rest_from) > self.rest_radius:
+                self.rest_from, self.timer = here.copy(), 0.0
                 self.look = np.zeros(2)
             self.timer += dt
             a = 2.0 * float(inputs["handle_angle"][self.valve - 1])  # the bar: modulo pi
@@ -419,4 +425,4 @@ class ControllerCore:
                 "mean_demo_error": ref, "roll_ref": self.roll_ref,
                 "roll_ref_on": self.roll_ref_on, "retries": self.retries,
                 "abort_at": self.abort_at, "turn_progress": self.turn_sign * self.delta,
-                "handle_seen": self.handle_seen}
+                "handle_seen": self.handle_seen, "behind_valve": self.behind}

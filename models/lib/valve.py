@@ -42,6 +42,11 @@ from .task import Jaws
 
 _p = _params.sourced
 _ARM = ARM5E()
+# the properties' setters, called directly: pymunk's own __setattr__ (a check of the name on
+# every assignment) was a fifth of the step
+_SET_FORCE = pymunk.Body.force.fset
+_SET_TORQUE = pymunk.Body.torque.fset
+_SET_MAX_FORCE = pymunk.Constraint.max_force.fset
 COLLISION_SLOP = 1e-4  # m: the overlap Chipmunk leaves uncorrected
 # the overlap left after a second: Chipmunk's default (0.0018) pushes overlapping shapes apart
 # too slowly for jaws closing on a bar at a few cm/s (2 mm stayed overlapped; tests)
@@ -166,6 +171,7 @@ class ValvePhysics:
         if v.breakaway_torque > 0:
             self.motor = pymunk.SimpleMotor(space.static_body, bar, 0.0)
             self.motor.max_force = v.breakaway_torque
+            self.stuck = True
             space.add(self.motor)
         if v.end_stops >= 0.5:
             a, b = sorted((self.angle0, self.angle0 + v.direction * v.travel))
@@ -277,15 +283,15 @@ class ValvePhysics:
                     gx, gy = gx * fmax / f, gy * fmax / f
                 tq = kt * _wrap(ta - body.angle) + cr * (dphi / dt - om)
                 tq = max(-tmax, min(tmax, tq))
-                body.force = (gx, gy)
-                body.torque = tq
+                _SET_FORCE(body, (gx, gy))
+                _SET_TORQUE(body, tq)
                 before[j] = (px, py, vx, vy, om, gx, gy, tq)
                 gsx += gx
                 gsy += gy
                 # the wrist's reaction: the jaw's torsion, and its spring's moment about the
                 # palm (the palm is held at the gripper's angle by the wrist)
                 torque -= tq + (jx - ax) * gy - (jy - ay) * gx
-            palm.force = (fpx - gsx, fpy - gsy)
+            _SET_FORCE(palm, (fpx - gsx, fpy - gsy))
             fx -= fpx
             fy -= fpy
             torque -= (ax - p[0]) * fpy - (ay - p[1]) * fpx  # the palm's force about p
@@ -339,7 +345,10 @@ class ValvePhysics:
     def _friction(self):
         if self.motor is not None:
             stuck = abs(self.bar.angular_velocity) < self.v.stick_rate
-            self.motor.max_force = self.v.breakaway_torque if stuck else self.v.coulomb_torque
+            if stuck != self.stuck:
+                self.stuck = stuck
+                _SET_MAX_FORCE(self.motor, self.v.breakaway_torque if stuck
+                               else self.v.coulomb_torque)
 
     def apply_torque_impulse(self, impulse: float):
         """An angular impulse on the handle (N m s): for the physics checks."""

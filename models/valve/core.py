@@ -80,7 +80,10 @@ class ValveCore:
         f = R[:, 1] * r["force"][0] + R[:, 2] * r["force"][1]  # on the gripper, world
         tau = R[:, 0] * r["torque"]                             # about the grasp point
         self.force = f
-        self.torque_w = np.cross(p_w - np.asarray(inputs["eta"], float)[:3], f) + tau
+        e = inputs["eta"]
+        rx, ry, rz = p_w[0] - e[0], p_w[1] - e[1], p_w[2] - e[2]  # r x f, by hand (3-vectors)
+        self.torque_w = np.array([ry * f[2] - rz * f[1], rz * f[0] - rx * f[2],
+                                  rx * f[1] - ry * f[0]]) + tau
         closed = opening < self.jaws.jaw_grip_angle
         grip = bool(r["both"]) and closed and in_plane
         rel = task.bar_angle(phi - self.physics.angle)
