@@ -9,7 +9,9 @@
    ``valve_grasp_oracle_monte_carlo`` (50 runs), ``valve_grasp_phase_stop`` (300 runs,
    geometric), into ``OUT/sweeps/NAME`` (resumed when run again: only the missing runs run);
 4. the notebooks in ``analysis/notebooks/`` executed by papermill with those folders as
-   parameters, each executed copy in ``OUT/notebooks/``, their PNGs in ``OUT``.
+   parameters, each executed copy in ``OUT/notebooks/``, their PNGs in ``OUT``;
+5. the valve turn: ``valve_turn`` and ``valve_turn_pushed`` into ``OUT/runs/``, each drawn by
+   analysis.valve (``OUT/valve_turn.png``, ``OUT/valve_turn_pushed.png``).
 
 ``--quick`` skips step 1 and runs every sweep with 2 draws (1 for the ablations), each
 event's grid cut to its first and last values: the same figures from a few runs, in about
@@ -45,7 +47,10 @@ def _run(name: str, folder: Path, say) -> Path:
     r = run(name, folder, force=True)
     if r.status not in ("completed", "stopped"):
         raise RuntimeError(f"{name}: {r.status} (results in {folder})")
-    say(f"{folder}: {name} {r.status}, success {r.metrics.get('success')}")
+    m = r.metrics
+    done = f"success {m.get('success')}" if "success" in m else \
+        f"turned {m.get('turned')}, complete {m.get('complete')}"
+    say(f"{folder}: {name} {r.status}, {done}")
     return folder
 
 
@@ -91,6 +96,10 @@ def make(out: Path, quick: bool = False, workers=None, say=print) -> list:
     runs = {n: _run(n, out / "runs" / n, say) for n in ("valve_grasp", "valve_grasp_perturbed")}
     sweeps = {n: _sweep(n, out, quick, workers, say) for n in SWEEPS}
     execute_notebooks(notebook_parameters(out, runs, sweeps), out, say)
+    from .valve import plot_turn
+    for name in ("valve_turn", "valve_turn_pushed"):
+        fig = plot_turn(_run(name, out / "runs" / name, say), title=f"{name}: the valve turn")
+        fig.savefig(out / f"{name}.png", dpi=110)
     pngs = sorted(out.glob("*.png"))
     for p in pngs:
         say(f"figure: {p}")

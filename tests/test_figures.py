@@ -13,7 +13,8 @@ from analysis.figures import NOTEBOOKS, make
 
 FIGURES = ("fig3_dmp_2d.png", "fig4_dmp_weights.png", "fig9_12_valve_grasp.png",
            "fig13_valve_grasp_perturbed_outside.png", "fig14_valve_grasp_perturbed.png",
-           "monte_carlo.png", "success_vs_push.png", "ablations.png", "phase_stop_at_break.png")
+           "monte_carlo.png", "success_vs_push.png", "ablations.png", "phase_stop_at_break.png",
+           "valve_turn.png", "valve_turn_pushed.png")
 
 
 def test_the_notebooks_are_committed_without_outputs_and_take_parameters():

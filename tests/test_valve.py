@@ -15,7 +15,6 @@ from analysis.traces import load_trace
 from models.lib import arm5e, task
 from models.autopilot import UNIT as AUTOPILOT
 from models.lib.girona500 import G500, restoring
-from models.lib.gnc import euler_zyx
 from models.lib.valve import Valve, ValvePhysics, half_gap
 from models.valve import UNIT as VALVE
 from models.vehicle import UNIT as VEHICLE
@@ -123,19 +122,10 @@ def test_the_jaws_turn_the_handle_and_the_gripper_feels_the_torque_it_takes():
     assert ph.v.coulomb_torque * 0.9 <= np.median(turning) <= ph.v.breakaway_torque * 1.05
 
 
-def _scene(eta0, x_be):
-    """The panel pose that puts valve 2's centre (handle angle 0) at the grasp frame of the
-    vehicle at eta0 with the arm at x_be."""
-    T_WG = task.grasp_in_world(eta0, x_be)
-    R_WP = T_WG[:3, :3] @ task.R_PV.T
-    centre = np.array([0.0, -0.125, 0.11])
-    p_WP = T_WG[:3, 3] - R_WP @ centre
-    return np.concatenate([p_WP, euler_zyx(R_WP)])
-
-
 def _valve_core(params, eta0, x_be):
     inputs = {"eta": eta0, "x_be": x_be, "gripper": OPEN,
-              "panel_pose": _scene(eta0, x_be), "handle_angle_start": np.zeros(4)}
+              "panel_pose": task.panel_at_grasp(eta0, x_be, (0.0, -0.125, 0.11)),
+              "handle_angle_start": np.zeros(4)}
     core, _ = VALVE.make_core(params, inputs)
     return core, dict(VALVE.defaults("input"), **inputs)
 
@@ -252,6 +242,18 @@ def pushed(tmp_path_factory):
     return run("valve_turn_pushed", out), load_trace(out)
 
 
+def test_the_valve_figure_draws_a_turn_and_names_what_another_run_lacks(pushed, tmp_path):
+    from analysis.valve import main, plot_turn
+    r, _ = pushed
+    fig = plot_turn(r.out)
+    assert len(fig.axes) == 5  # four panels and the roll's twin axis
+    assert main([str(r.out), "--out", str(tmp_path / "turn.png")]) == 0
+    assert (tmp_path / "turn.png").stat().st_size > 20_000
+    other = run("two_mass", tmp_path / "two_mass")
+    with pytest.raises(ValueError, match="lacks valve.handle_angle"):
+        plot_turn(other.out)
+
+
 def test_valve_turn_pushed_opens_in_time_lets_go_and_completes(pushed):
     r, tr = pushed
     m = r.metrics
@@ -284,8 +286,9 @@ def test_valve_turn_from_20_seeded_start_poses(tmp_path):
     print(f"valve_turn, 20 start poses: {len(ok)} turned and at the viewing pose; the "
           f"camera's angle within {max(seen):.2f} deg of the truth (median "
           f"{np.median(seen):.2f}); contact force at most {max(force):.1f} N; retries "
-          f"{sum(r['retries'] for r in rows):.0f}; done in {min(r['time_to_done_s'] for r in ok):.1f}"
-          f" to {max(r['time_to_done_s'] for r in ok):.1f} s")
+          f"{sum(r['retries'] for r in rows):.0f}; done in "
+          f"{min(r['time_to_done_s'] for r in ok):.1f} to "
+          f"{max(r['time_to_done_s'] for r in ok):.1f} s")
     assert len(ok) >= 19
     assert max(seen) <= 3.0
 
@@ -309,3 +312,52 @@ def test_other_handle_angles_and_the_other_turning_direction(tmp_path, case):
     assert m["complete"] == 1.0 and m["turned"] == 1.0
     assert abs(m["final_valve_angle_deg"] - want) <= 5.0
     assert np.abs(tr["arm.q[4]"]).max() <= math.pi - 0.15  # inside the limits throughout
+
+
+def test_the_valve_fmu_matches_its_core_bit_for_bit(unit_fmus, tmp_path):
+    """The valve FMU (fmpy's FMU2Slave, the same inputs each step) and its core give the same
+    handle angle, contact force and reaction, bit for bit, through a grasp and a turn."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    fmu = unit_fmus["valve"]
+    md = read_model_description(str(fmu))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    where = extract(str(fmu), unzipdir=str(tmp_path / "valve"))
+    s = FMU2Slave(guid=md.guid, unzipDirectory=where,
+                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName="valve")
+    eta0 = np.array([0.0, 0.0, 0.5, 0.0, 0.0, 0.0])
+    core, vin = _valve_core({}, eta0, _grasped_roll(0.0))
+
+    def put(inputs):
+        names, values = [], []
+        for k in ("eta", "x_be", "panel_pose", "handle_angle_start"):
+            v = np.asarray(inputs[k], float)
+            names += [f"{k}[{i + 1}]" for i in range(len(v))]
+            values += [float(x) for x in v]
+        names.append("gripper")
+        values.append(float(inputs["gripper"]))
+        s.setReal([vr[n] for n in names], values)
+
+    outs = ["handle_angle", "contact_force", "contact_torque", *(f"reaction_force[{i}]"
+            for i in (1, 2, 3)), *(f"reaction_torque[{i}]" for i in (1, 2, 3))]
+    s.instantiate()
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    put(vin)
+    s.exitInitializationMode()
+    worst = 0.0
+    for k in range(700):
+        vin["gripper"] = max(CLOSED, OPEN - k * 0.01 * (OPEN - CLOSED) / 2)
+        if k >= 300:
+            vin["x_be"] = _grasped_roll(min(1.66, 0.004 * (k - 300)))
+        put(vin)
+        s.doStep(currentCommunicationPoint=k * 0.01, communicationStepSize=0.01)
+        o = core.step(k * 0.01, 0.01, vin)
+        got = s.getReal([vr[n] for n in outs])
+        want = [o["handle_angle"], o["contact_force"], o["contact_torque"],
+                *o["reaction_force"], *o["reaction_torque"]]
+        worst = max(worst, max(abs(a - b) for a, b in zip(got, want)))
+        assert got == want, f"step {k}"
+    s.terminate()
+    s.freeInstance()
+    assert math.degrees(o["handle_angle"]) > 80.0 and worst == 0.0

@@ -48,6 +48,17 @@ def valve_transform(panel_pose, centre, handle_angle: float) -> np.ndarray:
     return T
 
 
+def panel_at_grasp(eta, x_be, centre) -> np.ndarray:
+    """The panel pose (6,) that puts the valve at ``centre`` (panel frame), its handle at
+    angle 0, exactly on the grasp frame of the vehicle at ``eta`` with the arm at ``x_be``: a
+    grasp held from the start (the valve unit's tests and benchmark)."""
+    from .gnc import euler_zyx
+    T_WG = grasp_in_world(eta, x_be)
+    R_WP = T_WG[:3, :3] @ R_PV.T
+    return np.concatenate([T_WG[:3, 3] - R_WP @ np.asarray(centre, dtype=float),
+                           euler_zyx(R_WP)])
+
+
 def grasp_in_world(eta, x_be) -> np.ndarray:
     """T_WG from the vehicle pose eta (6,) and the arm's x_be (6,)."""
     return pose_matrix(eta) @ pose_matrix(x_be)

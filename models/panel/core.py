@@ -53,7 +53,8 @@ class PanelCore:
             self.grasped = k + 1 if task.holds(self.jaws, g) else 0
         self.was_open = jaw >= self.jaws.jaw_grip_angle
         return {"panel_pose": self.panel_pose, "valve_pose": self.valve_pose,
-                "handle_angle": self.angles, "handle_angle_start": self.angles_0, "nearest_valve": k + 1,
+                "handle_angle": self.angles, "handle_angle_start": self.angles_0,
+                "nearest_valve": k + 1,
                 "grasp_pose": pose_vector(rel[k]), "grasp_distance": g["distance"],
                 "grasp_roll_error": g["roll"], "grasp_roll_error_deg": math.degrees(g["roll"]),
                 "grasped": self.grasped,

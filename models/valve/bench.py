@@ -15,7 +15,6 @@ import numpy as np
 
 from ..framework.timing import Report, per_call
 from ..lib import arm5e, task
-from ..lib.gnc import euler_zyx
 from . import UNIT
 
 STEP_BUDGET_US = 300.0
@@ -29,10 +28,7 @@ def turning_core():
     within the quarter turn, so that it never rests on a stop)."""
     eta = np.array([0.0, 0.0, 0.5, 0.0, 0.0, 0.0])
     x_be = np.array(arm5e.grasp_pose(arm5e.ARM5E(), task.CARRY_Q))
-    T_WG = task.grasp_in_world(eta, x_be)
-    R_WP = T_WG[:3, :3] @ task.R_PV.T
-    panel = np.concatenate([T_WG[:3, 3] - R_WP @ np.array([0.0, -0.125, 0.11]),
-                            euler_zyx(R_WP)])
+    panel = task.panel_at_grasp(eta, x_be, (0.0, -0.125, 0.11))
     inputs = dict(UNIT.defaults("input"), eta=eta, x_be=x_be.copy(), gripper=OPEN,
                   panel_pose=panel, handle_angle_start=np.zeros(4))
     core, _ = UNIT.make_core({}, inputs)

@@ -46,6 +46,12 @@ class ValveCore:
         self.start = float(np.asarray(inputs["handle_angle_start"], float)[self.valve - 1])
         self.physics = ValvePhysics(self.v, self.jaws, self.start)
 
+    def _in_plane(self) -> bool:
+        """The grasp point within half the jaws' depth of the bar's plane, the approach axis
+        within approach_tolerance of the stem's."""
+        return abs(self.depth) <= self.jaws.jaw_depth / 2 and \
+            self.tilt <= self.jaws.approach_tolerance
+
     def reset(self, start, inputs):
         self._scene(inputs)
         self.fresh = True
@@ -70,7 +76,7 @@ class ValveCore:
             self.T_WV0 = task.valve_transform(self.panel_pose, self.centre, 0.0)
         p, phi, depth, tilt, p_w = self._plane(inputs)
         self.depth, self.tilt = depth, tilt
-        in_plane = abs(depth) <= self.jaws.jaw_depth / 2 and tilt <= self.jaws.approach_tolerance
+        in_plane = self._in_plane()
         opening = float(inputs["gripper"])
         r = self.physics.step(dt, p, phi, half_gap(self.v, self.jaws, opening), in_plane)
         self.result = r
@@ -106,13 +112,13 @@ class ValveCore:
         seen = float(inputs["seen_angle"])
         goal = self.v.direction * self.v.travel
         return {"seen_error_deg": math.degrees(abs(task.bar_angle(seen - ph.angle))),
-                "turned": abs(turn[self.valve - 1] - goal) <= self.turned_tol,"handle_angle": ph.angle, "handle_rate": ph.rate, "handle_turn": turn,
+                "turned": abs(turn[self.valve - 1] - goal) <= self.turned_tol,
+                "handle_angle": ph.angle, "handle_rate": ph.rate, "handle_turn": turn,
                 "turned_deg": math.degrees(ph.angle - self.start),
                 "contact_force": max(r["contact"]), "contact_torque": r["bar_torque"],
                 "jaw_forces": np.array(r["contact"]), "jaws_on": ph.solid,
                 "max_contact_force": self.max_force, "max_contact_torque": self.max_torque,
                 "grip": self.grip, "slip": self.slip, "slips": self.slips,
-                "in_plane": abs(self.depth) <= self.jaws.jaw_depth / 2
-                and self.tilt <= self.jaws.approach_tolerance,
+                "in_plane": self._in_plane(),
                 "depth": self.depth, "tilt": self.tilt,
                 "reaction_force": self.force, "reaction_torque": self.torque_w}
