@@ -162,6 +162,9 @@ PORTS = (
           min=0.0),
     Param("torque_limit", 1, "N.m", "... and torque on the bar", default=3.0,
           source="chosen: twice the valve's breakaway torque", min=0.0),
+    Param("grip_loss_time", 1, "s", "in the turn, the grip (the gripping input) lost this "
+          "long in a row trips the safety watch", default=0.1,
+          source="chosen: five steps at 50 Hz", min=0.0),
     Param("retreat", 1, "m", "the safety watch backs off this far along the valve's axis",
           default=0.3, source="chosen", min=0.0),
     Param("settle_time", 1, "s", "then waits this long with the vehicle at rest (within "

@@ -83,6 +83,7 @@ class ControllerCore:
         self.settle_time = float(params["settle_time"])
         self.max_retries = int(params["max_retries"])
         self.rest_radius = float(params["rest_radius"])
+        self.grip_loss_time = float(params["grip_loss_time"])
         self.roll_lo, self.roll_hi = (float(v) for v in params["roll_limits"])
         self.roll_margin = float(params["roll_margin"])
         if self.turn_total + 2 * self.roll_margin > self.roll_hi - self.roll_lo:
@@ -96,21 +97,33 @@ class ControllerCore:
     def turning_task(self) -> bool:
         return self.turn_angle != 0.0 and self.mode == AUTONOMOUS
 
-    def _valve(self, inputs, angle: float | None = None) -> np.ndarray:
-        """T_WV of the valve to grasp: at the handle's angle as the controller believes it
-        once it has turned it (the camera rarely sees the handle from the grasp), else at the
-        input's."""
-        if angle is None:
-            angle = self.believed if self.believed is not None \
-                else float(inputs["handle_angle"][self.valve - 1])
-        return task.valve_transform(inputs["panel_pose"], self.centre, angle)
+    def _angle(self, inputs) -> float:
+        """The handle's angle: as the controller believes it once it has turned it (the
+        camera rarely sees the handle from the grasp), else the input's."""
+        return self.believed if self.believed is not None \
+            else float(inputs["handle_angle"][self.valve - 1])
 
-    def _measure(self, inputs, T_WV):
-        """The grasp frame in the valve frame, its roll brought modulo pi near the bar's."""
+    def _valve(self, inputs) -> np.ndarray:
+        """T_WV0: the valve's frame at handle angle 0, whatever the handle's angle (the
+        stem's axis and the panel's horizontal: the frame the approach is learned in; the
+        handle's angle enters the roll alone, see :meth:`_measure`)."""
+        return task.valve_transform(inputs["panel_pose"], self.centre, 0.0)
+
+    def _measure(self, inputs, T_WV0, angle: float):
+        """The grasp frame in the valve frame T_WV0, its roll taken from the bar's (at
+        ``angle``) and brought modulo pi near it. The position, pitch and yaw stay those of
+        the unrolled frame: a handle at another angle is approached the same way, only the
+        wrist rolls (in the handle's own frame they would mix with its roll)."""
         T_WG = task.grasp_in_world(inputs["eta"], inputs["x_be"])
-        x = task.relative_pose(T_WV, T_WG)
-        x[3] = task.bar_angle(x[3])
+        x = task.relative_pose(T_WV0, T_WG)
+        x[3] = task.bar_angle(x[3] - angle)
         return x, T_WG
+
+    @staticmethod
+    def _target(T_WV0, angle: float, pose) -> np.ndarray:
+        """T_WG of ``pose`` (x, y, z, roll from the bar at ``angle``, pitch, yaw) in T_WV0."""
+        return T_WV0 @ pose_matrix([pose[0], pose[1], pose[2], pose[3] + angle, pose[4],
+                                    pose[5]])
 
     # ------------------------------------------------------------------ FMI-facing
     def reset(self, start, inputs):
@@ -128,10 +141,11 @@ class ControllerCore:
         self.rest_from = np.zeros(3)
         self.look = np.zeros(2)
         self.complete_for = 0
+        self.lost_for = 0.0
         self.behind = 0.0
         self.from_pose = np.eye(4)
         T_WV = self._valve(inputs)
-        x, T_WG = self._measure(inputs, T_WV)
+        x, T_WG = self._measure(inputs, T_WV, self._angle(inputs))
         self.started = False
         if bool(inputs["panel_known"]):
             self._start(x)
@@ -162,8 +176,9 @@ class ControllerCore:
 
     def step(self, t, dt, inputs):
         T_WV = self._valve(inputs)
+        angle = self._angle(inputs)
         self.behind = self._vehicle_distance(inputs, T_WV)
-        x, T_WG = self._measure(inputs, T_WV)
+        x, T_WG = self._measure(inputs, T_WV, angle)
         if not bool(inputs["panel_known"]):  # nothing to go by yet: hold, then search
             self.unknown_for += dt
             self.target, self.velocity_w = self._search(inputs, T_WG), np.zeros(3)
@@ -174,6 +189,7 @@ class ControllerCore:
         if self.mode == TELEOP:
             self._teleop(dt, inputs, T_WG)
             self.desired = task.relative_pose(T_WV, self.target)
+            self.desired[3] -= angle
             self.x_prev = x
         elif self.turning_task and self.state not in (APPROACH, CLOSING):
             self._task(t, dt, inputs, x, T_WG)
@@ -183,7 +199,7 @@ class ControllerCore:
                 self.start_angle = float(inputs["handle_angle"][self.valve - 1])
             self.dmp_clock += dt
             if self.dmp_clock >= self.dmp_period - 1e-9:  # the DMP's tick
-                self._reproduce(t, self.dmp_clock, x, T_WV)
+                self._reproduce(t, self.dmp_clock, x, T_WV, angle)
                 self.dmp_clock = 0.0
                 self.x_prev = x
             if self.turning_task:
@@ -236,19 +252,19 @@ class ControllerCore:
         if self.state == HOLDING:  # the angle this grasp turns from
             self.a_grasp = self.believed if self.believed is not None \
                 else float(inputs["handle_angle"][self.valve - 1])
-        V0 = self._valve(inputs, self.a_grasp if self.state in (HOLDING, TURNING)
-                         else self.believed)
+        V0 = self._valve(inputs)
         if self._watch(t_end, inputs, T_WG):
             pass
         elif self.state == HOLDING:  # the jaws closed: on the bar, or missed
             if bool(inputs["gripping"]):
                 self.state, self.delta, self.timer = TURNING, 0.0, 0.0
+                self.lost_for = 0.0
                 self.q4_grasp = float(np.asarray(inputs["q"], float)[3])
                 self.turn_to = self._remaining()
                 self.hold_pose = self.desired.copy()
             else:
                 self._abort(t_end, T_WG)
-        elif self.state == TURNING and not bool(inputs["gripping"]):
+        elif self.state == TURNING and self._lost(dt, inputs):
             self._abort(t_end, T_WG)  # the bar slipped out of the jaws: open, approach again
         elif self.state == TURNING:
             if self.delta < self.turn_to:
@@ -260,8 +276,7 @@ class ControllerCore:
                     self.state, self.gripper, self.timer = RELEASING, self.jaw_open, 0.0
             s = self.turn_sign * self.delta
             d = self.hold_pose
-            self.target = self._valve(inputs, self.a_grasp + s) @ pose_matrix(
-                [d[0], d[1], d[2], d[3], x[4], d[5]])
+            self.target = self._target(V0, self.a_grasp + s, [*d[:4], x[4], d[5]])
             self.roll_ref = self.q4_grasp + s
         elif self.state == RELEASING:
             self.timer += dt
@@ -307,10 +322,14 @@ class ControllerCore:
                     self.retries += 1
                     self.state = APPROACH
                     self.dmp_clock = 0.0
-                    Tv = self._valve(inputs)
-                    x_now, _ = self._measure(inputs, Tv)
+                    x_now, _ = self._measure(inputs, V0, self._angle(inputs))
                     self._start(x_now)
                     self.desired = x_now.copy()
+
+    def _lost(self, dt, inputs) -> bool:
+        """The grip lost for grip_loss_time in a row."""
+        self.lost_for = 0.0 if bool(inputs["gripping"]) else self.lost_for + dt
+        return self.lost_for >= self.grip_loss_time - 1e-9
 
     def _vehicle_distance(self, inputs, V) -> float:
         """How far the vehicle's origin is behind the valve along its axis (m)."""
@@ -353,7 +372,7 @@ class ControllerCore:
         if float(inputs["grip"]) > 0.5 and self.state == APPROACH:
             self.state, self.gripper = CLOSING, self.jaw_closed
 
-    def _reproduce(self, t, dt, x, T_WV):
+    def _reproduce(self, t, dt, x, T_WV, angle: float):
         dmp = self.dmp
         if self.velocity == "measured":
             d = x - self.x_prev
@@ -383,7 +402,7 @@ class ControllerCore:
         # the arm is underactuated: the position fixes the approach axis, the wrist only the
         # roll; so the target keeps the measured pitch, asks for the desired roll, and for the
         # desired yaw, which only the vehicle's heading can give (the reach unit turns it)
-        self.target = T_WV @ pose_matrix([*self.desired[:4], x[4], self.desired[5]])
+        self.target = self._target(T_WV, angle, [*self.desired[:4], x[4], self.desired[5]])
 
     def _measured_speed(self, x, dt: float) -> np.ndarray:
         """The grasp point's velocity (valve frame) over the last tick, by difference."""

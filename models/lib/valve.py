@@ -222,7 +222,8 @@ class ValvePhysics:
         the jaws' half-gap ``gap`` (m), and the jaws in the bar's plane or not. Returns the
         averages over the step of: the reaction force (2,) and torque on the gripper, each
         jaw's contact force on the bar (N), the jaws' torque on the bar about the stem, and
-        the contacts (both jaws touching the bar at the step's end)."""
+        whether both jaws pushed on the bar within the step (a stick-slip jump of the handle
+        can leave one jaw off it for a substep or two)."""
         v = self.v
         n = max(1, int(round(dt / v.substep)))
         h = dt / n
@@ -308,13 +309,13 @@ class ValvePhysics:
                 jm = J * (body.angular_velocity - om) - tq * h
                 c = math.hypot(jx, jy) / h
                 contact[j] += c
-                last[j] = c
+                last[j] = max(last[j], c)
                 # the bar gets minus the jaw's contact impulse and minus its moment about the
                 # stem (the moment of the jaw's contact impulse about the origin is
                 # jm + r x j, r the jaw's centre)
                 on_bar -= (jm + px * jy - py * jx) / h
         self.angle, self.rate = self.bar.angle, self.bar.angular_velocity
-        both = all(c > CONTACT_FORCE for c in last)
+        both = all(c > CONTACT_FORCE for c in last)  # each jaw pushed the bar in the step
         return {"force": (fx / n, fy / n), "torque": torque / n,
                 "contact": (contact[0] / n, contact[1] / n), "bar_torque": on_bar / n,
                 "both": both}

@@ -43,6 +43,9 @@ PORTS = (
     Input("panel_pose", 6, _POSE, "the panel's true pose (read at the start)"),
     Input("handle_angle_start", 4, "rad", "the handles' angles at the start (the panel's "
           "handle_angle_0; read at the start)"),
+    Input("task_valve", 1, "1", "the valve simulated, 1 to 4 (DESIGN 4.3's order): the "
+          "task's (the controller's valve_index; read at the start)", type="Integer",
+          default=2, min=1, max=4),
     Input("seen_angle", 1, "rad", "this handle's angle as the task saw it (the controller's "
           "handle_seen, from the camera), judged against the truth in seen_error_deg"),
     Output("handle_angle", 1, "rad", "the handle's angle about the valve frame's x axis"),
@@ -76,8 +79,6 @@ PORTS = (
            "for the vehicle's contact_force"),
     Output("reaction_torque", 3, "N.m", "its moment about the vehicle's origin, world frame, "
            "for the vehicle's contact_torque"),
-    Param("valve", 1, "1", "the valve simulated, 1 to 4 (DESIGN 4.3's order)", default=2,
-          type="Integer", source="chosen: the task's, the lower middle one", min=1, max=4),
     Param("valve_centres", 12, "m", "valve centres in the panel frame, (x, y, z) x 4",
           default=(-0.25, -0.125, 0.11, 0.0, -0.125, 0.11, 0.0, 0.125, 0.11,
                    0.25, -0.125, 0.11), source=UDG),

@@ -15,11 +15,7 @@ class ValveCore:
     """See the unit's docstring (:mod:`models.valve`)."""
 
     def __init__(self, params):
-        self.valve = int(params["valve"])
-        if not 1 <= self.valve <= 4:
-            raise ValueError("valve: the valve must be 1 to 4")
-        self.centre = np.asarray(params["valve_centres"], dtype=float).reshape(4, 3)[
-            self.valve - 1]
+        self.centres = np.asarray(params["valve_centres"], dtype=float).reshape(4, 3)
         self.v = Valve.from_params(params)
         self.jaws = task.Jaws.from_params(params)
         self.slip_angle = float(params["slip_angle"])
@@ -41,6 +37,8 @@ class ValveCore:
         """The valve's frame and the handle's start angle from the inputs; the physics
         (re)built from them. A master need not have propagated the panel's outputs when it
         resets this unit, so they are read again at the first step."""
+        self.valve = min(4, max(1, int(inputs["task_valve"])))
+        self.centre = self.centres[self.valve - 1]
         self.panel_pose = np.array(inputs["panel_pose"], dtype=float)
         self.T_WV0 = task.valve_transform(self.panel_pose, self.centre, 0.0)
         self.start = float(np.asarray(inputs["handle_angle_start"], float)[self.valve - 1])
@@ -68,8 +66,8 @@ class ValveCore:
     def step(self, t, dt, inputs):
         if self.fresh:
             self.fresh = False
-            if self.start != float(np.asarray(inputs["handle_angle_start"],
-                                              float)[self.valve - 1]):
+            if self.valve != int(inputs["task_valve"]) or self.start != float(
+                    np.asarray(inputs["handle_angle_start"], float)[self.valve - 1]):
                 self._scene(inputs)
         if not np.array_equal(inputs["panel_pose"], self.panel_pose):  # the panel moved
             self.panel_pose = np.array(inputs["panel_pose"], dtype=float)
