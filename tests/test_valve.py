@@ -51,7 +51,7 @@ def test_a_torque_below_the_breakaway_leaves_the_handle_within_a_tenth_of_a_degr
     assert abs(math.degrees(ph.angle)) <= 0.1
 
 
-@pytest.mark.parametrize("applied", [2.0, 4.0, -3.0])
+@pytest.mark.parametrize("applied", [2.3, 4.1, -3.7])
 def test_above_the_breakaway_the_acceleration_is_applied_minus_coulomb_over_inertia(applied):
     ph = _alone(**FREE)
     ph.step_alone(0.01, torque=applied)  # broken away
@@ -60,7 +60,8 @@ def test_above_the_breakaway_the_acceleration_is_applied_minus_coulomb_over_iner
     alpha = (ph.rate - w0) / 0.5
     v = ph.v
     expected = (applied - math.copysign(v.coulomb_torque, applied)) / v.inertia
-    print(f"applied {applied} N m: {alpha:.2f} rad/s2, expected {expected:.2f}")
+    print(f"applied {applied} N m: {alpha:.4f} rad/s2, expected {expected:.4f} (relative "
+          f"error {abs(alpha / expected - 1):.1e})")
     assert alpha == pytest.approx(expected, rel=0.02)
 
 
@@ -217,6 +218,31 @@ def test_the_grip_is_lost_when_the_grasp_point_leaves_the_bars_plane():
     assert out["slips"] == 1  # the bar out of the closed jaws
 
 
+def test_the_grip_is_lost_when_the_approach_axis_tilts_past_its_limit():
+    eta0 = np.array([0.0, 0.0, 0.5, 0.0, 0.0, 0.0])
+    core, vin = _valve_core({}, eta0, _grasped_roll(0.0))
+    for k in range(300):
+        vin["gripper"] = max(CLOSED, OPEN - k * 0.01 * (OPEN - CLOSED) / 2)
+        out = core.step(k * 0.01, 0.01, vin)
+    assert out["grip"]
+    # the vehicle pitches about the grasp point (the arm held): the approach axis tilts
+    x_be0 = _grasped_roll(0.0)
+    T_WG = task.grasp_in_world(eta0, x_be0)
+    for k in range(1, 200):
+        pitch = math.radians(0.25 * k)
+        eta = eta0.copy()
+        eta[4] = pitch
+        # keep the grasp point where it was: move the vehicle's origin about it
+        R = arm5e.pose_matrix([0, 0, 0, 0, pitch, 0])[:3, :3]
+        eta[:3] = T_WG[:3, 3] - R @ x_be0[:3]
+        vin["eta"] = eta
+        out = core.step(3.0 + k * 0.01, 0.01, vin)
+        if not out["in_plane"]:
+            break
+    assert out["tilt"] == pytest.approx(JAWS.approach_tolerance, abs=math.radians(0.3))
+    assert abs(out["depth"]) < 0.005 and not out["grip"]
+
+
 def test_the_valve_core_is_deterministic_bit_for_bit():
     def once():
         eta0 = np.array([0.0, 0.0, 0.5, 0.0, 0.0, 0.0])
@@ -291,6 +317,9 @@ def test_valve_turn_from_20_seeded_start_poses(tmp_path):
           f"{max(r['time_to_done_s'] for r in ok):.1f} s")
     assert len(ok) >= 19
     assert max(seen) <= 3.0
+    # the viewing pose: the vehicle 3 m behind the valve, the camera 2.55 m from the panel
+    assert all(r["view_distance_m"] >= 2.95 for r in ok)
+    assert all(r["verified"] == 1.0 for r in ok)
 
 
 GEOMETRIC = ('vision.mode="geometric"',)
@@ -309,9 +338,16 @@ def test_other_handle_angles_and_the_other_turning_direction(tmp_path, case):
     print(f"{case}: turned {m['final_valve_angle_deg']:.2f} deg, retries {m['retries']}, "
           f"wrist roll {np.degrees(tr['arm.q[4]'].min()):.1f} to "
           f"{np.degrees(tr['arm.q[4]'].max()):.1f} deg")
-    assert m["complete"] == 1.0 and m["turned"] == 1.0
+    assert m["complete"] == 1.0 and m["turned"] == 1.0 and m["verified"] == 1.0
     assert abs(m["final_valve_angle_deg"] - want) <= 5.0
     assert np.abs(tr["arm.q[4]"]).max() <= math.pi - 0.15  # inside the limits throughout
+    turning = tr["controller.grasp_state"] == 4
+    q4 = tr["arm.q[4]"][turning]
+    if case == "angle_80_deg":  # grasped at -100 deg (not 80: +90 would pass the limit)
+        assert math.degrees(q4[0]) == pytest.approx(-100.0, abs=8.0)
+        assert math.degrees(q4[-1]) == pytest.approx(-5.0, abs=8.0)
+    else:  # from about 0 down by the turn
+        assert math.degrees(q4[-1] - q4[0]) == pytest.approx(-95.0, abs=8.0)
 
 
 def test_the_valve_fmu_matches_its_core_bit_for_bit(unit_fmus, tmp_path):

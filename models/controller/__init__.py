@@ -21,6 +21,18 @@ truth here (oracle), from the navigation's landmark later.
   ``grasp_approach_tolerance`` of the valve's axis and the speed under ``grasp_speed``; ``done``
   after ``close_time`` more, or when the phase ran ``timeout`` beyond the skill without a grasp
   (grasp_state 3).
+- The turn task (``turn_angle`` not 0; issue 16): after the jaws close, with the valve unit's
+  ``grip`` on the bar, the wrist turns the handle by ``turn_angle`` plus ``turn_overtravel``
+  along a continuous roll (the reach unit picks its roll near ``roll_ref``, which during the
+  approach leaves room for the turn inside ``roll_limits``); the jaws open, the vehicle backs
+  off along the valve's axis to the viewing pose (``view_distance``) and looks at the handle
+  for ``view_time`` (``handle_seen``, ``verified``); ``complete``, and ``done`` a step later.
+  A safety watch opens the jaws when the valve unit's contact force or torque passes its limit
+  (or the grip is lost in the turn), backs off ``retreat``, settles and approaches again with
+  the DMP from where it is (``retries``, at most ``max_retries``).
+- Frames: the skill's pose is the grasp frame in the valve's frame at handle angle 0 (the
+  stem's axis, the panel's horizontal), its roll taken from the bar's: a handle at another
+  angle is approached the same way, only the wrist rolls.
 """
 from ..framework.ports import POSITIVE, Input, Output, Param, UnitSpec
 from .core import ControllerCore
@@ -76,6 +88,8 @@ PORTS = (
     Output("turn_progress", 1, "rad", "the wrist's turn in this grasp (signed)"),
     Output("behind_valve", 1, "m", "the vehicle's origin behind the valve along its axis (the "
            "estimate; the viewing pose: view_distance)"),
+    Output("verified", 1, "1", "at complete: the camera saw the handle within "
+           "verify_tolerance of the start angle plus turn_angle", type="Boolean"),
     Output("handle_seen", 1, "rad", "the task valve's handle angle as the controller saw it "
            "at the viewing pose: the mean, modulo pi, of its handle_angle input over the "
            "view_time at rest (0 until complete)"),
@@ -138,7 +152,9 @@ PORTS = (
           "valve's breakaway torque; tests); it presses the end stop with about 2 N m",
           min=0.0),
     Param("turn_rate", 1, "rad/s", "the wrist's rate through the turn", default=0.2,
-          source="chosen: well under the wrist's 1.5 rad/s; the quarter turn in 8 s",
+          source="chosen: the valve's Coulomb friction does not depend on the rate, so any "
+          "rate turns it; a slow one keeps the stick-slip jumps and the roll's reaction "
+          "small, and is well under the wrist's 1.5 rad/s (the quarter turn in 8 s)",
           min=POSITIVE),
     Param("turn_hold", 1, "s", "hold at the turn's end before opening", default=0.5,
           source="chosen", min=0.0),
@@ -165,6 +181,16 @@ PORTS = (
     Param("grip_loss_time", 1, "s", "in the turn, the grip (the gripping input) lost this "
           "long in a row trips the safety watch", default=0.1,
           source="chosen: five steps at 50 Hz", min=0.0),
+    Param("release_delay", 1, "s", "the safety watch opens the jaws, then backs off after "
+          "this (the jaws let go of the bar first: no pull along the stem)", default=0.4,
+          source="chosen: the jaws pass jaw_grip_angle 0.37 s after the open command (the "
+          "ARM5E's 2 s stroke)", min=0.0),
+    Param("rest_timeout", 1, "s", "settling and viewing go on after this even if the vehicle "
+          "never came to rest", default=30.0, source="chosen", min=0.0),
+    Param("verify_tolerance", 1, "rad", "the look at the viewing pose verifies the turn when "
+          "the camera's angle is within this of the start angle plus turn_angle",
+          default=0.0873, source="chosen: 5 deg (the issue's tolerance of the turn)",
+          min=0.0),
     Param("retreat", 1, "m", "the safety watch backs off this far along the valve's axis",
           default=0.3, source="chosen", min=0.0),
     Param("settle_time", 1, "s", "then waits this long with the vehicle at rest (within "
@@ -180,5 +206,6 @@ PORTS = (
 )
 
 UNIT = UnitSpec(name="controller", description="teleoperation through the Fig. 6 command, "
-                "and the 6-D DMP's reproduction of the grasp approach with the grasp",
+                "the 6-D DMP's reproduction of the grasp approach with the grasp, and the "
+                "valve turn with its safety watch",
                 ports=PORTS, core=ControllerCore, default_step=0.1)

@@ -15,7 +15,7 @@ TELEOP, AUTONOMOUS = 0, 1
 APPROACH, CLOSING, HOLDING, FAILED = 0, 1, 2, 3
 # the turn task's states after the grasp (turn_angle != 0)
 TURNING, RELEASING, BACKING, VIEWING, COMPLETE, ABORTING, SETTLING = 4, 5, 6, 7, 8, 9, 10
-TOUCHING = (APPROACH, CLOSING, HOLDING, TURNING)  # the jaws may be on the bar
+TOUCHING = (APPROACH, CLOSING, HOLDING, TURNING, RELEASING)  # the jaws may be on the bar
 DEFAULT_SKILL = Path(__file__).resolve().parent / "skill.json"
 PACE_DT = 0.1  # s: the step of the open-loop path that gives the feed-forward's pace
 
@@ -83,6 +83,9 @@ class ControllerCore:
         self.settle_time = float(params["settle_time"])
         self.max_retries = int(params["max_retries"])
         self.rest_radius = float(params["rest_radius"])
+        self.rest_timeout = float(params["rest_timeout"])
+        self.release_delay = float(params["release_delay"])
+        self.verify_tolerance = float(params["verify_tolerance"])
         self.grip_loss_time = float(params["grip_loss_time"])
         self.roll_lo, self.roll_hi = (float(v) for v in params["roll_limits"])
         self.roll_margin = float(params["roll_margin"])
@@ -143,6 +146,8 @@ class ControllerCore:
         self.complete_for = 0
         self.lost_for = 0.0
         self.behind = 0.0
+        self.waited = 0.0
+        self.verified = False
         self.from_pose = np.eye(4)
         T_WV = self._valve(inputs)
         x, T_WG = self._measure(inputs, T_WV, self._angle(inputs))
@@ -195,8 +200,6 @@ class ControllerCore:
             self._task(t, dt, inputs, x, T_WG)
             self.x_prev = x
         else:
-            if self.turning_task and self.start_angle is None:
-                self.start_angle = float(inputs["handle_angle"][self.valve - 1])
             self.dmp_clock += dt
             if self.dmp_clock >= self.dmp_period - 1e-9:  # the DMP's tick
                 self._reproduce(t, self.dmp_clock, x, T_WV, angle)
@@ -252,6 +255,8 @@ class ControllerCore:
         if self.state == HOLDING:  # the angle this grasp turns from
             self.a_grasp = self.believed if self.believed is not None \
                 else float(inputs["handle_angle"][self.valve - 1])
+            if self.start_angle is None:  # the first grasp: the task's start angle
+                self.start_angle = self.a_grasp
         V0 = self._valve(inputs)
         if self._watch(t_end, inputs, T_WG):
             pass
@@ -262,6 +267,7 @@ class ControllerCore:
                 self.q4_grasp = float(np.asarray(inputs["q"], float)[3])
                 self.turn_to = self._remaining()
                 self.hold_pose = self.desired.copy()
+                self.velocity_w = np.zeros(3)  # the target turns in place
             else:
                 self._abort(t_end, T_WG)
         elif self.state == TURNING and self._lost(dt, inputs):
@@ -282,6 +288,8 @@ class ControllerCore:
             self.timer += dt
             if self.timer >= self.close_time - 1e-9:
                 self.state, self.back, self.from_pose = BACKING, 0.0, self.target.copy()
+        elif self.state == ABORTING and self.timer < self.release_delay - 1e-9:
+            self.timer += dt  # the jaws open: back off once they have let go of the bar
         elif self.state in (BACKING, ABORTING):
             limit = self.retreat if self.state == ABORTING else math.inf
             # the viewing pose: the target where, with the arm at its centre, the vehicle is
@@ -296,10 +304,10 @@ class ControllerCore:
             self.target[:3, 3] -= V0[:3, 0] * self.back
             self.timer += dt
             if self.state == BACKING and far:
-                self.state, self.timer = VIEWING, 0.0
+                self.state, self.timer, self.waited = VIEWING, 0.0, 0.0
             elif self.state == ABORTING and self.back >= limit and \
                     self.timer >= self.close_time - 1e-9:
-                self.state, self.timer = SETTLING, 0.0
+                self.state, self.timer, self.waited = SETTLING, 0.0, 0.0
         elif self.state in (VIEWING, SETTLING):
             self.velocity_w = np.zeros(3)
             # at rest: the vehicle within rest_radius of where the wait began (the estimate's
@@ -309,13 +317,18 @@ class ControllerCore:
                 self.rest_from, self.timer = here.copy(), 0.0
                 self.look = np.zeros(2)
             self.timer += dt
+            self.waited += dt
             a = 2.0 * float(inputs["handle_angle"][self.valve - 1])  # the bar: modulo pi
             self.look += (math.cos(a), math.sin(a))
             wait = self.view_time if self.state == VIEWING else self.settle_time
-            if self.timer >= wait - 1e-9:
+            # at rest for the wait, or waited rest_timeout (a vehicle that never settles)
+            if self.timer >= wait - 1e-9 or self.waited >= self.rest_timeout - 1e-9:
                 if self.state == VIEWING:  # the mean, modulo pi, over the look
                     self.state = COMPLETE
                     self.handle_seen = 0.5 * math.atan2(self.look[1], self.look[0])
+                    goal = self.start_angle + self.turn_angle
+                    self.verified = abs(task.bar_angle(self.handle_seen - goal)) <= \
+                        self.verify_tolerance
                 elif self.retries >= self.max_retries:
                     self.state = FAILED
                 else:  # approach again with the DMP, from where it is
@@ -444,4 +457,5 @@ class ControllerCore:
                 "mean_demo_error": ref, "roll_ref": self.roll_ref,
                 "roll_ref_on": self.roll_ref_on, "retries": self.retries,
                 "abort_at": self.abort_at, "turn_progress": self.turn_sign * self.delta,
-                "handle_seen": self.handle_seen, "behind_valve": self.behind}
+                "handle_seen": self.handle_seen, "behind_valve": self.behind,
+                "verified": self.verified}

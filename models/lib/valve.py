@@ -14,17 +14,21 @@ stem is not modelled (the jaws leave the plane instead, :mod:`models.valve`).
   (below ``stick_rate``) and the Coulomb torque while it turns: it holds any torque below the
   breakaway, and opposes a turn with the Coulomb torque; the end stops are a rotary limit
   joint at the start angle and a quarter turn from it in the valve's direction.
-- The jaws: two dynamic bodies (flat fingers, capsules of the jaw's length and thickness,
+- The jaws: two dynamic bodies (flat fingers, boxes of the jaw's length and thickness,
   parallel to the gripper's y axis, on either side of the grasp point along its z axis), each
-  pulled toward its place on the gripper by a linear spring-damper and a torsional one, each
-  with a largest force (torque), evaluated by this module once per substep and applied as a
-  force: the contact forces are what these springs push with, not solver impulses. The place
-  of each jaw follows the gripper's pose in the plane and the jaws' half-gap, a function of the
-  arm's jaw opening through three points (closed: the bar's radius less the squeeze of
-  ``grip_force``; ``jaw_grip_angle``: the bar's radius, where they touch it; fully open:
-  ``jaw_half_opening``).
-- What the springs push with, the gripper feels back: the reaction on the gripper is minus the
-  springs' forces and torques, averaged over the step.
+  pulled toward its place on the palm (the gripper's centre, a body of its own pulled by the
+  arm's compliance to where the arm's kinematics put the grasp point) by a linear
+  spring-damper, and toward the gripper's angle by a torsional one, each with a largest force
+  (torque), evaluated by this module once per substep and applied as a force: the contact
+  forces are what these springs push with. The place of each jaw follows the palm and the
+  jaws' half-gap, a function of the arm's jaw opening through three points (closed: the bar's
+  radius less the squeeze of ``grip_force``; ``jaw_grip_angle``: the bar's radius, where they
+  touch it; fully open: ``jaw_half_opening``).
+- A jaw's contact force is its momentum balance over each substep (its springs and the bar
+  are the only forces on it); the torque on the handle, the moments of those impulses about
+  the stem. What the springs push with, the gripper feels back: the reaction on the gripper is
+  minus the palm's spring force and the jaws' torsion and spring moments, averaged over the
+  step.
 
 Chipmunk steps at a fixed substep; the same inputs give the same outputs, bit for bit (one
 space per reset, no randomness, no wall-clock).
@@ -62,8 +66,9 @@ class Valve(_params.Sourced):
     """The valve (handle, friction, end stops) and the jaws' contact model."""
 
     inertia: float = _p(1.0e-3, "kg.m2", "the handle with the valve's stem and ball about the "
-                        "stem", "chosen: a 0.1 m steel T-bar alone is 8e-6 kg m2; the ball and "
-                        "stem of a 1-inch quarter-turn valve bring it to about 1e-3",
+                        "stem", "chosen: a 0.1 m steel T-bar alone is 8e-5 kg m2 (0.1 kg, L^2 / "
+                        "12); the ball and stem of a 1-inch quarter-turn valve bring it to "
+                        "about 1e-3",
                         min=_params.POSITIVE)
     breakaway_torque: float = _p(1.5, "N.m", "the torque the valve holds at rest", ROLL_BAND,
                                  min=0.0)
@@ -87,7 +92,7 @@ class Valve(_params.Sourced):
     jaw_mass: float = _p(0.2, "kg", "each jaw's mass (the finger with its share of the "
                          "gripper)", "chosen", min=_params.POSITIVE)
     jaw_moment: float = _p(1.0e-4, "kg.m2", "each jaw's moment of inertia about its centre",
-                           "chosen: a 0.2 kg finger of 3 cm, with the wrist's share",
+                           "chosen: a 0.2 kg finger of 4 cm, with the wrist's share",
                            min=_params.POSITIVE)
     arm_stiffness: float = _p(3.0e3, "N/m", "the arm's compliance at the grasp point, in the "
                               "plane: the spring pulling the gripper's centre (the palm) to "
@@ -101,13 +106,15 @@ class Valve(_params.Sourced):
                               "chosen: 2.5 mm at 50 N", min=_params.POSITIVE)
     jaw_torsion: float = _p(30.0, "N.m/rad", "the torsional spring turning a jaw to the "
                             "gripper's angle (the wrist's and fingers' compliance)",
-                            "chosen: 1.4 deg of wind-up at the breakaway, shared by two jaws",
+                            "chosen: the torsion alone winds up 1.4 deg at the breakaway "
+                            "(two jaws); with the springs' give at the contact about 3.5 deg",
                             min=_params.POSITIVE)
     jaw_damping_ratio: float = _p(0.7, "1", "damping ratio of both springs", "chosen",
                                   min=0.0)
-    jaw_max_force: float = _p(120.0, "N", "the largest force of the palm's and each jaw's "
-                              "linear spring (the arm's and the gripper's)", "chosen: 1.5 "
-                              "times the controller's safety limit (80 N)",
+    jaw_max_force: float = _p(150.0, "N", "the largest force of the palm's and each jaw's "
+                              "linear spring (the arm's and the gripper's)", "chosen: above "
+                              "1.5 times the controller's safety limit (80 N), so that the "
+                              "watch, not this cap, keeps the contact force down",
                               min=_params.POSITIVE)
     jaw_max_torque: float = _p(2.5, "N.m", "the largest torque of a jaw's torsional spring "
                                "(the wrist's share)", "chosen: two jaws turn 5 N m, three "
@@ -217,8 +224,9 @@ class ValvePhysics:
         return False
 
     def step(self, dt: float, p, phi: float, gap: float, in_plane: bool) -> dict:
-        """Advance by dt (a whole number of substeps) with the gripper at p = (x, y) (m, in
-        the plane) turned phi (rad, the angle of its y axis in the plane) at the step's end,
+        """Advance by dt (a whole number of substeps), the gripper's place ramped from the
+        last call's to p = (x, y) (m, in the plane) turned phi (rad, the angle of its y axis in
+        the plane) over the step,
         the jaws' half-gap ``gap`` (m), and the jaws in the bar's plane or not. Returns the
         averages over the step of: the reaction force (2,) and torque on the gripper, each
         jaw's contact force on the bar (N), the jaws' torque on the bar about the stem, and

@@ -18,8 +18,8 @@ jaw opening their half-gap.
   it (the approach hit the bar: not modelled; the grasp is missed).
 - The reaction: minus the jaws' spring forces and torques goes back to the vehicle as
   ``reaction_force`` (world frame) and ``reaction_torque`` (world frame, about the vehicle's
-  origin: the moment of the force from the gripper's position, plus the torque about the
-  stem), into the vehicle's own ``contact_force`` and ``contact_torque`` inputs, so that a
+  origin: the moment of the force from the gripper's position, plus the torque the jaws
+  turn with about the grasp point), into the vehicle's own ``contact_force`` and ``contact_torque`` inputs, so that a
   scenario's override of ``force_ext`` cannot erase it. The arm is taken as rigid under it
   (its servos hold their joints).
 - ``handle_turn`` (the turn of each valve since the start; this unit's alone non-zero) drives

@@ -56,10 +56,11 @@ def run_valve_bench(quick: bool = False, out=None) -> dict:
     ph = core.physics
     sub = int(round(0.01 / ph.v.substep))
     h = 0.01 / sub
+    alone = turning_core()[0].physics.space  # a copy of the same scene: the unit's untouched
 
     def space_alone():
         for _ in range(sub):
-            ph.space.step(h)
+            alone.step(h)
     rows = {"unit": [], "space": []}
     for _ in range(repeats):
         rows["unit"].append(per_call(step, n))
