@@ -87,10 +87,11 @@ def main(argv=None) -> int:
                                  description=__doc__.splitlines()[0])
     ap.add_argument("folder", help="a results folder of valve_turn or valve_turn_pushed")
     ap.add_argument("--out", help="the PNG (default FOLDER/valve_turn.png)")
+    ap.add_argument("--title", help="the figure's title (default: the folder's name)")
     a = ap.parse_args(argv)
     folder = Path(a.folder)
     try:
-        fig = plot_turn(folder)
+        fig = plot_turn(folder, a.title)
     except (ValueError, OSError) as e:
         print(f"analysis.valve: {e}", file=sys.stderr)
         return 2

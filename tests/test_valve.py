@@ -288,11 +288,20 @@ def test_valve_turn_pushed_opens_in_time_lets_go_and_completes(pushed):
     force = tr["valve.contact_force"]
     cross = int(np.flatnonzero(force > limit)[0])
     opened = cross + int(np.flatnonzero(tr["controller.gripper_cmd"][cross:] > 1.0)[0])
-    out = cross + int(np.flatnonzero(tr["valve.grip"][cross:] < 0.5)[0])
-    t_open, t_out = t[opened] - t[cross], t[out] - t[cross]
+    # the bar out of the jaws for good: the first sample after which the grip stays off for
+    # 0.5 s (as the jaws open, a contact can come and go for a step)
+    grip = tr["valve.grip"][cross:] > 0.5
+    held = np.convolve(grip, np.ones(50), "full")[49:]  # grips among this sample and 49 next
+    out = cross + int(np.flatnonzero(held[:len(grip)] == 0)[0])
+    # (an open jaw can touch the bar again as the pushed vehicle swings: printed, no test)
+    touch = tr["valve.contact_force"][cross:] > 0.0
+    near = np.convolve(touch, np.ones(50), "full")[49:][:len(touch)]
+    free = cross + int(np.flatnonzero(near == 0)[0])
+    t_open, t_out, t_free = t[opened] - t[cross], t[out] - t[cross], t[free] - t[cross]
     print(f"limit crossed at {t[cross]:.2f} s; open command after {t_open:.2f} s, the bar out "
-          f"of the jaws after {t_out:.2f} s; largest contact force {m['max_contact_force_n']:.1f}"
-          f" N; retries {m['retries']}; the valve at {m['final_valve_angle_deg']:.2f} deg")
+          f"of the jaws after {t_out:.2f} s, no jaw touching it after {t_free:.2f} s; largest "
+          f"contact force {m['max_contact_force_n']:.1f} N; retries {m['retries']}; the valve "
+          f"at {m['final_valve_angle_deg']:.2f} deg")
     assert 52.0 <= t[cross] <= 53.0  # the push's, in the turn
     assert t_open <= 0.1 and t_out <= 0.5
     assert m["max_contact_force_n"] <= 1.5 * limit

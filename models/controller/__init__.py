@@ -182,9 +182,12 @@ PORTS = (
           "long in a row trips the safety watch", default=0.1,
           source="chosen: five steps at 50 Hz", min=0.0),
     Param("release_delay", 1, "s", "the safety watch opens the jaws, then backs off after "
-          "this (the jaws let go of the bar first: no pull along the stem)", default=0.4,
-          source="chosen: the jaws pass jaw_grip_angle 0.37 s after the open command (the "
-          "ARM5E's 2 s stroke)", min=0.0),
+          "this (the jaws' squeeze off the bar first)", default=0.3,
+          source="chosen: the jaws reach the bar's diameter 0.3 s after the open command "
+          "(the ARM5E's 2 s stroke; they pass jaw_grip_angle at 0.37 s)", min=0.0),
+    Param("retreat_speed", 1, "m/s", "the safety watch backs off at this speed",
+          default=0.2, source="chosen: twice back_speed, the jaws off the bar's plane (2 cm) "
+          "in 0.1 s", min=POSITIVE),
     Param("rest_timeout", 1, "s", "settling and viewing go on after this even if the vehicle "
           "never came to rest", default=30.0, source="chosen", min=0.0),
     Param("verify_tolerance", 1, "rad", "the look at the viewing pose verifies the turn when "

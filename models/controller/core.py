@@ -15,6 +15,7 @@ TELEOP, AUTONOMOUS = 0, 1
 APPROACH, CLOSING, HOLDING, FAILED = 0, 1, 2, 3
 # the turn task's states after the grasp (turn_angle != 0)
 TURNING, RELEASING, BACKING, VIEWING, COMPLETE, ABORTING, SETTLING = 4, 5, 6, 7, 8, 9, 10
+SEEN_ANEW = math.radians(2.0)  # rad: the camera's angle moved this much: it saw the handle anew
 TOUCHING = (APPROACH, CLOSING, HOLDING, TURNING, RELEASING)  # the jaws may be on the bar
 DEFAULT_SKILL = Path(__file__).resolve().parent / "skill.json"
 PACE_DT = 0.1  # s: the step of the open-loop path that gives the feed-forward's pace
@@ -74,6 +75,7 @@ class ControllerCore:
         self.turn_rate = float(params["turn_rate"])
         self.turn_hold = float(params["turn_hold"])
         self.back_speed = float(params["back_speed"])
+        self.retreat_speed = float(params["retreat_speed"])
         self.view_distance = float(params["view_distance"])
         self.view_time = float(params["view_time"])
         self.view_reach = float(params["view_reach"])
@@ -102,9 +104,18 @@ class ControllerCore:
 
     def _angle(self, inputs) -> float:
         """The handle's angle: as the controller believes it once it has turned it (the
-        camera rarely sees the handle from the grasp), else the input's."""
-        return self.believed if self.believed is not None \
-            else float(inputs["handle_angle"][self.valve - 1])
+        camera rarely sees the handle from the grasp), else the input's. Once the input has
+        moved since the controller last let go of the handle (the camera saw it anew, from
+        the re-approach), the input's, in its equivalent modulo pi nearest the belief: a
+        handle dragged back as the jaws let go under a push is then approached as it is."""
+        seen = float(inputs["handle_angle"][self.valve - 1])
+        if self.believed is None:
+            return seen
+        if self.seen_at_release is not None and \
+                abs(task.bar_angle(seen - self.seen_at_release)) > SEEN_ANEW:
+            self.believed += task.bar_angle(seen - self.believed)
+            self.seen_at_release = None
+        return self.believed
 
     def _valve(self, inputs) -> np.ndarray:
         """T_WV0: the valve's frame at handle angle 0, whatever the handle's angle (the
@@ -131,6 +142,7 @@ class ControllerCore:
     # ------------------------------------------------------------------ FMI-facing
     def reset(self, start, inputs):
         self.believed = None   # the handle's angle as the controller turned it (turn task)
+        self.seen_at_release = None  # the camera's angle of it when the jaws let go
         self.start_angle = None
         self.retries = 0
         self.dmp_clock = 0.0
@@ -236,12 +248,13 @@ class ControllerCore:
         if float(inputs["contact_force"]) <= self.force_limit and \
                 abs(float(inputs["contact_torque"])) <= self.torque_limit:
             return False
-        self._abort(t_end, T_WG)
+        self._abort(t_end, T_WG, inputs)
         return True
 
-    def _abort(self, t_end, T_WG):
+    def _abort(self, t_end, T_WG, inputs):
         if self.state == TURNING:
             self.believed = self.a_grasp + self.turn_sign * self.delta
+        self.seen_at_release = float(inputs["handle_angle"][self.valve - 1])
         self.state, self.gripper = ABORTING, self.jaw_open
         self.abort_at, self.timer = t_end, 0.0
         self.closed_at = None
@@ -269,9 +282,9 @@ class ControllerCore:
                 self.hold_pose = self.desired.copy()
                 self.velocity_w = np.zeros(3)  # the target turns in place
             else:
-                self._abort(t_end, T_WG)
+                self._abort(t_end, T_WG, inputs)
         elif self.state == TURNING and self._lost(dt, inputs):
-            self._abort(t_end, T_WG)  # the bar slipped out of the jaws: open, approach again
+            self._abort(t_end, T_WG, inputs)  # the bar slipped out: open, approach again
         elif self.state == TURNING:
             if self.delta < self.turn_to:
                 self.delta = min(self.turn_to, self.delta + self.turn_rate * dt)
@@ -295,9 +308,10 @@ class ControllerCore:
             # the viewing pose: the target where, with the arm at its centre, the vehicle is
             # view_distance behind the valve (the reach unit's centring brings it there)
             far = self.back >= self.view_distance - self.view_reach
+            speed = self.retreat_speed if self.state == ABORTING else self.back_speed
             if self.back < limit and not (self.state == BACKING and far):
-                self.back = min(limit, self.back + self.back_speed * dt)
-                self.velocity_w = -V0[:3, 0] * self.back_speed
+                self.back = min(limit, self.back + speed * dt)
+                self.velocity_w = -V0[:3, 0] * speed
             else:
                 self.velocity_w = np.zeros(3)
             self.target = self.from_pose.copy()
