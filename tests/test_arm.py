@@ -167,8 +167,8 @@ def test_reach_fmu_matches_its_core_bit_for_bit(write, tmp_path):
         run(sc, out=tmp_path / name)
         tr = load_trace(tmp_path / name)
         c, _ = REACH.make_core()
-        inp = {"eta": np.array(eta), "q": np.array(q), "ee_target": np.array(target),
-               "ee_velocity": np.zeros(3)}
+        inp = {**REACH.defaults("input"), "eta": np.array(eta), "q": np.array(q),
+               "ee_target": np.array(target), "ee_velocity": np.zeros(3)}
         outs = [c.reset({}, inp)] + [c.step(k * 0.05, 0.05, inp) for k in range(10)]
         for key in ("q_cmd", "nu_d", "residual"):
             for i in range(len(outs[0][key])):
@@ -226,8 +226,8 @@ def test_on_the_arm_branch_the_held_pose_drifts_the_target_to_the_centre():
     eta = np.array([1.0, 2.0, 0.5, 0.0, 0.0, 0.3])
     q = np.array([0.0, 1.0723, 1.5269, 0.0])
     T = arm5e.pose_matrix(eta) @ arm5e.grasp_frame(arm5e.fk(P, [0.1, 1.3, 1.3, 0.0]))
-    inp = {"eta": eta, "q": q, "ee_target": np.array([*T[:3, 3], 0.0, 0.0, 0.0]),
-           "ee_velocity": np.zeros(3)}
+    inp = {**REACH.defaults("input"), "eta": eta, "q": q,
+           "ee_target": np.array([*T[:3, 3], 0.0, 0.0, 0.0]), "ee_velocity": np.zeros(3)}
     for gain, speed in ((0.0, 0.05), (0.5, 0.05), (0.5, 1.0)):
         c, o = REACH.make_core({"centre_gain": gain, "centre_speed": speed}, inp)
         assert o["branch"] == 0

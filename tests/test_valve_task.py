@@ -65,7 +65,8 @@ def test_the_panel_judges_the_grasp_when_the_jaws_close_and_holds_it_while_close
     T_WG = task.valve_transform(out["panel_pose"], (0.0, -0.125, 0.11), 0.0) @ _T(0.003, 0, 0)
     eta = np.array([2.5, 0.0, 0.2, 0.0, 0.0, 0.0])
     x_be = arm5e.pose_vector(np.linalg.inv(pose_matrix(eta)) @ T_WG)
-    inp = {"eta": eta, "x_be": x_be, "gripper": 1.3, "task_valve": 2}
+    inp = {"eta": eta, "x_be": x_be, "gripper": 1.3, "task_valve": 2,
+           "handle_turn": np.zeros(4)}
     o = core.reset({}, inp)
     assert o["nearest_valve"] == 2 and o["grasp_distance"] == pytest.approx(0.003, abs=1e-12)
     assert o["grasped"] == 0 and not o["success"]
