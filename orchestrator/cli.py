@@ -127,6 +127,21 @@ def cmd_sweep(args) -> int:
     return 0
 
 
+def cmd_export(args) -> int:
+    """A system, or a scenario's system with its values, as an SSP 1.0 archive
+    (orchestrator.ssp)."""
+    from .ssp import export_ssp, plan_for, system_structure, validate_ssd
+    plan = plan_for(args.name, args.set)
+    out = export_ssp(plan, Path(args.ssp))
+    problems = validate_ssd(system_structure(plan, plan.system.path.stem)[0])
+    for p in problems:
+        print(f"valvesim export: warning: {out}: SystemStructure.ssd {p}", file=sys.stderr)
+    print(f"{out}: {_n(len(plan.units), 'component')}, {_n(len(plan.connections), 'connection')}"
+          f", base step {plan.base_step} s; SystemStructure.ssd "
+          f"{'valid' if not problems else 'INVALID'} against the SSP 1.0 schemas")
+    return 1 if problems else 0
+
+
 def cmd_validate(args) -> int:
     from .api import load
     from .api import check_sizes
@@ -585,6 +600,13 @@ def build_parser() -> argparse.ArgumentParser:
                    "others run as they are)")
     p.add_argument("--goldens", help="the goldens' folder (default tests/golden)")
     p.set_defaults(func=cmd_regress)
+    p = sub.add_parser("export", help="a system (or a scenario's system with its values) as "
+                       "an SSP 1.0 archive for other masters (libcosim, FMPy)")
+    p.add_argument("name", help="a built-in scenario or system, or a path to its .toml file "
+                   "(a name is looked up as a scenario first)")
+    p.add_argument("--ssp", required=True, metavar="OUT.ssp", help="the archive to write")
+    p.add_argument("--set", action="append", default=[], metavar="UNIT.VAR=VALUE")
+    p.set_defaults(func=cmd_export)
     p = sub.add_parser("validate", help="check a scenario and its system without running")
     p.add_argument("scenario")
     p.add_argument("--set", action="append", default=[], metavar="UNIT.VAR=VALUE")

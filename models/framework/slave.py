@@ -12,6 +12,7 @@ as read-only numpy views of the buffer, without copies.
 from __future__ import annotations
 
 import json
+import math
 import os
 import time
 import traceback
@@ -25,6 +26,21 @@ from .teardown import register_in_python_host
 
 
 _CONVERT = {"Integer": int, "Boolean": bool, "String": str}
+
+
+def snap_step(h: float) -> float:
+    """The step size a master meant: libcosim passes each step as the difference of two
+    double time points (0.07 - 0.06 is 5 ulps off 0.01; the error grows with the time, an ulp
+    of it). A step within 1e-9 (relative) of a decimal of at most 6 significant digits (0.01,
+    0.05, 0.25: how steps are chosen) is that decimal, so that the same run in two masters is
+    the same to the bit. Any other step (1/3 s) is used as given."""
+    if h <= 0.0 or not math.isfinite(h):
+        return h
+    for digits in range(1, 7):
+        nominal = float(f"{h:.{digits}g}")
+        if abs(nominal - h) <= 1e-9 * nominal:
+            return nominal
+    return h
 
 
 class UnitSlave(_PythonFmuSlave):
@@ -142,6 +158,7 @@ class UnitSlave(_PythonFmuSlave):
         if not self._initialized:
             self.log(f"{self.unit.name}: doStep before initialisation", Fmi2Status.error)
             return False
+        step_size = snap_step(step_size)
         try:
             if self._tuned:
                 for p in self.unit.ports_of("parameter"):

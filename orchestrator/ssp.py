@@ -1,0 +1,265 @@
+"""Systems as SSP 1.0 archives (System Structure and Parameterization, Modelica Association):
+``valvesim export NAME --ssp OUT.ssp`` writes a system (or a scenario's system with its
+scenario's values) as an archive that libcosim, FMPy and other tools read.
+
+The archive holds ``SystemStructure.ssd`` (the components, each with its connectors, their
+types and units, the connections, the units' SI definitions), each component's FMU under
+``resources/`` and its parameter and start values as an SSV parameter set
+(``resources/NAME.ssv``, floats written at round-trip precision: ``repr``). libcosim needs its
+own annotations: ``osp:FixedStepAlgorithm baseStepSize`` in the default experiment (without it
+libcosim has no algorithm) and ``osp:StepSizeHint`` per component (each unit's step).
+
+What SSP cannot say is not written: the master's Gauss-Seidel order (libcosim's fixed-step
+algorithm is a Jacobi scheme), the scenario's events (their own export), recording and
+metrics.
+"""
+from __future__ import annotations
+
+import math
+import re
+import zipfile
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
+SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
+SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
+OSP = "http://opensimulationplatform.com/SSP/OSPAnnotations"
+OSP_TYPE = "com.opensimulationplatform"
+
+# the SI base exponents (kg, m, s, A, K, mol, cd, rad) and factor of each symbol valvesim's
+# units are made of (DESIGN: SI inside, degrees only at the edges)
+_BASE = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+_SYMBOLS = {
+    "1": ((0,) * 8, 1.0), "kg": ((1, 0, 0, 0, 0, 0, 0, 0), 1.0),
+    "m": ((0, 1, 0, 0, 0, 0, 0, 0), 1.0), "s": ((0, 0, 1, 0, 0, 0, 0, 0), 1.0),
+    "rad": ((0, 0, 0, 0, 0, 0, 0, 1), 1.0), "deg": ((0, 0, 0, 0, 0, 0, 0, 1), math.pi / 180),
+    "N": ((1, 1, -2, 0, 0, 0, 0, 0), 1.0), "J": ((1, 2, -2, 0, 0, 0, 0, 0), 1.0),
+    "W": ((1, 2, -3, 0, 0, 0, 0, 0), 1.0), "Pa": ((1, -1, -2, 0, 0, 0, 0, 0), 1.0),
+    "K": ((0, 0, 0, 0, 1, 0, 0, 0), 1.0), "A": ((0, 0, 0, 1, 0, 0, 0, 0), 1.0),
+    "px": ((0,) * 8, 1.0), "DN": ((0,) * 8, 1.0),
+}
+_TOKEN = re.compile(r"^([A-Za-z]+|1)(-?\d+)?$")
+
+
+def unit_definition(unit: str) -> tuple[tuple, float] | None:
+    """(SI base exponents, factor) of a unit string of valvesim's kind ("m/s", "N.m",
+    "rad/s2", "kg.m2", "1/m2"), or None when a symbol is unknown."""
+    exps, factor = [0] * 8, 1.0
+    num, *den = unit.split("/")
+    for part, sign in [(num, 1)] + [(d, -1) for d in den]:
+        for tok in part.split("."):
+            m = _TOKEN.match(tok.strip())
+            if not m or m.group(1) not in _SYMBOLS:
+                return None
+            base, f = _SYMBOLS[m.group(1)]
+            p = sign * int(m.group(2) or 1)
+            exps = [e + p * b for e, b in zip(exps, base)]
+            factor *= f ** p
+    return tuple(exps), factor
+
+
+def _real(x: float) -> str:
+    return repr(float(x))
+
+
+def _value_xml(var, value) -> str:
+    t = var.type
+    if t == "Real":
+        return f'<ssv:Real value="{_real(value)}"/>'
+    if t == "Integer":
+        return f'<ssv:Integer value="{int(value)}"/>'
+    if t == "Boolean":
+        return f'<ssv:Boolean value="{"true" if value else "false"}"/>'
+    return f"<ssv:String value={quoteattr(str(value))}/>"
+
+
+def parameter_set(name: str, values) -> str:
+    """The SSV document of one component's parameter and start values [(Var, value)]."""
+    rows = "\n".join(f"    <ssv:Parameter name={quoteattr(v.name)}>{_value_xml(v, x)}"
+                     "</ssv:Parameter>" for v, x in values)
+    return (f'<?xml version="1.0" encoding="UTF-8"?>\n'
+            f'<ssv:ParameterSet xmlns:ssv="{SSV}" version="1.0" name={quoteattr(name)}>\n'
+            f"  <ssv:Parameters>\n{rows}\n  </ssv:Parameters>\n</ssv:ParameterSet>\n")
+
+
+def system_structure(plan, name: str) -> tuple[str, dict]:
+    """The SSD document of a loaded plan and the SSV documents by archive path."""
+    units_used: dict[str, str] = {}
+    elements, ssvs = [], {}
+    for uname, ru in plan.units.items():
+        conns = []
+        for v in ru.vars.scalars.values():
+            if v.causality not in ("input", "output"):
+                continue
+            unit = ""
+            if v.type == "Real" and v.unit:
+                units_used[v.unit] = v.unit
+                unit = f" unit={quoteattr(v.unit)}"
+            typ = {"Real": f"<ssc:Real{unit}/>", "Integer": "<ssc:Integer/>",
+                   "Boolean": "<ssc:Boolean/>", "String": "<ssc:String/>"}[v.type]
+            conns.append(f"          <ssd:Connector name={quoteattr(v.name)} "
+                         f'kind="{v.causality}">{typ}</ssd:Connector>')
+        ssv_path = f"resources/{uname}.ssv"
+        ssvs[ssv_path] = parameter_set(uname, plan.start_values.get(uname, []))
+        step = plan.base_step * ru.step_mult
+        elements.append(
+            f"      <ssd:Component name={quoteattr(uname)} source=\"resources/{uname}.fmu\" "
+            f'type="application/x-fmu-sharedlibrary">\n'
+            f"        <ssd:Connectors>\n" + "\n".join(conns) + "\n        </ssd:Connectors>\n"
+            f"        <ssd:ParameterBindings>\n"
+            f"          <ssd:ParameterBinding source=\"{ssv_path}\"/>\n"
+            f"        </ssd:ParameterBindings>\n"
+            f"        <ssd:Annotations>\n"
+            f'          <ssc:Annotation type="{OSP_TYPE}">\n'
+            f'            <osp:StepSizeHint value="{_real(step)}"/>\n'
+            f"          </ssc:Annotation>\n"
+            f"        </ssd:Annotations>\n"
+            f"      </ssd:Component>")
+    connections = "\n".join(
+        f"      <ssd:Connection startElement={quoteattr(su)} startConnector={quoteattr(sv.name)}"
+        f" endElement={quoteattr(du)} endConnector={quoteattr(dv.name)}/>"
+        for su, sv, du, dv in plan.connections)
+    unit_rows = []
+    for u in sorted(units_used):
+        d = unit_definition(u)
+        if d is None:  # a symbol SI does not know: dimensionless, stated as such
+            attrs = ""
+        else:
+            exps, factor = d
+            attrs = "".join(f' {b}="{e}"' for b, e in zip(_BASE, exps) if e)
+            if factor != 1.0:
+                attrs += f' factor="{_real(factor)}"'
+        unit_rows.append(f"    <ssc:Unit name={quoteattr(u)}><ssc:BaseUnit{attrs}/></ssc:Unit>")
+    stop = plan.base_step * plan.n_steps
+    ssd = (f'<?xml version="1.0" encoding="UTF-8"?>\n'
+           f'<ssd:SystemStructureDescription xmlns:ssd="{SSD}" xmlns:ssc="{SSC}" '
+           f'xmlns:osp="{OSP}" name={quoteattr(name)} version="1.0">\n'
+           f"  <ssd:System name={quoteattr(name)}>\n"
+           f"    <ssd:Elements>\n" + "\n".join(elements) + "\n    </ssd:Elements>\n"
+           f"    <ssd:Connections>\n{connections}\n    </ssd:Connections>\n"
+           f"  </ssd:System>\n"
+           f"  <ssd:Units>\n" + "\n".join(unit_rows) + "\n  </ssd:Units>\n"
+           f'  <ssd:DefaultExperiment startTime="0.0" stopTime="{_real(stop)}">\n'
+           f"    <ssd:Annotations>\n"
+           f'      <ssc:Annotation type="{OSP_TYPE}">\n'
+           f"        <osp:Algorithm>\n"
+           f'          <osp:FixedStepAlgorithm baseStepSize="{_real(plan.base_step)}"/>\n'
+           f"        </osp:Algorithm>\n"
+           f"      </ssc:Annotation>\n"
+           f"    </ssd:Annotations>\n"
+           f"  </ssd:DefaultExperiment>\n"
+           f"</ssd:SystemStructureDescription>\n")
+    return ssd, ssvs
+
+
+def export_ssp(plan, out: Path, name: str | None = None) -> Path:
+    """Write the plan's system as an SSP archive at ``out``; returns it."""
+    name = name or plan.system.path.stem
+    ssd, ssvs = system_structure(plan, name)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_suffix(out.suffix + ".part")
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr("SystemStructure.ssd", ssd)
+        for path, text in ssvs.items():
+            z.writestr(path, text)
+        for uname, ru in plan.units.items():
+            z.write(ru.fmu_path, f"resources/{uname}.fmu")
+    tmp.replace(out)  # a failed export leaves no half archive under the name
+    return out
+
+
+def validate_ssd(text: str) -> list[str]:
+    """The SSD's problems against the SSP 1.0 schemas FMPy ships (empty: valid)."""
+    from lxml import etree
+    import fmpy
+    schema_dir = Path(fmpy.__file__).parent / "ssp" / "schema"
+    schema = etree.XMLSchema(etree.parse(str(schema_dir / "SystemStructureDescription.xsd")))
+    doc = etree.fromstring(text.encode())
+    if schema.validate(doc):
+        return []
+    return [f"line {e.line}: {e.message}" for e in schema.error_log]
+
+
+def plan_for(name: str, sets=()):
+    """The plan of a scenario (built-in name or path: its system with the scenario's values),
+    or of a system alone (built-in name or path: its own values, a 10 s default experiment)."""
+    import tempfile
+    from .api import load
+    from .config import SCENARIOS_DIR, find_scenario, find_system
+    from .errors import ConfigError, Problems
+    path = find_scenario(name)
+    if path.is_file() and not (path.parent != SCENARIOS_DIR and _is_system(path)):
+        return load(str(path), list(sets))
+    system = find_system(name, Path.cwd() / "here")  # a path: relative to the current folder
+    if not system.is_file():
+        p = Problems()
+        p.add(Path(name), "", f"no scenario or system {name[:80]!r}",
+              "a built-in scenario or system name, or a path to a scenario's or a system's "
+              ".toml file")
+        raise ConfigError(p)
+    with tempfile.TemporaryDirectory(prefix="valvesim_export_") as tmp:
+        sc = Path(tmp) / f"{system.stem}.toml"
+        sc.write_text(f"system = {quoteattr(str(system.resolve()))[1:-1]!r}\n"
+                      "duration = 10.0\n".replace("'", '"'))
+        return load(str(sc), list(sets))
+
+
+def _is_system(path: Path) -> bool:
+    """A .toml file that is a system (it has units), not a scenario (it names a system)."""
+    import tomllib
+    try:
+        doc = tomllib.loads(path.read_text())
+    except (OSError, ValueError):
+        return False
+    return "units" in doc and "system" not in doc
+
+
+def libcosim_run(archive: Path, n_steps: int, signals: list[str]) -> dict:
+    """Run an exported archive in libcosim (libcosimpy: ``CosimExecution.from_ssp_file``) for
+    ``n_steps`` of its base step; returns {"unit.variable": array over the steps} of the
+    Real ``signals``, sampled after each step.
+
+    libcosim applies an SSV parameter set to inputs and parameters only (its ssp_loader warns
+    "Non-input causality" and skips the rest): the start values of the units' states, which
+    valvesim's units declare as outputs with ``initial="exact"``, are read from the archive's
+    SSVs and given to libcosim as initial values (``real_initial_value`` and kin), which it
+    sets before initialisation as valvesim's master does."""
+    import numpy as np
+    from lxml import etree
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+    log_output_level(CosimLogLevel.ERROR)  # its loader's warnings are the skipped starts
+    ex = CosimExecution.from_ssp_file(ssp_path=str(archive))
+
+    def text(s):
+        return s.decode() if isinstance(s, bytes) else s
+    index = {text(s.name): s.index for s in ex.slave_infos()}
+    refs = {u: {text(v.name): v for v in ex.slave_variables(i)} for u, i in index.items()}
+    with zipfile.ZipFile(archive) as z:
+        for u in index:
+            root = etree.fromstring(z.read(f"resources/{u}.ssv"))
+            for p in root.iter(f"{{{SSV}}}Parameter"):
+                v = refs[u][p.get("name")]
+                if int(v.causality) in (0, 1):  # libcosim's parameter, or input
+                    continue
+                (val,) = list(p)
+                kind = etree.QName(val).localname
+                x = val.get("value")
+                if kind == "Real":
+                    ex.real_initial_value(index[u], v.reference, float(x))
+                elif kind == "Integer":
+                    ex.integer_initial_value(index[u], v.reference, int(x))
+                elif kind == "Boolean":
+                    ex.boolean_initial_value(index[u], v.reference, x == "true")
+    obs = CosimObserver.create_last_value()
+    ex.add_observer(obs)
+    where = [(s, *s.split(".", 1)) for s in signals]
+    out = {s: np.empty(n_steps) for s in signals}
+    for k in range(n_steps):
+        ex.step()
+        for s, u, name in where:
+            out[s][k] = obs.last_real_values(index[u], [refs[u][name].reference])[0]
+    return out
