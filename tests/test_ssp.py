@@ -110,3 +110,19 @@ def test_a_step_a_few_ulps_off_its_nominal_size_is_snapped_to_it():
     assert snap_step(0.05) == 0.05 and snap_step(5 * 0.01) == 5 * 0.01
     assert snap_step(0.0123456789) == 0.0123456789  # a step meant as it is
     assert snap_step(1.0 / 3.0) == 1.0 / 3.0        # not near a 12-digit value
+
+
+def test_the_export_command_writes_a_checked_archive_and_refuses_a_bad_name(tmp_path,
+                                                                             capsys):
+    from orchestrator.cli import main
+    out = tmp_path / "g500.ssp"
+    assert main(["export", "station_keeping", "--ssp", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert f"{out}: 2 components, 17 connections, base step 0.01 s" in text
+    assert "valid against the SSP 1.0 schemas" in text and out.is_file()
+    with zipfile.ZipFile(out) as z:  # the scenario's values: the current switched on
+        ssv = z.read("resources/vehicle.ssv").decode()
+    assert '<ssv:Parameter name="current_on"><ssv:Boolean value="true"/>' in ssv
+    assert main(["export", "nope", "--ssp", str(tmp_path / "x.ssp")]) == 2
+    assert "no scenario or system 'nope'" in capsys.readouterr().err
+    assert not (tmp_path / "x.ssp").exists()
