@@ -130,10 +130,11 @@ def cmd_sweep(args) -> int:
 def cmd_export(args) -> int:
     """A system, or a scenario's system with its values, as an SSP 1.0 archive
     (orchestrator.ssp)."""
-    from .ssp import export_ssp, plan_for, system_structure, validate_ssd
+    from .ssp import plan_for, system_structure, validate_ssd, write_ssp
     plan = plan_for(args.name, args.set)
-    out = export_ssp(plan, Path(args.ssp))
-    problems = validate_ssd(system_structure(plan, plan.system.path.stem)[0])
+    ssd, ssvs = system_structure(plan, plan.system.path.stem)
+    out = write_ssp(plan, Path(args.ssp), ssd, ssvs)
+    problems = validate_ssd(ssd)
     for p in problems:
         print(f"valvesim export: warning: {out}: SystemStructure.ssd {p}", file=sys.stderr)
     print(f"{out}: {_n(len(plan.units), 'component')}, {_n(len(plan.connections), 'connection')}"

@@ -15,6 +15,7 @@ metrics.
 """
 from __future__ import annotations
 
+import json
 import math
 import re
 import zipfile
@@ -155,8 +156,11 @@ def system_structure(plan, name: str) -> tuple[str, dict]:
 
 def export_ssp(plan, out: Path, name: str | None = None) -> Path:
     """Write the plan's system as an SSP archive at ``out``; returns it."""
-    name = name or plan.system.path.stem
-    ssd, ssvs = system_structure(plan, name)
+    return write_ssp(plan, out, *system_structure(plan, name or plan.system.path.stem))
+
+
+def write_ssp(plan, out: Path, ssd: str, ssvs: dict) -> Path:
+    """The archive of an SSD and its SSVs (:func:`system_structure`) with the plan's FMUs."""
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_suffix(out.suffix + ".part")
@@ -201,8 +205,8 @@ def plan_for(name: str, sets=()):
         raise ConfigError(p)
     with tempfile.TemporaryDirectory(prefix="valvesim_export_") as tmp:
         sc = Path(tmp) / f"{system.stem}.toml"
-        sc.write_text(f"system = {quoteattr(str(system.resolve()))[1:-1]!r}\n"
-                      "duration = 10.0\n".replace("'", '"'))
+        # a JSON string is a TOML basic string (the same escapes)
+        sc.write_text(f"system = {json.dumps(str(system.resolve()))}\nduration = 10.0\n")
         return load(str(sc), list(sets))
 
 

@@ -50,6 +50,7 @@ class UnitSlave(_PythonFmuSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        self._step_in = self._step_snapped = None  # the last step size given, and snapped
         register_in_python_host()  # pythonfmu's state released before exit (see teardown.py)
         spec = self.unit
         self.modelName = spec.name
@@ -158,7 +159,9 @@ class UnitSlave(_PythonFmuSlave):
         if not self._initialized:
             self.log(f"{self.unit.name}: doStep before initialisation", Fmi2Status.error)
             return False
-        step_size = snap_step(step_size)
+        if step_size != self._step_in:  # a master's steps repeat: snap each new one once
+            self._step_in, self._step_snapped = step_size, snap_step(step_size)
+        step_size = self._step_snapped
         try:
             if self._tuned:
                 for p in self.unit.ports_of("parameter"):

@@ -233,8 +233,7 @@ class ValvePhysics:
         whether both jaws pushed on the bar within the step (a stick-slip jump of the handle
         can leave one jaw off it for a substep or two)."""
         v = self.v
-        n = max(1, int(round(dt / v.substep)))
-        h = dt / n
+        n, h = self._split(dt)
         p = (float(p[0]), float(p[1]))
         p0, phi0 = self.last if self.last is not None else (p, phi)
         self.last = (p, phi)
@@ -252,7 +251,7 @@ class ValvePhysics:
                 self.solid = True
         if not self.solid:
             self._place_jaws(new, p, p0, phi - phi0, dt)
-            return self._free_step(dt, n, h)
+            return self._free_step(n, h)
         fx = fy = torque = 0.0
         contact, last = [0.0, 0.0], [0.0, 0.0]
         on_bar = 0.0
@@ -340,13 +339,26 @@ class ValvePhysics:
             body.angular_velocity = _wrap(dphi) / dt
             body.force, body.torque = (0.0, 0.0), 0.0
 
-    def _free_step(self, dt, n, h) -> dict:
+    def _split(self, dt: float) -> tuple[int, float]:
+        """The substeps of a unit step: their number and length."""
+        n = max(1, int(round(dt / self.v.substep)))
+        return n, dt / n
+
+    def _substeps(self, n: int, h: float, torque: float | None = None) -> None:
+        """n substeps of the space, the friction's cap set before each (and an applied
+        torque on the handle, if given)."""
+        for _ in range(n):
+            if torque is not None:
+                self.bar.torque = torque
+            self._friction()
+            self.space.step(h)
+        self.angle, self.rate = self.bar.angle, self.bar.angular_velocity
+
+    def _free_step(self, n, h) -> dict:
         """No jaws on the bar: the handle alone (nothing to step while it is at rest)."""
         bar = self.bar
         if bar.angular_velocity != 0.0 or bar.torque != 0.0:
-            for _ in range(n):
-                self._friction()
-                self.space.step(h)
+            self._substeps(n, h)
         self.angle, self.rate = bar.angle, bar.angular_velocity
         return {"force": (0.0, 0.0), "torque": 0.0, "contact": (0.0, 0.0), "bar_torque": 0.0,
                 "both": False}
@@ -364,14 +376,8 @@ class ValvePhysics:
         self.bar.angular_velocity += impulse / self.v.inertia
 
     def step_alone(self, dt: float, torque: float = 0.0) -> None:
-        """The handle alone for dt with a constant applied torque (physics checks, bench)."""
-        n = max(1, int(round(dt / self.v.substep)))
-        h = dt / n
-        for _ in range(n):
-            self.bar.torque = torque
-            self._friction()
-            self.space.step(h)
-        self.angle, self.rate = self.bar.angle, self.bar.angular_velocity
+        """The handle alone for dt with a constant applied torque (physics checks)."""
+        self._substeps(*self._split(dt), torque=torque)
 
 
 def _wrap(a: float) -> float:
