@@ -66,6 +66,11 @@ class _Unit:
         self.real_out = self.out["Real"].values
         self.zeros = np.zeros(self.out["Real"].n)
         self.copies: list = []
+        self.jacobi_copies: list = []  # (dst, slice, latch, src, slice, lcm of the two steps)
+        # Jacobi, a slower unit: the inputs its step started from (type -> (as written, as
+        # recorded: at the step's end)) and its recorded parameters, read at its step's end
+        self.seen: dict = {}
+        self.extra_reads: list = []
         self.connected: set = set()  # (type, index) of inputs fed by connections
         self.in_mods: dict = {}  # (type, index) -> (action, value)
         self.out_mods: dict = {}
@@ -94,8 +99,8 @@ def _copy_ops(units: dict, connections: list):
         sb, si = units[su].where(s)
         db, di = units[du].where(d)
         units[du].connected.add((d.type, di))
-        pairs.setdefault((du, id(db), id(sb)), (db, sb, []))[2].append((di, si))
-    for (du, _, _), (db, sb, idx) in pairs.items():
+        pairs.setdefault((du, id(db), id(sb)), (su, db, sb, []))[3].append((di, si))
+    for (du, _, _), (su, db, sb, idx) in pairs.items():
         idx.sort()
         runs = []
         for di, si in idx:
@@ -103,8 +108,12 @@ def _copy_ops(units: dict, connections: list):
                 runs[-1][2] += 1
             else:
                 runs.append([di, si, 1])
+        every = math.lcm(units[su].mult, units[du].mult)
         for di, si, n in runs:
-            units[du].copies.append((db.values, slice(di, di + n), sb.values, slice(si, si + n)))
+            copy = (db.values, slice(di, di + n), sb.values, slice(si, si + n))
+            units[du].copies.append(copy)
+            latch = np.array(sb.values[si:si + n])
+            units[du].jacobi_copies.append((copy[0], copy[1], latch, copy[2], copy[3], every))
 
 
 def _apply(arr, i, action, value, base):
@@ -170,6 +179,12 @@ class Master:
             v = p.units[uname].vars.scalars[vname]
             if v.type != "Real":
                 int_cols.add(col)
+            if v.causality == "input" and u.mult > 1 and p.algorithm == "jacobi":
+                b, i = u.where(v)
+                if v.type not in u.seen:
+                    u.seen[v.type] = (b.values.copy(), b.values.copy())
+                gather.append((u.seen[v.type][1], i))
+                continue
             if v.causality in ("input", "output"):
                 b, i = u.where(v)
             else:
@@ -182,9 +197,15 @@ class Master:
         for bufs in self.extra.values():
             for b in bufs.values():
                 b.freeze()
-        self.gather = [(b.values, i) for b, i in gather]
-        self.extra_reads = [(self.units[u].inst, b) for u, bufs in self.extra.items()
-                            for b in bufs.values() if b.n]
+        self.gather = [(b if isinstance(b, np.ndarray) else b.values, i) for b, i in gather]
+        self.extra_reads = []
+        for uname, bufs in self.extra.items():
+            u = self.units[uname]
+            reads = [(u.inst, b) for b in bufs.values() if b.n]
+            if u.mult > 1 and p.algorithm == "jacobi":
+                u.extra_reads = reads  # read when its step ends
+            else:
+                self.extra_reads += reads
         return int_cols
 
     def _sample(self, t):
@@ -244,6 +265,13 @@ class Master:
                 u.inst.read(b)
             self._check_finite(u, 0.0)
             self._check_interrupt()
+        for u in self.units.values():  # the values the first Jacobi transfers start from
+            for _, _, latch, src, ss, _ in u.jacobi_copies:
+                latch[:] = src[ss]
+            for typ, (started, seen) in u.seen.items():
+                started[:] = seen[:] = u.inp[typ].values
+            for inst, b in u.extra_reads:
+                inst.read(b)
 
     def _check_finite(self, u: _Unit, t: float):
         vals = u.real_out
@@ -434,6 +462,22 @@ class Master:
         for b in u.writes:
             u.inst.write(b)
 
+    def _write_inputs_jacobi(self, u: _Unit, k: int):
+        """libcosim's transfer rule: a connection carries its source's output when both of
+        its ends are at a communication point (every lcm of their steps, in base steps),
+        and holds it between."""
+        for dst, ds, latch, src, ss, every in u.jacobi_copies:
+            if k % every == 0:
+                latch[:] = src[ss]
+            dst[ds] = latch
+        if u.conn_mods:
+            for arr, i, a, v in u.conn_mods:
+                arr[i] = v if a == "override" else arr[i] + v
+        for b in u.writes:
+            u.inst.write(b)
+        for typ, (started, _) in u.seen.items():
+            started[:] = u.inp[typ].values
+
     def _read_outputs(self, u: _Unit, t: float):
         """One get per type, output modifiers, and the finite check of the Real outputs."""
         for b in u.reads:
@@ -466,6 +510,10 @@ class Master:
             stop_arr = b.values
         jacobi = p.algorithm == "jacobi"
         write, read = self._write_inputs, self._read_outputs
+        write_j = self._write_inputs_jacobi
+        ending = None
+        if jacobi and period is not None:
+            ending = [[u for u in order if (j + 1) % u.mult == 0] for j in range(period)]
         prof = None
         if self.profile is not None and not jacobi:
             prof = self.profile
@@ -487,11 +535,18 @@ class Master:
                 [u for u in order if k % u.mult == 0]
             if jacobi:  # every due unit's inputs from the previous step's outputs, then step
                 for u in due:
-                    write(u)
+                    write_j(u, k)
                 for u in due:
                     u.inst.do_step(t, u.h)
-                for u in due:
-                    read(u, t)
+                # a unit's step from t to t + H gives its outputs at t + H: they are read
+                # (handed on, recorded) when its step ends in time, as libcosim does
+                for u in (ending[k % period] if ending is not None else
+                          [u for u in order if (k + 1) % u.mult == 0]):
+                    read(u, t - (u.mult - 1) * h)
+                    for started, seen in u.seen.values():
+                        seen[:] = started
+                    for inst, b in u.extra_reads:
+                        inst.read(b)
             elif prof is not None:  # Gauss-Seidel, each call timed
                 for u in due:
                     c = prof[u.name]

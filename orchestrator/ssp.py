@@ -220,10 +220,13 @@ def _is_system(path: Path) -> bool:
     return "units" in doc and "system" not in doc
 
 
-def libcosim_run(archive: Path, n_steps: int, signals: list[str]) -> dict:
-    """Run an exported archive in libcosim (libcosimpy: ``CosimExecution.from_ssp_file``) for
-    ``n_steps`` of its base step; returns {"unit.variable": array over the steps} of the
-    Real ``signals``, sampled after each step.
+def libcosim_run(archive: Path, n_steps: int, signals: list[str], every: int = 1,
+                 scenario: Path | None = None) -> dict:
+    """Run an exported archive in libcosim (libcosimpy: ``CosimExecution.from_ssp_file``, and
+    ``load_scenario`` for a scenario written by :func:`write_cosim_scenario`) for ``n_steps``
+    of its base step; returns {"unit.variable": array} of the ``signals`` (Real, Integer or
+    Boolean), sampled as valvesim records them: every ``every`` steps and after the last
+    (valvesim's row at t = 0 aside).
 
     libcosim applies an SSV parameter set to inputs and parameters only (its ssp_loader warns
     "Non-input causality" and skips the rest): the start values of the units' states, which
@@ -234,6 +237,7 @@ def libcosim_run(archive: Path, n_steps: int, signals: list[str]) -> dict:
     from lxml import etree
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimManipulator import CosimManipulator
     from libcosimpy.CosimObserver import CosimObserver
     log_output_level(CosimLogLevel.ERROR)  # its loader's warnings are the skipped starts
     ex = CosimExecution.from_ssp_file(ssp_path=str(archive))
@@ -260,10 +264,92 @@ def libcosim_run(archive: Path, n_steps: int, signals: list[str]) -> dict:
                     ex.boolean_initial_value(index[u], v.reference, x == "true")
     obs = CosimObserver.create_last_value()
     ex.add_observer(obs)
-    where = [(s, *s.split(".", 1)) for s in signals]
-    out = {s: np.empty(n_steps) for s in signals}
-    for k in range(n_steps):
-        ex.step()
-        for s, u, name in where:
-            out[s][k] = obs.last_real_values(index[u], [refs[u][name].reference])[0]
+    if scenario is not None:
+        manager = CosimManipulator.create_scenario_manager()
+        ex.add_manipulator(manager)
+        if not ex.load_scenario(manager, str(scenario)):
+            raise RuntimeError(f"{scenario}: libcosim could not load the scenario")
+    get = {0: obs.last_real_values, 1: obs.last_integer_values, 3: obs.last_boolean_values}
+    where = []
+    for s in signals:
+        u, name = s.split(".", 1)
+        v = refs[u][name]
+        where.append((s, get[int(v.type)], index[u], [v.reference]))
+    rows = [k for k in range(1, n_steps + 1) if k % every == 0 or k == n_steps]
+    out = {s: np.empty(len(rows)) for s in signals}
+    done = 0
+    for r, k in enumerate(rows):
+        ex.step(k - done)
+        done = k
+        for s, fn, i, ref in where:
+            out[s][r] = fn(i, ref)[0]
     return out
+
+
+def _ns(t: float) -> int:
+    """libcosim's time point of a double time: nanoseconds, truncated (its ``to_duration``,
+    a ``duration_cast`` of the double product)."""
+    return math.trunc(t * 1e9)
+
+
+def cosim_scenario(plan) -> tuple[dict, list[str]]:
+    """The scenario's events in libcosim's scenario format (``scenario_parser.cpp``: events
+    of ``time``, ``model``, ``variable``, ``action`` and ``value``; ``end``), and notes on
+    what was translated. A vector event becomes one event per element; an event's
+    ``duration`` becomes the scheduled reset the plan already holds; each time is the step
+    start at which valvesim fires it. Refused, naming the event (ConfigError): what libcosim
+    would do at another step."""
+    from .errors import Problems
+    h, path = plan.base_step, plan.scenario.path
+    problems, notes, events = Problems(), [], []
+    step_ns = _ns(h)
+    if step_ns <= 0 or abs(step_ns * 1e-9 - h) > 1e-15 * max(1.0, h):
+        problems.add(path, "system", f"the base step {h!r} s is no whole number of nanoseconds",
+                     "a base step that libcosim's time (integer nanoseconds) holds exactly")
+        problems.raise_if_any()
+    for ev in plan.events:
+        t = ev.step * h
+        mult = plan.units[ev.unit].step_mult
+        if ev.var.causality == "output" and mult > 1 and ev.step % mult:
+            problems.add(path, ev.key, f"an event on the output {ev.source} at t = {t!r} s, "
+                         f"inside a step of {ev.unit!r} ({mult * h!r} s): valvesim applies it at "
+                         "that step's end, libcosim after the unit's next step",
+                         f"a time on {ev.unit!r}'s steps (a multiple of {mult * h!r} s)")
+            continue
+        fires = -(-_ns(t) // step_ns)  # libcosim: the first step start at or after the time
+        if fires != ev.step:
+            problems.add(path, ev.key, f"libcosim would fire it at step {fires}, valvesim at "
+                         f"step {ev.step} (t = {t!r} s)", "a time on the base step's grid")
+            continue
+        if ev.key.endswith(".duration"):
+            notes.append(f"{ev.key[:-9]}: its duration is a reset at t = {t!r} s")
+        values = ev.value if ev.value is not None else [None] * len(ev.elements)
+        for v, x in zip(ev.elements, values):
+            e = {"time": t, "model": ev.unit, "variable": v.name, "action": ev.action}
+            if x is not None:
+                e["value"] = bool(x) if v.type == "Boolean" else \
+                    int(x) if v.type == "Integer" else float(x)
+            events.append(e)
+    problems.raise_if_any()
+    if plan.stop_when is not None:
+        notes.append(f"stop_when = {plan.scenario.stop_when!r} is not exported (libcosim's "
+                     "scenarios have no stop condition): libcosim runs to the end")
+    if plan.algorithm != "jacobi":
+        notes.append(f"valvesim runs this scenario with {plan.algorithm}; libcosim's fixed-step "
+                     "algorithm is a Jacobi scheme: the traces differ by the coupling order")
+    # without an end, libcosim's scenario manager removes every modifier one step after the
+    # last event: the end keeps them to the run's end, as valvesim does
+    doc = {"description": f"valvesim scenario {path.stem} ({path.name})",
+           "events": events, "end": plan.n_steps * h}
+    return doc, notes
+
+
+def write_cosim_scenario(plan, out: Path) -> tuple[Path, list[str]]:
+    """Write :func:`cosim_scenario` as JSON at ``out``; returns it and the notes."""
+    doc, notes = cosim_scenario(plan)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_suffix(out.suffix + ".part")
+    tmp.write_text(json.dumps(doc, indent=2) + "\n")  # floats at round-trip precision (repr)
+    tmp.replace(out)
+    return out, notes

@@ -256,6 +256,48 @@ def test_multirate_unit_steps_every_kth_base_step(write, tmp_path):
     np.testing.assert_allclose(fast, [1 - (1 - g1) ** n for n in range(1, 13)], rtol=1e-13)
 
 
+
+def test_jacobi_hands_a_slower_units_outputs_on_when_its_step_ends(write, tmp_path):
+    """libcosim's fixed-step rule: a unit's step from t to t + H gives its outputs at t + H
+    (read, recorded and handed on then), and a connection carries a value every lcm of its
+    two ends' steps. Steps 0.02 s and 0.03 s: the slow unit's first step ends at 0.03 s, and
+    what it hands the 0.02 s unit arrives at the steps at 0.06 s, 0.12 s (not 0.04 s)."""
+    system = """
+        [master]
+        base_step = 0.01
+        algorithm = "jacobi"
+        [units.a]
+        fmu = "lowpass"
+        step = 0.02
+        [units.b]
+        fmu = "lowpass"
+        step = 0.03
+        [[connections]]
+        from = "b.y[1]"
+        to = "a.u[1]"
+    """
+    scenario = """
+        system = "system.toml"
+        duration = 0.12
+        [set]
+        "b.u[1]" = 1.0
+        "a.u[2]" = 1.0
+        [record]
+        signals = ["a.y[1]", "a.y[2]", "a.u[1]", "b.y[1]", "b.u[1]"]
+    """
+    res, tr = run_files(write, tmp_path, system, scenario)
+    g2, g3 = -math.expm1(-0.02 / 0.2), -math.expm1(-0.03 / 0.2)
+    b = [1 - (1 - g3) ** n for n in (1, 2, 3, 4)]
+    k = np.arange(1, 13)  # rows at 0.01 k s: each unit's outputs change at its step ends
+    np.testing.assert_allclose(tr["b.y[1]"][1:], [([0.0] + b)[n] for n in k // 3], rtol=1e-14)
+    np.testing.assert_allclose(tr["a.y[2]"][1:], 1 - (1 - g2) ** (k // 2), rtol=1e-14)
+    # a's input: b's output as of 0.06 s from a's step at 0.06 s (recorded at that step's
+    # end, 0.08 s), nothing before: the 0.04 s step still had the start value
+    u = tr["a.u[1]"][1:]
+    np.testing.assert_array_equal(u[:7], 0.0)
+    np.testing.assert_allclose(u[7:], b[1], rtol=1e-15)
+
+
 def test_derived_order_respects_feedthrough_and_initial_outputs_are_consistent(write, tmp_path):
     system = """
         [master]

@@ -59,13 +59,9 @@ def test_an_unknown_name_is_refused_with_what_is_allowed(tmp_path):
 
 
 def _jacobi(write, system: str, duration: float, record: str, sets: str = ""):
-    """A copy of a built-in system on the Jacobi algorithm, every unit at the base step, and
-    a scenario over it. (Multi-rate differs for now: libcosim hands a slower unit's outputs
-    on when its step ends in time, valvesim's master right after the unit's doStep; the
-    issue's open item.)"""
+    """A copy of a built-in system on the Jacobi algorithm, and a scenario over it."""
     text = (SYSTEMS_DIR / f"{system}.toml").read_text()
     text = text.replace('algorithm = "gauss-seidel"', 'algorithm = "jacobi"')
-    text = re.sub(r"(?m)^step = [0-9.]+", "step = 0.01", text) if system == "g500" else text
     write("sys.toml", text)
     return write("sc.toml", f"""
         system = "sys.toml"
