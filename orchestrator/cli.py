@@ -128,19 +128,37 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_export(args) -> int:
-    """A system, or a scenario's system with its values, as an SSP 1.0 archive
-    (orchestrator.ssp)."""
-    from .ssp import plan_for, system_structure, validate_ssd, write_ssp
+    """A system, or a scenario's system with its values, as an SSP 1.0 archive, and a
+    scenario's events in libcosim's scenario format (orchestrator.ssp)."""
+    from .ssp import plan_for, system_structure, validate_ssd, write_cosim_scenario, write_ssp
+    if not args.ssp and not args.cosim_scenario:
+        return _fail("export: give --ssp OUT.ssp, --cosim-scenario OUT.json, or both")
     plan = plan_for(args.name, args.set)
-    ssd, ssvs = system_structure(plan, plan.system.path.stem)
-    out = write_ssp(plan, Path(args.ssp), ssd, ssvs)
-    problems = validate_ssd(ssd)
-    for p in problems:
-        print(f"valvesim export: warning: {out}: SystemStructure.ssd {p}", file=sys.stderr)
-    print(f"{out}: {_n(len(plan.units), 'component')}, {_n(len(plan.connections), 'connection')}"
-          f", base step {plan.base_step} s; SystemStructure.ssd "
-          f"{'valid' if not problems else 'INVALID'} against the SSP 1.0 schemas")
-    return 1 if problems else 0
+    rc = 0
+    if args.cosim_scenario:  # first: a refused event leaves no archive either
+        out, notes = write_cosim_scenario(plan, Path(args.cosim_scenario))
+        n = sum(1 for _ in _events_of(out))
+        print(f"{out}: {_n(n, 'event')} in libcosim's scenario format, end "
+              f"{plan.n_steps * plan.base_step!r} s")
+        for note in notes:
+            print(f"  note: {note}")
+    if args.ssp:
+        ssd, ssvs = system_structure(plan, plan.system.path.stem)
+        out = write_ssp(plan, Path(args.ssp), ssd, ssvs)
+        problems = validate_ssd(ssd)
+        for p in problems:
+            print(f"valvesim export: warning: {out}: SystemStructure.ssd {p}", file=sys.stderr)
+        print(f"{out}: {_n(len(plan.units), 'component')}, "
+              f"{_n(len(plan.connections), 'connection')}, base step {plan.base_step} s; "
+              f"SystemStructure.ssd {'valid' if not problems else 'INVALID'} against the SSP 1.0 "
+              "schemas")
+        rc = 1 if problems else 0
+    return rc
+
+
+def _events_of(path: Path):
+    import json
+    return json.loads(path.read_text())["events"]
 
 
 def cmd_validate(args) -> int:
@@ -605,7 +623,9 @@ def build_parser() -> argparse.ArgumentParser:
                        "an SSP 1.0 archive for other masters (libcosim, FMPy)")
     p.add_argument("name", help="a built-in scenario or system, or a path to its .toml file "
                    "(a name is looked up as a scenario first)")
-    p.add_argument("--ssp", required=True, metavar="OUT.ssp", help="the archive to write")
+    p.add_argument("--ssp", metavar="OUT.ssp", help="the SSP archive to write")
+    p.add_argument("--cosim-scenario", metavar="OUT.json", help="the scenario's events in "
+                   "libcosim's scenario format (load_scenario), to run beside the archive")
     p.add_argument("--set", action="append", default=[], metavar="UNIT.VAR=VALUE")
     p.set_defaults(func=cmd_export)
     p = sub.add_parser("validate", help="check a scenario and its system without running")

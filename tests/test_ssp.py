@@ -1,7 +1,9 @@
-"""Systems as SSP archives (issue 17, in progress): every built-in system exports to an
-archive whose SystemStructure.ssd validates against the SSP 1.0 schemas FMPy ships, with its
-FMUs and parameter sets (floats at round-trip precision); libcosim runs the exported two_mass
-and g500 and computes the same traces as valvesim's Jacobi master, bit for bit."""
+"""Systems as SSP archives (issue 17): every built-in system exports to an archive whose
+SystemStructure.ssd validates against the SSP 1.0 schemas FMPy ships, with its FMUs and
+parameter sets (floats at round-trip precision), and a scenario's events to libcosim's
+scenario format; libcosim runs the exported two_mass (multi-rate, the C FMU, events) and g500
+(station_keeping's push) and computes the same traces as valvesim's Jacobi master, bit for
+bit."""
 from __future__ import annotations
 
 import math
@@ -98,6 +100,157 @@ def test_libcosim_runs_the_exported_system_bit_for_bit_as_valvesims_jacobi_maste
     assert all(w == 0.0 for w in worst.values())
 
 
+
+def _compare(tr, got) -> dict:
+    """The largest difference per signal of valvesim's trace (its row at t = 0 aside) and
+    libcosim's samples."""
+    worst = {}
+    for s, b in got.items():
+        a = tr[s][1:]
+        assert len(a) == len(b), s
+        worst[s] = float(np.max(np.abs(a - b)))
+    return worst
+
+
+def test_libcosim_runs_station_keeping_with_its_push_bit_for_bit(write, tmp_path):
+    """The exported g500 (autopilot at 0.05 s, vehicle at 0.01 s) with station_keeping's
+    push as libcosim's scenario (load_scenario), against the same scenario in valvesim's
+    Jacobi master: every recorded signal, every step."""
+    pytest.importorskip("libcosimpy")
+    from orchestrator.config import SCENARIOS_DIR
+    from orchestrator.ssp import write_cosim_scenario
+    write("sys.toml", (SYSTEMS_DIR / "g500.toml").read_text().replace(
+        'algorithm = "gauss-seidel"', 'algorithm = "jacobi"'))
+    text = (SCENARIOS_DIR / "station_keeping.toml").read_text()
+    text = text.replace('system = "g500"', 'system = "sys.toml"')
+    text = text.replace('"autopilot.saturation"]', '"autopilot.saturation",\n'
+                        '  "autopilot.thrust_cmd", "autopilot.eta", "autopilot.nu"]')
+    text = re.sub(r"(?m)^every = 5 .*$", "every = 1", text)
+    sc = tmp_path / "sc.toml"
+    sc.write_text(text)
+    r = run(sc, tmp_path / "valvesim")
+    assert r.status == "completed"
+    tr = load_trace(tmp_path / "valvesim")
+    assert tr["vehicle.force_ext[2]"].max() == 100.0  # the push is in
+    plan = plan_for(str(sc))
+    scenario, notes = write_cosim_scenario(plan, tmp_path / "sc.json")
+    assert notes == ["events[0]: its duration is a reset at t = 11.0 s"]
+    archive = export_ssp(plan, tmp_path / "g500.ssp")
+    got = libcosim_run(archive, plan.n_steps, [c for c in tr if c != "time"],
+                       scenario=scenario)
+    worst = _compare(tr, got)
+    print(f"station_keeping: the largest difference per signal {worst}")
+    assert len(worst) == 40 and all(w == 0.0 for w in worst.values()), worst
+
+
+TWO_MASS_MULTIRATE = """
+[master]
+base_step = 0.001
+algorithm = "jacobi"
+[units.mass1]
+fmu = "{cfmu}"
+step = 0.002
+parameters = {{ mass = 1.0, stiffness = 10.0, coupling = 5.0, substeps = 20 }}
+start = {{ x = 0.1 }}
+[units.mass2]
+fmu = "oscillator"
+step = 0.003
+parameters = {{ mass = 2.0, stiffness = 20.0, coupling = 5.0 }}
+[[connections]]
+from = "mass1.x"
+to = "mass2.x_other"
+[[connections]]
+from = "mass2.x"
+to = "mass1.x_other"
+"""
+
+
+def test_libcosim_runs_multirate_two_mass_with_the_c_fmu_and_events_bit_for_bit(
+        write, tmp_path, c_fmu):
+    """The C FMU at 2 ms, the Python oscillator at 3 ms (libcosim's decimation factors 2 and
+    3 of a 1 ms base step: a connection carries a value every 6 ms), with each kind of
+    event: an override with a duration inside the slower unit's step, a bias on a connected
+    input and its reset, a bias on a tunable parameter set in [set], an output override."""
+    pytest.importorskip("libcosimpy")
+    from orchestrator.ssp import write_cosim_scenario
+    write("sys.toml", TWO_MASS_MULTIRATE.format(cfmu=c_fmu))
+    sc = write("sc.toml", """
+        system = "sys.toml"
+        duration = 2.0
+        [set]
+        "mass1.damping" = 0.3
+        "mass2.f_ext" = 0.5
+        [[events]]
+        time = 0.1005
+        variable = "mass2.f_ext"
+        action = "override"
+        value = 2.0
+        duration = 0.1
+        [[events]]
+        time = 0.05
+        variable = "mass1.x_other"
+        action = "bias"
+        value = 0.01
+        [[events]]
+        time = 0.3
+        variable = "mass1.x_other"
+        action = "reset"
+        [[events]]
+        time = 0.2
+        variable = "mass1.damping"
+        action = "bias"
+        value = 0.5
+        [[events]]
+        time = 0.35
+        variable = "mass1.damping"
+        action = "reset"
+        [[events]]
+        time = 0.6
+        variable = "mass1.x"
+        action = "override"
+        value = 0.05
+        duration = 0.1
+        [record]
+        signals = ["mass*.x", "mass*.v", "mass*.x_other", "mass*.f_ext", "mass*.damping"]
+        """)
+    r = run(sc, tmp_path / "valvesim")
+    assert r.status == "completed"
+    tr = load_trace(tmp_path / "valvesim")
+    plan = plan_for(str(sc))
+    assert [plan.units[u].step_mult for u in ("mass1", "mass2")] == [2, 3]
+    scenario, _ = write_cosim_scenario(plan, tmp_path / "sc.json")
+    archive = export_ssp(plan, tmp_path / "two_mass.ssp")
+    got = libcosim_run(archive, plan.n_steps, [c for c in tr if c != "time"],
+                       scenario=scenario)
+    worst = _compare(tr, got)
+    print(f"two_mass multi-rate: the largest difference per signal {worst}")
+    assert len(worst) == 10 and all(w == 0.0 for w in worst.values()), worst
+    # the events acted: the override, the parameter's bias, the output override
+    assert tr["mass2.f_ext"].max() == 2.0 and tr["mass1.damping"].max() == 0.8
+    assert np.count_nonzero(tr["mass1.x"] == 0.05) == 100
+
+
+def test_a_scenario_event_libcosim_would_fire_elsewhere_is_refused_by_name(write, tmp_path,
+                                                                          c_fmu):
+    from orchestrator.ssp import cosim_scenario
+    write("sys.toml", TWO_MASS_MULTIRATE.format(cfmu=c_fmu))
+    sc = write("sc.toml", """
+        system = "sys.toml"
+        duration = 1.0
+        [[events]]
+        name = "kick"
+        time = 0.101
+        variable = "mass1.x"
+        action = "override"
+        value = 0.05
+        """)
+    with pytest.raises(ConfigError) as e:
+        cosim_scenario(plan_for(str(sc)))
+    text = str(e.value)
+    assert "events[0]: an event on the output mass1.x at t = 0.101 s, inside a step of " \
+           "'mass1' (0.002 s)" in text and "a multiple of 0.002 s" in text
+
+
 def test_a_step_a_few_ulps_off_its_nominal_size_is_snapped_to_it():
     from models.framework.slave import snap_step
     for t0 in (0.06, 1234.56, 9999.99):  # libcosim's step: the difference of two time points
@@ -122,3 +275,17 @@ def test_the_export_command_writes_a_checked_archive_and_refuses_a_bad_name(tmp_
     assert main(["export", "nope", "--ssp", str(tmp_path / "x.ssp")]) == 2
     assert "no scenario or system 'nope'" in capsys.readouterr().err
     assert not (tmp_path / "x.ssp").exists()
+    js = tmp_path / "push.json"
+    assert main(["export", "station_keeping", "--cosim-scenario", str(js),
+                 "--set", "events.push.value=50"]) == 0
+    text = capsys.readouterr().out
+    assert f"{js}: 2 events in libcosim's scenario format, end 30.0 s" in text
+    assert "its duration is a reset at t = 11.0 s" in text and "gauss-seidel" in text
+    import json
+    doc = json.loads(js.read_text())
+    assert doc["end"] == 30.0 and doc["events"] == [
+        {"time": 10.0, "model": "vehicle", "variable": "force_ext[2]", "action": "override",
+         "value": 50.0},
+        {"time": 11.0, "model": "vehicle", "variable": "force_ext[2]", "action": "reset"}]
+    assert main(["export", "station_keeping"]) == 2
+    assert "give --ssp OUT.ssp, --cosim-scenario OUT.json, or both" in capsys.readouterr().err
