@@ -379,6 +379,6 @@ def find_scenario(name_or_path: str) -> Path:
 
 def find_system(name_or_path: str, relative_to: Path) -> Path:
     p = Path(name_or_path)
-    if p.suffix == ".toml" or "/" in name_or_path:
+    if p.suffix in (".toml", ".ssp", ".ssd") or "/" in name_or_path:
         return p if p.is_absolute() else (relative_to.parent / p)
     return SYSTEMS_DIR / f"{name_or_path}.toml"

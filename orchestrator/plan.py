@@ -271,10 +271,13 @@ def resolve_system(sc: ScenarioConfig, problems: Problems) -> SystemConfig | Non
         return None
     path = find_system(sc.system, sc.path)
     if not path.is_file():
-        allowed = "a path to a system .toml file, or a built-in system: " + \
-            ", ".join(builtin_names(SYSTEMS_DIR))
+        allowed = "a path to a system .toml file or an SSP archive (.ssp, .ssd), or a " \
+            "built-in system: " + ", ".join(builtin_names(SYSTEMS_DIR))
         problems.add(sc.path, "system", f"system {sc.system!r} not found ({path})", allowed)
         return None
+    from .ssp_import import is_ssp_system, load_ssp_system
+    if is_ssp_system(path):
+        return load_ssp_system(path, problems)
     return load_system(path, problems)
 
 

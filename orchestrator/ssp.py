@@ -9,9 +9,10 @@ types and units, the connections, the units' SI definitions), each component's F
 own annotations: ``osp:FixedStepAlgorithm baseStepSize`` in the default experiment (without it
 libcosim has no algorithm) and ``osp:StepSizeHint`` per component (each unit's step).
 
-What SSP cannot say is not written: the master's Gauss-Seidel order (libcosim's fixed-step
-algorithm is a Jacobi scheme), the scenario's events (their own export), recording and
-metrics.
+What SSP cannot say goes into valvesim's own annotation (``org.valvesim``: the algorithm, a
+declared order, the labels), which other tools skip (libcosim's fixed-step algorithm is a
+Jacobi scheme); the scenario's events have their own export (:func:`cosim_scenario`);
+recording and metrics stay in the scenario.
 """
 from __future__ import annotations
 
@@ -27,6 +28,10 @@ SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
 SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
 OSP = "http://opensimulationplatform.com/SSP/OSPAnnotations"
 OSP_TYPE = "com.opensimulationplatform"
+# valvesim's own annotation: what SSP cannot say and valvesim needs to run the system as it
+# was (the algorithm, a declared order, the labels); other tools skip it
+VS = "https://github.com/valvesim/ssp"
+VS_TYPE = "org.valvesim"
 
 # the SI base exponents (kg, m, s, A, K, mol, cd, rad) and factor of each symbol valvesim's
 # units are made of (DESIGN: SI inside, degrees only at the edges)
@@ -133,10 +138,20 @@ def system_structure(plan, name: str) -> tuple[str, dict]:
                 attrs += f' factor="{_real(factor)}"'
         unit_rows.append(f"    <ssc:Unit name={quoteattr(u)}><ssc:BaseUnit{attrs}/></ssc:Unit>")
     stop = plan.base_step * plan.n_steps
+    sy = plan.system
+    labels = [f"          <vs:Label name={quoteattr(k)} value={quoteattr(v)}/>"
+              for k, v in sy.labels.items()]
+    # a seed the plan derived from the scenario's seed is in the SSV (libcosim derives none)
+    # and named here, so that valvesim, importing, derives it again from its own scenario's
+    vs_rows = [f'        <vs:Master algorithm="{plan.algorithm}"' +
+               (f" order={quoteattr(' '.join(sy.order))}" if sy.order else "") +
+               (f" derivedSeeds={quoteattr(' '.join(plan.seeds))}" if plan.seeds else "") +
+               (">\n" + "\n".join(labels) + "\n        </vs:Master>" if labels else "/>")]
+    described = f" description={quoteattr(sy.description)}" if sy.description else ""
     ssd = (f'<?xml version="1.0" encoding="UTF-8"?>\n'
            f'<ssd:SystemStructureDescription xmlns:ssd="{SSD}" xmlns:ssc="{SSC}" '
-           f'xmlns:osp="{OSP}" name={quoteattr(name)} version="1.0">\n'
-           f"  <ssd:System name={quoteattr(name)}>\n"
+           f'xmlns:osp="{OSP}" xmlns:vs="{VS}" name={quoteattr(name)} version="1.0">\n'
+           f"  <ssd:System name={quoteattr(name)}{described}>\n"
            f"    <ssd:Elements>\n" + "\n".join(elements) + "\n    </ssd:Elements>\n"
            f"    <ssd:Connections>\n{connections}\n    </ssd:Connections>\n"
            f"  </ssd:System>\n"
@@ -147,6 +162,8 @@ def system_structure(plan, name: str) -> tuple[str, dict]:
            f"        <osp:Algorithm>\n"
            f'          <osp:FixedStepAlgorithm baseStepSize="{_real(plan.base_step)}"/>\n'
            f"        </osp:Algorithm>\n"
+           f"      </ssc:Annotation>\n"
+           f'      <ssc:Annotation type="{VS_TYPE}">\n' + "\n".join(vs_rows) + "\n"
            f"      </ssc:Annotation>\n"
            f"    </ssd:Annotations>\n"
            f"  </ssd:DefaultExperiment>\n"
@@ -177,10 +194,15 @@ def write_ssp(plan, out: Path, ssd: str, ssvs: dict) -> Path:
 def validate_ssd(text: str) -> list[str]:
     """The SSD's problems against the SSP 1.0 schemas FMPy ships (empty: valid)."""
     from lxml import etree
+    return schema_problems(etree.fromstring(text.encode()))
+
+
+def schema_problems(doc) -> list[str]:
+    """The problems of a parsed SSD (an lxml element) against the SSP 1.0 schemas."""
+    from lxml import etree
     import fmpy
     schema_dir = Path(fmpy.__file__).parent / "ssp" / "schema"
     schema = etree.XMLSchema(etree.parse(str(schema_dir / "SystemStructureDescription.xsd")))
-    doc = etree.fromstring(text.encode())
     if schema.validate(doc):
         return []
     return [f"line {e.line}: {e.message}" for e in schema.error_log]

@@ -1,0 +1,395 @@
+"""SSP systems imported: a scenario's ``system`` may name an SSP 1.0 archive (``.ssp``) or its
+``SystemStructure.ssd`` unpacked (``.ssd``, the FMUs and parameter sets beside it).
+
+The SSD's components become units (each FMU, its step from libcosim's ``osp:StepSizeHint``),
+its connections connections, its parameter bindings (SSV files or inline parameter sets) the
+units' parameters and start values; the base step is libcosim's ``osp:FixedStepAlgorithm
+baseStepSize``. valvesim's own annotation (``org.valvesim``, written by ``valvesim export``)
+gives the algorithm, a declared order and the labels back; without it the system runs on the
+Jacobi algorithm, as libcosim runs an SSP. Checked like a system file: every problem at once,
+each naming the file and the element.
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+import zipfile
+from pathlib import Path
+
+from .config import ALGORITHMS, SystemConfig, UnitConfig
+from .errors import Problems, cut
+from .ssp import OSP, OSP_TYPE, SSC, SSD, SSV, VS, VS_TYPE, unit_definition
+
+SSD_NAME = "SystemStructure.ssd"
+FMU_TYPES = ("application/x-fmu-sharedlibrary", None)
+
+
+def is_ssp_system(path: Path) -> bool:
+    return Path(path).suffix.lower() in (".ssp", ".ssd")
+
+
+class _Source:
+    """The files an SSD names: members of an archive, or files beside an unpacked .ssd."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        self.zip = None
+        if path.suffix.lower() == ".ssp":
+            self.zip = zipfile.ZipFile(path)
+            self.names = set(self.zip.namelist())
+
+    def ssd_text(self) -> bytes:
+        return self.zip.read(SSD_NAME) if self.zip else self.path.read_bytes()
+
+    def has(self, name: str) -> bool:
+        if self.zip:
+            return name in self.names
+        return (self.path.parent / name).is_file()
+
+    def read(self, name: str) -> bytes:
+        return self.zip.read(name) if self.zip else (self.path.parent / name).read_bytes()
+
+    def fmu(self, name: str, digest: str) -> Path:
+        """The FMU's file: beside an .ssd as it is; from an archive, extracted once into the
+        FMU folder under the archive's hash (atomically: sweeps' workers share it)."""
+        if not self.zip:
+            return (self.path.parent / name).resolve()
+        from models.framework.build import default_fmu_dir
+        folder = default_fmu_dir() / "ssp" / digest
+        target = folder / name.replace("/", "_")
+        if not target.is_file():
+            folder.mkdir(parents=True, exist_ok=True)
+            tmp = target.with_name(f".{target.name}.{os.getpid()}.part")
+            tmp.write_bytes(self.zip.read(name))
+            tmp.replace(target)
+        return target
+
+
+def _file_digest(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()[:16]
+
+
+def _q(ns: str, tag: str) -> str:
+    return f"{{{ns}}}{tag}"
+
+
+def load_ssp_system(path: Path, problems: Problems) -> SystemConfig | None:
+    """The system an SSP archive or .ssd describes, or None with its problems added."""
+    from lxml import etree
+    path = Path(path)
+    n0 = len(problems)
+    if not path.is_file():
+        problems.add(path, "", "file not found" if not path.exists() else "is not a file",
+                     "an SSP archive (.ssp) or a SystemStructure.ssd file")
+        return None
+    try:
+        src = _Source(path)
+    except (zipfile.BadZipFile, OSError) as e:
+        problems.add(path, "", f"not an SSP archive (a zip file): {e}",
+                     "an SSP 1.0 archive, as `valvesim export --ssp` writes")
+        return None
+    where = f"{path}: {SSD_NAME}" if src.zip else str(path)
+    if src.zip and SSD_NAME not in src.names:
+        problems.add(path, "", f"the archive has no {SSD_NAME}",
+                     f"an SSP archive with {SSD_NAME} at its root")
+        return None
+    try:
+        root = etree.fromstring(src.ssd_text())
+    except etree.XMLSyntaxError as e:
+        problems.add(where, "", f"not well-formed XML: {e}", "an SSP 1.0 System Structure "
+                     "Description")
+        return None
+    except OSError as e:
+        problems.add(where, "", f"cannot be read: {e}")
+        return None
+    if root.tag != _q(SSD, "SystemStructureDescription"):
+        problems.add(where, "", f"the root element is {cut(etree.QName(root).localname)}, "
+                     "not ssd:SystemStructureDescription", "an SSP 1.0 System Structure "
+                     "Description (namespace " + SSD + ")")
+        return None
+    from .ssp import schema_problems
+    for p in schema_problems(root)[:20]:
+        problems.add(where, "", f"not valid against the SSP 1.0 schemas: {p}",
+                     "a System Structure Description the SSP 1.0 schemas accept")
+    if len(problems) > n0:
+        return None
+    system = root.find(_q(SSD, "System"))
+    base_step, master = _experiment(root, where, problems)
+    sys_cfg = SystemConfig(path=path, base_step=base_step or 0.01,
+                           algorithm=master.get("algorithm", "jacobi"),
+                           order=master.get("order"),
+                           description=system.get("description", ""),
+                           labels=master.get("labels", {}))
+    digest = _file_digest(path) if src.zip else ""
+    connectors = {}  # component -> {connector: (kind, unit or None)}
+    elements = system.find(_q(SSD, "Elements"))
+    for el in (list(elements) if elements is not None else []):
+        if not isinstance(el.tag, str):
+            continue  # a comment
+        kind = etree.QName(el).localname
+        name = el.get("name", "")
+        at = f"{kind} {name!r} (line {el.sourceline})"
+        if kind != "Component":
+            problems.add(where, at, f"an ssd:{kind}", "ssd:Component elements (FMUs): nested "
+                         "systems and signal dictionaries are not supported")
+            continue
+        connectors[name] = None  # its connectors, once its FMU is had
+        uc = _component(el, name, at, src, digest, where, problems, connectors)
+        if uc is not None:
+            if name in master.get("derived", ()):  # derived again from the scenario's seed
+                uc.parameters.pop("seed", None)
+            sys_cfg.units[name] = uc
+    if not sys_cfg.units and len(problems) == n0:
+        problems.add(where, "ssd:System/ssd:Elements", "no components", "ssd:Component "
+                     "elements, one per FMU")
+    _connections(system, sys_cfg, connectors, where, problems)
+    return sys_cfg if len(problems) == n0 else None
+
+
+def _experiment(root, where, problems) -> tuple[float | None, dict]:
+    """The base step (libcosim's annotation) and valvesim's master annotation."""
+    step, master = None, {}
+    exp = root.find(_q(SSD, "DefaultExperiment"))
+    anns = [] if exp is None else exp.findall(f"{_q(SSD, 'Annotations')}/{_q(SSC, 'Annotation')}")
+    for ann in anns:
+        if ann.get("type") == OSP_TYPE:
+            fixed = ann.find(f"{_q(OSP, 'Algorithm')}/{_q(OSP, 'FixedStepAlgorithm')}")
+            if fixed is not None:
+                step = _positive(fixed.get("baseStepSize"), where,
+                                 f"osp:FixedStepAlgorithm (line {fixed.sourceline})",
+                                 "baseStepSize", problems)
+        elif ann.get("type") == VS_TYPE:
+            m = ann.find(_q(VS, "Master"))
+            if m is None:
+                continue
+            at = f"vs:Master (line {m.sourceline})"
+            alg = m.get("algorithm", "jacobi")
+            if alg not in ALGORITHMS:
+                problems.add(where, at, f"algorithm {cut(alg)!r} is not an algorithm",
+                             ", ".join(ALGORITHMS))
+            master["algorithm"] = alg
+            if m.get("order"):
+                master["order"] = m.get("order").split()
+            master["derived"] = set(m.get("derivedSeeds", "").split())
+            master["labels"] = {lab.get("name", ""): lab.get("value", "")
+                                for lab in m.findall(_q(VS, "Label"))}
+    if step is None and not any(p.key.startswith("osp:FixedStepAlgorithm") for p in problems):
+        problems.add(where, "ssd:DefaultExperiment", "no base step: libcosim's annotation "
+                     f'<ssc:Annotation type="{OSP_TYPE}"><osp:Algorithm><osp:FixedStepAlgorithm '
+                     'baseStepSize="..."/> is missing', "an SSD with that annotation in its "
+                     "default experiment (valvesim export writes it)")
+    return step, master
+
+
+def _positive(text, where, at, attr, problems) -> float | None:
+    try:
+        x = float(text)
+    except (TypeError, ValueError):
+        x = None
+    if x is None or not (x > 0.0) or x == float("inf"):
+        problems.add(where, at, f"{attr}={cut(str(text))!r} is not a number > 0",
+                     "a step in seconds, > 0")
+        return None
+    return x
+
+
+def _component(el, name, at, src, digest, where, problems, connectors) -> UnitConfig | None:
+    from lxml import etree
+    from .plan import read_unit_vars
+    n0 = len(problems)
+    if not name.replace("_", "a").isalnum() or not name[:1].isalpha():
+        problems.add(where, at, f"the name {cut(name)!r} is not an identifier",
+                     "letters, digits and _, starting with a letter (valvesim's unit names)")
+    source = el.get("source", "")
+    if el.get("type") not in FMU_TYPES:
+        problems.add(where, at, f"type {cut(el.get('type'))!r}",
+                     "application/x-fmu-sharedlibrary (an FMU)")
+        return None
+    if source.startswith("file:"):
+        source = source[5:].lstrip("/") if src.zip else source[5:]
+    if not src.has(source):
+        problems.add(where, at, f"its FMU {cut(source)!r} is not in the " +
+                     ("archive" if src.zip else f"folder {path_text(src.path.parent)}"),
+                     "a source naming an FMU the archive holds (resources/NAME.fmu)" if src.zip
+                     else "a source naming an FMU beside the .ssd")
+        return None
+    fmu = src.fmu(source, digest)
+    vars_ = read_unit_vars(fmu, where, at, problems)
+    if vars_ is None:
+        return None
+    step = None
+    for ann in el.findall(f"{_q(SSD, 'Annotations')}/{_q(SSC, 'Annotation')}"):
+        hint = ann.find(_q(OSP, "StepSizeHint"))
+        if ann.get("type") == OSP_TYPE and hint is not None:
+            step = _positive(hint.get("value"), where, f"{at}: osp:StepSizeHint", "value",
+                             problems)
+    conns = connectors[name] = {}
+    for c in el.findall(f"{_q(SSD, 'Connectors')}/{_q(SSD, 'Connector')}"):
+        cname, ckind = c.get("name", ""), c.get("kind", "")
+        cat = f"{at}: Connector {cut(cname)!r}"
+        v = vars_.scalars.get(cname)
+        conns[cname] = None  # until checked: its connections are not said again
+        if v is None:
+            problems.add(where, cat, f"{cut(source)} has no variable {cut(cname)!r}",
+                         "a connector per FMU variable, named as in its modelDescription")
+            continue
+        if ckind in ("input", "output", "parameter", "calculatedParameter") and \
+                ckind != v.causality:
+            problems.add(where, cat, f"kind {ckind!r}, but the FMU's variable is "
+                         f"{v.causality}", f"kind {v.causality!r}")
+            continue
+        typ = [t for t in c if isinstance(t.tag, str)]
+        kind = etree.QName(typ[0]).localname if typ else v.type
+        if kind != v.type:
+            problems.add(where, cat, f"type {kind}, but the FMU's variable is {v.type}",
+                         f"ssc:{v.type}")
+            continue
+        unit = typ[0].get("unit") if typ and kind == "Real" else None
+        if unit and v.unit and not same_unit(unit, v.unit):
+            problems.add(where, cat, f"a unit mismatch: the connector is in {cut(unit)!r}, "
+                         f"the FMU's variable in {v.unit!r}", f"unit {v.unit!r} (valvesim "
+                         "does not convert units)")
+            continue
+        conns[cname] = (v.causality, unit or v.unit or None)
+    parameters, start = {}, {}
+    for b in el.findall(f"{_q(SSD, 'ParameterBindings')}/{_q(SSD, 'ParameterBinding')}"):
+        for pname, value, pfile, pat in _binding(b, at, src, where, problems):
+            v = vars_.scalars.get(pname)
+            if v is None:
+                problems.add(pfile, pat, f"the FMU of {name!r} ({cut(source)}) has no "
+                             f"variable {cut(pname)!r}", "parameters and start values of the "
+                             "FMU's variables")
+                continue
+            (parameters if v.causality == "parameter" else start)[pname] = value
+    if len(problems) > n0:
+        return None
+    return UnitConfig(name=name, fmu=str(fmu), step=step, parameters=parameters, start=start,
+                      description=el.get("description", ""))
+
+
+def same_unit(a: str, b: str) -> bool:
+    """The same unit: the same name, or the same SI definition (m/s and m.s-1)."""
+    if a == b:
+        return True
+    da, db = unit_definition(a), unit_definition(b)
+    return da is not None and da == db
+
+
+def path_text(p: Path) -> str:
+    return cut(str(p), 200)
+
+
+def _binding(b, at, src, where, problems):
+    """(name, value, file, key) of a parameter binding's values: of the SSV file it names,
+    or inline."""
+    from lxml import etree
+    bat = f"{at}: ParameterBinding (line {b.sourceline})"
+    if b.find(_q(SSD, "ParameterMapping")) is not None:
+        problems.add(where, bat, "a parameter mapping", "bindings without ssd:ParameterMapping "
+                     "(valvesim maps no names)")
+        return
+    prefix = b.get("prefix", "")
+    source = b.get("source")
+    if source:
+        if not src.has(source):
+            problems.add(where, bat, f"its parameter set {cut(source)!r} is not in the " +
+                         ("archive" if src.zip else "folder"), "a source naming an SSV file "
+                         "the archive holds")
+            return
+        try:
+            pset = etree.fromstring(src.read(source))
+        except etree.XMLSyntaxError as e:
+            problems.add(f"{src.path}: {source}", "", f"not well-formed XML: {e}",
+                         "an SSP 1.0 parameter set (SSV)")
+            return
+        sv_where = f"{src.path}: {source}"
+    else:
+        vals = b.find(_q(SSD, "ParameterValues"))
+        pset = None if vals is None else vals.find(_q(SSV, "ParameterSet"))
+        sv_where = where
+        if pset is None:
+            problems.add(where, bat, "neither a source nor inline ssd:ParameterValues",
+                         "a source naming an SSV file, or an inline ssv:ParameterSet")
+            return
+    if pset.tag != _q(SSV, "ParameterSet"):
+        problems.add(sv_where, "", "the root element is not ssv:ParameterSet",
+                     "an SSP 1.0 parameter set (namespace " + SSV + ")")
+        return
+    for p in pset.iter(_q(SSV, "Parameter")):
+        name = p.get("name", "")
+        pat = f"Parameter {cut(name)!r} (line {p.sourceline})"
+        if sv_where == where:  # inline: within the component
+            pat = f"{bat}: {pat}"
+        kids = [k for k in p if isinstance(k.tag, str)]
+        kind = etree.QName(kids[0]).localname if kids else None
+        text = kids[0].get("value") if kids else None
+        try:
+            if kind == "Real":
+                value = float(text)
+            elif kind == "Integer":
+                value = int(text)
+            elif kind == "Boolean":
+                if text not in ("true", "false", "1", "0"):
+                    raise ValueError(text)
+                value = text in ("true", "1")
+            elif kind == "String":
+                value = text or ""
+            else:
+                problems.add(sv_where, pat, f"a value of kind {cut(str(kind))}",
+                             "ssv:Real, ssv:Integer, ssv:Boolean or ssv:String")
+                continue
+        except (TypeError, ValueError):
+            problems.add(sv_where, pat, f"{cut(str(text))!r} is not an ssv:{kind} value",
+                         f"a value of type {kind}")
+            continue
+        yield prefix + name, value, sv_where, pat
+
+
+def _connections(system, sys_cfg, connectors, where, problems):
+    els = system.find(_q(SSD, "Connections"))
+    for i, c in enumerate([] if els is None else els.findall(_q(SSD, "Connection"))):
+        a, ac = c.get("startElement"), c.get("startConnector", "")
+        b, bc = c.get("endElement"), c.get("endConnector", "")
+        at = f"Connection {i + 1} ({a}.{ac} -> {b}.{bc}, line {c.sourceline})"
+        bad = False
+        for el, con in ((a, ac), (b, bc)):
+            if el is None:
+                problems.add(where, at, "a connector of the system itself",
+                             "connections between components' connectors")
+                bad = True
+            elif el not in connectors:
+                problems.add(where, at, f"no component {cut(el)!r}",
+                             ", ".join(sorted(connectors)) or "(none)")
+                bad = True
+            elif connectors[el] is None:  # a component with a problem of its own
+                bad = True
+            elif con not in connectors[el]:
+                problems.add(where, at, f"component {el!r} has no connector {cut(con)!r}",
+                             _names(connectors[el]))
+                bad = True
+            elif connectors[el][con] is None:  # a connector with a problem of its own
+                bad = True
+        if bad:
+            continue
+        if c.find(f"{_q(SSC, 'LinearTransformation')}") is not None or \
+                c.find(_q(SSC, "BooleanMappingTransformation")) is not None or \
+                c.find(_q(SSC, "IntegerMappingTransformation")) is not None or \
+                c.find(_q(SSC, "EnumerationMappingTransformation")) is not None:
+            problems.add(where, at, "a transformation on the connection",
+                         "plain connections (valvesim transforms no values)")
+            continue
+        ua, ub = connectors[a][ac][1], connectors[b][bc][1]
+        if ua and ub and not same_unit(ua, ub):
+            problems.add(where, at, f"a unit mismatch: {ua!r} to {ub!r}",
+                         "connectors in the same unit (valvesim does not convert units)")
+            continue
+        sys_cfg.connections.append((f"{a}.{ac}", f"{b}.{bc}", at))
+
+
+def _names(conns: dict) -> str:
+    names = sorted(conns)
+    return ", ".join(names[:12]) + (f" (and {len(names) - 12} more)" if len(names) > 12 else "")

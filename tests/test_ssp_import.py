@@ -1,0 +1,193 @@
+"""SSP systems imported (issue 17): a scenario's system may name an .ssp archive or an .ssd
+file. A round trip (export, import, run) gives the original's trace bit for bit; an SSP
+without valvesim's annotation runs on the Jacobi algorithm, as libcosim runs it; bad SSP
+input is refused with one clear message per problem, every problem at once."""
+from __future__ import annotations
+
+import json
+import re
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from orchestrator.api import load, run
+from orchestrator.cli import main
+from orchestrator.config import SCENARIOS_DIR, SYSTEMS_DIR
+from orchestrator.errors import ConfigError
+from orchestrator.ssp import export_ssp, plan_for
+
+
+@pytest.fixture(scope="module")
+def g500_ssp(tmp_path_factory) -> Path:
+    """g500 exported alone (its own values, a scenario seed of 0)."""
+    out = tmp_path_factory.mktemp("ssp") / "g500.ssp"
+    return export_ssp(plan_for(str(SYSTEMS_DIR / "g500.toml")), out)
+
+
+def _scenario_on(tmp_path: Path, name: str, system: str, extra: str = "") -> Path:
+    """A built-in scenario's copy whose system is ``system``."""
+    text = (SCENARIOS_DIR / f"{name}.toml").read_text()
+    text = re.sub(r'(?m)^system = "\w+"', f"system = {json.dumps(system)}", text)
+    sc = tmp_path / f"{name}_on_{Path(system).stem}.toml"
+    sc.write_text(text + extra)
+    return sc
+
+
+def _same_run(a: Path, b: Path):
+    assert (a / "trace.csv").read_bytes() == (b / "trace.csv").read_bytes()
+    ma, mb = (json.loads((x / "metrics.json").read_text()) for x in (a, b))
+    for m in (ma, mb):
+        for k in [k for k in m if "wall" in k or k in ("process_startup_s",
+                                                       "real_time_factor")]:
+            del m[k]
+    assert ma == mb
+
+
+def test_round_trip_g500_export_import_run_is_bit_for_bit(g500_ssp, tmp_path):
+    """station_keeping (seed 1, a push, the current on) on the imported archive: the same
+    trace as on g500.toml. The archive's derived seeds are derived again from the
+    scenario's seed (valvesim's annotation names them), the algorithm is Gauss-Seidel
+    again."""
+    sc = _scenario_on(tmp_path, "station_keeping", str(g500_ssp))
+    assert load(str(sc)).algorithm == "gauss-seidel"
+    r = run(sc, tmp_path / "imported")
+    assert r.status == "completed" and r.metrics["max_deviation_m"] > 0.01
+    run("station_keeping", tmp_path / "original")
+    _same_run(tmp_path / "imported", tmp_path / "original")
+
+
+def test_round_trip_of_the_valve_turn_system_keeps_its_labels_and_trace(tmp_path):
+    """Ten units, file parameters, labels with references: the first 5 s bit for bit."""
+    ssp = export_ssp(plan_for("valve_turn"), tmp_path / "turn.ssp")
+    sc = _scenario_on(tmp_path, "valve_turn", str(ssp))
+    a = run(sc, tmp_path / "imported", sets=["duration=5"])
+    b = run("valve_turn", tmp_path / "original", sets=["duration=5"])
+    assert a.status == b.status == "completed"
+    assert a.metrics["navigation"] == "ekf-slam" and a.metrics["vision"] == b.metrics["vision"]
+    _same_run(tmp_path / "imported", tmp_path / "original")
+
+
+def test_an_unpacked_ssd_runs_as_its_archive(g500_ssp, tmp_path):
+    folder = tmp_path / "unpacked"
+    with zipfile.ZipFile(g500_ssp) as z:
+        z.extractall(folder)
+    sc = _scenario_on(tmp_path, "station_keeping", str(folder / "SystemStructure.ssd"),
+                      "").read_text()
+    sc_path = tmp_path / "on_ssd.toml"
+    sc_path.write_text(sc.replace("duration = 30.0", "duration = 12.0"))
+    run(sc_path, tmp_path / "ssd")
+    run("station_keeping", tmp_path / "toml", sets=["duration=12"])
+    _same_run(tmp_path / "ssd", tmp_path / "toml")
+
+
+def _rewrite(src: Path, dst: Path, ssd=None, drop=(), replace=None) -> Path:
+    """A copy of an archive with its SSD passed through ``ssd`` (text -> text), members
+    dropped, or members replaced ({name: bytes})."""
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
+        for info in zin.infolist():
+            if info.filename in drop:
+                continue
+            data = zin.read(info.filename)
+            if replace and info.filename in replace:
+                data = replace[info.filename]
+            if info.filename == "SystemStructure.ssd" and ssd is not None:
+                data = ssd(data.decode()).encode()
+            zout.writestr(info, data)
+    return dst
+
+
+def test_an_ssp_without_valvesims_annotation_runs_on_jacobi_as_libcosim(g500_ssp, tmp_path):
+    foreign = _rewrite(g500_ssp, tmp_path / "foreign.ssp", ssd=lambda t: re.sub(
+        r'\s*<ssc:Annotation type="org.valvesim">.*?</ssc:Annotation>', "", t, flags=re.S))
+    sc = _scenario_on(tmp_path, "station_keeping", str(foreign))
+    plan = load(str(sc))
+    assert plan.algorithm == "jacobi" and plan.base_step == 0.01
+    assert [plan.units[u].step_mult for u in ("vehicle", "autopilot")] == [1, 5]
+    # the seeds of its SSV are explicit now: the archive's, derived from seed 0
+    explicit = {v.name: x for v, x in plan.start_values["vehicle"]}
+    assert plan.seeds == {}  # none derived from station_keeping's seed 1
+    assert explicit["seed"] == plan_for(str(SYSTEMS_DIR / "g500.toml")).seeds["vehicle"]
+
+
+def _refused(tmp_path, archive: Path, capsys) -> str:
+    sc = _scenario_on(tmp_path, "station_keeping", str(archive))
+    assert main(["run", str(sc), "--out", str(tmp_path / "never")]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and not (tmp_path / "never").exists()
+    print(err)
+    return err
+
+
+def test_malformed_xml_is_refused_naming_the_file_and_line(g500_ssp, tmp_path, capsys):
+    bad = _rewrite(g500_ssp, tmp_path / "bad.ssp", ssd=lambda t: t[: len(t) // 2])
+    err = _refused(tmp_path, bad, capsys)
+    assert f"{bad}: SystemStructure.ssd: not well-formed XML:" in err
+    assert "line" in err and "1 problem found" in err
+
+
+def test_a_connection_to_a_connector_that_does_not_exist_is_refused(g500_ssp, tmp_path,
+                                                                  capsys):
+    bad = _rewrite(g500_ssp, tmp_path / "bad.ssp", ssd=lambda t: t.replace(
+        'endElement="autopilot" endConnector="eta[3]"',
+        'endElement="autopilot" endConnector="eta[9]"'))
+    err = _refused(tmp_path, bad, capsys)
+    assert "Connection 8 (vehicle.eta[3] -> autopilot.eta[9], line" in err
+    assert "component 'autopilot' has no connector 'eta[9]'; allowed: " in err
+
+
+def test_a_missing_fmu_is_refused_naming_the_component(g500_ssp, tmp_path, capsys):
+    bad = _rewrite(g500_ssp, tmp_path / "bad.ssp", drop=("resources/autopilot.fmu",))
+    err = _refused(tmp_path, bad, capsys)
+    assert "Component 'autopilot' (line" in err
+    assert "its FMU 'resources/autopilot.fmu' is not in the archive" in err
+    assert "1 problem found" in err  # its connections are not said again
+
+
+def test_a_unit_mismatch_is_refused_on_the_connector_and_on_the_connection(
+        g500_ssp, tmp_path, capsys):
+    def edit(t):
+        # autopilot's eta[1] declared in rad (its FMU says m); a connection rewired from a
+        # position (m) to an angle (rad)
+        t = t.replace('<ssd:Connector name="eta[1]" kind="input"><ssc:Real unit="m"/>',
+                      '<ssd:Connector name="eta[1]" kind="input"><ssc:Real unit="rad"/>')
+        return t.replace('startElement="vehicle" startConnector="eta[2]" '
+                         'endElement="autopilot" endConnector="eta[2]"',
+                         'startElement="vehicle" startConnector="eta[2]" '
+                         'endElement="autopilot" endConnector="eta[4]"')
+    bad = _rewrite(g500_ssp, tmp_path / "bad.ssp", ssd=edit)
+    err = _refused(tmp_path, bad, capsys)
+    assert "2 problems found" in err
+    assert "Component 'autopilot'" in err and "Connector 'eta[1]': a unit mismatch: the " \
+        "connector is in 'rad', the FMU's variable in 'm'; allowed: unit 'm'" in err
+    assert "(vehicle.eta[2] -> autopilot.eta[4], line" in err
+    assert "a unit mismatch: 'm' to 'rad'" in err
+
+
+def test_every_problem_of_an_archive_is_said_at_once(g500_ssp, tmp_path, capsys):
+    ssv = b'<?xml version="1.0"?><ssv:ParameterSet xmlns:ssv="' \
+        b'http://ssp-standard.org/SSP1/SystemStructureParameterValues" version="1.0" ' \
+        b'name="vehicle"><ssv:Parameters><ssv:Parameter name="mass"><ssv:Real value="heavy"/>' \
+        b'</ssv:Parameter><ssv:Parameter name="wings"><ssv:Real value="2"/></ssv:Parameter>' \
+        b'</ssv:Parameters></ssv:ParameterSet>'
+
+    def edit(t):
+        t = re.sub(r'<osp:FixedStepAlgorithm baseStepSize="[^"]*"/>', "", t)
+        return t.replace('startConnector="nu[6]"', 'startConnector="nu[7]"')
+    bad = _rewrite(g500_ssp, tmp_path / "bad.ssp", ssd=edit,
+                   replace={"resources/vehicle.ssv": ssv})
+    err = _refused(tmp_path, bad, capsys)
+    assert "4 problems found" in err
+    assert "ssd:DefaultExperiment: no base step" in err
+    assert "resources/vehicle.ssv: Parameter 'mass' (line 1): 'heavy' is not an ssv:Real " \
+        "value" in err
+    assert "resources/vehicle.ssv: Parameter 'wings' (line 1): the FMU of 'vehicle' " \
+        "(resources/vehicle.fmu) has no variable 'wings'" in err
+    assert "component 'vehicle' has no connector 'nu[7]'" in err
+
+
+def test_a_file_that_is_no_archive_is_refused(tmp_path, capsys):
+    bad = tmp_path / "bad.ssp"
+    bad.write_text("not a zip")
+    err = _refused(tmp_path, bad, capsys)
+    assert f"{bad}: not an SSP archive (a zip file)" in err
