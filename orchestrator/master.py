@@ -254,7 +254,9 @@ class Master:
         for u in self.units.values():
             u.inst.enter_init()
             self._check_interrupt()
-        for name in p.init_order:
+        if p.init_order is None:
+            self._initialise_iterated()
+        for name in p.init_order or ():
             u = self.units[name]
             for dst, ds, src, ss in u.copies:
                 dst[ds] = src[ss]
@@ -272,6 +274,28 @@ class Master:
                 started[:] = seen[:] = u.inp[typ].values
             for inst, b in u.extra_reads:
                 inst.read(b)
+
+    def _initialise_iterated(self):
+        """Jacobi over a loop of direct dependencies, as libcosim's fixed-step algorithm
+        initialises (``fixed_step_algorithm.cpp``, ``initialize``): as many rounds as there
+        are units of every unit's inputs set from the connections and its outputs got, in
+        initialisation mode; then every unit leaves it and its outputs are got."""
+        units = list(self.units.values())
+        for _ in range(len(units)):
+            for u in units:
+                for dst, ds, src, ss in u.copies:
+                    dst[ds] = src[ss]
+                for b in u.writes:
+                    u.inst.write(b)
+            for u in units:
+                for b in u.reads:
+                    u.inst.read(b)
+            self._check_interrupt()
+        for u in units:
+            u.inst.exit_init()
+            for b in u.reads:
+                u.inst.read(b)
+            self._check_finite(u, 0.0)
 
     def _check_finite(self, u: _Unit, t: float):
         vals = u.real_out

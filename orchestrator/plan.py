@@ -19,6 +19,7 @@ from fmpy import read_model_description
 
 from .config import (ScenarioConfig, SystemConfig, builtin_names, find_system, load_system,
                      SYSTEMS_DIR)
+from .units import same_unit
 from .errors import Problems, close_matches, cut, os_error_text
 
 _ELEMENT = re.compile(r"^(?P<base>.+)\[(?P<i>\d+)\]$")
@@ -155,7 +156,7 @@ class Plan:
     n_steps: int
     units: dict  # name -> ResolvedUnit, in step order
     order: list
-    init_order: list
+    init_order: list | None  # None: Jacobi over a loop of direct dependencies (iterated)
     algorithm: str
     connections: list  # (src unit, src Var, dst unit, dst Var)
     start_values: dict  # unit -> list of (Var, value)
@@ -634,6 +635,11 @@ def _connections(sys_cfg, units, refs, problems) -> list:
                 problems.add(sf, ckey, f"{src} is {s.type}, {dst} is {d.type}",
                              "connections between variables of the same type")
                 break
+            if not same_unit(s.unit or "", d.unit or ""):
+                problems.add(sf, ckey, f"a unit mismatch: {su}.{s.name} is in {s.unit!r}, "
+                             f"{du}.{d.name} in {d.unit!r}", "connections between variables "
+                             "in the same unit (valvesim converts none)")
+                break
             if (du, d.name) in fed:
                 problems.add(sf, ckey, f"{du}.{d.name} is already connected in {fed[du, d.name]}",
                              "one connection into each input")
@@ -834,7 +840,10 @@ def _seeds(sc, units, start_values) -> dict:
 
 
 def _order(sys_cfg: SystemConfig, units: dict, connections: list, problems: Problems):
-    """Gauss-Seidel order from declared feedthrough, loops named; returns (order, init order)."""
+    """Gauss-Seidel order from declared feedthrough, loops named; returns (order, init order).
+    Jacobi takes every input from the previous step, so a loop of direct dependencies is no
+    problem while stepping; at initialisation it is iterated as libcosim does (the init order
+    None: see the master's ``_initialise``)."""
     sf = sys_cfg.path
     names = [n for n in sys_cfg.units if n in units]
     # variable graph: output -> input (connection), input -> output (declared dependency)
@@ -846,11 +855,14 @@ def _order(sys_cfg: SystemConfig, units: dict, connections: list, problems: Prob
             for i in deps:
                 succ.setdefault(f"{u}.{i}", []).append(f"{u}.{out}")
     loop = _find_cycle(succ)
+    if loop and sys_cfg.algorithm == "jacobi" and sys_cfg.order is None:
+        return names, None
     if loop:
         problems.add(sf, "connections", "algebraic loop at initialisation: " +
                      " -> ".join(loop + [loop[0]]),
                      "break the loop: connect an output that does not depend directly on an "
-                     "input of its unit (declared dependencies)")
+                     "input of its unit (declared dependencies), or the Jacobi algorithm "
+                     "(every input from the previous step; initialised as libcosim does)")
     # unit graph: hard edges A -> B where A feeds an input of B that some output of B needs
     # (only outputs that feed a connection count: an unused feedthrough output orders nothing)
     used = {(su, s.name) for su, s, _, _ in connections}

@@ -18,10 +18,11 @@ from __future__ import annotations
 
 import json
 import math
-import re
 import zipfile
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
+
+from .units import BASE as _BASE, unit_definition
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
@@ -32,38 +33,6 @@ OSP_TYPE = "com.opensimulationplatform"
 # was (the algorithm, a declared order, the labels); other tools skip it
 VS = "https://github.com/valvesim/ssp"
 VS_TYPE = "org.valvesim"
-
-# the SI base exponents (kg, m, s, A, K, mol, cd, rad) and factor of each symbol valvesim's
-# units are made of (DESIGN: SI inside, degrees only at the edges)
-_BASE = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
-_SYMBOLS = {
-    "1": ((0,) * 8, 1.0), "kg": ((1, 0, 0, 0, 0, 0, 0, 0), 1.0),
-    "m": ((0, 1, 0, 0, 0, 0, 0, 0), 1.0), "s": ((0, 0, 1, 0, 0, 0, 0, 0), 1.0),
-    "rad": ((0, 0, 0, 0, 0, 0, 0, 1), 1.0), "deg": ((0, 0, 0, 0, 0, 0, 0, 1), math.pi / 180),
-    "N": ((1, 1, -2, 0, 0, 0, 0, 0), 1.0), "J": ((1, 2, -2, 0, 0, 0, 0, 0), 1.0),
-    "W": ((1, 2, -3, 0, 0, 0, 0, 0), 1.0), "Pa": ((1, -1, -2, 0, 0, 0, 0, 0), 1.0),
-    "K": ((0, 0, 0, 0, 1, 0, 0, 0), 1.0), "A": ((0, 0, 0, 1, 0, 0, 0, 0), 1.0),
-    "px": ((0,) * 8, 1.0), "DN": ((0,) * 8, 1.0),
-}
-_TOKEN = re.compile(r"^([A-Za-z]+|1)(-?\d+)?$")
-
-
-def unit_definition(unit: str) -> tuple[tuple, float] | None:
-    """(SI base exponents, factor) of a unit string of valvesim's kind ("m/s", "N.m",
-    "rad/s2", "kg.m2", "1/m2"), or None when a symbol is unknown."""
-    exps, factor = [0] * 8, 1.0
-    num, *den = unit.split("/")
-    for part, sign in [(num, 1)] + [(d, -1) for d in den]:
-        for tok in part.split("."):
-            m = _TOKEN.match(tok.strip())
-            if not m or m.group(1) not in _SYMBOLS:
-                return None
-            base, f = _SYMBOLS[m.group(1)]
-            p = sign * int(m.group(2) or 1)
-            exps = [e + p * b for e, b in zip(exps, base)]
-            factor *= f ** p
-    return tuple(exps), factor
-
 
 def _real(x: float) -> str:
     return repr(float(x))
@@ -252,11 +221,11 @@ def libcosim_run(archive: Path, n_steps: int, signals: list[str], every: int = 1
 
     libcosim applies an SSV parameter set to inputs and parameters only (its ssp_loader warns
     "Non-input causality" and skips the rest): the start values of the units' states, which
-    valvesim's units declare as outputs with ``initial="exact"``, are read from the archive's
-    SSVs and given to libcosim as initial values (``real_initial_value`` and kin), which it
-    sets before initialisation as valvesim's master does."""
+    valvesim's units declare as outputs with ``initial="exact"``, are read from the archive
+    (its SSV files or inline parameter sets, as valvesim imports it) and given to libcosim as
+    initial values (``real_initial_value`` and kin), which it sets before initialisation as
+    valvesim's master does."""
     import numpy as np
-    from lxml import etree
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimManipulator import CosimManipulator
@@ -268,22 +237,19 @@ def libcosim_run(archive: Path, n_steps: int, signals: list[str], every: int = 1
         return s.decode() if isinstance(s, bytes) else s
     index = {text(s.name): s.index for s in ex.slave_infos()}
     refs = {u: {text(v.name): v for v in ex.slave_variables(i)} for u, i in index.items()}
-    with zipfile.ZipFile(archive) as z:
-        for u in index:
-            root = etree.fromstring(z.read(f"resources/{u}.ssv"))
-            for p in root.iter(f"{{{SSV}}}Parameter"):
-                v = refs[u][p.get("name")]
-                if int(v.causality) in (0, 1):  # libcosim's parameter, or input
-                    continue
-                (val,) = list(p)
-                kind = etree.QName(val).localname
-                x = val.get("value")
-                if kind == "Real":
-                    ex.real_initial_value(index[u], v.reference, float(x))
-                elif kind == "Integer":
-                    ex.integer_initial_value(index[u], v.reference, int(x))
-                elif kind == "Boolean":
-                    ex.boolean_initial_value(index[u], v.reference, x == "true")
+    from .errors import ConfigError, Problems
+    from .ssp_import import load_ssp_system
+    problems = Problems()
+    system = load_ssp_system(Path(archive), problems)
+    problems.raise_if_any()
+    setters = {0: ex.real_initial_value, 1: ex.integer_initial_value,
+               3: ex.boolean_initial_value, 2: ex.string_initial_value}
+    for u, uc in system.units.items():
+        for name, x in {**uc.parameters, **uc.start}.items():
+            v = refs[u][name]
+            if int(v.causality) in (0, 1):  # libcosim's parameter, or input: applied by it
+                continue
+            setters[int(v.type)](index[u], v.reference, x)
     obs = CosimObserver.create_last_value()
     ex.add_observer(obs)
     if scenario is not None:

@@ -18,7 +18,8 @@ from pathlib import Path
 
 from .config import ALGORITHMS, SystemConfig, UnitConfig
 from .errors import Problems, cut
-from .ssp import OSP, OSP_TYPE, SSC, SSD, SSV, VS, VS_TYPE, unit_definition
+from .ssp import OSP, OSP_TYPE, SSC, SSD, SSV, VS, VS_TYPE
+from .units import same_unit
 
 SSD_NAME = "SystemStructure.ssd"
 FMU_TYPES = ("application/x-fmu-sharedlibrary", None)
@@ -139,7 +140,9 @@ def load_ssp_system(path: Path, problems: Problems) -> SystemConfig | None:
             continue
         connectors[name] = None  # its connectors, once its FMU is had
         uc = _component(el, name, at, src, digest, where, problems, connectors)
-        if uc is not None:
+        if uc is None:  # its FMU could not be had: the plan says nothing more of it
+            sys_cfg.units[name] = UnitConfig(name=name, fmu="")
+        else:
             if name in master.get("derived", ()):  # derived again from the scenario's seed
                 uc.parameters.pop("seed", None)
             sys_cfg.units[name] = uc
@@ -147,7 +150,7 @@ def load_ssp_system(path: Path, problems: Problems) -> SystemConfig | None:
         problems.add(where, "ssd:System/ssd:Elements", "no components", "ssd:Component "
                      "elements, one per FMU")
     _connections(system, sys_cfg, connectors, where, problems)
-    return sys_cfg if len(problems) == n0 else None
+    return sys_cfg  # what could be read: the plan checks the rest, every problem at once
 
 
 def _experiment(root, where, problems) -> tuple[float | None, dict]:
@@ -200,10 +203,10 @@ def _positive(text, where, at, attr, problems) -> float | None:
 def _component(el, name, at, src, digest, where, problems, connectors) -> UnitConfig | None:
     from lxml import etree
     from .plan import read_unit_vars
-    n0 = len(problems)
     if not name.replace("_", "a").isalnum() or not name[:1].isalpha():
         problems.add(where, at, f"the name {cut(name)!r} is not an identifier",
                      "letters, digits and _, starting with a letter (valvesim's unit names)")
+        return None
     source = el.get("source", "")
     if el.get("type") not in FMU_TYPES:
         problems.add(where, at, f"type {cut(el.get('type'))!r}",
@@ -249,7 +252,7 @@ def _component(el, name, at, src, digest, where, problems, connectors) -> UnitCo
                          f"ssc:{v.type}")
             continue
         unit = typ[0].get("unit") if typ and kind == "Real" else None
-        if unit and v.unit and not same_unit(unit, v.unit):
+        if not same_unit(unit or "", v.unit or ""):
             problems.add(where, cat, f"a unit mismatch: the connector is in {cut(unit)!r}, "
                          f"the FMU's variable in {v.unit!r}", f"unit {v.unit!r} (valvesim "
                          "does not convert units)")
@@ -265,18 +268,9 @@ def _component(el, name, at, src, digest, where, problems, connectors) -> UnitCo
                              "FMU's variables")
                 continue
             (parameters if v.causality == "parameter" else start)[pname] = value
-    if len(problems) > n0:
-        return None
+    # a connector or value with a problem is left out (said above), not the component
     return UnitConfig(name=name, fmu=str(fmu), step=step, parameters=parameters, start=start,
                       description=el.get("description", ""))
-
-
-def same_unit(a: str, b: str) -> bool:
-    """The same unit: the same name, or the same SI definition (m/s and m.s-1)."""
-    if a == b:
-        return True
-    da, db = unit_definition(a), unit_definition(b)
-    return da is not None and da == db
 
 
 def path_text(p: Path) -> str:
@@ -382,12 +376,9 @@ def _connections(system, sys_cfg, connectors, where, problems):
             problems.add(where, at, "a transformation on the connection",
                          "plain connections (valvesim transforms no values)")
             continue
-        ua, ub = connectors[a][ac][1], connectors[b][bc][1]
-        if ua and ub and not same_unit(ua, ub):
-            problems.add(where, at, f"a unit mismatch: {ua!r} to {ub!r}",
-                         "connectors in the same unit (valvesim does not convert units)")
-            continue
-        sys_cfg.connections.append((f"{a}.{ac}", f"{b}.{bc}", at))
+        # the units of its two ends: checked in the plan, as for a system file's
+        key = f"{SSD_NAME}: {at}" if sys_cfg.path.suffix.lower() == ".ssp" else at
+        sys_cfg.connections.append((f"{a}.{ac}", f"{b}.{bc}", key))
 
 
 def _names(conns: dict) -> str:

@@ -141,22 +141,23 @@ def test_algebraic_loop_at_initialisation_is_named(write):
         [master]
         base_step = 0.01
         [units.p]
-        fmu = "oscillator"
+        fmu = "panel"
         [units.q]
-        fmu = "oscillator"
+        fmu = "panel"
         [[connections]]
-        from = "p.f_coupling"
-        to = "q.x_other"
+        from = "p.handle_angle[1]"
+        to = "q.handle_turn[1]"
         [[connections]]
-        from = "q.f_coupling"
-        to = "p.x_other"
+        from = "q.handle_angle[1]"
+        to = "p.handle_turn[1]"
     """
     problems, folder = problems_of(write, system)
     loop = [p for p in problems if "algebraic loop" in p]
     assert loop, problems
-    assert re.search(r"p\.f_coupling -> q\.x_other -> q\.f_coupling -> p\.x_other -> "
-                     r"p\.f_coupling|p\.x_other -> p\.f_coupling -> q\.x_other -> "
-                     r"q\.f_coupling -> p\.x_other", loop[0]), loop[0]
+    a, b = r"p\.handle_angle\[1\] -> q\.handle_turn\[1\]", \
+        r"q\.handle_angle\[1\] -> p\.handle_turn\[1\]"
+    assert re.search(rf"{a} -> {b} -> |{b} -> {a} -> |handle_turn\[1\] -> ", loop[0]), loop[0]
+    assert "allowed: break the loop" in loop[0] and "or the Jacobi algorithm" in loop[0]
 
 
 def test_declared_order_against_feedthrough_is_refused(write):

@@ -161,7 +161,8 @@ def test_a_unit_mismatch_is_refused_on_the_connector_and_on_the_connection(
     assert "Component 'autopilot'" in err and "Connector 'eta[1]': a unit mismatch: the " \
         "connector is in 'rad', the FMU's variable in 'm'; allowed: unit 'm'" in err
     assert "(vehicle.eta[2] -> autopilot.eta[4], line" in err
-    assert "a unit mismatch: 'm' to 'rad'" in err
+    assert f"{bad}: SystemStructure.ssd: Connection 7 (vehicle.eta[2] -> autopilot.eta[4], " \
+        "line 117): a unit mismatch: vehicle.eta[2] is in 'm', autopilot.eta[4] in 'rad'" in err
 
 
 def test_every_problem_of_an_archive_is_said_at_once(g500_ssp, tmp_path, capsys):
@@ -191,3 +192,136 @@ def test_a_file_that_is_no_archive_is_refused(tmp_path, capsys):
     bad.write_text("not a zip")
     err = _refused(tmp_path, bad, capsys)
     assert f"{bad}: not an SSP archive (a zip file)" in err
+
+
+FOREIGN_SSD = """<?xml version="1.0" encoding="UTF-8"?>
+<ssd:SystemStructureDescription name="made-elsewhere" version="1.0"
+    xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
+    xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"
+    xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"
+    xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations">
+  <ssd:System name="oscillators">
+    <ssd:Elements>
+      <ssd:Component name="left" source="cmass.fmu">
+        <ssd:Connectors>
+          <ssd:Connector name="x" kind="output"><ssc:Real/></ssd:Connector>
+          <ssd:Connector name="f_coupling" kind="output"><ssc:Real/></ssd:Connector>
+          <ssd:Connector name="x_other" kind="input"><ssc:Real/></ssd:Connector>
+        </ssd:Connectors>
+        <ssd:ParameterBindings>
+          <ssd:ParameterBinding>
+            <ssd:ParameterValues>
+              <ssv:ParameterSet version="1.0" name="initial">
+                <ssv:Parameters>
+                  <ssv:Parameter name="x"><ssv:Real value="0.1"/></ssv:Parameter>
+                  <ssv:Parameter name="damping"><ssv:Real value="0.2"/></ssv:Parameter>
+                </ssv:Parameters>
+              </ssv:ParameterSet>
+            </ssd:ParameterValues>
+          </ssd:ParameterBinding>
+        </ssd:ParameterBindings>
+      </ssd:Component>
+      <ssd:Component name="right" source="cmass.fmu">
+        <ssd:Connectors>
+          <ssd:Connector name="x" kind="output"><ssc:Real/></ssd:Connector>
+          <ssd:Connector name="f_coupling" kind="output"><ssc:Real/></ssd:Connector>
+          <ssd:Connector name="x_other" kind="input"><ssc:Real/></ssd:Connector>
+        </ssd:Connectors>
+        <ssd:Annotations>
+          <ssc:Annotation type="com.opensimulationplatform">
+            <osp:StepSizeHint value="0.004"/>
+          </ssc:Annotation>
+        </ssd:Annotations>
+      </ssd:Component>
+    </ssd:Elements>
+    <ssd:Connections>
+      <ssd:Connection startElement="left" startConnector="x"
+                      endElement="right" endConnector="x_other"/>
+      <ssd:Connection startElement="right" startConnector="x"
+                      endElement="left" endConnector="x_other"/>
+    </ssd:Connections>
+  </ssd:System>
+  <ssd:DefaultExperiment>
+    <ssd:Annotations>
+      <ssc:Annotation type="com.opensimulationplatform">
+        <osp:Algorithm><osp:FixedStepAlgorithm baseStepSize="1e-3"/></osp:Algorithm>
+      </ssc:Annotation>
+    </ssd:Annotations>
+  </ssd:DefaultExperiment>
+</ssd:SystemStructureDescription>
+"""
+
+
+def test_an_ssp_made_elsewhere_runs_as_in_libcosim_bit_for_bit(tmp_path, c_fmu):
+    """libcosim's style (its tests/data/ssp/demo): the FMUs at the archive's root, inline
+    parameter values, connectors without units, no type attribute, no valvesim annotation, a
+    step hint on one component (4 ms on a 1 ms base step). valvesim runs it on Jacobi."""
+    pytest.importorskip("libcosimpy")
+    import numpy as np
+    from analysis.traces import load_trace
+    from orchestrator.ssp import libcosim_run
+    archive = tmp_path / "elsewhere.ssp"
+    with zipfile.ZipFile(archive, "w") as z:
+        z.writestr("SystemStructure.ssd", FOREIGN_SSD)
+        z.write(c_fmu, "cmass.fmu")
+    sc = tmp_path / "sc.toml"
+    sc.write_text(f'system = "{archive}"\nduration = 0.5\n')
+    plan = load(str(sc))
+    assert plan.algorithm == "jacobi"
+    assert plan.units["right"].step_mult == 4
+    r = run(sc, tmp_path / "valvesim")
+    assert r.status == "completed"
+    tr = load_trace(tmp_path / "valvesim")
+    assert tr["left.x"][0] == 0.1 and tr["left.damping"][0] == 0.2
+    assert tr["right.x_other"][0] == 0.1 and tr["left.f_coupling"][0] == 5.0 * -0.1
+    signals = [c for c in tr if c != "time"]
+    got = libcosim_run(archive, plan.n_steps, signals)
+    worst = {s: float(np.max(np.abs(tr[s][1:] - got[s]))) for s in signals}
+    print(f"made elsewhere: the largest difference per signal {worst}")
+    assert all(w == 0.0 for w in worst.values()), worst
+
+
+def test_a_loop_of_direct_dependencies_runs_on_jacobi_initialised_as_libcosim(write,
+                                                                            tmp_path):
+    """Two panels, each one's handle angle (its start plus the handle_turn input, a direct
+    dependency) the other's handle_turn: Gauss-Seidel refuses the loop; Jacobi takes every
+    input from the previous step, and initialises over the loop as libcosim does (as many
+    rounds of set inputs and get outputs in initialisation mode as there are units), the
+    same traces as libcosim's, bit for bit."""
+    pytest.importorskip("libcosimpy")
+    import numpy as np
+    from analysis.traces import load_trace
+    from orchestrator.ssp import libcosim_run
+    system = """
+        [master]
+        base_step = 0.01
+        algorithm = "{alg}"
+        [units.p]
+        fmu = "panel"
+        parameters = {{ handle_angle_0 = [0.1, 0.2, 0.3, 0.4] }}
+        [units.q]
+        fmu = "panel"
+        step = 0.02
+        [[connections]]
+        from = "p.handle_angle"
+        to = "q.handle_turn"
+        [[connections]]
+        from = "q.handle_angle"
+        to = "p.handle_turn"
+    """
+    scenario = 'system = "sys.toml"\nduration = 1.0\n[record]\nsignals = ["p.handle_angle", "q.handle_angle"]\n'
+    write("sys.toml", system.format(alg="gauss-seidel"))
+    sc = write("sc.toml", scenario)
+    with pytest.raises(ConfigError, match="algebraic loop at initialisation"):
+        load(str(sc))
+    write("sys.toml", system.format(alg="jacobi"))
+    plan = load(str(sc))
+    assert plan.init_order is None
+    assert run(sc, tmp_path / "valvesim").status == "completed"
+    tr = load_trace(tmp_path / "valvesim")
+    got = libcosim_run(export_ssp(plan, tmp_path / "loop.ssp"), plan.n_steps,
+                       [c for c in tr if c != "time"])
+    worst = {s: float(np.max(np.abs(tr[s][1:] - got[s]))) for s in got}
+    assert len(worst) == 8 and all(w == 0.0 for w in worst.values()), worst
+    # the angles grow through the loop: each panel adds its start to the other's angle
+    assert tr["p.handle_angle[1]"][-1] > tr["p.handle_angle[1]"][0] + 1.0

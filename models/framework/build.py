@@ -182,7 +182,7 @@ def model_description(spec: UnitSpec, model_identifier: str, guid: str) -> bytes
         "canHandleVariableCommunicationStepSize": "true", "canInterpolateInputs": "false",
         "canBeInstantiatedOnlyOncePerProcess": "false", "canNotUseMemoryManagementFunctions": "true",
         "canGetAndSetFMUstate": "false", "canSerializeFMUstate": "false"})
-    units = sorted({s.unit for s in spec.scalars() if s.port.type == "Real"})
+    units = sorted({s.unit for s in spec.scalars() if s.port.type == "Real"} - {""})
     ud = SubElement(root, "UnitDefinitions")
     for u in units:
         SubElement(ud, "Unit", {"name": u})
@@ -226,7 +226,7 @@ def model_description(spec: UnitSpec, model_identifier: str, guid: str) -> bytes
         tattrs = {"declaredType": FILE_TYPE} if p.file else {}
         if attrs.get("initial") != "calculated":
             tattrs["start"] = _fmt(s.default, p.type)
-        if p.type == "Real":
+        if p.type == "Real" and s.unit:  # "": the unit of what it carries (a generic lag)
             tattrs["unit"] = s.unit
         for bound in ("min", "max"):
             values = getattr(p, bound)

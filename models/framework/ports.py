@@ -35,7 +35,8 @@ class Port:
     size : int
         Number of scalar elements (>= 1).
     unit : tuple of str
-        One unit string per element (SI; ``"1"`` for dimensionless).
+        One unit string per element (SI; ``"1"`` for dimensionless; ``""`` for a generic
+        unit's port whose unit is that of what it carries, the lowpass's).
     description : str
         What the variable is, for people.
     default : tuple

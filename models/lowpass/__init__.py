@@ -9,8 +9,9 @@ from .core import LowpassCore
 from ..framework.ports import POSITIVE, Input, Output, Param, UnitSpec
 
 PORTS = (
-    Input("u", 6, "1", "filter inputs"),
-    Output("y", 6, "1", "filter outputs (state; start value is the initial output)",
+    # the unit of what it filters: none declared ("" matches any in a connection)
+    Input("u", 6, "", "filter inputs"),
+    Output("y", 6, "", "filter outputs (state; start value is the initial output)",
            state=True),
     Output("settled", 1, "1", "every |u - y| below settle_tol", type="Boolean",
            default=False, depends_on=("u",)),
