@@ -855,8 +855,10 @@ def _order(sys_cfg: SystemConfig, units: dict, connections: list, problems: Prob
             for i in deps:
                 succ.setdefault(f"{u}.{i}", []).append(f"{u}.{out}")
     loop = _find_cycle(succ)
-    if loop and sys_cfg.algorithm == "jacobi" and sys_cfg.order is None:
-        return names, None
+    if loop and sys_cfg.algorithm == "jacobi":  # the order only lists them
+        declared = sys_cfg.order
+        return (list(declared) if declared and sorted(declared) == sorted(names) else names,
+                None)
     if loop:
         problems.add(sf, "connections", "algebraic loop at initialisation: " +
                      " -> ".join(loop + [loop[0]]),

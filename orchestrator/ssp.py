@@ -185,14 +185,15 @@ def plan_for(name: str, sets=()):
     from .config import SCENARIOS_DIR, find_scenario, find_system
     from .errors import ConfigError, Problems
     path = find_scenario(name)
-    if path.is_file() and not (path.parent != SCENARIOS_DIR and _is_system(path)):
+    if path.is_file() and path.suffix == ".toml" and \
+            not (path.parent != SCENARIOS_DIR and _is_system(path)):
         return load(str(path), list(sets))
     system = find_system(name, Path.cwd() / "here")  # a path: relative to the current folder
     if not system.is_file():
         p = Problems()
         p.add(Path(name), "", f"no scenario or system {name[:80]!r}",
               "a built-in scenario or system name, or a path to a scenario's or a system's "
-              ".toml file")
+              ".toml file, or to an SSP archive (.ssp, .ssd)")
         raise ConfigError(p)
     with tempfile.TemporaryDirectory(prefix="valvesim_export_") as tmp:
         sc = Path(tmp) / f"{system.stem}.toml"

@@ -23,13 +23,15 @@ def test_every_unit_builds_to_a_valid_fmu_with_units_and_descriptions(unit, unit
     assert validate(fmu) == []
     md = read_model_description(str(fmu))
     assert md.fmiVersion == "2.0" and md.coSimulation is not None
+    from importlib import import_module
+    spec = import_module(f"models.{unit}").UNIT
+    generic = {s.name for s in spec.scalars() if s.unit == ""}  # the lowpass's u and y
     for v in md.modelVariables:
         assert v.description, f"{v.name} has no description"
         if v.type == "Real":
-            assert v.unit, f"{v.name} has no unit"
+            assert bool(v.unit) == (v.name not in generic), f"{v.name}: unit {v.unit!r}"
+    assert unit != "lowpass" or len(generic) == 12
     # outputs depend only on what the port table declares
-    from importlib import import_module
-    spec = import_module(f"models.{unit}").UNIT
     declared = {s.name: s.port.depends_on for s in spec.scalars() if s.port.causality == "output"}
     for u in md.outputs:
         deps = {d.name.split("[")[0] for d in u.dependencies}

@@ -325,3 +325,12 @@ def test_a_loop_of_direct_dependencies_runs_on_jacobi_initialised_as_libcosim(wr
     assert len(worst) == 8 and all(w == 0.0 for w in worst.values()), worst
     # the angles grow through the loop: each panel adds its start to the other's angle
     assert tr["p.handle_angle[1]"][-1] > tr["p.handle_angle[1]"][0] + 1.0
+
+
+def test_an_imported_archive_exports_as_it_was(g500_ssp, tmp_path):
+    """export(import(export(g500))) == export(g500): the same SSD, SSVs and FMUs."""
+    again = export_ssp(plan_for(str(g500_ssp)), tmp_path / "again.ssp")
+    with zipfile.ZipFile(g500_ssp) as a, zipfile.ZipFile(again) as b:
+        assert sorted(a.namelist()) == sorted(b.namelist())
+        for name in a.namelist():
+            assert a.read(name) == b.read(name), name
