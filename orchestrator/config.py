@@ -229,6 +229,11 @@ RECORD_SCHEMA = {"signals": "strlist", "every": "int>=1", "frames": "bool"}
 
 def load_scenario(path: Path, problems: Problems) -> ScenarioConfig | None:
     path = Path(path)
+    if path.suffix.lower() in (".ssp", ".ssd"):
+        problems.add(path, "", "an SSP system, not a scenario",
+                     f'a scenario .toml that names it: system = "{cut(path.name, 80)}" and a '
+                     "duration (README, Scenario files)")
+        return None
     data = read_toml(path, problems)
     if data is None:
         return None

@@ -231,6 +231,11 @@ def libcosim_run(archive: Path, n_steps: int, signals: list[str], every: int = 1
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimManipulator import CosimManipulator
     from libcosimpy.CosimObserver import CosimObserver
+    from .errors import Problems
+    from .ssp_import import load_ssp_system
+    problems = Problems()
+    system = load_ssp_system(Path(archive), problems)  # its values, as valvesim reads them
+    problems.raise_if_any()
     log_output_level(CosimLogLevel.ERROR)  # its loader's warnings are the skipped starts
     ex = CosimExecution.from_ssp_file(ssp_path=str(archive))
 
@@ -238,11 +243,6 @@ def libcosim_run(archive: Path, n_steps: int, signals: list[str], every: int = 1
         return s.decode() if isinstance(s, bytes) else s
     index = {text(s.name): s.index for s in ex.slave_infos()}
     refs = {u: {text(v.name): v for v in ex.slave_variables(i)} for u, i in index.items()}
-    from .errors import ConfigError, Problems
-    from .ssp_import import load_ssp_system
-    problems = Problems()
-    system = load_ssp_system(Path(archive), problems)
-    problems.raise_if_any()
     setters = {0: ex.real_initial_value, 1: ex.integer_initial_value,
                3: ex.boolean_initial_value, 2: ex.string_initial_value}
     for u, uc in system.units.items():

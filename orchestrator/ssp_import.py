@@ -50,28 +50,22 @@ class _Source:
     def read(self, name: str) -> bytes:
         return self.zip.read(name) if self.zip else (self.path.parent / name).read_bytes()
 
-    def fmu(self, name: str, digest: str) -> Path:
+    def fmu(self, name: str) -> Path:
         """The FMU's file: beside an .ssd as it is; from an archive, extracted once into the
-        FMU folder under the archive's hash (atomically: sweeps' workers share it)."""
+        FMU folder under its content's hash (archives holding the same FMU share one copy;
+        written atomically: sweeps' workers share it)."""
         if not self.zip:
             return (self.path.parent / name).resolve()
         from models.framework.build import default_fmu_dir
-        folder = default_fmu_dir() / "ssp" / digest
-        target = folder / name.replace("/", "_")
+        data = self.zip.read(name)
+        folder = default_fmu_dir() / "ssp" / hashlib.sha256(data).hexdigest()[:16]
+        target = folder / Path(name).name
         if not target.is_file():
             folder.mkdir(parents=True, exist_ok=True)
             tmp = target.with_name(f".{target.name}.{os.getpid()}.part")
-            tmp.write_bytes(self.zip.read(name))
+            tmp.write_bytes(data)
             tmp.replace(target)
         return target
-
-
-def _file_digest(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()[:16]
 
 
 def _q(ns: str, tag: str) -> str:
@@ -125,7 +119,6 @@ def load_ssp_system(path: Path, problems: Problems) -> SystemConfig | None:
                            order=master.get("order"),
                            description=system.get("description", ""),
                            labels=master.get("labels", {}))
-    digest = _file_digest(path) if src.zip else ""
     connectors = {}  # component -> {connector: (kind, unit or None)}
     elements = system.find(_q(SSD, "Elements"))
     for el in (list(elements) if elements is not None else []):
@@ -139,7 +132,7 @@ def load_ssp_system(path: Path, problems: Problems) -> SystemConfig | None:
                          "systems and signal dictionaries are not supported")
             continue
         connectors[name] = None  # its connectors, once its FMU is had
-        uc = _component(el, name, at, src, digest, where, problems, connectors)
+        uc = _component(el, name, at, src, where, problems, connectors)
         if uc is None:  # its FMU could not be had: the plan says nothing more of it
             sys_cfg.units[name] = UnitConfig(name=name, fmu="")
         else:
@@ -200,7 +193,7 @@ def _positive(text, where, at, attr, problems) -> float | None:
     return x
 
 
-def _component(el, name, at, src, digest, where, problems, connectors) -> UnitConfig | None:
+def _component(el, name, at, src, where, problems, connectors) -> UnitConfig | None:
     from lxml import etree
     from .plan import read_unit_vars
     if not name.replace("_", "a").isalnum() or not name[:1].isalpha():
@@ -220,7 +213,7 @@ def _component(el, name, at, src, digest, where, problems, connectors) -> UnitCo
                      "a source naming an FMU the archive holds (resources/NAME.fmu)" if src.zip
                      else "a source naming an FMU beside the .ssd")
         return None
-    fmu = src.fmu(source, digest)
+    fmu = src.fmu(source)
     vars_ = read_unit_vars(fmu, where, at, problems)
     if vars_ is None:
         return None

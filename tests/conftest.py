@@ -63,3 +63,28 @@ def _close_figures():
     import sys
     if "matplotlib.pyplot" in sys.modules:
         sys.modules["matplotlib.pyplot"].close("all")
+
+
+@pytest.fixture
+def libcosim_worst(tmp_path):
+    """libcosim_worst(plan, trace) -> {signal: largest difference}: the plan exported (its
+    events as libcosim's scenario) and run in libcosim (libcosimpy), against valvesim's
+    ``trace`` (its row at t = 0 aside: libcosim's samples start after the first step)."""
+    pytest.importorskip("libcosimpy")
+    return lambda plan, trace, events=True: _libcosim_worst(plan, trace, tmp_path, events)
+
+
+def _libcosim_worst(plan, trace: dict, folder: Path, events: bool) -> dict:
+    import numpy as np
+    from orchestrator.ssp import export_ssp, libcosim_run, write_cosim_scenario
+    scenario = write_cosim_scenario(plan, folder / "cosim.json")[0] if events else None
+    archive = export_ssp(plan, folder / "exported.ssp")
+    signals = [c for c in trace if c != "time"]
+    got = libcosim_run(archive, plan.n_steps, signals, every=plan.scenario.record_every,
+                       scenario=scenario)
+    worst = {}
+    for s in signals:
+        a, b = trace[s][1:], got[s]
+        assert len(a) == len(b), s
+        worst[s] = float(np.max(np.abs(a - b)))
+    return worst

@@ -16,10 +16,9 @@ from lxml import etree
 
 from analysis.traces import load_trace
 from orchestrator.api import run
-from orchestrator.config import SYSTEMS_DIR, builtin_names
+from orchestrator.config import SCENARIOS_DIR, SYSTEMS_DIR, builtin_names
 from orchestrator.errors import ConfigError
-from orchestrator.ssp import (SSV, export_ssp, libcosim_run, plan_for, system_structure,
-                              unit_definition, validate_ssd)
+from orchestrator.ssp import SSV, export_ssp, plan_for, unit_definition, validate_ssd
 
 
 @pytest.mark.parametrize("system", builtin_names(SYSTEMS_DIR))
@@ -81,44 +80,22 @@ def _jacobi(write, system: str, duration: float, record: str, sets: str = ""):
      '[set]\n        "vehicle.eta" = [0.3, -0.2, 0.5, 0.0, 0.0, 0.2]'),
 ])
 def test_libcosim_runs_the_exported_system_bit_for_bit_as_valvesims_jacobi_master(
-        write, tmp_path, system, duration, record, sets):
-    pytest.importorskip("libcosimpy")
+        write, tmp_path, libcosim_worst, system, duration, record, sets):
     sc = _jacobi(write, system, duration, record, sets)
     r = run(sc, tmp_path / "valvesim")
     assert r.status == "completed"
-    tr = load_trace(tmp_path / "valvesim")
-    plan = plan_for(str(sc))
-    archive = export_ssp(plan, tmp_path / "exported.ssp")
-    signals = [c for c in tr if c != "time"]
-    got = libcosim_run(archive, plan.n_steps, signals)
-    worst = {}
-    for s in signals:
-        a, b = tr[s][1:], got[s]  # valvesim's trace starts at t = 0, libcosim's after a step
-        assert len(a) == len(b)
-        worst[s] = float(np.max(np.abs(a - b)))
+    worst = libcosim_worst(plan_for(str(sc)), load_trace(tmp_path / "valvesim"))
     print(f"{system}: the largest difference per signal {worst}")
     assert all(w == 0.0 for w in worst.values())
 
 
 
-def _compare(tr, got) -> dict:
-    """The largest difference per signal of valvesim's trace (its row at t = 0 aside) and
-    libcosim's samples."""
-    worst = {}
-    for s, b in got.items():
-        a = tr[s][1:]
-        assert len(a) == len(b), s
-        worst[s] = float(np.max(np.abs(a - b)))
-    return worst
-
-
-def test_libcosim_runs_station_keeping_with_its_push_bit_for_bit(write, tmp_path):
+def test_libcosim_runs_station_keeping_with_its_push_bit_for_bit(write, tmp_path,
+                                                                 libcosim_worst):
     """The exported g500 (autopilot at 0.05 s, vehicle at 0.01 s) with station_keeping's
     push as libcosim's scenario (load_scenario), against the same scenario in valvesim's
     Jacobi master: every recorded signal, every step."""
-    pytest.importorskip("libcosimpy")
-    from orchestrator.config import SCENARIOS_DIR
-    from orchestrator.ssp import write_cosim_scenario
+    from orchestrator.ssp import cosim_scenario
     write("sys.toml", (SYSTEMS_DIR / "g500.toml").read_text().replace(
         'algorithm = "gauss-seidel"', 'algorithm = "jacobi"'))
     text = (SCENARIOS_DIR / "station_keeping.toml").read_text()
@@ -133,12 +110,8 @@ def test_libcosim_runs_station_keeping_with_its_push_bit_for_bit(write, tmp_path
     tr = load_trace(tmp_path / "valvesim")
     assert tr["vehicle.force_ext[2]"].max() == 100.0  # the push is in
     plan = plan_for(str(sc))
-    scenario, notes = write_cosim_scenario(plan, tmp_path / "sc.json")
-    assert notes == ["events[0]: its duration is a reset at t = 11.0 s"]
-    archive = export_ssp(plan, tmp_path / "g500.ssp")
-    got = libcosim_run(archive, plan.n_steps, [c for c in tr if c != "time"],
-                       scenario=scenario)
-    worst = _compare(tr, got)
+    assert cosim_scenario(plan)[1] == ["events[0]: its duration is a reset at t = 11.0 s"]
+    worst = libcosim_worst(plan, tr)
     print(f"station_keeping: the largest difference per signal {worst}")
     assert len(worst) == 40 and all(w == 0.0 for w in worst.values()), worst
 
@@ -166,13 +139,11 @@ to = "mass1.x_other"
 
 
 def test_libcosim_runs_multirate_two_mass_with_the_c_fmu_and_events_bit_for_bit(
-        write, tmp_path, c_fmu):
+        write, tmp_path, c_fmu, libcosim_worst):
     """The C FMU at 2 ms, the Python oscillator at 3 ms (libcosim's decimation factors 2 and
     3 of a 1 ms base step: a connection carries a value every 6 ms), with each kind of
     event: an override with a duration inside the slower unit's step, a bias on a connected
     input and its reset, a bias on a tunable parameter set in [set], an output override."""
-    pytest.importorskip("libcosimpy")
-    from orchestrator.ssp import write_cosim_scenario
     write("sys.toml", TWO_MASS_MULTIRATE.format(cfmu=c_fmu))
     sc = write("sc.toml", """
         system = "sys.toml"
@@ -218,11 +189,7 @@ def test_libcosim_runs_multirate_two_mass_with_the_c_fmu_and_events_bit_for_bit(
     tr = load_trace(tmp_path / "valvesim")
     plan = plan_for(str(sc))
     assert [plan.units[u].step_mult for u in ("mass1", "mass2")] == [2, 3]
-    scenario, _ = write_cosim_scenario(plan, tmp_path / "sc.json")
-    archive = export_ssp(plan, tmp_path / "two_mass.ssp")
-    got = libcosim_run(archive, plan.n_steps, [c for c in tr if c != "time"],
-                       scenario=scenario)
-    worst = _compare(tr, got)
+    worst = libcosim_worst(plan, tr)
     print(f"two_mass multi-rate: the largest difference per signal {worst}")
     assert len(worst) == 10 and all(w == 0.0 for w in worst.values()), worst
     # the events acted: the override, the parameter's bias, the output override
@@ -289,3 +256,17 @@ def test_the_export_command_writes_a_checked_archive_and_refuses_a_bad_name(tmp_
         {"time": 11.0, "model": "vehicle", "variable": "force_ext[2]", "action": "reset"}]
     assert main(["export", "station_keeping"]) == 2
     assert "give --ssp OUT.ssp, --cosim-scenario OUT.json, or both" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("scenario", builtin_names(SCENARIOS_DIR))
+def test_every_builtin_scenario_exports_its_events_one_per_element(scenario):
+    from orchestrator.ssp import cosim_scenario
+    plan = plan_for(scenario)
+    doc, notes = cosim_scenario(plan)
+    assert doc["end"] == plan.n_steps * plan.base_step
+    assert len(doc["events"]) == sum(len(e.elements) for e in plan.events)
+    for e, (ev, v) in zip(doc["events"], [(ev, v) for ev in plan.events for v in ev.elements]):
+        assert e["time"] == ev.step * plan.base_step and e["model"] == ev.unit
+        assert e["variable"] == v.name and e["action"] == ev.action
+    assert sum("duration is a reset" in n for n in notes) == \
+        sum(e.duration is not None for e in plan.scenario.events)

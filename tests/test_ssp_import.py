@@ -281,17 +281,14 @@ def test_an_ssp_made_elsewhere_runs_as_in_libcosim_bit_for_bit(tmp_path, c_fmu):
     assert all(w == 0.0 for w in worst.values()), worst
 
 
-def test_a_loop_of_direct_dependencies_runs_on_jacobi_initialised_as_libcosim(write,
-                                                                            tmp_path):
+def test_a_loop_of_direct_dependencies_runs_on_jacobi_initialised_as_libcosim(
+        write, tmp_path, libcosim_worst):
     """Two panels, each one's handle angle (its start plus the handle_turn input, a direct
     dependency) the other's handle_turn: Gauss-Seidel refuses the loop; Jacobi takes every
     input from the previous step, and initialises over the loop as libcosim does (as many
     rounds of set inputs and get outputs in initialisation mode as there are units), the
     same traces as libcosim's, bit for bit."""
-    pytest.importorskip("libcosimpy")
-    import numpy as np
     from analysis.traces import load_trace
-    from orchestrator.ssp import libcosim_run
     system = """
         [master]
         base_step = 0.01
@@ -319,9 +316,7 @@ def test_a_loop_of_direct_dependencies_runs_on_jacobi_initialised_as_libcosim(wr
     assert plan.init_order is None
     assert run(sc, tmp_path / "valvesim").status == "completed"
     tr = load_trace(tmp_path / "valvesim")
-    got = libcosim_run(export_ssp(plan, tmp_path / "loop.ssp"), plan.n_steps,
-                       [c for c in tr if c != "time"])
-    worst = {s: float(np.max(np.abs(tr[s][1:] - got[s]))) for s in got}
+    worst = libcosim_worst(plan, tr, events=False)
     assert len(worst) == 8 and all(w == 0.0 for w in worst.values()), worst
     # the angles grow through the loop: each panel adds its start to the other's angle
     assert tr["p.handle_angle[1]"][-1] > tr["p.handle_angle[1]"][0] + 1.0
@@ -334,3 +329,10 @@ def test_an_imported_archive_exports_as_it_was(g500_ssp, tmp_path):
         assert sorted(a.namelist()) == sorted(b.namelist())
         for name in a.namelist():
             assert a.read(name) == b.read(name), name
+
+
+def test_an_archive_given_as_the_scenario_is_refused_with_what_to_write(g500_ssp, capsys):
+    assert main(["validate", str(g500_ssp)]) == 2
+    err = capsys.readouterr().err
+    assert f"{g500_ssp}: an SSP system, not a scenario; allowed: a scenario .toml that names " \
+           'it: system = "g500.ssp" and a duration' in err

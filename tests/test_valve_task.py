@@ -177,12 +177,51 @@ def regenerated(tmp_path_factory):
     return d
 
 
-def test_the_default_demonstrations_and_skill_regenerate_bit_for_bit(regenerated):
+def _arrays(doc, path=""):
+    """Every numeric array of a JSON document, by its path (the demonstrations' hashes
+    aside: they hash the bytes)."""
+    if isinstance(doc, dict):
+        for k, v in doc.items():
+            if k != "demonstrations":
+                yield from _arrays(v, f"{path}.{k}")
+    elif isinstance(doc, list) and doc and not isinstance(doc[0], (str, dict)):
+        yield path, np.array(doc, dtype=float)
+    elif isinstance(doc, (int, float)) and not isinstance(doc, bool):
+        yield path, np.array(doc, dtype=float)
+
+
+def test_the_default_demonstrations_and_skill_regenerate(regenerated):
+    """valvesim demos record and learn make the shipped demonstrations and skill again: the
+    same files, rows and columns, the demonstrations' numbers to 1e-9 and the skill's to a
+    relative 1e-6. Not bit for bit across machines: between the machine that made them and an
+    AMD EPYC (Zen 5) here, the demonstrations differ by 1.1e-14 at most and the skill by a
+    relative 1.4e-9 (floating-point order); on one machine they are (the next test)."""
     shipped = sorted((SHIPPED / "demos").glob("*.csv"))
     assert [f.name for f in shipped] == [f"demo_0{i}.csv" for i in range(1, 6)]
     for f in shipped:
-        assert (regenerated / "demos" / f.name).read_bytes() == f.read_bytes(), f.name
-    assert (regenerated / "skill.json").read_bytes() == (SHIPPED / "skill.json").read_bytes()
+        t0, x0 = demos.read_demo(f)
+        t1, x1 = demos.read_demo(regenerated / "demos" / f.name)
+        assert x1.shape == x0.shape, f.name
+        np.testing.assert_allclose(t1, t0, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(x1, x0, rtol=0, atol=1e-9, err_msg=f.name)
+    made = dict(_arrays(json.loads((regenerated / "skill.json").read_text())))
+    ship = dict(_arrays(json.loads((SHIPPED / "skill.json").read_text())))
+    assert sorted(made) == sorted(ship) and len(ship) > 5
+    for k, a in ship.items():
+        np.testing.assert_allclose(made[k], a, rtol=1e-6, atol=1e-12, err_msg=k)
+
+
+def test_demonstrations_and_skill_are_bit_for_bit_on_one_machine(regenerated, tmp_path):
+    """The first demonstration recorded again, and the skill learned again from the
+    regenerated demonstrations: the same bytes."""
+    from orchestrator.cli import main
+    assert main(["demos", "record", "--count", "1", "--seed", "0", "--out",
+                 str(tmp_path / "demos")]) == 0
+    assert (tmp_path / "demos" / "demo_01.csv").read_bytes() == \
+        (regenerated / "demos" / "demo_01.csv").read_bytes()
+    assert main(["learn", str(regenerated / "demos"), "--states", "25", "--out",
+                 str(tmp_path / "skill.json")]) == 0
+    assert (tmp_path / "skill.json").read_bytes() == (regenerated / "skill.json").read_bytes()
 
 
 def test_the_default_demonstrations_end_at_rest_on_the_handle_from_2_5_m_back():

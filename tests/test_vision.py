@@ -295,16 +295,46 @@ def test_a_run_saves_its_frames_with_the_detection_and_frames_makes_a_contact_sh
 
 
 # ------------------------------------------------------------------ the geometric mode
-def test_the_shipped_noise_model_regenerates_bit_for_bit(tmp_path, capsys):
-    """valvesim noise-model (1500 seeded views through the image mode) writes the shipped
-    file byte for byte, and prints its table."""
+def test_the_shipped_noise_model_regenerates(tmp_path, capsys):
+    """valvesim noise-model (1500 seeded views through the image mode) makes the shipped
+    model again, and prints its table. Not bit for bit across machines: ORB's keypoints and
+    RANSAC's inliers move with the floating-point results, so some views detect or err
+    differently. Between the machine that made it and an AMD EPYC (Zen 5) here: detections
+    per bin within 11 (of 104), p_detect within 0.056, each sigma within a factor 0.75 to
+    1.45 where a bin has 20 detections or more, the calibration within 2 %. The bands below
+    admit that and no more than twice it; on one machine the model is bit for bit (the next
+    test)."""
+    import json
     from orchestrator.cli import main
     from models.vision.noise import DEFAULT_NOISE_MODEL
     out = tmp_path / "noise.json"
     assert main(["noise-model", "--out", str(out)]) == 0
-    assert out.read_bytes() == DEFAULT_NOISE_MODEL.read_bytes()
     printed = capsys.readouterr().out
     assert "2.5-3.0" in printed and "calibration" in printed
+    made, ship = (json.loads(f.read_text()) for f in (out, DEFAULT_NOISE_MODEL))
+    for k in ("format", "preset", "seed", "frames", "range_edges_m", "angle_edges_rad",
+              "fraction_edges", "views"):
+        assert made[k] == ship[k], k
+    n0, n1 = np.array(ship["detections"]), np.array(made["detections"])
+    assert np.all(np.abs(n1 - n0) <= 3 + 0.2 * np.maximum(n0, n1)), (n0, n1)
+    np.testing.assert_allclose(made["p_detect"], ship["p_detect"], atol=0.12)
+    s0, s1 = np.array(ship["sigma"]), np.array(made["sigma"])  # (range, fraction, 6)
+    dense = np.minimum(n0, n1) >= 20
+    ratio = s1[dense] / s0[dense]
+    assert np.all((ratio > 0.5) & (ratio < 2.0)), ratio
+    h0, h1 = np.array(ship["handle_sigma_rad"]), np.array(made["handle_sigma_rad"])
+    d = dense.any(axis=1)
+    assert np.all((h1[d] / h0[d] > 0.5) & (h1[d] / h0[d] < 2.0)), (h0, h1)
+    np.testing.assert_allclose(made["image_covariance_scale"], ship["image_covariance_scale"],
+                               rtol=0.1)
+
+
+def test_the_noise_model_is_bit_for_bit_on_one_machine(tmp_path):
+    from orchestrator.cli import main
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    for out in (a, b):
+        assert main(["noise-model", "--frames", "200", "--out", str(out)]) == 0
+    assert a.read_bytes() == b.read_bytes()
 
 
 def test_the_noise_model_grows_with_range_and_finds_the_panel_only_in_view():
