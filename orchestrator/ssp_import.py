@@ -207,6 +207,8 @@ def _component(el, name, at, src, where, problems, connectors) -> UnitConfig | N
         return None
     if source.startswith("file:"):
         source = source[5:].lstrip("/") if src.zip else source[5:]
+    while source.startswith("./"):
+        source = source[2:]
     if not src.has(source):
         problems.add(where, at, f"its FMU {cut(source)!r} is not in the " +
                      ("archive" if src.zip else f"folder {path_text(src.path.parent)}"),
