@@ -134,6 +134,8 @@ def cmd_export(args) -> int:
     if not args.ssp and not args.cosim_scenario:
         return _fail("export: give --ssp OUT.ssp, --cosim-scenario OUT.json, or both")
     plan = plan_for(args.name, args.set)
+    for w in plan.warnings:
+        print(f"valvesim export: warning: {w}", file=sys.stderr)
     rc = 0
     if args.cosim_scenario:  # first: a refused event leaves no archive either
         out, notes = write_cosim_scenario(plan, Path(args.cosim_scenario))

@@ -29,6 +29,9 @@ class UnitConfig:
     parameters: dict = field(default_factory=dict)
     start: dict = field(default_factory=dict)
     description: str = ""
+    # where a value or the step came from when not this file's units.NAME table (an SSP's
+    # parameter or annotation): name or "step" -> (file, key), for messages
+    origins: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -384,6 +387,6 @@ def find_scenario(name_or_path: str) -> Path:
 
 def find_system(name_or_path: str, relative_to: Path) -> Path:
     p = Path(name_or_path)
-    if p.suffix in (".toml", ".ssp", ".ssd") or "/" in name_or_path:
+    if p.suffix.lower() in (".toml", ".ssp", ".ssd") or "/" in name_or_path:
         return p if p.is_absolute() else (relative_to.parent / p)
     return SYSTEMS_DIR / f"{name_or_path}.toml"

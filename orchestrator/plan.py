@@ -274,7 +274,8 @@ def resolve_system(sc: ScenarioConfig, problems: Problems) -> SystemConfig | Non
     if not path.is_file():
         allowed = "a path to a system .toml file or an SSP archive (.ssp, .ssd), or a " \
             "built-in system: " + ", ".join(builtin_names(SYSTEMS_DIR))
-        problems.add(sc.path, "system", f"system {sc.system!r} not found ({path})", allowed)
+        what = "is a folder, not a file" if path.is_dir() else "not found"
+        problems.add(sc.path, "system", f"system {sc.system!r} {what} ({path})", allowed)
         return None
     from .ssp_import import is_ssp_system, load_ssp_system
     if is_ssp_system(path):
@@ -484,7 +485,8 @@ def _resolve_units(sys_cfg: SystemConfig, problems: Problems, build_dir) -> dict
         ratio = step / h
         mult = round(ratio)
         if mult < 1 or abs(ratio - mult) > 1e-9 * max(1.0, ratio):
-            problems.add(sf, f"units.{name}.step", f"{step!r} s is not an integer multiple "
+            problems.add(*uc.origins.get("step", (sf, f"units.{name}.step")),
+                         f"{step!r} s is not an integer multiple "
                          f"of master.base_step = {h!r} s", f"k * {h!r} for k = 1, 2, ...")
             mult = 1
         units[name] = ResolvedUnit(name, path, md_cache[path], mult, builtin)
@@ -525,21 +527,21 @@ def _start_values(sc, sys_cfg, units, fed, refs, problems) -> dict:
             continue
         for table, label in ((uc.parameters, "parameters"), (uc.start, "start")):
             for var, value in table.items():
-                key = f"units.{name}.{label}.{var}"
+                f, key = uc.origins.get(var, (sf, f"units.{name}.{label}.{var}"))
                 vs = units[name].vars.resolve(var)
                 if vs is None:
-                    problems.add(sf, key, f"unit {name!r} has no variable {_short(var)}",
+                    problems.add(f, key, f"unit {name!r} has no variable {_short(var)}",
                                  close_matches(var, units[name].vars.names()))
                     continue
                 if label == "parameters" and vs[0].causality != "parameter":
-                    problems.add(sf, key, f"{var} is {_a(vs[0].causality)}, not a parameter",
+                    problems.add(f, key, f"{var} is {_a(vs[0].causality)}, not a parameter",
                                  "parameters; initial values go in start = {...}")
                     continue
-                if _not_settable(problems, sf, key, var, name, vs, fed):
+                if _not_settable(problems, f, key, var, name, vs, fed):
                     continue
-                vals = _value_for(problems, sf, key, vs, value)
+                vals = _value_for(problems, f, key, vs, value)
                 if vals is not None and vs[0].file:
-                    vals = _file_value(problems, sf, key, vals[0], sf.parent)
+                    vals = _file_value(problems, f, key, vals[0], sf.parent)
                     if vals is not None:
                         table[var] = vals[0]  # the resolved system file names it absolutely
                 if vals is not None:

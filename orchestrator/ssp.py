@@ -121,10 +121,13 @@ def system_structure(plan, name: str) -> tuple[str, dict]:
            f'<ssd:SystemStructureDescription xmlns:ssd="{SSD}" xmlns:ssc="{SSC}" '
            f'xmlns:osp="{OSP}" xmlns:vs="{VS}" name={quoteattr(name)} version="1.0">\n'
            f"  <ssd:System name={quoteattr(name)}{described}>\n"
-           f"    <ssd:Elements>\n" + "\n".join(elements) + "\n    </ssd:Elements>\n"
-           f"    <ssd:Connections>\n{connections}\n    </ssd:Connections>\n"
-           f"  </ssd:System>\n"
-           f"  <ssd:Units>\n" + "\n".join(unit_rows) + "\n  </ssd:Units>\n"
+           f"    <ssd:Elements>\n" + "\n".join(elements) + "\n    </ssd:Elements>\n" +
+           # the schemas want no empty lists: a system without connections or units has none
+           (f"    <ssd:Connections>\n{connections}\n    </ssd:Connections>\n"
+            if connections else "") +
+           f"  </ssd:System>\n" +
+           ("  <ssd:Units>\n" + "\n".join(unit_rows) + "\n  </ssd:Units>\n"
+            if unit_rows else "") +
            f'  <ssd:DefaultExperiment startTime="0.0" stopTime="{_real(stop)}">\n'
            f"    <ssd:Annotations>\n"
            f'      <ssc:Annotation type="{OSP_TYPE}">\n'
@@ -147,17 +150,37 @@ def export_ssp(plan, out: Path, name: str | None = None) -> Path:
 
 def write_ssp(plan, out: Path, ssd: str, ssvs: dict) -> Path:
     """The archive of an SSD and its SSVs (:func:`system_structure`) with the plan's FMUs."""
-    out = Path(out)
+    def write(tmp):
+        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+            z.writestr("SystemStructure.ssd", ssd)
+            for path, text in ssvs.items():
+                z.writestr(path, text)
+            for uname, ru in plan.units.items():
+                z.write(ru.fmu_path, f"resources/{uname}.fmu")
+    return _write_atomically(Path(out), write, "--ssp")
+
+
+def _write_atomically(out: Path, write, option: str) -> Path:
+    """``write(tmp)`` then rename onto ``out``: a failed export leaves no half file under the
+    name, and no temporary one; a folder in the way is refused, naming the option."""
+    from .errors import ConfigError, Problem
+    if out.is_dir():
+        raise ConfigError([Problem("command line", f"{option} {cut_text(out)}", "is a folder",
+                                   "a file to write (.ssp for --ssp, .json for "
+                                   "--cosim-scenario)")])
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_suffix(out.suffix + ".part")
-    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
-        z.writestr("SystemStructure.ssd", ssd)
-        for path, text in ssvs.items():
-            z.writestr(path, text)
-        for uname, ru in plan.units.items():
-            z.write(ru.fmu_path, f"resources/{uname}.fmu")
-    tmp.replace(out)  # a failed export leaves no half archive under the name
+    tmp = out.with_name(out.name + ".part")
+    try:
+        write(tmp)
+        tmp.replace(out)
+    finally:
+        tmp.unlink(missing_ok=True)
     return out
+
+
+def cut_text(p) -> str:
+    from .errors import cut
+    return cut(str(p), 200)
 
 
 def validate_ssd(text: str) -> list[str]:
@@ -293,8 +316,9 @@ def cosim_scenario(plan) -> tuple[dict, list[str]]:
     problems, notes, events = Problems(), [], []
     step_ns = _ns(h)
     if step_ns <= 0 or abs(step_ns * 1e-9 - h) > 1e-15 * max(1.0, h):
-        problems.add(path, "system", f"the base step {h!r} s is no whole number of nanoseconds",
-                     "a base step that libcosim's time (integer nanoseconds) holds exactly")
+        problems.add(path, "system", f"the base step {h!r} s becomes {step_ns} ns in libcosim "
+                     "(its time is integer nanoseconds, and it truncates the double's product)",
+                     "a base step that libcosim holds exactly (0.01, 0.001, 1e-4, ...)")
         problems.raise_if_any()
     for ev in plan.events:
         t = ev.step * h
@@ -303,7 +327,8 @@ def cosim_scenario(plan) -> tuple[dict, list[str]]:
             problems.add(path, ev.key, f"an event on the output {ev.source} at t = {t!r} s, "
                          f"inside a step of {ev.unit!r} ({mult * h!r} s): valvesim applies it at "
                          "that step's end, libcosim after the unit's next step",
-                         f"a time on {ev.unit!r}'s steps (a multiple of {mult * h!r} s)")
+                         f"a time on the steps of {ev.unit!r} (a multiple of "
+                         f"{mult * h!r} s)")
             continue
         fires = -(-_ns(t) // step_ns)  # libcosim: the first step start at or after the time
         if fires != ev.step:
@@ -336,9 +361,6 @@ def cosim_scenario(plan) -> tuple[dict, list[str]]:
 def write_cosim_scenario(plan, out: Path) -> tuple[Path, list[str]]:
     """Write :func:`cosim_scenario` as JSON at ``out``; returns it and the notes."""
     doc, notes = cosim_scenario(plan)
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_suffix(out.suffix + ".part")
-    tmp.write_text(json.dumps(doc, indent=2) + "\n")  # floats at round-trip precision (repr)
-    tmp.replace(out)
-    return out, notes
+    text = json.dumps(doc, indent=2) + "\n"  # floats at round-trip precision (repr)
+    return _write_atomically(Path(out), lambda tmp: tmp.write_text(text),
+                             "--cosim-scenario"), notes

@@ -13,13 +13,15 @@ from __future__ import annotations
 
 import hashlib
 import os
+import posixpath
 import zipfile
+import zlib
 from pathlib import Path
 
 from .config import ALGORITHMS, SystemConfig, UnitConfig
 from .errors import Problems, cut
 from .ssp import OSP, OSP_TYPE, SSC, SSD, SSV, VS, VS_TYPE
-from .units import same_unit
+from .units import unit_definition
 
 SSD_NAME = "SystemStructure.ssd"
 FMU_TYPES = ("application/x-fmu-sharedlibrary", None)
@@ -27,6 +29,22 @@ FMU_TYPES = ("application/x-fmu-sharedlibrary", None)
 
 def is_ssp_system(path: Path) -> bool:
     return Path(path).suffix.lower() in (".ssp", ".ssd")
+
+
+# what reading an archive's member can raise: a bad CRC, an unsupported compression or an
+# encrypted member, a truncated stream, a missing member, the disk
+READ_ERRORS = (zipfile.BadZipFile, zipfile.LargeZipFile, NotImplementedError, RuntimeError,
+               KeyError, EOFError, OSError, zlib.error)
+
+
+def member_name(source: str) -> str:
+    """An SSD's reference to a file as a path within the archive (or beside the .ssd):
+    ``file:`` and ``./`` prefixes dropped, %-escapes decoded, ``..`` resolved."""
+    from urllib.parse import unquote
+    if source.startswith("file:"):
+        source = source[5:]
+    source = unquote(source).lstrip("/") if source.startswith("///") else unquote(source)
+    return posixpath.normpath(source) if source else source
 
 
 class _Source:
@@ -39,21 +57,19 @@ class _Source:
             self.zip = zipfile.ZipFile(path)
             self.names = set(self.zip.namelist())
 
-    def ssd_text(self) -> bytes:
-        return self.zip.read(SSD_NAME) if self.zip else self.path.read_bytes()
-
     def has(self, name: str) -> bool:
         if self.zip:
             return name in self.names
         return (self.path.parent / name).is_file()
 
     def read(self, name: str) -> bytes:
+        """The member's bytes; raises one of READ_ERRORS."""
         return self.zip.read(name) if self.zip else (self.path.parent / name).read_bytes()
 
     def fmu(self, name: str) -> Path:
         """The FMU's file: beside an .ssd as it is; from an archive, extracted once into the
         FMU folder under its content's hash (archives holding the same FMU share one copy;
-        written atomically: sweeps' workers share it)."""
+        written atomically: sweeps' workers share it). Raises one of READ_ERRORS."""
         if not self.zip:
             return (self.path.parent / name).resolve()
         from models.framework.build import default_fmu_dir
@@ -66,6 +82,11 @@ class _Source:
             tmp.write_bytes(data)
             tmp.replace(target)
         return target
+
+
+def _read_error(e: Exception) -> str:
+    text = e.args[0] if isinstance(e, KeyError) and e.args else str(e)
+    return f"{type(e).__name__}: {cut(str(text), 200)}"
 
 
 def _q(ns: str, tag: str) -> str:
@@ -93,13 +114,13 @@ def load_ssp_system(path: Path, problems: Problems) -> SystemConfig | None:
                      f"an SSP archive with {SSD_NAME} at its root")
         return None
     try:
-        root = etree.fromstring(src.ssd_text())
+        root = etree.fromstring(src.read(SSD_NAME) if src.zip else path.read_bytes())
     except etree.XMLSyntaxError as e:
         problems.add(where, "", f"not well-formed XML: {e}", "an SSP 1.0 System Structure "
                      "Description")
         return None
-    except OSError as e:
-        problems.add(where, "", f"cannot be read: {e}")
+    except READ_ERRORS as e:
+        problems.add(where, "", f"cannot be read: {_read_error(e)}", "an intact archive")
         return None
     if root.tag != _q(SSD, "SystemStructureDescription"):
         problems.add(where, "", f"the root element is {cut(etree.QName(root).localname)}, "
@@ -107,12 +128,24 @@ def load_ssp_system(path: Path, problems: Problems) -> SystemConfig | None:
                      "Description (namespace " + SSD + ")")
         return None
     from .ssp import schema_problems
-    for p in schema_problems(root)[:20]:
-        problems.add(where, "", f"not valid against the SSP 1.0 schemas: {p}",
+    invalid = schema_problems(root)
+    for p in invalid[:10]:
+        problems.add(where, "", f"not valid against the SSP 1.0 schemas: {cut(p, 300)}",
                      "a System Structure Description the SSP 1.0 schemas accept")
+    if len(invalid) > 10:
+        problems.add(where, "", f"and {len(invalid) - 10} more schema problems (the first 10 "
+                     "said)", "a System Structure Description the SSP 1.0 schemas accept")
     if len(problems) > n0:
         return None
     system = root.find(_q(SSD, "System"))
+    for tag, what in (("ParameterBindings", "parameter bindings of the system itself"),
+                      ("SignalDictionaries", "signal dictionaries")):
+        el = system.find(_q(SSD, tag))
+        if el is not None:
+            problems.add(where, f"ssd:System/ssd:{tag} (line {el.sourceline})", what,
+                         "parameter bindings on components; no signal dictionaries "
+                         "(valvesim does not support them)")
+    units_defined = _unit_definitions(root)
     base_step, master = _experiment(root, where, problems)
     sys_cfg = SystemConfig(path=path, base_step=base_step or 0.01,
                            algorithm=master.get("algorithm", "jacobi"),
@@ -131,8 +164,12 @@ def load_ssp_system(path: Path, problems: Problems) -> SystemConfig | None:
             problems.add(where, at, f"an ssd:{kind}", "ssd:Component elements (FMUs): nested "
                          "systems and signal dictionaries are not supported")
             continue
+        if name in connectors:
+            problems.add(where, at, f"a second component named {cut(name)!r}",
+                         "a name of its own for each component")
+            continue
         connectors[name] = None  # its connectors, once its FMU is had
-        uc = _component(el, name, at, src, where, problems, connectors)
+        uc = _component(el, name, at, src, where, problems, connectors, units_defined)
         if uc is None:  # its FMU could not be had: the plan says nothing more of it
             sys_cfg.units[name] = UnitConfig(name=name, fmu="")
         else:
@@ -152,6 +189,7 @@ def _experiment(root, where, problems) -> tuple[float | None, dict]:
     exp = root.find(_q(SSD, "DefaultExperiment"))
     anns = [] if exp is None else exp.findall(f"{_q(SSD, 'Annotations')}/{_q(SSC, 'Annotation')}")
     for ann in anns:
+        _namespace_check(ann, where, problems)
         if ann.get("type") == OSP_TYPE:
             fixed = ann.find(f"{_q(OSP, 'Algorithm')}/{_q(OSP, 'FixedStepAlgorithm')}")
             if fixed is not None:
@@ -181,10 +219,44 @@ def _experiment(root, where, problems) -> tuple[float | None, dict]:
     return step, master
 
 
+def _namespace_check(ann, where, problems):
+    """libcosim's and valvesim's annotations in their own namespaces: an element of theirs
+    in another namespace would be skipped, changing the run without a word."""
+    from lxml import etree
+    ns = {OSP_TYPE: OSP, VS_TYPE: VS}.get(ann.get("type"))
+    for el in ann.iter():
+        if el is ann or not isinstance(el.tag, str):
+            continue
+        q = etree.QName(el)
+        if ns is not None and q.namespace != ns:
+            problems.add(where, f"ssc:Annotation type={ann.get('type')!r} (line "
+                         f"{el.sourceline})", f"<{q.localname}> in the namespace "
+                         f"{cut(str(q.namespace))!r}", f"the namespace {ns}")
+
+
+def _unit_definitions(root) -> dict:
+    """The SSD's own ssd:Units: name -> (SI exponents, factor), as units.unit_definition."""
+    from .units import BASE
+    out = {}
+    for u in root.iterfind(f"{_q(SSD, 'Units')}/{_q(SSC, 'Unit')}"):
+        base = u.find(_q(SSC, "BaseUnit"))
+        if base is None:
+            continue
+        try:
+            exps = tuple(int(base.get(b, "0")) for b in BASE)
+            out[u.get("name", "")] = (exps, float(base.get("factor", "1")))
+        except ValueError:
+            continue  # the schema said so
+    return out
+
+
 def _positive(text, where, at, attr, problems) -> float | None:
+    if text is None:
+        problems.add(where, at, f"no {attr}", "a step in seconds, > 0")
+        return None
     try:
         x = float(text)
-    except (TypeError, ValueError):
+    except ValueError:
         x = None
     if x is None or not (x > 0.0) or x == float("inf"):
         problems.add(where, at, f"{attr}={cut(str(text))!r} is not a number > 0",
@@ -193,50 +265,61 @@ def _positive(text, where, at, attr, problems) -> float | None:
     return x
 
 
-def _component(el, name, at, src, where, problems, connectors) -> UnitConfig | None:
+def _component(el, name, at, src, where, problems, connectors, defs) -> UnitConfig | None:
     from lxml import etree
     from .plan import read_unit_vars
     if not name.replace("_", "a").isalnum() or not name[:1].isalpha():
         problems.add(where, at, f"the name {cut(name)!r} is not an identifier",
                      "letters, digits and _, starting with a letter (valvesim's unit names)")
         return None
-    source = el.get("source", "")
     if el.get("type") not in FMU_TYPES:
         problems.add(where, at, f"type {cut(el.get('type'))!r}",
                      "application/x-fmu-sharedlibrary (an FMU)")
         return None
-    if source.startswith("file:"):
-        source = source[5:].lstrip("/") if src.zip else source[5:]
-    while source.startswith("./"):
-        source = source[2:]
+    if el.get("implementation", "any").lower() not in ("any", "cosimulation"):
+        problems.add(where, at, f"implementation {cut(el.get('implementation'))!r}",
+                     "CoSimulation or Any (valvesim runs FMUs as co-simulation)")
+        return None
+    source = member_name(el.get("source", ""))
     if not src.has(source):
         problems.add(where, at, f"its FMU {cut(source)!r} is not in the " +
-                     ("archive" if src.zip else f"folder {path_text(src.path.parent)}"),
+                     ("archive" if src.zip else f"folder {cut(str(src.path.parent), 200)}"),
                      "a source naming an FMU the archive holds (resources/NAME.fmu)" if src.zip
                      else "a source naming an FMU beside the .ssd")
         return None
-    fmu = src.fmu(source)
+    try:
+        fmu = src.fmu(source)
+    except READ_ERRORS as e:
+        problems.add(where, at, f"its FMU {cut(source)!r} cannot be read: {_read_error(e)}",
+                     "an intact archive")
+        return None
     vars_ = read_unit_vars(fmu, where, at, problems)
     if vars_ is None:
+        if src.zip:
+            fmu.unlink(missing_ok=True)  # not kept under its hash: it is no FMU
         return None
-    step = None
+    step, origins = None, {}
     for ann in el.findall(f"{_q(SSD, 'Annotations')}/{_q(SSC, 'Annotation')}"):
+        _namespace_check(ann, where, problems)
         hint = ann.find(_q(OSP, "StepSizeHint"))
         if ann.get("type") == OSP_TYPE and hint is not None:
-            step = _positive(hint.get("value"), where, f"{at}: osp:StepSizeHint", "value",
-                             problems)
+            hat = f"{at}: osp:StepSizeHint (line {hint.sourceline})"
+            step = _positive(hint.get("value"), where, hat, "value", problems)
+            origins["step"] = (where, hat)
     conns = connectors[name] = {}
     for c in el.findall(f"{_q(SSD, 'Connectors')}/{_q(SSD, 'Connector')}"):
         cname, ckind = c.get("name", ""), c.get("kind", "")
-        cat = f"{at}: Connector {cut(cname)!r}"
+        cat = f"{at}: Connector {cut(cname)!r} (line {c.sourceline})"
         v = vars_.scalars.get(cname)
         conns[cname] = None  # until checked: its connections are not said again
         if v is None:
             problems.add(where, cat, f"{cut(source)} has no variable {cut(cname)!r}",
                          "a connector per FMU variable, named as in its modelDescription")
             continue
-        if ckind in ("input", "output", "parameter", "calculatedParameter") and \
-                ckind != v.causality:
+        if ckind not in KINDS:
+            problems.add(where, cat, f"kind {cut(ckind)!r}", ", ".join(KINDS))
+            continue
+        if ckind != v.causality:
             problems.add(where, cat, f"kind {ckind!r}, but the FMU's variable is "
                          f"{v.causality}", f"kind {v.causality!r}")
             continue
@@ -247,34 +330,53 @@ def _component(el, name, at, src, where, problems, connectors) -> UnitConfig | N
                          f"ssc:{v.type}")
             continue
         unit = typ[0].get("unit") if typ and kind == "Real" else None
-        if not same_unit(unit or "", v.unit or ""):
+        if unit and v.unit and not _same(unit, v.unit, defs):
             problems.add(where, cat, f"a unit mismatch: the connector is in {cut(unit)!r}, "
                          f"the FMU's variable in {v.unit!r}", f"unit {v.unit!r} (valvesim "
                          "does not convert units)")
             continue
-        conns[cname] = (v.causality, unit or v.unit or None)
+        conns[cname] = (v.causality, v.unit or None)
     parameters, start = {}, {}
     for b in el.findall(f"{_q(SSD, 'ParameterBindings')}/{_q(SSD, 'ParameterBinding')}"):
-        for pname, value, pfile, pat in _binding(b, at, src, where, problems):
+        for pname, kind, value, unit, pfile, pat in _binding(b, at, src, where, problems):
             v = vars_.scalars.get(pname)
             if v is None:
                 problems.add(pfile, pat, f"the FMU of {name!r} ({cut(source)}) has no "
                              f"variable {cut(pname)!r}", "parameters and start values of the "
                              "FMU's variables")
                 continue
+            if kind != v.type:
+                problems.add(pfile, pat, f"an ssv:{kind} for {pname}, which is {v.type}",
+                             f"ssv:{v.type}")
+                continue
+            if unit and v.unit and not _same(unit, v.unit, defs):
+                problems.add(pfile, pat, f"a unit mismatch: the value is in {cut(unit)!r}, "
+                             f"{pname} in {v.unit!r}", f"unit {v.unit!r} (valvesim does not "
+                             "convert units)")
+                continue
             (parameters if v.causality == "parameter" else start)[pname] = value
+            origins[pname] = (pfile, pat)
     # a connector or value with a problem is left out (said above), not the component
     return UnitConfig(name=name, fmu=str(fmu), step=step, parameters=parameters, start=start,
-                      description=el.get("description", ""))
+                      description=el.get("description", ""), origins=origins)
 
 
-def path_text(p: Path) -> str:
-    return cut(str(p), 200)
+KINDS = ("input", "output", "parameter", "calculatedParameter")
+
+
+def _same(unit: str, fmu_unit: str, defs: dict) -> bool:
+    """A unit of the SSD (its own ssd:Units definition, else valvesim's reading of the name)
+    the same as the FMU's."""
+    a = defs.get(unit) or unit_definition(unit)
+    b = unit_definition(fmu_unit) or defs.get(fmu_unit)
+    if a is None or b is None:  # a name nothing defines: the names must agree
+        return unit == fmu_unit
+    return a == b
 
 
 def _binding(b, at, src, where, problems):
-    """(name, value, file, key) of a parameter binding's values: of the SSV file it names,
-    or inline."""
+    """(name, type, value, unit, file, key) of a parameter binding's values: of the SSV
+    file it names, or inline."""
     from lxml import etree
     bat = f"{at}: ParameterBinding (line {b.sourceline})"
     if b.find(_q(SSD, "ParameterMapping")) is not None:
@@ -284,18 +386,22 @@ def _binding(b, at, src, where, problems):
     prefix = b.get("prefix", "")
     source = b.get("source")
     if source:
-        if not src.has(source):
+        name = member_name(source)
+        if not src.has(name):
             problems.add(where, bat, f"its parameter set {cut(source)!r} is not in the " +
                          ("archive" if src.zip else "folder"), "a source naming an SSV file "
                          "the archive holds")
             return
+        sv_where = f"{src.path}: {name}"
         try:
-            pset = etree.fromstring(src.read(source))
+            pset = etree.fromstring(src.read(name))
         except etree.XMLSyntaxError as e:
-            problems.add(f"{src.path}: {source}", "", f"not well-formed XML: {e}",
+            problems.add(sv_where, "", f"not well-formed XML: {e}",
                          "an SSP 1.0 parameter set (SSV)")
             return
-        sv_where = f"{src.path}: {source}"
+        except READ_ERRORS as e:
+            problems.add(sv_where, "", f"cannot be read: {_read_error(e)}", "an intact archive")
+            return
     else:
         vals = b.find(_q(SSD, "ParameterValues"))
         pset = None if vals is None else vals.find(_q(SSV, "ParameterSet"))
@@ -335,7 +441,8 @@ def _binding(b, at, src, where, problems):
             problems.add(sv_where, pat, f"{cut(str(text))!r} is not an ssv:{kind} value",
                          f"a value of type {kind}")
             continue
-        yield prefix + name, value, sv_where, pat
+        unit = kids[0].get("unit") if kind == "Real" else None
+        yield prefix + name, kind, value, unit, sv_where, pat
 
 
 def _connections(system, sys_cfg, connectors, where, problems):
@@ -343,7 +450,8 @@ def _connections(system, sys_cfg, connectors, where, problems):
     for i, c in enumerate([] if els is None else els.findall(_q(SSD, "Connection"))):
         a, ac = c.get("startElement"), c.get("startConnector", "")
         b, bc = c.get("endElement"), c.get("endConnector", "")
-        at = f"Connection {i + 1} ({a}.{ac} -> {b}.{bc}, line {c.sourceline})"
+        at = f"Connection {i + 1} ({a or '(the system)'}.{ac} -> {b or '(the system)'}.{bc}, " \
+            f"line {c.sourceline})"
         bad = False
         for el, con in ((a, ac), (b, bc)):
             if el is None:
@@ -358,7 +466,7 @@ def _connections(system, sys_cfg, connectors, where, problems):
                 bad = True
             elif con not in connectors[el]:
                 problems.add(where, at, f"component {el!r} has no connector {cut(con)!r}",
-                             _names(connectors[el]))
+                             _names(connectors[el]) or "(it declares none)")
                 bad = True
             elif connectors[el][con] is None:  # a connector with a problem of its own
                 bad = True

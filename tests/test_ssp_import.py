@@ -158,8 +158,9 @@ def test_a_unit_mismatch_is_refused_on_the_connector_and_on_the_connection(
     bad = _rewrite(g500_ssp, tmp_path / "bad.ssp", ssd=edit)
     err = _refused(tmp_path, bad, capsys)
     assert "2 problems found" in err
-    assert "Component 'autopilot'" in err and "Connector 'eta[1]': a unit mismatch: the " \
-        "connector is in 'rad', the FMU's variable in 'm'; allowed: unit 'm'" in err
+    assert re.search(r"Component 'autopilot' \(line \d+\): Connector 'eta\[1\]' \(line \d+\): "
+                     r"a unit mismatch: the connector is in 'rad', the FMU's variable in 'm'; "
+                     r"allowed: unit 'm'", err), err
     assert "(vehicle.eta[2] -> autopilot.eta[4], line" in err
     assert f"{bad}: SystemStructure.ssd: Connection 7 (vehicle.eta[2] -> autopilot.eta[4], " \
         "line 117): a unit mismatch: vehicle.eta[2] is in 'm', autopilot.eta[4] in 'rad'" in err
@@ -336,3 +337,114 @@ def test_an_archive_given_as_the_scenario_is_refused_with_what_to_write(g500_ssp
     err = capsys.readouterr().err
     assert f"{g500_ssp}: an SSP system, not a scenario; allowed: a scenario .toml that names " \
            'it: system = "g500.ssp" and a duration' in err
+
+
+def _with_params(extra: str) -> dict:
+    """The vehicle's SSV with ``extra`` parameters added (archive member -> bytes)."""
+    head = ('<?xml version="1.0" encoding="UTF-8"?>\n<ssv:ParameterSet xmlns:ssv="http://ssp-'
+            'standard.org/SSP1/SystemStructureParameterValues" version="1.0" name="vehicle">\n'
+            '<ssv:Parameters>\n')
+    return {"resources/vehicle.ssv": (head + extra + "</ssv:Parameters></ssv:ParameterSet>\n")
+            .encode()}
+
+
+def _p(name, kind, value, unit=""):
+    u = f' unit="{unit}"' if unit else ""
+    return f'<ssv:Parameter name="{name}"><ssv:{kind} value="{value}"{u}/></ssv:Parameter>\n'
+
+
+AP = '<ssd:Component name="autopilot" source="resources/autopilot.fmu" ' \
+    'type="application/x-fmu-sharedlibrary">'
+
+
+@pytest.mark.parametrize("case, edit, replace, said", [
+    ("duplicate component", lambda t: t.replace(
+        "</ssd:Elements>", t[t.index(AP):t.index("</ssd:Component>", t.index(AP)) + 16] +
+        "\n    </ssd:Elements>"), None,
+     "a second component named 'autopilot'; allowed: a name of its own for each component"),
+    ("value in another unit", None, _with_params(_p("current_mean[1]", "Real", 20, "cm/s")),
+     "resources/vehicle.ssv: Parameter 'current_mean[1]' (line 4): a unit mismatch: the value "
+     "is in 'cm/s', current_mean[1] in 'm/s'"),
+    ("a Real for an Integer", None, _with_params(_p("seed", "Real", 2.5)),
+     "Parameter 'seed' (line 4): an ssv:Real for seed, which is Integer; allowed: ssv:Integer"),
+    ("out of range, said by the plan", None, _with_params(_p("mass", "Real", -1.0)),
+     "resources/vehicle.ssv: Parameter 'mass' (line 4): "),
+    ("the SSD redefines m", lambda t: t.replace('<ssc:Unit name="m"><ssc:BaseUnit m="1"/>',
+                                                '<ssc:Unit name="m"><ssc:BaseUnit kg="1"/>'),
+     None, "a unit mismatch: the connector is in 'm', the FMU's variable in 'm'"),  # 13
+    ("a step hint in another namespace", lambda t: t.replace(
+        '<osp:StepSizeHint value="0.05"/>',
+        '<x:StepSizeHint xmlns:x="urn:elsewhere" value="0.05"/>'), None,
+     "<StepSizeHint> in the namespace 'urn:elsewhere'; allowed: the namespace "
+     "http://opensimulationplatform.com/SSP/OSPAnnotations"),
+    ("a connector of kind inout", lambda t: t.replace(
+        '<ssd:Connector name="mode" kind="input">', '<ssd:Connector name="mode" kind="inout">'),
+     None, "Connector 'mode' (line 63): kind 'inout'; allowed: input, output, parameter"),
+    ("model exchange", lambda t: t.replace(AP, AP[:-1] + ' implementation="ModelExchange">'),
+     None, "implementation 'ModelExchange'; allowed: CoSimulation or Any"),
+    ("parameters of the system itself", lambda t: t.replace(
+        "    <ssd:Elements>", '    <ssd:ParameterBindings><ssd:ParameterBinding source="resour'
+        'ces/vehicle.ssv"/></ssd:ParameterBindings>\n    <ssd:Elements>', 1), None,
+     "ssd:System/ssd:ParameterBindings (line 4): parameter bindings of the system itself"),
+])
+def test_more_bad_archives_are_refused_by_element(g500_ssp, tmp_path, capsys, case, edit,
+                                                  replace, said):
+    bad = _rewrite(g500_ssp, tmp_path / "bad.ssp", ssd=edit, replace=replace)
+    err = _refused(tmp_path, bad, capsys)
+    assert said in err, (case, err)
+    # one problem, or one per element it touches (each connector in the redefined m)
+    assert ("13 problems" if "redefines" in case else "1 problem found") in err, (case, err)
+
+
+def test_an_ssp_naming_its_files_by_url_and_dot_paths_imports(g500_ssp, tmp_path):
+    ok = _rewrite(g500_ssp, tmp_path / "dots.ssp", ssd=lambda t: t.replace(
+        'source="resources/vehicle.ssv"', 'source="file:./resources/../resources/vehicle.ssv"')
+        .replace('source="resources/autopilot.fmu"', 'source="./resources/autopilot%2Efmu"'))
+    plan = load(str(_scenario_on(tmp_path, "station_keeping", str(ok))))
+    assert {v.name for v, _ in plan.start_values["vehicle"]} >= {"seed", "current_on"}
+
+
+def test_a_corrupt_archive_is_refused_naming_the_member(g500_ssp, tmp_path, capsys):
+    """One byte of a stored FMU flipped: its CRC fails when it is read."""
+    stored = tmp_path / "stored.ssp"
+    with zipfile.ZipFile(g500_ssp) as zin, zipfile.ZipFile(stored, "w") as zout:
+        for info in zin.infolist():
+            zout.writestr(info.filename, zin.read(info.filename), zipfile.ZIP_STORED)
+    data = bytearray(stored.read_bytes())
+    with zipfile.ZipFile(stored) as z:
+        info = z.getinfo("resources/autopilot.fmu")
+    at = info.header_offset + 30 + len(info.filename) + 1000  # inside its data
+    data[at] ^= 0xFF
+    stored.write_bytes(bytes(data))
+    err = _refused(tmp_path, stored, capsys)
+    assert "Component 'autopilot' (line 61): its FMU 'resources/autopilot.fmu' cannot be " \
+           "read: BadZipFile: Bad CRC-32" in err
+
+
+def test_small_systems_export_valid_and_import(write, tmp_path):
+    """One unit and no connections; two lowpass units whose ports declare no unit: the SSD
+    has no empty Connections or Units (the schemas refuse them) and imports again."""
+    write("one.toml", '[master]\nbase_step = 0.01\n[units.m]\nfmu = "oscillator"\n')
+    write("two.toml", '[master]\nbase_step = 0.01\n[units.a]\nfmu = "lowpass"\n'
+          '[units.b]\nfmu = "lowpass"\n[[connections]]\nfrom = "a.y"\nto = "b.u"\n')
+    for name in ("one", "two"):
+        archive = export_ssp(plan_for(str(tmp_path / f"{name}.toml")), tmp_path / f"{name}.ssp")
+        with zipfile.ZipFile(archive) as z:
+            from orchestrator.ssp import validate_ssd
+            assert validate_ssd(z.read("SystemStructure.ssd").decode()) == []
+        sc = write(f"{name}_sc.toml", f'system = "{name}.ssp"\nduration = 0.1\n')
+        assert run(sc, tmp_path / f"{name}_run").status == "completed"
+
+
+def test_an_export_onto_a_folder_is_refused_and_leaves_nothing(tmp_path, capsys):
+    (tmp_path / "out.ssp").mkdir()
+    assert main(["export", "g500", "--ssp", str(tmp_path / "out.ssp")]) == 2
+    err = capsys.readouterr().err
+    assert f"--ssp {tmp_path / 'out.ssp'}: is a folder; allowed: a file to write" in err, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.ssp"]
+
+
+def test_a_folder_named_as_an_archive_is_said_to_be_a_folder(tmp_path, capsys):
+    (tmp_path / "dir.ssp").mkdir()
+    err = _refused(tmp_path, tmp_path / "dir.ssp", capsys)
+    assert "is a folder, not a file" in err
