@@ -6,7 +6,7 @@ import pytest
 
 from models.lib import girona500 as g500
 from models.autopilot import UNIT
-from models.autopilot.core import DOF, allocation, linearise, wrench_max
+from models.autopilot.core import DOF, Z_ROUNDOFF, allocation, linearise, wrench_max
 
 P = g500.G500()
 
@@ -130,6 +130,48 @@ def test_station_keeping_holds_the_restoring_surplus_with_feedforward():
     assert out["wrench_cmd"][2] == pytest.approx(P.buoyancy - P.weight, rel=1e-9)
     np.testing.assert_allclose(out["wrench_cmd"][[0, 1, 3]], 0.0, atol=1e-9)
     assert math.isclose(out["position_error"], 0.0, abs_tol=1e-15)
+
+
+def _saturated_step_response(z0, anti_windup=True, steps=40):
+    """The autopilot's commands, saturation factors and final integrators over a saturating
+    pose step (0.6 m, 0.3 m, 0.1 m, -0.1 rad), its integrators started at z0."""
+    ap = core({"anti_windup": anti_windup})
+    inp = UNIT.defaults("input")
+    inp["mode"] = 2
+    ap.step(0.0, 0.05, inp)
+    ap.z[:] = z0
+    inp["eta_d"] = np.array([0.6, 0.3, 0.1, -0.1])
+    cmds, sats = [], []
+    for k in range(steps):
+        out = ap.step(0.05 * (k + 1), 0.05, inp)
+        cmds.append(out["thrust_cmd"].copy())
+        sats.append(out["saturation"])
+    return np.array(cmds), np.array(sats), ap.z.copy()
+
+
+def test_conditional_integration_takes_no_sign_from_round_off():
+    """While saturated an integrator does not grow; one of round-off size (after holding
+    station at rest ekf_consistency has z_y = -2.9e-17 m s and z_psi = +4.3e-32 rad s) has no
+    sign to keep: round-off of either sign, or none, gives the same run. With sign(z) of the
+    round-off that run flipped a saturated second of integration between two CPUs."""
+    tiny = [np.array([-2.9e-17, 4.3e-32, 0.0, -1e-30]), np.array([2.9e-17, -4.3e-32, 1e-30, 0.0]),
+            np.zeros(4), np.full(4, -Z_ROUNDOFF)]
+    runs = [_saturated_step_response(z0) for z0 in tiny]
+    assert runs[0][1].min() < 0.2  # the step saturates the allocation
+    for cmds, _, z in runs[1:]:
+        np.testing.assert_allclose(cmds, runs[0][0], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(z, runs[0][2], rtol=0, atol=1e-11)
+    # an integrator of a real size does not grow while saturated: it holds against its error
+    z0 = np.array([-0.02, -0.02, -0.02, 0.02])  # the errors are -0.6 m, -0.3 m, -0.1 m, +0.1 rad
+    _, sats, z = _saturated_step_response(z0, steps=1)
+    assert sats[0] < 1.0
+    np.testing.assert_array_equal(z, z0)
+    # without anti-windup the integrators take the whole error, e dt
+    _, _, de = _saturated_step_response(np.zeros(4), anti_windup=False, steps=1)
+    np.testing.assert_allclose(de, [-0.03, -0.015, -0.005, 0.005], rtol=0.01)
+    # and so does one whose error is of the other sign: it shrinks
+    _, _, z = _saturated_step_response(-z0, steps=1)
+    np.testing.assert_allclose(z, -z0 + de, rtol=0, atol=1e-15)
 
 
 @pytest.mark.parametrize("bad, what", [({"pose_tolerance": (0.05, 0.0, 0.05, 0.05)},

@@ -16,7 +16,8 @@ Run time: tau_cmd = tau_ff - K [x - x_ref; tau_hat - tau_ff; z], with tau_ff the
 steady wrench at the reference (restoring force plus damping at the requested velocity) and
 tau_hat the wrench the thrusters are producing, estimated by running their lag on the commands.
 Anti-windup by conditional integration: an integrator does not grow while the allocation
-saturates. Saturation scales all thrusts by one factor, which keeps the wrench's direction.
+saturates (one of round-off size, ``Z_ROUNDOFF``, counts as zero and may). Saturation scales
+all thrusts by one factor, which keeps the wrench's direction.
 """
 from __future__ import annotations
 
@@ -32,6 +33,8 @@ from ..lib.gnc import ssa
 _SHIPPED = Path(__file__).resolve().parent  # an FMU ships its default designs next to this file
 
 MODE_OFF, MODE_VELOCITY, MODE_POSITION = 0, 1, 2
+# an integrator this small (m s or rad s) is round-off, not a sign: 1 um held for 1 us
+Z_ROUNDOFF = 1e-12
 DOF = (0, 1, 2, 5)  # controlled DOFs in nu and tau: surge, sway, heave, yaw
 
 
@@ -224,8 +227,12 @@ class AutopilotCore:
         if integrate and mode != MODE_OFF:
             de = e * dt
             if self.anti_windup and scale < 1.0:
-                # conditional integration: while saturated, an integrator may only shrink
-                de = np.where(np.sign(de) == np.sign(self.z), 0.0, de)
+                # conditional integration: while saturated, an integrator may only shrink. An
+                # integrator of round-off size (|z| <= Z_ROUNDOFF: 1e-32 after holding station
+                # at rest) has no sign: with sign(z) of the round-off, the same run flipped one
+                # saturated second of integration between two CPUs (ekf_consistency, 1e-3 m)
+                z_sign = np.where(np.abs(self.z) > Z_ROUNDOFF, np.sign(self.z), 0.0)
+                de = np.where(np.sign(de) == z_sign, 0.0, de)
             self.z += de
         self.T_cmd = T
         return {"thrust_cmd": self.p.setpoint(T), "wrench_cmd": tau, "saturation": scale,
