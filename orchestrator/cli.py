@@ -179,8 +179,7 @@ def cmd_validate(args) -> int:
 
 
 def cmd_build(args) -> int:
-    from models.framework.build import build_fmu, builtin_units, source_hash, built_hash, \
-        fmu_dir_origin
+    from models.framework.build import build_fmu, builtin_units, is_fresh, fmu_dir_origin
     names = args.units or builtin_units()
     unknown = [u for u in names if u not in builtin_units()]
     if unknown:
@@ -193,7 +192,7 @@ def cmd_build(args) -> int:
     for u in names:
         target = dest / f"{u}.fmu"
         try:
-            fresh = target.is_file() and built_hash(target) == source_hash(u)
+            fresh = is_fresh(target, u)
             path = build_fmu(u, dest, force=args.force)
         except OSError as e:
             return _fail(f"{origin} {_cut(str(dest), 300)}: cannot write the FMU of {u}: "

@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 from fmpy import read_model_description
 
-from models.framework.build import (BuildError, build_fmu, builtin_units, built_hash,
-                                    source_hash, validate, MODELS_ROOT)
+from models.framework.build import (BuildError, build_fmu, build_record, builtin_units,
+                                    built_hash, is_fresh, source_hash, unit_sources, validate,
+                                    MODELS_ROOT)
 from orchestrator.fmi import Instance
 
 
@@ -62,6 +63,71 @@ def test_builds_are_reused_while_sources_are_unchanged(tmp_path):
     osc = root / "oscillator" / "core.py"
     osc.write_text(osc.read_text() + "\n# changed\n")
     assert source_hash("lowpass", root) == h
+
+
+def test_a_build_is_known_fresh_from_its_record_and_stale_after_any_change(tmp_path):
+    """The build record lists the files an FMU was built from; a load hashes them again (no
+    parse) and takes the build while they are byte for byte the same. Any change makes it
+    stale: a file of the closure edited (even keeping its size and mtime), a module or a data
+    file added to the unit's folder, a recorded file removed; and a build without the list
+    (an older format) is not trusted."""
+    import os
+    root = tmp_path / "models"
+    shutil.copytree(MODELS_ROOT, root, ignore=shutil.ignore_patterns("__pycache__"))
+    fmu = build_fmu("lowpass", tmp_path / "out", root=root)
+    rec = build_record(fmu)
+    assert rec["sources"] == [f.relative_to(root).as_posix()
+                              for f in unit_sources("lowpass", root)]
+    assert is_fresh(fmu, "lowpass", root) and rec["hash"] == source_hash("lowpass", root)
+    assert not is_fresh(fmu, "oscillator", root)  # another unit's name
+    # one byte changed, the size and the timestamps kept: content decides, not the stat
+    ports = root / "framework" / "ports.py"
+    st, text = ports.stat(), ports.read_text()
+    i = text.index("Input")
+    ports.write_text(text[:i] + "input" + text[i + 5:])
+    os.utime(ports, ns=(st.st_atime_ns, st.st_mtime_ns))
+    assert ports.stat().st_size == st.st_size and ports.stat().st_mtime_ns == st.st_mtime_ns
+    assert not is_fresh(fmu, "lowpass", root)
+    assert source_hash("lowpass", root) != rec["hash"]
+    ports.write_text(text)
+    assert is_fresh(fmu, "lowpass", root)
+    for extra in ("helper.py", "table.json"):  # each joins the closure: the build is stale
+        (root / "lowpass" / extra).write_text("x = 1\n" if extra.endswith(".py") else "{}\n")
+        assert not is_fresh(fmu, "lowpass", root), extra
+        assert root / "lowpass" / extra in unit_sources("lowpass", root)
+        (root / "lowpass" / extra).unlink()
+    assert is_fresh(fmu, "lowpass", root)
+    (root / "lowpass" / "bench.py").write_text("# a tool, not part of the unit\n")
+    assert is_fresh(fmu, "lowpass", root)
+    core = root / "lowpass" / "core.py"
+    saved = core.read_bytes()
+    core.unlink()
+    assert not is_fresh(fmu, "lowpass", root)
+    core.write_bytes(saved)
+    # an older build record (no list of sources) is rebuilt, not trusted
+    old = tmp_path / "old.fmu"
+    with zipfile.ZipFile(fmu) as z, zipfile.ZipFile(old, "w") as w:
+        for n in z.namelist():
+            data = z.read(n)
+            if n == "resources/valvesim_build.json":
+                r = json.loads(data)
+                del r["sources"]
+                data = json.dumps(r).encode()
+            w.writestr(n, data)
+    assert built_hash(old) == rec["hash"] and not is_fresh(old, "lowpass", root)
+
+
+def test_the_import_closure_is_parsed_once_per_content():
+    """A load hashes each unit's closure; each file's imports are parsed once per content and
+    process (models.framework.build._IMPORTS), and the closure found is the same."""
+    from models.framework import build
+    build._IMPORTS.clear()
+    first = {u: unit_sources(u) for u in builtin_units()}
+    parsed = len(build._IMPORTS)
+    files = {f for fs in first.values() for f in fs if f.suffix == ".py"}
+    assert parsed == len({f.read_bytes() for f in files})  # one parse per distinct file
+    assert {u: unit_sources(u) for u in builtin_units()} == first
+    assert len(build._IMPORTS) == parsed
 
 
 def test_absolute_imports_of_the_package_are_refused(tmp_path):

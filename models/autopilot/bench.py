@@ -3,7 +3,9 @@ with its autopilot), from the process's start to the first doStep, warm (FMUs bu
 designs cached), median of 5 runs, printed beside its loop time; the baseline is a bare
 interpreter that imports numpy and fmpy, measured the same way in the same run. Budget: at most
 0.5 s (issue 11; the autopilot's python-control design alone cost about 1.3 s before its gains
-were cached)."""
+were cached). Then what loads pay to find their FMUs up to date, for all the built-in units as
+a new process meets them: by the builds' records (issue 25) beside hashing each unit's import
+closure parsed with ast (before issue 25)."""
 from __future__ import annotations
 
 import json
@@ -36,6 +38,22 @@ def _run(tmp: Path, i: int) -> tuple[float, float, float]:
     return m["process_startup_s"], m["startup_wall_time_s"], m["loop_wall_time_s"]
 
 
+def _check_builds(units: list, by_record: bool) -> float:
+    """Seconds to find each unit's FMU up to date, with nothing memoised (a new process)."""
+    from ..framework import build
+    d = build.default_fmu_dir()
+    build._IMPORTS.clear()
+    build._RECORDS.clear()
+    t0 = time.perf_counter()
+    if by_record:
+        fresh = [build.is_fresh(d / f"{u}.fmu", u) for u in units]
+    else:
+        fresh = [build.built_hash(d / f"{u}.fmu") == build.source_hash(u) for u in units]
+    t = time.perf_counter() - t0
+    assert all(fresh), "the FMUs are built first"
+    return t
+
+
 def run_startup_bench(quick: bool = False, out=None) -> dict:
     n = 3 if quick else 5
     with tempfile.TemporaryDirectory(prefix="valvesim_startup_") as d:
@@ -57,8 +75,23 @@ def run_startup_bench(quick: bool = False, out=None) -> dict:
     r.note(f"(baseline: a process running python -c '{BASELINE}', start to end)")
     r.row("  of which initialising the FMUs (master, to the loop) [s]", master, digits=3)
     r.row("the loop: 3000 steps of 0.01 s [s]", loop, digits=3)
+    from ..framework.build import build_fmu
+    from ..registry import UNITS
+    units = list(UNITS)
+    for u in units:
+        build_fmu(u)
+    rec, parse = [], []
+    for _ in range(n):
+        rec.append(_check_builds(units, True))
+        parse.append(_check_builds(units, False))
+    rec_s, parse_s = statistics.median(rec), statistics.median(parse)
+    r.row(f"builds checked ({len(units)} units): by their records [s]", rec_s, parse_s,
+          digits=4)
+    r.note("(baseline: each unit's import closure parsed with ast and hashed, as every load "
+           "did before issue 25)")
     return {"startup_s": su, "master_startup_s": master, "loop_s": loop, "baseline_s": b,
-            "within_budget": ok, "runs": n}
+            "within_budget": ok, "runs": n, "builds_checked_s": rec_s,
+            "builds_parsed_s": parse_s}
 
 
 BENCHMARKS = {"startup": run_startup_bench}

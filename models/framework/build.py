@@ -35,7 +35,7 @@ from xml.etree.ElementTree import Element, SubElement, indent, tostring
 
 from .ports import UnitSpec
 
-BUILD_FORMAT = "valvesim-fmu-2"
+BUILD_FORMAT = "valvesim-fmu-3"  # 3: the build record lists its sources
 MODELS_ROOT = Path(__file__).resolve().parent.parent
 FRAMEWORK_FILES = ("__init__.py", "framework/__init__.py", "framework/ports.py",
                    "framework/slave.py", "framework/teardown.py")
@@ -103,14 +103,45 @@ def _resolve_relative(root: Path, file: Path, level: int, module: str | None, na
     return found
 
 
+# A file's import statements, memoised by the SHA-256 of its bytes: parsing and walking the
+# closure with ast cost most of a load (0.47 of the 0.53 CPU-s that loading valve_turn took),
+# and the framework's files are in every unit's closure. Content, not path or mtime, is the key:
+# an edited file is parsed again, whatever its timestamps say.
+_IMPORTS: dict[bytes, tuple] = {}
+
+
+def _imports(f: Path, data: bytes) -> tuple:
+    """The import statements of ``f`` (its bytes ``data``): ("rel", level, module, names) for
+    a relative import, ("abs", module, lineno) for an absolute one."""
+    key = hashlib.sha256(data).digest()
+    found = _IMPORTS.get(key)
+    if found is None:
+        out = []
+        for node in ast.walk(ast.parse(data, filename=str(f))):
+            if isinstance(node, ast.ImportFrom) and node.level > 0:
+                out.append(("rel", node.level, node.module, tuple(a.name for a in node.names)))
+            elif isinstance(node, (ast.Import, ast.ImportFrom)):
+                mods = [a.name for a in node.names] if isinstance(node, ast.Import) \
+                    else [node.module]
+                out += [("abs", m, node.lineno) for m in mods if m]
+        found = _IMPORTS[key] = tuple(out)
+    return found
+
+
+def _own_files(unit: str, root: Path) -> list[Path]:
+    """The unit package's own files: its modules (tools aside) and its data files."""
+    unit_dir = root / unit
+    return sorted(f for f in unit_dir.iterdir() if f.is_file() and (
+        (f.suffix == ".py" and f.name not in TOOL_FILES) or f.suffix in DATA_SUFFIXES))
+
+
 def unit_sources(unit: str, root: Path = MODELS_ROOT) -> list[Path]:
     """The unit package's files and the closure of what they import from ``root``."""
     unit_dir = root / unit
     if not (unit_dir / "__init__.py").is_file():
         raise BuildError(f"no unit {unit!r} under {root}; available: {builtin_units()}")
-    todo = sorted(f for f in unit_dir.glob("*.py") if f.name not in TOOL_FILES) + \
-        [root / f for f in FRAMEWORK_FILES]
-    data = sorted(f for f in unit_dir.iterdir() if f.suffix in DATA_SUFFIXES and f.is_file())
+    own = _own_files(unit, root)
+    todo = [f for f in own if f.suffix == ".py"] + [root / f for f in FRAMEWORK_FILES]
     seen: set[Path] = set()
     while todo:
         f = todo.pop()
@@ -123,39 +154,76 @@ def unit_sources(unit: str, root: Path = MODELS_ROOT) -> list[Path]:
             init = parent / "__init__.py"
             if init.is_file() and init not in seen:
                 todo.append(init)
-        tree = ast.parse(f.read_text(), filename=str(f))
-        for node in ast.walk(tree):
-            if isinstance(node, ast.ImportFrom) and node.level > 0:
-                todo += _resolve_relative(root, f, node.level, node.module,
-                                          [a.name for a in node.names])
-            elif isinstance(node, (ast.Import, ast.ImportFrom)):
-                mods = [a.name for a in node.names] if isinstance(node, ast.Import) else [node.module]
-                for m in mods:
-                    if m and m.split(".")[0] in ("models", root.name):
-                        raise BuildError(f"{f}:{node.lineno}: absolute import of {m!r}; units "
-                                         "import their own package relatively (from ..x import y) "
-                                         "so that the FMU carries its code")
-    return sorted(seen | set(data))
+        for imp in _imports(f, f.read_bytes()):
+            if imp[0] == "rel":
+                todo += _resolve_relative(root, f, imp[1], imp[2], imp[3])
+            elif imp[1].split(".")[0] in ("models", root.name):
+                raise BuildError(f"{f}:{imp[2]}: absolute import of {imp[1]!r}; units "
+                                 "import their own package relatively (from ..x import y) "
+                                 "so that the FMU carries its code")
+    return sorted(seen | {f for f in own if f.suffix != ".py"})
 
 
-def source_hash(unit: str, root: Path = MODELS_ROOT) -> str:
+def _digest(unit: str, root: Path, files: list[Path]) -> str:
     import pythonfmu
     h = hashlib.sha256()
     h.update(f"{BUILD_FORMAT}\0{unit}\0pythonfmu {pythonfmu.__version__}\0".encode())
     h.update(Path(__file__).read_bytes())  # the builder itself: entry template, XML writer
-    for f in unit_sources(unit, root):
+    for f in files:
         h.update(f.relative_to(root).as_posix().encode() + b"\0")
         h.update(f.read_bytes() + b"\0")
     return h.hexdigest()
 
 
+def source_hash(unit: str, root: Path = MODELS_ROOT) -> str:
+    """The SHA-256 of what the unit's FMU carries: the builder, pythonfmu's version, and every
+    file of the unit's import closure (its path and bytes)."""
+    return _digest(unit, root, unit_sources(unit, root))
+
+
+def is_fresh(fmu: Path, unit: str, root: Path = MODELS_ROOT) -> bool:
+    """Whether ``fmu`` is an up-to-date build of ``unit``: by its build record, which lists the
+    files it was built from, hashed again here (no parse): if they are byte for byte the same,
+    so are their imports and the closure. The record is trusted only while the unit's own
+    folder holds the same files (a module or data file added there joins the closure)."""
+    rec = build_record(fmu)
+    if rec is None or rec.get("format") != BUILD_FORMAT or rec.get("unit") != unit or \
+            not isinstance(rec.get("sources"), list):
+        return False
+    files = [root / r for r in rec["sources"]]
+    unit_dir = root / unit
+    try:
+        if [f for f in files if f.parent == unit_dir] != _own_files(unit, root):
+            return False
+        return _digest(unit, root, files) == rec.get("hash")
+    except OSError:  # a recorded file gone
+        return False
+
+
+_RECORDS: dict = {}  # (path, inode, size, mtime) -> an FMU's build record, per process
+
+
+def build_record(fmu: Path) -> dict | None:
+    """The build record (``resources/valvesim_build.json``) of one of our FMUs, or None."""
+    try:
+        st = os.stat(fmu)
+    except OSError:
+        return None
+    key = (str(fmu), st.st_ino, st.st_size, st.st_mtime_ns)
+    if key not in _RECORDS:
+        try:
+            with zipfile.ZipFile(fmu) as z:
+                rec = json.loads(z.read("resources/valvesim_build.json"))
+            _RECORDS[key] = rec if isinstance(rec, dict) else None
+        except (OSError, KeyError, ValueError, zipfile.BadZipFile):
+            _RECORDS[key] = None
+    return _RECORDS[key]
+
+
 def built_hash(fmu: Path) -> str | None:
     """The source hash an FMU was built from, or None if it is not one of ours."""
-    try:
-        with zipfile.ZipFile(fmu) as z:
-            return json.loads(z.read("resources/valvesim_build.json"))["hash"]
-    except (OSError, KeyError, ValueError, zipfile.BadZipFile):
-        return None
+    rec = build_record(fmu)
+    return rec.get("hash") if rec else None
 
 
 # ------------------------------------------------------------------ model description
@@ -313,16 +381,17 @@ def build_fmu(unit: str, dest_dir: Path | None = None, root: Path = MODELS_ROOT,
     """
     import pythonfmu
     dest_dir = Path(dest_dir) if dest_dir is not None else default_fmu_dir()
-    digest = source_hash(unit, root)
     target = dest_dir / f"{unit}.fmu"
-    if not force and target.is_file() and built_hash(target) == digest:
+    if not force and is_fresh(target, unit, root):
         return target
+    sources = unit_sources(unit, root)
+    digest = _digest(unit, root, sources)
     h12 = digest[:12]
     package = f"vsm_{h12}"
     ident = f"vs_{unit}_{h12}"
     guid = "{" + str(uuid.UUID(digest[:32])) + "}"
     files: dict[str, bytes] = {}
-    for f in unit_sources(unit, root):
+    for f in sources:
         files[f"resources/{package}/{f.relative_to(root).as_posix()}"] = f.read_bytes()
     pfmu = Path(pythonfmu.__file__).parent
     for f in sorted(pfmu.glob("*.py")):
@@ -332,7 +401,8 @@ def build_fmu(unit: str, dest_dir: Path | None = None, root: Path = MODELS_ROOT,
     files["resources/slavemodule.txt"] = ident.encode()
     files["resources/valvesim_build.json"] = json.dumps(
         {"unit": unit, "hash": digest, "format": BUILD_FORMAT,
-         "pythonfmu": pythonfmu.__version__, "package": package}, indent=1).encode()
+         "pythonfmu": pythonfmu.__version__, "package": package,
+         "sources": [f.relative_to(root).as_posix() for f in sources]}, indent=1).encode()
     binaries = sorted((pfmu / "resources" / "binaries").rglob("*"))
     for b in binaries:
         if b.is_file() and b.suffix in (".so", ".dll", ".dylib"):
