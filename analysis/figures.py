@@ -13,6 +13,10 @@
 5. the valve turn: ``valve_turn`` and ``valve_turn_pushed`` into ``OUT/runs/``, each drawn by
    analysis.valve (``OUT/valve_turn.png``, ``OUT/valve_turn_pushed.png``).
 
+A run already in ``OUT/runs/NAME`` that finished with the same run key (the same resolved
+scenario, FMUs, files and master: ``orchestrator.results.run_key``) is reused, not made again;
+the sweeps resume, so running the command again only executes the notebooks and draws.
+
 ``--quick`` skips step 1 and runs every sweep with 2 draws (1 for the ablations), each
 event's grid cut to its first and last values: the same figures from a few runs, in about
 two minutes (the tests use it).
@@ -43,14 +47,16 @@ def _sweep(name: str, out: Path, quick: bool, workers, say) -> Path:
 
 
 def _run(name: str, folder: Path, say) -> Path:
-    from orchestrator.api import run
-    r = run(name, folder, force=True)
+    """The run of ``name`` in ``folder``: the one there if it finished with the same run key
+    (the same resolved scenario, FMUs, files and master), else made again."""
+    from orchestrator.api import run_or_reuse
+    r, again = run_or_reuse(name, folder)
     if r.status not in ("completed", "stopped"):
         raise RuntimeError(f"{name}: {r.status} (results in {folder})")
     m = r.metrics
     done = f"success {m.get('success')}" if "success" in m else \
         f"turned {m.get('turned')}, complete {m.get('complete')}"
-    say(f"{folder}: {name} {r.status}, {done}")
+    say(f"{folder}: {name} {r.status}, {done}" + (" (done before, reused)" if again else ""))
     return folder
 
 

@@ -139,8 +139,8 @@ def plot_reach(tr: dict):
 
 
 def main(argv=None) -> int:
-    """Regenerate the figures into OUT; their runs go to OUT/runs, replaced on every call (they
-    are this command's own results folders)."""
+    """Regenerate the figures into OUT; their runs go to OUT/runs (this command's own results
+    folders): a run there that finished with the same run key is reused, any other replaced."""
     from orchestrator.errors import ConfigError
     argv = sys.argv[1:] if argv is None else argv
     if len(argv) != 1:
@@ -164,12 +164,12 @@ def main(argv=None) -> int:
 
 
 def _figures(out: Path):
-    from orchestrator.api import run
+    from orchestrator.api import run_or_reuse
     from .traces import load_trace
     runs = out / "runs"
 
-    def run_into(name, folder, sets=(), stopped=False):
-        r = run(name, out=folder, sets=sets, force=True)
+    def run_into(name, folder, sets=(), stopped=False):  # a finished run there is reused
+        r, _ = run_or_reuse(name, folder, sets)
         if r.status != ("stopped" if stopped else "completed"):
             raise RuntimeError(f"{name} did not complete: {r.status}")
         return load_trace(folder)

@@ -289,6 +289,32 @@ def _size(n: int) -> str:
     return f"{n:.3g} EB"
 
 
+def finished_run(plan: Plan, out: Path) -> RunResult | None:
+    """The run already in ``out``, if it finished (completed, or stopped by its stop_when)
+    with the same run key as ``plan`` (the same resolved scenario, system, FMUs, files and
+    master: see :func:`orchestrator.results.run_key`); else None."""
+    from .results import run_key
+    try:
+        m = json.loads((Path(out) / "metrics.json").read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(m, dict) or m.get("status") not in ("completed", "stopped") or \
+            not (Path(out) / "trace.csv").is_file() or m.get("run_key") != run_key(plan):
+        return None
+    return RunResult(m["status"], m, Path(out), 0)
+
+
+def run_or_reuse(scenario: str | Path, out: Path, sets=()) -> tuple[RunResult, bool]:
+    """(the run of ``scenario`` in ``out``, whether it was there already): the finished run
+    in ``out`` with the same run key (:func:`finished_run`), else a new run that replaces
+    what ``out`` holds (``force``)."""
+    plan = load(scenario, sets)
+    r = finished_run(plan, out)
+    if r is not None:
+        return r, True
+    return run(plan, out, force=True), False
+
+
 def run(scenario: str | Path | Plan, out: Path | None = None, sets=(), progress: bool = False,
         build_dir: Path | None = None, force: bool = False) -> RunResult:
     """Run a scenario (path, built-in name or a loaded plan) into a results folder.

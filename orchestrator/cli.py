@@ -8,7 +8,8 @@
     valvesim list
     valvesim plot RESULTS... [--signals GLOB ...] [--out PNG]
     valvesim bench NAME [--quick] | --list
-    valvesim regress [SCENARIO ...] [--update] [--set unit.var=value ...] [--goldens DIR]
+    valvesim regress [SCENARIO ...] [--update] [--until SECONDS] [--set unit.var=value ...]
+                     [--goldens DIR]
     valvesim figures OUT [--quick] [--workers N]
     valvesim demos record --count N --seed S --out DIR [--set ...] [--force]
     valvesim learn DIR [--states K] --out SKILL.json [--force]
@@ -102,7 +103,7 @@ def cmd_regress(args) -> int:
     from .regress import GOLDEN_DIR, regress
     folder = Path(args.goldens) if args.goldens else GOLDEN_DIR
     outcomes = regress(args.scenarios or None, update=args.update, extra_sets=args.set,
-                       folder=folder)
+                       folder=folder, until=args.until)
     failed = [o.name for o in outcomes if not o.passed]
     if not args.update:
         print(f"{len(outcomes) - len(failed)} of {len(outcomes)} passed" +
@@ -619,6 +620,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="an override for every scenario whose system has that unit (the "
                    "others run as they are)")
     p.add_argument("--goldens", help="the goldens' folder (default tests/golden)")
+    p.add_argument("--until", type=float, metavar="SECONDS", help="run and compare each "
+                   "golden's first SECONDS only (a quick check; not with --update)")
     p.set_defaults(func=cmd_regress)
     p = sub.add_parser("export", help="a system (or a scenario's system with its values) as "
                        "an SSP 1.0 archive for other masters (libcosim, FMPy)")

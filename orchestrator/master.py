@@ -24,7 +24,7 @@ import numpy as np
 from .fmi import Buffer, FMIError, Instance
 from .interrupts import interrupt_pending, note_interrupt
 from .plan import Plan, parse_start
-from .results import ResultsWriter
+from .results import ResultsWriter, run_key
 
 TYPES = ("Real", "Integer", "Boolean")
 
@@ -408,7 +408,8 @@ class Master:
                    "steps": self.k, "startup_wall_time_s": startup_wall,
                    "loop_wall_time_s": loop_wall, "process_startup_s": process_startup,
                    "base_step_s": h, "seed": p.scenario.seed, "algorithm": p.algorithm,
-                   "real_time_factor": (self.k * h / wall) if wall > 0 else None}
+                   "real_time_factor": (self.k * h / wall) if wall > 0 else None,
+                   "run_key": run_key(p)}
         if self.profile:
             metrics["profile"] = {k: {"set_inputs_s": v[0], "do_step_s": v[1],
                                       "get_outputs_s": v[2]} for k, v in self.profile.items()}

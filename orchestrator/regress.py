@@ -20,7 +20,9 @@ Per scenario two files:
 
 A run passes when it has every signal of its golden at the golden's times (it may have more:
 they are reported, not judged) and each stays in its band; a failure names the signal, the
-first time it left its band, and its largest deviation with where it was.
+first time it left its band, and its largest deviation with where it was. ``--until T`` runs
+and compares each golden's first T seconds only (a quick check; the tests' fast tier runs
+every golden so).
 """
 from __future__ import annotations
 
@@ -165,12 +167,15 @@ def _applicable(sets: list, units) -> list:
     return [s for s in sets if s.split("=", 1)[0].split(".", 1)[0] in units]
 
 
-def run_golden(g: Golden, out: Path, extra_sets=()) -> dict:
-    """Run the golden's scenario into ``out``; its trace, decimated as the golden is."""
+def run_golden(g: Golden, out: Path, extra_sets=(), until: float | None = None) -> dict:
+    """Run the golden's scenario into ``out`` (with ``until``, its first ``until`` seconds
+    only); its trace, decimated as the golden is."""
     from analysis.traces import load_trace
     from .api import load, run
     plan0 = load(g.scenario, g.sets)
     sets = list(g.sets) + _applicable(list(extra_sets), plan0.units)
+    if until is not None and until < plan0.scenario.duration:
+        sets.append(f"duration={float(until)!r}")
     r = run(g.scenario, out, sets=sets)
     if r.status not in ("completed", "stopped"):
         raise RunFailed(f"the run {r.status}")
@@ -190,9 +195,13 @@ def write_golden_csv(g: Golden, tr: dict) -> int:
     return len(text.encode())
 
 
-def compare(g: Golden, tr: dict, gold: dict) -> Outcome:
-    """The run's decimated trace against the golden's."""
+def compare(g: Golden, tr: dict, gold: dict, until: float | None = None) -> Outcome:
+    """The run's decimated trace against the golden's (with ``until``, the golden's rows to
+    that time only: the run must reach them all)."""
     problems, devs, largest = [], [], {}
+    if until is not None:
+        keep = gold["time"] <= until + 1e-9
+        gold = {k: v[keep] for k, v in gold.items()}
     gt, rt = gold["time"], tr["time"]
     n = min(len(gt), len(rt))
     if len(gt) != len(rt) or not np.allclose(gt[:n], rt[:n], rtol=0, atol=1e-9):
@@ -238,14 +247,19 @@ def read_golden_csv(g: Golden) -> dict:
 
 
 def regress(names=None, update: bool = False, extra_sets=(), folder: Path = GOLDEN_DIR,
-            say=print) -> list[Outcome]:
+            say=print, until: float | None = None) -> list[Outcome]:
     """Run each golden's scenario and compare (or, with ``update``, rewrite the golden and
-    say what moved)."""
+    say what moved). With ``until`` (seconds; not with ``update``) only each run's first
+    ``until`` seconds are run and compared: a quick check of every scenario's start."""
+    if until is not None and (update or not until > 0 or not math.isfinite(until)):
+        raise ConfigError([Problem("valvesim regress", "--until", f"{until!r}: " + (
+            "a golden is written from its whole run, not a prefix" if update else
+            "not a time > 0"), "seconds > 0, without --update")])
     outcomes = []
     for g in goldens(names, folder):
         with tempfile.TemporaryDirectory(prefix=f"valvesim_regress_{g.name}_") as tmp:
             try:
-                tr = run_golden(g, Path(tmp) / "run", extra_sets)
+                tr = run_golden(g, Path(tmp) / "run", extra_sets, until)
             except RunFailed as e:
                 say(f"{g.name}: FAILED\n  {e}")
                 outcomes.append(Outcome(g.name, False, [], [str(e)], [], {}))
@@ -265,10 +279,11 @@ def regress(names=None, update: bool = False, extra_sets=(), folder: Path = GOLD
                 say(f"{g.name}: warning: over {MAX_GOLDEN_BYTES // 1024} KiB: raise keep_every")
             outcomes.append(Outcome(g.name, True, [], [], [], {}))
             continue
-        o = compare(g, tr, read_golden_csv(g))
+        o = compare(g, tr, read_golden_csv(g), until)
         if o.passed:
             worst = max(o.largest.values(), default=0.0)
-            say(f"{g.name}: ok ({len(o.largest)} signals; the closest to its band at "
+            span = f"the first {until:g} s, " if until is not None else ""
+            say(f"{g.name}: ok ({span}{len(o.largest)} signals; the closest to its band at "
                 f"{worst:.2g} of it)")
         else:
             say(f"{g.name}: FAILED")

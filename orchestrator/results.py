@@ -9,9 +9,15 @@
       metrics.json    sim_time_s, wall_time_s, steps, status, and the scenario's metrics
       signals.json    per recorded column: physical unit, type, causality, description
       log.txt         the master's and the FMUs' log messages, ending with the run's status
+
+A run's ``run_key`` (in metrics.json) is the SHA-256 of what decides its results: the resolved
+scenario and system, the content of every FMU and of every file a parameter names, and the
+master's own code. Two runs with one key give the same results, so a finished run can stand
+in for another (``valvesim figures`` reuses them; so do the tests, once per session).
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
@@ -102,6 +108,47 @@ def resolved_documents(plan) -> tuple[dict, dict]:
     if sc.metrics:
         scenario["metrics"] = dict(sc.metrics)
     return scenario, system
+
+
+_DIGESTS: dict = {}  # (path, inode, size, mtime) -> the SHA-256 of the file's bytes
+
+
+def file_digest(path: Path) -> str:
+    """The SHA-256 of a file's bytes (memoised while its stat is unchanged), or "missing"."""
+    try:
+        st = os.stat(path)
+    except OSError:
+        return "missing"
+    key = (str(path), st.st_ino, st.st_size, st.st_mtime_ns)
+    if key not in _DIGESTS:
+        try:
+            _DIGESTS[key] = hashlib.sha256(Path(path).read_bytes()).hexdigest()
+        except OSError:
+            return "missing"
+    return _DIGESTS[key]
+
+
+ENGINE = Path(__file__).resolve().parent  # the master's own code: this package
+
+
+def run_key(plan) -> str:
+    """The SHA-256 of everything that decides a run's results (see the module's docstring):
+    the resolved scenario and system, each unit's FMU (a valvesim build by the hash of the
+    sources it carries, any other by its bytes), the files that String parameters of the
+    declared type valvesim.File name, and this package's sources."""
+    from models.framework.build import built_hash
+    scenario, system = resolved_documents(plan)
+    h = hashlib.sha256(json.dumps([scenario, system], sort_keys=True, default=str).encode())
+    for name, ru in plan.units.items():
+        ident = (ru.builtin and built_hash(ru.fmu_path)) or file_digest(ru.fmu_path)
+        h.update(f"\0fmu {name} {ident}".encode())
+    for unit, pairs in plan.start_values.items():
+        for var, value in pairs:
+            if var.file and value:
+                h.update(f"\0file {unit}.{var.name} {file_digest(Path(value))}".encode())
+    for f in sorted(ENGINE.glob("*.py")):
+        h.update(f"\0engine {f.name} {file_digest(f)}".encode())
+    return h.hexdigest()
 
 
 class ResultsWriter:

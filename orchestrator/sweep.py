@@ -417,7 +417,6 @@ def run_sweep(sw: Sweep, out: Path, workers: int | None = None, progress: bool =
     """Run every run of the sweep not yet in OUT/sweep.csv on ``workers`` processes (default:
     one per core). A run whose worker dies is given to another worker; one that killed
     ``max_attempts`` workers is a failed row. Returns counts."""
-    from multiprocessing.connection import wait
     from .api import load
     all_runs = runs(sw)
     first = load(sw.scenario, all_runs[0].sets)
@@ -436,7 +435,6 @@ def run_sweep(sw: Sweep, out: Path, workers: int | None = None, progress: bool =
         from tqdm import tqdm
         bar = tqdm(total=len(todo), unit="run", dynamic_ncols=True, delay=0.5)
     attempts = {r.run_id: 0 for r in todo}
-    queue = list(todo)
 
     def record(run, status, metrics, wall):
         row = {"run_id": run.run_id, "point": run.point, "replicate": run.replicate,
@@ -459,20 +457,38 @@ def run_sweep(sw: Sweep, out: Path, workers: int | None = None, progress: bool =
             if bar is not None:
                 bar.close()
         return counts
+    try:
+        _on_pool([(run, str(sw.scenario), run.sets, str(out / "runs" / run.run_id))
+                  for run in todo], n_workers, max_attempts, record, attempts, counts,
+                 key=lambda run: run.run_id)
+    finally:
+        if bar is not None:
+            bar.close()
+    return counts
+
+
+def _on_pool(tasks: list, n_workers: int, max_attempts: int, record, attempts: dict,
+             counts: dict, key=lambda task: task) -> None:
+    """Run ``tasks`` (each (task, scenario, sets, out)) on a pool of ``n_workers`` processes,
+    one run a worker at a time: ``record(task, status, metrics, wall)`` as each finishes. A
+    run whose worker dies is given to another; one that killed ``max_attempts`` workers is
+    recorded as failed. ``attempts`` (key(task) -> count) and ``counts`` ("retried",
+    "rss_kb") are updated."""
+    from multiprocessing.connection import wait
+    queue = list(tasks)
     pool = Pool(n_workers)
     try:
         while queue or any(w["task"] for w in pool.workers):
             for w in pool.workers:
                 if w["task"] is None and queue:
-                    run = queue.pop(0)
-                    attempts[run.run_id] += 1
-                    w["task"] = run
-                    w["conn"].send((run.run_id, str(sw.scenario), run.sets,
-                                    str(out / "runs" / run.run_id)))
+                    task = queue.pop(0)
+                    attempts[key(task[0])] += 1
+                    w["task"] = task
+                    w["conn"].send((key(task[0]), *task[1:]))
             busy = [w for w in pool.workers if w["task"] is not None]
             ready = wait([w["conn"] for w in busy] + [w["proc"].sentinel for w in busy])
             for w in busy:
-                run = w["task"]
+                task = w["task"]
                 if w["conn"] in ready:
                     try:
                         rid, status, metrics, wall, rss, _ = w["conn"].recv()
@@ -481,22 +497,38 @@ def run_sweep(sw: Sweep, out: Path, workers: int | None = None, progress: bool =
                     if rid is not None:
                         w["task"] = None
                         counts["rss_kb"].append((w["proc"].pid, rss))
-                        record(run, status, metrics, wall)
+                        record(task[0], status, metrics, wall)
                         continue
                 if w["proc"].sentinel in ready or not w["proc"].is_alive():
                     w["proc"].join()
                     pool.replace(w)
-                    if attempts[run.run_id] >= max_attempts:
-                        record(run, "failed", {"failure": "its worker died "
-                                               f"{attempts[run.run_id]} times"}, float("nan"))
+                    w["task"] = None
+                    n = attempts[key(task[0])]
+                    if n >= max_attempts:
+                        record(task[0], "failed", {"failure": f"its worker died {n} times"},
+                               float("nan"))
                     else:
                         counts["retried"] += 1
-                        queue.insert(0, run)
+                        queue.insert(0, task)
     finally:
         pool.close()
-        if bar is not None:
-            bar.close()
-    return counts
+
+
+def run_batch(jobs: list, workers: int | None = None, max_attempts: int = 2) -> list:
+    """Runs of any scenarios on the sweep's pool: ``jobs`` a list of (scenario, sets, out),
+    each a built-in name or path, its ``--set`` texts and a new results folder; on
+    ``workers`` processes (default: one per core), a run whose worker dies given to another
+    as in a sweep. Returns (status, metrics) per job, in the jobs' order."""
+    if not jobs:
+        return []
+    done: dict = {}
+    attempts = {i: 0 for i in range(len(jobs))}
+    counts = {"retried": 0, "rss_kb": []}
+    n = max(1, min(workers or os.cpu_count() or 1, len(jobs)))
+    _on_pool([(i, str(sc), list(sets), str(out)) for i, (sc, sets, out) in enumerate(jobs)],
+             n, max_attempts, lambda i, status, metrics, wall: done.__setitem__(
+                 i, (status, metrics)), attempts, counts)
+    return [done[i] for i in range(len(jobs))]
 
 
 def _run_dask(sw, out, todo, scheduler, workers, record, attempts, counts) -> None:

@@ -1,12 +1,24 @@
-"""Shared fixtures: built FMUs (cached by source hash), the C test FMU, file writers."""
+"""Shared fixtures: built FMUs (cached by source hash), the C test FMU, file writers, and the
+session's shared runs (each made once per run key and read by every test that needs it)."""
 from __future__ import annotations
 
+import copy
+import fcntl
+import hashlib
+import os
 import textwrap
 from pathlib import Path
 
 import pytest
 
 REPO = Path(__file__).resolve().parent.parent
+
+
+def pytest_configure(config):
+    """Tests named by node id (tests/test_x.py::test_y) run whatever their tier: the default
+    `-m 'not slow'` (pyproject.toml) only chooses among the tests of whole files and folders."""
+    if config.option.markexpr == "not slow" and any("::" in a for a in config.args):
+        config.option.markexpr = ""
 
 
 @pytest.fixture(scope="session")
@@ -88,3 +100,55 @@ def _libcosim_worst(plan, trace: dict, folder: Path, events: bool) -> dict:
         assert len(a) == len(b), s
         worst[s] = float(np.max(np.abs(a - b)))
     return worst
+
+
+# ---------------------------------------------------------------------------- shared runs
+class SharedRuns:
+    """Runs that several tests read, each made once per test session and run key (the
+    resolved scenario, FMUs, files and master: orchestrator.results.run_key) into the
+    session's ``shared_runs`` folder, one under pytest-xdist's workers too (a lock file per
+    key; the first worker to ask makes it). Read-only: a test that needs to write makes its
+    own run. Every file of every shared run is checked unchanged at the session's end."""
+
+    def __init__(self, root: Path):
+        self.root = root
+        self.root.mkdir(parents=True, exist_ok=True)
+        self.seen: dict[str, tuple] = {}  # key -> (RunResult, {file: sha256})
+
+    def __call__(self, scenario, sets=()):
+        from orchestrator.api import finished_run, load, run
+        from orchestrator.results import run_key
+        plan = load(scenario, list(sets))
+        key = run_key(plan)
+        if key not in self.seen:
+            out = self.root / f"{plan.scenario.path.stem}-{key[:16]}"
+            with open(self.root / f".{key[:16]}.lock", "w") as lock:
+                fcntl.flock(lock, fcntl.LOCK_EX)  # another worker may be making it
+                r = finished_run(plan, out)
+                if r is None:
+                    r = run(plan, out, force=True)
+                    assert r.status in ("completed", "stopped"), (scenario, sets, r.status)
+            self.seen[key] = (r, _files_digest(out))
+        r, _ = self.seen[key]
+        return type(r)(r.status, copy.deepcopy(r.metrics), r.out, r.exit_code)
+
+    def changed(self) -> list[str]:
+        return [str(r.out) for r, digest in self.seen.values() if _files_digest(r.out) != digest]
+
+
+def _files_digest(folder: Path) -> dict:
+    return {str(f.relative_to(folder)): hashlib.sha256(f.read_bytes()).hexdigest()
+            for f in sorted(folder.rglob("*")) if f.is_file()}
+
+
+@pytest.fixture(scope="session")
+def shared_run(tmp_path_factory):
+    """shared_run(scenario, sets=()) -> RunResult: a run made once per session and run key
+    (see SharedRuns), its folder ``.out`` read-only."""
+    base = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):  # one folder for all the session's workers
+        base = base.parent
+    runs = SharedRuns(base / "shared_runs")
+    yield runs
+    changed = runs.changed()
+    assert not changed, f"a test wrote into the shared runs {changed}: they are read-only"

@@ -188,23 +188,25 @@ CASES = [(1.5, d) for d in _directions()] + [(0.5, d) for d in _directions()[::5
     [(3.0, d) for d in _directions()[::6]]
 
 
+@pytest.mark.slow
 def test_the_fig6_command_reaches_targets_in_every_direction_around_the_arm(tmp_path):
     """26 directions around the arm's base at 1.5 m (and some at 0.5 m and 3 m), through the
     FMUs: each reached within 1 cm and handed to the arm within distance / v_max + 15 s (the
     distance from the grasp point at the start), with one switch at most. Along the residual
     alone, targets to the side and behind stalled millimetres short on the vehicle branch."""
+    from orchestrator.sweep import run_batch
     base = np.array(P.mount_position)
     q0 = np.zeros(4)
-    late = []
-    for r, d in CASES:
+    late, jobs, deadlines = [], [], []
+    for i, (r, d) in enumerate(CASES):
         target = base + r * d
         dist = float(np.linalg.norm(target - arm5e.fk(P, q0)[:3, 3]))
-        deadline = dist / 0.15 + 15.0
-        out = tmp_path / f"r{len(late)}_{r}"
-        res = run("reach_beyond", out=out, sets=[
-            "reach.ee_target=[{}, {}, {}, 0.0, 0.0, 0.0]".format(*target),
-            f"duration={round(deadline + 10.0, 1)}"])
-        assert res.status == "completed"
+        deadlines.append(dist / 0.15 + 15.0)
+        jobs.append(("reach_beyond", ["reach.ee_target=[{}, {}, {}, 0.0, 0.0, 0.0]".format(
+            *target), f"duration={round(deadlines[-1] + 10.0, 1)}"], tmp_path / f"r{i}_{r}"))
+    for (r, d), (_, _, out), deadline, (status, _) in zip(CASES, jobs, deadlines,
+                                                          run_batch(jobs, workers=2)):
+        assert status == "completed"
         tr = load_trace(out)
         branch = tr["reach.branch"]
         switches = np.flatnonzero(np.diff(branch) != 0)

@@ -211,22 +211,25 @@ def test_the_navigation_unit_starts_its_landmark_on_a_detection_and_its_fmu_matc
                                           [o[key][i] for o in outs], err_msg=key)
 
 
+@pytest.mark.slow
 def test_grasp_vision_grasps_from_ten_new_starts_within_2_cm_judged_on_the_truth(tmp_path):
     """Issue 13: grasp_vision from 10 seeded start poses of the start region (no demonstration
     used them), each with its own camera and sensor noise seeds: >= 9 grasps within 2 cm and
     5 deg of the true handle. The DVL is the scenario's (Stonefish's 0.0015 m/s); with the
     unit's default 0.01 m/s the figure is printed (the blind final approach's random walk)."""
     from models.lib import task
-    from orchestrator.api import run
     from orchestrator.demos import valve_transform
+    from orchestrator.sweep import run_batch
     T_WV = valve_transform([])
-    rows = []
+    jobs = []
     for s in range(100, 110):
         eta = task.start_pose(s, T_WV)
-        sets = ["vehicle.eta=[" + ", ".join(repr(float(v)) for v in eta) + "]",
-                f"navigation.seed={s}", f"vision.seed={s}"]
-        m = run("grasp_vision", tmp_path / str(s), sets=sets).metrics
-        assert m["navigation"] == "ekf-slam" and m["vision"] == "image"
+        jobs.append(("grasp_vision", ["vehicle.eta=[" + ", ".join(repr(float(v)) for v in eta)
+                                      + "]", f"navigation.seed={s}", f"vision.seed={s}"],
+                     tmp_path / str(s)))
+    rows = []
+    for s, (status, m) in zip(range(100, 110), run_batch(jobs, workers=2)):
+        assert m["navigation"] == "ekf-slam" and m["vision"] == "image", (s, status)
         rows.append((s, m["success"], m["final_position_error_m"], m["final_roll_error_deg"]))
     print("\n".join(f"seed {s}: success {ok}, {1000 * e:.1f} mm, {r:.2f} deg"
                     for s, ok, e, r in rows))
@@ -239,14 +242,15 @@ N_RUNS = 20
 
 
 def _consistency_runs(tmp_path, extra=()):
+    """N_RUNS seeded runs of ekf_consistency, on the sweep pool's two workers: their traces."""
     from analysis.traces import load_trace
-    from orchestrator.api import run
+    from orchestrator.sweep import run_batch
+    jobs = [("ekf_consistency", [f"navigation.seed={s}", f"vision.seed={s}", *extra],
+             tmp_path / str(s)) for s in range(N_RUNS)]
     runs = []
-    for s in range(N_RUNS):
-        r = run("ekf_consistency", tmp_path / str(s),
-                sets=[f"navigation.seed={s}", f"vision.seed={s}", *extra])
-        assert r.status == "completed" and r.metrics["vision"] == "geometric"
-        runs.append(load_trace(tmp_path / str(s)))
+    for (_, _, out), (status, m) in zip(jobs, run_batch(jobs, workers=2)):
+        assert status == "completed" and m["vision"] == "geometric", (out, status)
+        runs.append(load_trace(out))
     return runs
 
 
@@ -273,14 +277,31 @@ def _bands(runs):
     return out, t, sel
 
 
-def test_the_ekf_is_consistent_over_20_runs_of_the_vehicle_moving_before_the_panel(tmp_path):
+@pytest.fixture(scope="module")
+def consistency_runs(tmp_path_factory):
+    """The 20 seeded ekf_consistency runs with the defaults, for the tests that read them."""
+    return _consistency_runs(tmp_path_factory.mktemp("consistency"))
+
+
+def _relative_error_mm(runs) -> float:
+    """The median over time (every run with its landmark) of the run-averaged
+    vehicle-to-panel error, mm."""
+    lm = np.all([np.asarray(r["navigation.landmark"]) > 0 for r in runs], axis=0)
+    e = np.array([np.linalg.norm(np.column_stack(
+        [r[f"navigation.relative_error[{i}]"] for i in (1, 2, 3)]), axis=1) for r in runs])
+    return 1000 * float(np.median(e.mean(axis=0)[lm]))
+
+
+@pytest.mark.slow
+def test_the_ekf_is_consistent_over_20_runs_of_the_vehicle_moving_before_the_panel(
+        consistency_runs):
     """Issue 13: 20 seeded runs of ekf_consistency (120 s, six waypoints, the vision unit in its
     geometric mode), the prediction driven by the IMU's delta-velocities (the default since
     issue 15): the run-averaged NEES of the vehicle's and the landmark's positions and the NIS
     of the DVL, depth and camera updates in their 95 % bands at >= 90 % of the sampled times.
     Through the 30 s with the panel out of view the vehicle-to-panel error stays inside 3
     sigma, the sigma grows and shrinks back once the panel is seen again."""
-    runs = _consistency_runs(tmp_path)
+    runs = consistency_runs
     figs, t, sel = _bands(runs)
     for name, (share, mean, lo, hi, gated) in figs.items():
         print(f"{name}: run-averaged in [{lo:.2f}, {hi:.2f}] at {100 * share:.1f} % of the "
@@ -297,6 +318,7 @@ def test_the_ekf_is_consistent_over_20_runs_of_the_vehicle_moving_before_the_pan
         assert s[i85, 0] > 2 * s[i55, 0] and s[i95, 0] < 0.5 * s[i85, 0]
 
 
+@pytest.mark.slow
 def test_with_the_constant_velocity_model_all_but_the_dvl_nis_are_in_band(tmp_path):
     """The same 20 runs with the constant-velocity model (navigation.delta_velocity false, the
     default before issue 15): the NEES and the depth and camera NIS still in band at >= 90 %
@@ -311,36 +333,48 @@ def test_with_the_constant_velocity_model_all_but_the_dvl_nis_are_in_band(tmp_pa
         assert figs[name][0] >= 0.90, (name, figs[name])
 
 
-def test_with_a_heading_bias_the_same_figures_are_printed(tmp_path):
+@pytest.mark.slow
+def test_an_unknown_heading_bias_turns_the_panel_about_the_vehicle_by_the_bias(
+        tmp_path, consistency_runs):
     """The same 20 runs with the IMU's heading 0.5 deg off (DESIGN 4.4: bias on for the
-    figures; the filter does not know it): printed, not asserted, beside the run-averaged
-    vehicle-to-panel error."""
+    figures; the filter does not know it). The camera measures the panel in the vehicle's
+    frame, which the filter turns into the world by the biased heading: the vehicle-to-panel
+    estimate is turned by the bias, so its error is the bias times the range (2.5 to 3.6 m
+    from the vehicle's origin to the panel here), against a few mm without the bias; the
+    consistency figures are printed beside those of the unbiased runs."""
+    from models.panel import UNIT as PANEL
     bias = math.radians(0.5)
     runs = _consistency_runs(tmp_path, extra=[f"navigation.heading_bias={bias!r}"])
     figs, t, sel = _bands(runs)
     for name, (share, mean, lo, hi, gated) in figs.items():
         print(f"heading bias 0.5 deg: {name}: run-averaged in [{lo:.2f}, {hi:.2f}] at "
               f"{100 * share:.1f} % of the times; mean {mean:.2f}; gated out {100 * gated:.2f} %")
-    e = np.array([np.linalg.norm(np.column_stack(
-        [r[f"navigation.relative_error[{i}]"] for i in (1, 2, 3)]), axis=1) for r in runs])
-    print(f"heading bias 0.5 deg: vehicle-to-panel error, run-averaged: median "
-          f"{1000 * np.median(e.mean(axis=0)[sel]):.1f} mm, max {1000 * e.max():.1f} mm")
+    panel = np.asarray(PANEL.defaults("parameter")["panel_position"], float)
+    lm = np.all([np.asarray(r["navigation.landmark"]) > 0 for r in runs], axis=0)
+    ranges = np.array([np.linalg.norm(np.column_stack(
+        [r[f"vehicle.eta[{i}]"] for i in (1, 2, 3)]) - panel, axis=1)[lm] for r in runs])
+    expected = 1000 * bias * float(np.median(ranges))
+    biased, free = _relative_error_mm(runs), _relative_error_mm(consistency_runs)
+    print(f"heading bias 0.5 deg: vehicle-to-panel error, run-averaged median {biased:.1f} mm "
+          f"(the bias times the median range: {expected:.1f} mm); without the bias "
+          f"{free:.1f} mm")
     assert len(runs) == N_RUNS and all(r["navigation.landmark"][-1] > 0 for r in runs)
+    assert abs(biased - expected) <= 0.25 * expected
+    assert biased >= 2.0 * free
 
 
-def test_grasp_vision_pushed_is_thrown_off_the_path_and_still_grasps(tmp_path):
+def test_grasp_vision_pushed_is_thrown_off_the_path_and_still_grasps(shared_run):
     """grasp_vision_pushed: 250 N sideways for 1 s at 20 s, the panel in view: the true grasp
     point is thrown over 10 cm off the path of the same start unpushed, the navigation follows
     (no DVL lockout reset needed), and the grasp, judged on the truth, ends within 2 cm and
     5 deg."""
     from analysis.traces import load_trace
-    from orchestrator.api import run
-    free = run("grasp_vision", tmp_path / "free").metrics
-    pushed = run("grasp_vision_pushed", tmp_path / "pushed").metrics
+    free_run, pushed_run = shared_run("grasp_vision"), shared_run("grasp_vision_pushed")
+    free, pushed = free_run.metrics, pushed_run.metrics
     assert free["success"] == 1.0 and pushed["success"] == 1.0
     assert pushed["final_position_error_m"] <= 0.02 and pushed["final_roll_error_deg"] <= 5.0
     assert pushed["dvl_resets"] == 0.0
-    a, b = load_trace(tmp_path / "free"), load_trace(tmp_path / "pushed")
+    a, b = load_trace(free_run.out), load_trace(pushed_run.out)
     assert b["vehicle.force_ext[2]"].max() == 250.0
     A = np.column_stack([a[f"panel.grasp_pose[{i}]"] for i in (1, 2, 3)])
     B = np.column_stack([b[f"panel.grasp_pose[{i}]"] for i in (1, 2, 3)])

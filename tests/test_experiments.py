@@ -24,15 +24,12 @@ def _position(tr):
 
 
 @pytest.fixture(scope="module")
-def both(tmp_path_factory):
-    tmp = tmp_path_factory.mktemp("experiments")
-    quiet = run("valve_grasp", tmp / "quiet")
-    pushed = run("valve_grasp_perturbed", tmp / "pushed")
-    return tmp, quiet, pushed
+def both(shared_run):
+    return shared_run("valve_grasp"), shared_run("valve_grasp_perturbed")
 
 
 def test_both_experiments_grasp_with_images_in_the_loop_and_report_their_metrics(both):
-    tmp, quiet, pushed = both
+    quiet, pushed = both
     for r in (quiet, pushed):
         m = r.metrics
         assert r.status == "stopped" and m["vision"] == "image" and m["navigation"] == "ekf-slam"
@@ -51,8 +48,7 @@ def test_each_push_moves_the_vehicle_10_to_20_cm_the_way_it_pushes(both):
     """push_y (world y, mid-approach) and push_x (world -x, at the final position): the true
     vehicle's largest departure from the unpushed run within 6 s of each is 10 to 20 cm, along
     the push."""
-    tmp, _, _ = both
-    a, b = load_trace(tmp / "quiet"), load_trace(tmp / "pushed")
+    a, b = (load_trace(r.out) for r in both)
     n = min(len(a["time"]), len(b["time"]))
     t, d = a["time"][:n], _position(b)[:n] - _position(a)[:n]
     for t0, axis, sign in ((22.0, 1, 1.0), (42.0, 0, -1.0)):

@@ -28,10 +28,19 @@ def test_the_notebooks_are_committed_without_outputs_and_take_parameters():
         assert "out_dir" in "".join(code[0]["source"])
 
 
-def test_valvesim_figures_quick_executes_every_notebook_and_makes_every_figure(tmp_path):
+@pytest.mark.slow
+def test_valvesim_figures_quick_executes_every_notebook_and_makes_every_figure(tmp_path,
+                                                                               shared_run):
+    """--quick into a folder that holds the session's finished runs of its four scenarios
+    (as a second `valvesim figures` into the same OUT does): each is reused, not made again;
+    every notebook executes and every figure is made; run again, the sweeps resume."""
+    import shutil
     pytest.importorskip("papermill")
+    for name in ("valve_grasp", "valve_grasp_perturbed", "valve_turn", "valve_turn_pushed"):
+        shutil.copytree(shared_run(name).out, tmp_path / "runs" / name)
     said = []
     pngs = make(tmp_path, quick=True, workers=2, say=said.append)
+    assert sum("(done before, reused)" in s for s in said) == 4, said
     names = {p.name for p in pngs}
     for f in FIGURES:
         assert f in names, (f, sorted(names))

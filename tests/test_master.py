@@ -475,3 +475,59 @@ def test_resolved_scenario_reruns_exactly(tmp_path):
     # and the override mattered: without it the trace differs
     assert run("two_mass", out=tmp_path / "c", sets=["duration=3.0"]).status == "completed"
     assert (tmp_path / "c" / "trace.csv").read_bytes() != (tmp_path / "a" / "trace.csv").read_bytes()
+
+
+def test_the_run_key_names_what_decides_the_results_and_a_finished_run_is_reused(
+        tmp_path, write, c_fmu, monkeypatch):
+    """metrics.json's run_key: the same for a rerun of the resolved scenario; another for
+    another value, another FMU's bytes, another content of a file a parameter names, or
+    another master. api.run_or_reuse takes a finished run with the plan's key and runs again
+    over one that differs or did not finish."""
+    import shutil
+    import zipfile
+    from orchestrator import results
+    from orchestrator.api import finished_run, run_or_reuse
+    from orchestrator.results import run_key
+    a = run("two_mass", out=tmp_path / "a", sets=["duration=2.0"])
+    again = run(tmp_path / "a" / "scenario.toml", out=tmp_path / "b")
+    assert a.metrics["run_key"] == again.metrics["run_key"] == run_key(load("two_mass",
+                                                                            ["duration=2.0"]))
+    assert run_key(load("two_mass", ["duration=2.0", "mass1.mass=1.5"])) != a.metrics["run_key"]
+    stamp = (tmp_path / "a" / "trace.csv").stat().st_mtime_ns
+    r, reused = run_or_reuse("two_mass", tmp_path / "a", ["duration=2.0"])
+    assert reused and r.metrics == a.metrics
+    assert (tmp_path / "a" / "trace.csv").stat().st_mtime_ns == stamp
+    r, reused = run_or_reuse("two_mass", tmp_path / "a", ["duration=1.0"])
+    assert not reused and r.status == "completed" and r.metrics["sim_time_s"] == 1.0
+    m = json.loads((tmp_path / "a" / "metrics.json").read_text())
+    (tmp_path / "a" / "metrics.json").write_text(json.dumps(dict(m, status="running")))
+    assert finished_run(load("two_mass", ["duration=1.0"]), tmp_path / "a") is None
+    # a third-party FMU by its bytes: the same FMU with another zip comment is another key
+    fmu = tmp_path / "m.fmu"
+    shutil.copy(c_fmu, fmu)
+    write("system.toml", '[master]\nbase_step = 0.01\n[units.m]\nfmu = "m.fmu"\n')
+    sc = write("scenario.toml", 'system = "system.toml"\nduration = 0.1\n')
+    k = run_key(load(sc))
+    with zipfile.ZipFile(fmu, "a") as z:
+        z.comment = b"rebuilt"
+    assert run_key(load(sc)) != k
+    # a file a parameter names, by its content; and the master's own code
+    skill = tmp_path / "skill.json"
+    shutil.copy(REPO_SKILL, skill)
+    write("ctl.toml", '[master]\nbase_step = 0.1\n[units.controller]\nfmu = "controller"\n'
+          'parameters = { skill = "skill.json" }\n')
+    ctl = write("ctl_scenario.toml", 'system = "ctl.toml"\nduration = 0.1\n')
+    k = run_key(load(ctl))
+    skill.write_text(json.dumps(json.loads(skill.read_text())) + "\n")
+    k2 = run_key(load(ctl))
+    assert k2 != k
+    engine = tmp_path / "engine"
+    shutil.copytree(results.ENGINE, engine, ignore=shutil.ignore_patterns("__pycache__"))
+    monkeypatch.setattr(results, "ENGINE", engine)
+    assert run_key(load(ctl)) == k2
+    (engine / "master.py").write_text((engine / "master.py").read_text() + "\n# changed\n")
+    assert run_key(load(ctl)) != k2
+
+
+REPO_SKILL = __import__("pathlib").Path(__file__).resolve().parent.parent / "models" / \
+    "controller" / "skill.json"

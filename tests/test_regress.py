@@ -28,11 +28,44 @@ def test_every_built_in_scenario_has_a_small_golden_with_reasons():
         assert all(g.band(c) is not None for c in cols if c != "time")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ALL)
 def test_the_scenario_stays_in_the_bands_of_its_golden(name, tmp_path):
     g = goldens([name])[0]
     o = compare(g, run_golden(g, tmp_path / "run"), read_golden_csv(g))
     assert o.passed, "\n".join(o.problems + [d.text() for d in o.deviations])
+
+
+PREFIX_S = 5.0  # the fast tier's share of every golden: a short run of each built-in system
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_the_first_seconds_of_the_scenario_stay_in_the_bands_of_its_golden(name, tmp_path):
+    """The fast tier's regression check: each golden's first PREFIX_S seconds (every signal
+    at every kept row to then), the whole run in the slow tier."""
+    g = goldens([name])[0]
+    tr = run_golden(g, tmp_path / "run", until=PREFIX_S)
+    assert tr["time"][-1] == pytest.approx(PREFIX_S, abs=0.1)
+    o = compare(g, tr, read_golden_csv(g), until=PREFIX_S)
+    assert o.passed, "\n".join(o.problems + [d.text() for d in o.deviations])
+    assert len(o.largest) == len(read_golden_csv(g)) - 1  # every signal compared
+
+
+def test_a_prefix_shorter_than_asked_and_a_bad_until_are_refused(tmp_path, capsys):
+    """A run that ends before ``until`` lacks golden rows: a problem, not a pass; --until is
+    a time > 0 and never rewrites a golden."""
+    g = goldens(["two_mass"])[0]
+    tr = run_golden(g, tmp_path / "run", until=2.0)
+    o = compare(g, tr, read_golden_csv(g), until=3.0)
+    assert not o.passed and o.problems[0].startswith("time: the run has"), o.problems
+    for bad, said in ((0.0, "not a time > 0"), (float("nan"), "not a time > 0")):
+        with pytest.raises(ConfigError, match=said):
+            regress(["two_mass"], until=bad)
+    with pytest.raises(ConfigError, match="a golden is written from its whole run"):
+        regress(["two_mass"], update=True, until=1.0)
+    from orchestrator.cli import main
+    assert main(["regress", "two_mass", "--until", "-1"]) == 2
+    assert "--until: -1.0: not a time > 0" in capsys.readouterr().err
 
 
 def _vehicle_mass():
@@ -43,14 +76,15 @@ def _vehicle_mass():
 
 def test_a_1_percent_heavier_vehicle_fails_the_vehicle_scenarios_and_names_their_signals(
         capsys):
-    """vehicle.mass 1 % up, over every golden: each scenario whose system has the vehicle
-    leaves its bands, each failure naming vehicle signals (pose, velocity) with the time they
-    left; two_mass, which has no vehicle, runs as it is and passes."""
+    """vehicle.mass 1 % up, over every golden's first 2 s (each vehicle scenario leaves its
+    bands within the first second): each scenario whose system has the vehicle leaves its
+    bands, each failure naming vehicle signals (pose, velocity) with the time they left;
+    two_mass, which has no vehicle, runs as it is and passes."""
     from orchestrator.api import load
     mass = 1.01 * _vehicle_mass()
     with_vehicle = {g.name for g in goldens() if "vehicle" in load(g.scenario, g.sets).units}
     assert "two_mass" not in with_vehicle and len(with_vehicle) == len(ALL) - 1
-    out = {o.name: o for o in regress(extra_sets=[f"vehicle.mass={mass!r}"])}
+    out = {o.name: o for o in regress(extra_sets=[f"vehicle.mass={mass!r}"], until=2.0)}
     text = capsys.readouterr().out
     assert out["two_mass"].passed and "two_mass: ok" in text
     for n in sorted(with_vehicle):
@@ -59,6 +93,7 @@ def test_a_1_percent_heavier_vehicle_fails_the_vehicle_scenarios_and_names_their
         named = {d.signal for d in o.deviations}
         assert any(s.startswith(("vehicle.eta", "vehicle.nu")) for s in named), (n, named)
         assert all(d.first_time >= 0 and d.worst > d.allowed for d in o.deviations)
+        assert min(d.first_time for d in o.deviations) <= 1.0, n  # it leaves in the first s
     assert "surge_step: FAILED" in text and "left its band at t =" in text
 
 

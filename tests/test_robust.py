@@ -621,8 +621,14 @@ def test_plot_tells_folders_apart_and_says_what_it_could_not_draw(files, tmp_pat
 def test_the_figures_command_reruns_and_refuses_a_bad_out(tmp_path, capsys):
     from analysis.responses import main as figures
     assert figures([str(tmp_path / "figs")]) == 0
-    assert figures([str(tmp_path / "figs")]) == 0  # its own runs are replaced
-    assert (tmp_path / "figs" / "reach_beyond.png").stat().st_size > 10_000
+    runs = tmp_path / "figs" / "runs"
+    made = {f: f.stat().st_mtime_ns for f in runs.glob("*/trace.csv")}
+    assert len(made) == 6
+    fig = tmp_path / "figs" / "reach_beyond.png"
+    fig.unlink()
+    assert figures([str(tmp_path / "figs")]) == 0  # its own finished runs are reused
+    assert {f: f.stat().st_mtime_ns for f in runs.glob("*/trace.csv")} == made
+    assert fig.stat().st_size > 10_000  # and the figures drawn again
     (tmp_path / "file").write_text("")
     assert figures([str(tmp_path / "file")]) == 2
     assert "OUT" in capsys.readouterr().err

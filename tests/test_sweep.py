@@ -4,9 +4,12 @@ worker costs its run one retry), sweep.csv appended as runs finish and resumed, 
 analysis.sweeps (Wilson and bootstrap intervals, the push sweep's physics)."""
 from __future__ import annotations
 
+import contextlib
+import json
 import multiprocessing
 import os
 import signal
+import subprocess
 import threading
 import time
 from pathlib import Path
@@ -256,6 +259,7 @@ def test_the_grasp_push_sweep_grasps_at_every_push_and_takes_longer_the_harder_i
     assert all(b >= a for a, b in zip(t, t[1:])) and t[-1] > t[0] + 10.0
 
 
+@pytest.mark.slow
 def test_one_worker_runs_200_runs_without_growing(tmp_path):
     """The stress test: one worker, 200 runs of a 1 s g500 scenario (surge_step cut to 1 s,
     each its own seed): no failure, and the worker's memory after 200 runs within 20 MB of
@@ -274,9 +278,10 @@ def test_one_worker_runs_200_runs_without_growing(tmp_path):
 @pytest.fixture
 def dask_cluster():
     """A real `dask scheduler` and two `dask worker` processes (one thread each, a nanny each,
-    allowed-failures 1) on localhost: (its address, the two nanny processes)."""
+    allowed-failures 1) on localhost: its address. Each process leads its own process group
+    (a nanny and the worker it restarts), ended together: SIGTERM, then SIGKILL for what is
+    left after one short deadline."""
     import socket
-    import subprocess
     import sys
     pytest.importorskip("distributed")
     with socket.socket() as s:
@@ -284,46 +289,68 @@ def dask_cluster():
         port = s.getsockname()[1]
     dask = str(Path(sys.executable).with_name("dask"))
     env = dict(os.environ, DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES="1")
-    procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port),
-                               "--no-dashboard"], env=env, stdout=subprocess.DEVNULL,
-                              stderr=subprocess.DEVNULL)]
+
+    def start(*args):
+        return subprocess.Popen([dask, *args, "--no-dashboard"], env=env,
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                start_new_session=True)
+
     address = f"tcp://127.0.0.1:{port}"
+    procs = [start("scheduler", "--host", "127.0.0.1", "--port", str(port))]
     try:
-        procs += [subprocess.Popen([dask, "worker", address, "--nthreads", "1",
-                                    "--no-dashboard"], env=env, stdout=subprocess.DEVNULL,
-                                   stderr=subprocess.DEVNULL) for _ in range(2)]
+        procs += [start("worker", address, "--nthreads", "1") for _ in range(2)]
         from distributed import Client
         with Client(address, timeout=30) as client:
             client.wait_for_workers(2, timeout=60)
-        yield address, procs[1:]
+        yield address
     finally:
-        for p in procs:
-            p.terminate()
-        for p in procs:
+        _end_groups(procs, deadline=5.0)
+
+
+def _end_groups(procs, deadline: float) -> None:
+    """SIGTERM each process's group; SIGKILL the groups still there after ``deadline`` s."""
+    for p in procs:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(p.pid, signal.SIGTERM)
+    end = time.monotonic() + deadline
+    for p in procs:
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            p.wait(timeout=max(0.0, end - time.monotonic()))
+    for p in procs:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(p.pid, signal.SIGKILL)
+        p.wait()
+
+
+def _kill_runners_of_growing_runs(runs_dir: Path, times: int, stop) -> list:
+    """SIGKILL the process running a run, ``times`` times: each time a run's trace has grown
+    past its header (the run is under way: its first rows are written) while its metrics say
+    it is running, the process its claim (.valvesim-run) names is killed, once per process.
+    Progress decides when, not a sleep. Returns the pids killed."""
+    killed = []
+    deadline = time.monotonic() + 180
+    while len(killed) < times and not stop.is_set() and time.monotonic() < deadline:
+        for run in sorted(runs_dir.glob("*")) if runs_dir.is_dir() else []:
             try:
-                p.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                p.kill()
-
-
-def _dask_workers(nannies):
-    """The worker processes under the `dask worker` nannies (each nanny restarts its own)."""
-    import psutil
-    kids = []
-    for n in nannies:
-        try:
-            kids += [k for k in psutil.Process(n.pid).children()
-                     if "spawn_main" in " ".join(k.cmdline())]  # not its resource tracker
-        except psutil.NoSuchProcess:
-            pass
-    return kids
+                pid = int((run / ".valvesim-run").read_text().split()[0])
+                running = json.loads((run / "metrics.json").read_text())["status"] == \
+                    "running"
+                rows = (run / "trace.csv").read_bytes().count(b"\n")
+            except (OSError, ValueError, IndexError, KeyError):
+                continue
+            if running and rows > 1 and pid not in killed and len(killed) < times:
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(pid, signal.SIGKILL)
+                    killed.append(pid)
+        time.sleep(0.02)
+    return killed
 
 
 def test_a_sweep_on_a_real_dask_scheduler_and_two_workers_gives_the_pool_s_table(
         tmp_path, dask_cluster):
     """The sweep's rows on the Dask cluster equal the local pool's (run ids, values, seeds,
     statuses and metrics), order and wall times aside; run again, nothing runs."""
-    address, _ = dask_cluster
+    address = dask_cluster
     sw = _sweep(tmp_path)
     c = run_sweep(sw, tmp_path / "dask", scheduler=address)
     assert c["done"] == 12 and c["failed"] == 0
@@ -332,31 +359,13 @@ def test_a_sweep_on_a_real_dask_scheduler_and_two_workers_gives_the_pool_s_table
     assert run_sweep(sw, tmp_path / "dask", scheduler=address)["done"] == 0  # resumed
 
 
-def _kill_dask_workers_when_running(nannies, runs_dir, times, after, stop, each=1):
-    """SIGKILL ``each`` Dask worker process(es) ``after`` seconds after a run folder appears
-    and the workers are up, ``times`` times (the nannies restart them); the pids killed."""
-    killed = []
-    deadline = time.monotonic() + 180
-    while len(killed) < times * each and not stop.is_set() and time.monotonic() < deadline:
-        kids = [k for k in _dask_workers(nannies) if k.pid not in killed]
-        if len(kids) == len(nannies) and runs_dir.is_dir() and any(runs_dir.iterdir()):
-            time.sleep(after)
-            for k in kids[:each]:
-                try:
-                    os.kill(k.pid, signal.SIGKILL)
-                except ProcessLookupError:
-                    continue
-                killed.append(k.pid)
-        time.sleep(0.1)
-    return killed
-
-
-def _dask_sweep_killing(sw, out, address, nannies, times, after, each):
-    """run_sweep on the Dask cluster while its workers are killed as above: (counts, pids)."""
+def _dask_sweep_killing(sw, out, address, times):
+    """run_sweep on the Dask cluster while the workers running its runs are killed as above:
+    (counts, pids killed)."""
     stop = threading.Event()
     killed = []
-    t = threading.Thread(target=lambda: killed.extend(_kill_dask_workers_when_running(
-        nannies, out / "runs", times, after, stop, each)))
+    t = threading.Thread(target=lambda: killed.extend(_kill_runners_of_growing_runs(
+        out / "runs", times, stop)))
     t.start()
     try:
         return run_sweep(sw, out, scheduler=address), killed
@@ -367,17 +376,17 @@ def _dask_sweep_killing(sw, out, address, nannies, times, after, each):
 
 def test_on_dask_a_killed_worker_costs_its_run_one_retry_and_two_a_failed_row(
         tmp_path, dask_cluster):
-    """On the Dask cluster: one worker SIGKILLed mid-run (runs of about 3 s, killed 1.5 s
-    after the first began), the run it held is run again on another worker (attempts 2) and
-    every row completes; a single long run whose workers are killed each time it is running
-    is, after the second death, a failed row (KilledWorker, allowed-failures 1), and the sweep
-    returns."""
-    address, nannies = dask_cluster
+    """On the Dask cluster: the worker running one of four runs (about 3 s each) SIGKILLed
+    once that run's trace has grown, the run is run again on another worker (attempts 2)
+    and every row completes; a single long run whose worker is killed each time its trace
+    has grown is, after the second death, a failed row (KilledWorker, allowed-failures 1),
+    and the sweep returns."""
+    address = dask_cluster
     p = tmp_path / "four.toml"
     p.write_text('scenario = "two_mass"\nreplicates = 2\n[grid]\n'
                  '"mass1.stiffness" = [8.0, 12.0]\n"duration" = [100.0]\n')
     sw = load_sweep(str(p))
-    c, killed = _dask_sweep_killing(sw, tmp_path / "out", address, nannies, 1, 1.5, 1)
+    c, killed = _dask_sweep_killing(sw, tmp_path / "out", address, 1)
     rows = read_sweep(tmp_path / "out")
     assert len(killed) == 1 and c["failed"] == 0 and c["done"] == 4, c
     assert all(r["status"] == "completed" for r in rows)
@@ -386,8 +395,9 @@ def test_on_dask_a_killed_worker_costs_its_run_one_retry_and_two_a_failed_row(
     p = tmp_path / "one.toml"
     p.write_text('scenario = "two_mass"\n[grid]\n"duration" = [600.0]\n')
     one = load_sweep(str(p))
-    c, _ = _dask_sweep_killing(one, tmp_path / "one", address, nannies, 2, 3.0, 2)
+    c, killed = _dask_sweep_killing(one, tmp_path / "one", address, 2)
     rows = read_sweep(tmp_path / "one")
+    assert len(killed) == 2 and len(set(killed)) == 2, killed
     assert c["failed"] == 1 and len(rows) == 1 and rows[0]["status"] == "failed", rows
     assert "KilledWorker" in rows[0]["failure"] and rows[0]["attempts"] == 2.0
 
@@ -396,7 +406,6 @@ def test_ctrl_c_halfway_then_again_runs_only_the_rest_to_the_same_table(tmp_path
     """`valvesim sweep` interrupted with Ctrl-C (SIGINT) once half its rows are written exits
     130 keeping them; started again it runs only the rest, and its table equals an
     uninterrupted sweep's, order and wall times aside."""
-    import subprocess
     import sys
     p = tmp_path / "s.toml"
     p.write_text(TWO_MASS.format(duration=6.0))

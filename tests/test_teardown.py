@@ -45,6 +45,7 @@ def _run(args, **kw):
     return subprocess.run(args, capture_output=True, text=True, timeout=300, cwd=REPO, **kw)
 
 
+@pytest.mark.slow
 def test_a_script_that_runs_a_scenario_through_api_run_exits_0_on_its_own_50_times(tmp_path,
                                                                                   unit_fmus):
     """Every unit's FMU in one run (six pythonfmu libraries), 50 processes, two at a time."""
@@ -64,6 +65,7 @@ def test_a_script_that_runs_a_scenario_through_api_run_exits_0_on_its_own_50_tim
     assert all("corrupted" not in r.stderr for r in results)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind is not installed")
 @pytest.mark.parametrize("master", ["valvesim", "fmpy alone"])
 def test_no_invalid_access_at_exit_under_valgrind(tmp_path, unit_fmus, master):

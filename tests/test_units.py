@@ -116,8 +116,17 @@ def _footprint(obj, seen=None, depth=0) -> int:
     return n
 
 
-@pytest.mark.parametrize("unit", __import__("models.registry", fromlist=["UNITS"]).UNITS)
-def test_every_unit_gives_the_same_results_with_a_jittering_step_and_bounded_memory(unit):
+# every unit with its defaults; the vision unit also in its geometric mode (the same step
+# logic without a frame rendered and searched at each of the 3000 steps: the image mode's
+# case, 3000 frames where its systems take 4 a second, is the slow tier's)
+JITTER_CASES = [pytest.param(u, {}, id=u, marks=[pytest.mark.slow] if u == "vision" else [])
+                for u in __import__("models.registry", fromlist=["UNITS"]).UNITS] + \
+    [pytest.param("vision", {"mode": "geometric"}, id="vision-geometric")]
+
+
+@pytest.mark.parametrize("unit, params", JITTER_CASES)
+def test_every_unit_gives_the_same_results_with_a_jittering_step_and_bounded_memory(unit,
+                                                                                    params):
     """libcosim passes each step as the difference of two double time points: the step jitters
     by an ulp. Every unit must give what it gives with the steady step, and keep no state per
     exact step size (its memory must not grow)."""
@@ -125,8 +134,8 @@ def test_every_unit_gives_the_same_results_with_a_jittering_step_and_bounded_mem
     spec = importlib.import_module(f"models.{unit}").UNIT
     h, n = 0.01, 400
     inputs = _jitter_inputs(spec, 3)
-    steady, _ = spec.make_core()
-    jitter, _ = spec.make_core()
+    steady, _ = spec.make_core(params)
+    jitter, _ = spec.make_core(params)
     steps = [((k + 1) * h - k * h, k * h) for k in range(n)]
     assert len({dt for dt, _ in steps}) > 3  # the differences of doubles do jitter
     for (dt, t), k in zip(steps, range(n)):

@@ -263,9 +263,9 @@ def test_the_valve_core_is_deterministic_bit_for_bit():
 
 # ---------------------------------------------------------------------------- the whole task
 @pytest.fixture(scope="module")
-def pushed(tmp_path_factory):
-    out = tmp_path_factory.mktemp("valve") / "pushed"
-    return run("valve_turn_pushed", out), load_trace(out)
+def pushed(shared_run):
+    r = shared_run("valve_turn_pushed")
+    return r, load_trace(r.out)
 
 
 def test_the_valve_figure_draws_a_turn_and_names_what_another_run_lacks(pushed, tmp_path):
@@ -309,6 +309,7 @@ def test_valve_turn_pushed_opens_in_time_lets_go_and_completes(pushed):
     assert abs(m["final_valve_angle_deg"] - 90.0) <= 5.0
 
 
+@pytest.mark.slow
 def test_valve_turn_from_20_seeded_start_poses(tmp_path):
     sw = load_sweep("valve_turn_starts")
     run_sweep(sw, tmp_path / "sweep", workers=2)

@@ -190,6 +190,7 @@ def _arrays(doc, path=""):
         yield path, np.array(doc, dtype=float)
 
 
+@pytest.mark.slow
 def test_the_default_demonstrations_and_skill_regenerate(regenerated):
     """valvesim demos record and learn make the shipped demonstrations and skill again: the
     same files, rows and columns, the demonstrations' numbers to 1e-9 and the skill's to a
@@ -211,6 +212,7 @@ def test_the_default_demonstrations_and_skill_regenerate(regenerated):
         np.testing.assert_allclose(made[k], a, rtol=1e-6, atol=1e-12, err_msg=k)
 
 
+@pytest.mark.slow
 def test_demonstrations_and_skill_are_bit_for_bit_on_one_machine(regenerated, tmp_path):
     """The first demonstration recorded again, and the skill learned again from the
     regenerated demonstrations: the same bytes."""
@@ -253,15 +255,18 @@ def test_the_open_loop_rollout_stays_with_the_demonstrations():
 
 
 # ------------------------------------------------------------------------ closed loop
+@pytest.mark.slow
 def test_ten_grasps_from_start_poses_no_demonstration_used(tmp_path):
+    from orchestrator.sweep import run_batch
     demo_starts = [task.start_pose(s, T_WV) for s in range(5)]
-    results = []
+    jobs = []
     for s in REPRODUCTION_SEEDS:
         eta = task.start_pose(s, T_WV)
         assert min(np.linalg.norm(eta[:3] - d[:3]) for d in demo_starts) > 0.01
-        r = run("grasp_oracle", tmp_path / str(s), sets=[_eta_set(eta)])
-        m = r.metrics
-        results.append((s, r.status, m["success"], m["final_position_error_m"],
+        jobs.append(("grasp_oracle", [_eta_set(eta)], tmp_path / str(s)))
+    results = []
+    for s, (status, m) in zip(REPRODUCTION_SEEDS, run_batch(jobs, workers=2)):
+        results.append((s, status, m["success"], m["final_position_error_m"],
                         m["final_roll_error_deg"], m["time_to_grasp_s"]))
         assert m["navigation"] == "oracle"
     print("\n".join(f"seed {s}: {st}, success {ok}, {1000 * e:.2f} mm, {r:.2f} deg, grasp at "
@@ -270,15 +275,15 @@ def test_ten_grasps_from_start_poses_no_demonstration_used(tmp_path):
                for _, st, ok, e, r, _ in results), results
 
 
-def test_a_push_off_the_path_is_absorbed_and_the_skill_moves_on(tmp_path):
+def test_a_push_off_the_path_is_absorbed_and_the_skill_moves_on(shared_run):
     """250 N sideways for 1 s: the grasp point is thrown over 10 cm off the path the skill takes
     from the same start unpushed; the grasp still ends within 1 cm; the desired pose does not
     go back along the approach, and the grasp point rejoins the path further along."""
-    free = run("grasp_oracle", tmp_path / "free")
-    pushed = run("grasp_oracle_pushed", tmp_path / "pushed")
+    free = shared_run("grasp_oracle")
+    pushed = shared_run("grasp_oracle_pushed")
     assert free.metrics["success"] == 1.0 and pushed.metrics["success"] == 1.0
     assert pushed.metrics["final_position_error_m"] <= 0.01
-    a, b = load_trace(tmp_path / "free"), load_trace(tmp_path / "pushed")
+    a, b = load_trace(free.out), load_trace(pushed.out)
     assert b["vehicle.force_ext[2]"].max() == 250.0
     A, B = _xyz(a, "controller.measured"), _xyz(b, "controller.measured")
     dist = np.linalg.norm(B[:, None, :] - A[None, :, :], axis=2)

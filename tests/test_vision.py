@@ -295,6 +295,7 @@ def test_a_run_saves_its_frames_with_the_detection_and_frames_makes_a_contact_sh
 
 
 # ------------------------------------------------------------------ the geometric mode
+@pytest.mark.slow
 def test_the_shipped_noise_model_regenerates(tmp_path, capsys):
     """valvesim noise-model (1500 seeded views through the image mode) makes the shipped
     model again, and prints its table. Not bit for bit across machines: ORB's keypoints and
@@ -329,6 +330,7 @@ def test_the_shipped_noise_model_regenerates(tmp_path, capsys):
                                rtol=0.1)
 
 
+@pytest.mark.slow
 def test_the_noise_model_is_bit_for_bit_on_one_machine(tmp_path):
     from orchestrator.cli import main
     a, b = tmp_path / "a.json", tmp_path / "b.json"
