@@ -17,9 +17,9 @@ A run already in ``OUT/runs/NAME`` that finished with the same run key (the same
 scenario, FMUs, files and master: ``orchestrator.results.run_key``) is reused, not made again;
 the sweeps resume, so running the command again only executes the notebooks and draws.
 
-``--quick`` skips step 1 and runs every sweep with 2 draws (1 for the ablations), each
-event's grid cut to its first and last values: the same figures from a few runs, in about
-two minutes (the tests use it).
+``--quick`` skips step 1 and runs every sweep with one draw, each event's grid cut to its
+first and last values: the same figures from 20 runs (16 in the sweeps), in about a minute
+(the tests use it).
 """
 from __future__ import annotations
 
@@ -36,7 +36,7 @@ def _sweep(name: str, out: Path, quick: bool, workers, say) -> Path:
     from orchestrator.sweep import load_sweep, run_sweep
     sw = load_sweep(name)
     if quick:
-        sw.draws = 1 if name == "valve_grasp_ablations" else 2
+        sw.draws = 1
         for k, v in sw.grid.items():
             if k.startswith("events.") and len(v) > 2:
                 sw.grid[k] = [v[0], v[-1]]

@@ -1,24 +1,44 @@
 """Shared fixtures: built FMUs (cached by source hash), the C test FMU, file writers, and the
-session's shared runs (each made once per run key and read by every test that needs it)."""
+shared runs (each made once per run key and environment, read by every test that needs it)."""
 from __future__ import annotations
 
+import contextlib
 import copy
 import fcntl
 import hashlib
+import json
 import os
+import shutil
+import sys
 import textwrap
+import time
 from pathlib import Path
 
 import pytest
 
 REPO = Path(__file__).resolve().parent.parent
 
+# Python's bytecode cache for the suite's processes: these machines set PYTHONDONTWRITEBYTECODE,
+# and the suite starts some 200 Python processes (sweep workers, the CLI, teardown scripts,
+# Dask workers, notebook kernels), each of which then compiled the project's sources again
+# (0.2 CPU-s a process, measured on the teardown test's 50)
+sys.dont_write_bytecode = False
+os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
 
+
+@pytest.hookimpl(tryfirst=True)
 def pytest_configure(config):
-    """Tests named by node id (tests/test_x.py::test_y) run whatever their tier: the default
-    `-m 'not slow'` (pyproject.toml) only chooses among the tests of whole files and folders."""
-    if config.option.markexpr == "not slow" and any("::" in a for a in config.args):
+    """Tests named by node id (tests/test_x.py::test_y) run whatever their tier, and in this
+    process: the defaults of pyproject.toml (`-m 'not slow'`, `-n auto`) choose among the tests
+    of whole files and folders, and two workers would only cost a second or two to start."""
+    if not any("::" in a for a in config.args) or hasattr(config, "workerinput"):
+        return
+    if config.option.markexpr == "not slow":
         config.option.markexpr = ""
+    typed = config.invocation_params.args
+    if getattr(config.option, "numprocesses", None) and \
+            not any(str(a).startswith(("-n", "--numprocesses")) for a in typed):
+        config.option.numprocesses, config.option.dist, config.option.tx = 0, "no", []
 
 
 @pytest.fixture(scope="session")
@@ -104,51 +124,110 @@ def _libcosim_worst(plan, trace: dict, folder: Path, events: bool) -> dict:
 
 # ---------------------------------------------------------------------------- shared runs
 class SharedRuns:
-    """Runs that several tests read, each made once per test session and run key (the
-    resolved scenario, FMUs, files and master: orchestrator.results.run_key) into the
-    session's ``shared_runs`` folder, one under pytest-xdist's workers too (a lock file per
-    key; the first worker to ask makes it). Read-only: a test that needs to write makes its
-    own run. Every file of every shared run is checked unchanged at the session's end."""
+    """Runs that several tests read, each made once per run key (the resolved scenario, FMUs,
+    files and master: orchestrator.results.run_key) and environment (see environment(): the
+    interpreter, the numerical packages, the CPU) into one folder, by the first test (or
+    pytest-xdist worker) to ask: a lock file per key. The folder is pytest's cache (kept
+    between sessions, so the slow tier reads what the fast tier made, and a session after a
+    change to a test makes nothing again), else the session's temporary folder. Read-only: a
+    test that writes makes its own run. Each run's files are recorded when it is made; a
+    run whose files changed is made again, and a session whose tests changed one fails."""
+
+    DIGEST = ".shared-run-digest.json"
+    KEEP_DAYS = 7  # a run no session has used for this long is removed
 
     def __init__(self, root: Path):
         self.root = root
         self.root.mkdir(parents=True, exist_ok=True)
         self.seen: dict[str, tuple] = {}  # key -> (RunResult, {file: sha256})
+        self.environment = hashlib.sha256(environment().encode()).hexdigest()
 
     def __call__(self, scenario, sets=()):
         from orchestrator.api import finished_run, load, run
         from orchestrator.results import run_key
         plan = load(scenario, list(sets))
-        key = run_key(plan)
+        key = hashlib.sha256(f"{run_key(plan)} {self.environment}".encode()).hexdigest()[:16]
         if key not in self.seen:
-            out = self.root / f"{plan.scenario.path.stem}-{key[:16]}"
-            with open(self.root / f".{key[:16]}.lock", "w") as lock:
-                fcntl.flock(lock, fcntl.LOCK_EX)  # another worker may be making it
+            out = self.root / f"{plan.scenario.path.stem}-{key}"
+            with self._locked(key):  # another worker may be making it
                 r = finished_run(plan, out)
+                if r is not None and _read_digest(out / self.DIGEST) != _files_digest(out):
+                    r = None  # its files changed after it was made: made again
                 if r is None:
-                    r = run(plan, out, force=True)
+                    shutil.rmtree(out, ignore_errors=True)
+                    r = run(plan, out)
                     assert r.status in ("completed", "stopped"), (scenario, sets, r.status)
+                    (out / self.DIGEST).write_text(json.dumps(_files_digest(out)))
+                os.utime(out)  # used: kept another KEEP_DAYS
             self.seen[key] = (r, _files_digest(out))
         r, _ = self.seen[key]
         return type(r)(r.status, copy.deepcopy(r.metrics), r.out, r.exit_code)
 
+    @contextlib.contextmanager
+    def _locked(self, key: str):
+        with open(self.root / f".{key}.lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            yield
+
     def changed(self) -> list[str]:
         return [str(r.out) for r, digest in self.seen.values() if _files_digest(r.out) != digest]
+
+    def prune(self) -> None:
+        """Remove the runs no session has used for KEEP_DAYS."""
+        old = time.time() - self.KEEP_DAYS * 86400
+        for d in self.root.iterdir():
+            if d.is_dir() and d.stat().st_mtime < old:
+                with self._locked(d.name.rsplit("-", 1)[-1]):
+                    if d.stat().st_mtime < old:
+                        shutil.rmtree(d, ignore_errors=True)
+
+
+def environment() -> str:
+    """What a run's numbers depend on besides its run key: the interpreter, the packages
+    that compute (their versions) and the CPU (floating-point order differs between kinds)."""
+    import platform
+    from importlib.metadata import PackageNotFoundError, version
+    parts = [sys.version, platform.machine()]
+    for d in ("numpy", "scipy", "opencv-python-headless", "pymunk", "casadi", "fmpy",
+              "pythonfmu", "control"):
+        try:
+            parts.append(f"{d} {version(d)}")
+        except PackageNotFoundError:
+            parts.append(f"{d} -")
+    try:
+        cpu = [ln for ln in Path("/proc/cpuinfo").read_text().splitlines()
+               if ln.startswith(("model name", "flags"))][:2]
+    except OSError:
+        cpu = [platform.processor()]
+    return "\n".join(parts + cpu)
 
 
 def _files_digest(folder: Path) -> dict:
     return {str(f.relative_to(folder)): hashlib.sha256(f.read_bytes()).hexdigest()
-            for f in sorted(folder.rglob("*")) if f.is_file()}
+            for f in sorted(folder.rglob("*"))
+            if f.is_file() and f.name != SharedRuns.DIGEST} if folder.is_dir() else {}
+
+
+def _read_digest(path: Path):
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
 
 
 @pytest.fixture(scope="session")
-def shared_run(tmp_path_factory):
-    """shared_run(scenario, sets=()) -> RunResult: a run made once per session and run key
-    (see SharedRuns), its folder ``.out`` read-only."""
-    base = tmp_path_factory.getbasetemp()
-    if os.environ.get("PYTEST_XDIST_WORKER"):  # one folder for all the session's workers
-        base = base.parent
-    runs = SharedRuns(base / "shared_runs")
+def shared_run(request, tmp_path_factory):
+    """shared_run(scenario, sets=()) -> RunResult: a run made once per run key and
+    environment (see SharedRuns), its folder ``.out`` read-only."""
+    cache = request.config.cache
+    if cache is not None:
+        root = cache.mkdir("valvesim-shared-runs")
+    else:  # -p no:cacheprovider: the session's own folder (one for all its xdist workers)
+        root = tmp_path_factory.getbasetemp()
+        root = (root.parent if os.environ.get("PYTEST_XDIST_WORKER") else root) / "shared_runs"
+    runs = SharedRuns(root)
+    if os.environ.get("PYTEST_XDIST_WORKER", "gw0") == "gw0":
+        runs.prune()
     yield runs
     changed = runs.changed()
     assert not changed, f"a test wrote into the shared runs {changed}: they are read-only"

@@ -293,6 +293,7 @@ def _relative_error_mm(runs) -> float:
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("ekf_consistency_runs")  # one batch of runs for both
 def test_the_ekf_is_consistent_over_20_runs_of_the_vehicle_moving_before_the_panel(
         consistency_runs):
     """Issue 13: 20 seeded runs of ekf_consistency (120 s, six waypoints, the vision unit in its
@@ -334,6 +335,7 @@ def test_with_the_constant_velocity_model_all_but_the_dvl_nis_are_in_band(tmp_pa
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("ekf_consistency_runs")  # one batch of runs for both
 def test_an_unknown_heading_bias_turns_the_panel_about_the_vehicle_by_the_bias(
         tmp_path, consistency_runs):
     """The same 20 runs with the IMU's heading 0.5 deg off (DESIGN 4.4: bias on for the

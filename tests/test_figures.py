@@ -37,7 +37,8 @@ def test_valvesim_figures_quick_executes_every_notebook_and_makes_every_figure(t
     import shutil
     pytest.importorskip("papermill")
     for name in ("valve_grasp", "valve_grasp_perturbed", "valve_turn", "valve_turn_pushed"):
-        shutil.copytree(shared_run(name).out, tmp_path / "runs" / name)
+        shutil.copytree(shared_run(name).out, tmp_path / "runs" / name,
+                        ignore=shutil.ignore_patterns(".shared-run-*"))
     said = []
     pngs = make(tmp_path, quick=True, workers=2, say=said.append)
     assert sum("(done before, reused)" in s for s in said) == 4, said

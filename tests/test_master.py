@@ -531,3 +531,26 @@ def test_the_run_key_names_what_decides_the_results_and_a_finished_run_is_reused
 
 REPO_SKILL = __import__("pathlib").Path(__file__).resolve().parent.parent / "models" / \
     "controller" / "skill.json"
+
+
+def test_the_suite_s_shared_runs_are_made_once_kept_between_sessions_and_read_only(tmp_path):
+    """conftest.SharedRuns: a run is made once per run key and environment; a new session
+    (a new SharedRuns on the same folder) reads it without running; another value is another
+    run; a file changed in a shared run is reported, and the next session makes it again."""
+    from conftest import SharedRuns
+    first = SharedRuns(tmp_path / "cache")
+    a = first("two_mass", ["duration=0.5"])
+    trace = a.out / "trace.csv"
+    stamp = trace.stat().st_mtime_ns
+    assert first("two_mass", ["duration=0.5"]).out == a.out and first.changed() == []
+    second = SharedRuns(tmp_path / "cache")
+    b = second("two_mass", ["duration=0.5"])
+    assert b.out == a.out and b.metrics == a.metrics and trace.stat().st_mtime_ns == stamp
+    c = second("two_mass", ["duration=0.6"])
+    assert c.out != a.out and c.metrics["sim_time_s"] == pytest.approx(0.6)
+    trace.write_text(trace.read_text() + "1,2\n")  # a test writing where it must not
+    assert second.changed() == [str(a.out)]
+    third = SharedRuns(tmp_path / "cache")
+    d = third("two_mass", ["duration=0.5"])
+    assert d.out == a.out and trace.stat().st_mtime_ns != stamp
+    assert not trace.read_text().endswith("1,2\n") and third.changed() == []

@@ -38,8 +38,10 @@ def _same_run(a: Path, b: Path):
     assert (a / "trace.csv").read_bytes() == (b / "trace.csv").read_bytes()
     ma, mb = (json.loads((x / "metrics.json").read_text()) for x in (a, b))
     for m in (ma, mb):
+        # times, and the run key: the identity of what was run (here the archive's
+        # extracted FMUs beside the built-in ones), not a result
         for k in [k for k in m if "wall" in k or k in ("process_startup_s",
-                                                       "real_time_factor")]:
+                                                       "real_time_factor", "run_key")]:
             del m[k]
     assert ma == mb
 
