@@ -53,6 +53,7 @@ SWEEP_SCHEMA = {"scenario": "str", "description": "str", "seed": "seed",
 DISTRIBUTIONS = ("uniform", "normal", "integers", "choice")
 FIXED_COLUMNS = ("run_id", "point", "replicate", "seed", "status", "failure", "wall_time_s",
                  "attempts")
+SCHEDULER_TIMEOUT_S = 10.0  # how long a --scheduler address is tried before it is refused
 TOP_SETTABLE = ("duration", "seed")
 
 
@@ -553,7 +554,7 @@ def _run_dask(sw, out, todo, scheduler, workers, record, attempts, counts) -> No
             client = Client(cluster)
         else:
             try:
-                client = Client(scheduler, timeout=10)
+                client = Client(scheduler, timeout=SCHEDULER_TIMEOUT_S)
             except (OSError, TimeoutError) as e:
                 raise ConfigError([Problem(f"--scheduler {cut(scheduler, 100)}", "",
                                            f"no Dask scheduler answers there ({e})",

@@ -28,15 +28,19 @@ os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
 
 @pytest.hookimpl(tryfirst=True)
 def pytest_configure(config):
-    """Tests named by node id (tests/test_x.py::test_y) run whatever their tier, and in this
-    process: the defaults of pyproject.toml (`-m 'not slow'`, `-n auto`) choose among the tests
-    of whole files and folders, and two workers would only cost a second or two to start."""
-    if not any("::" in a for a in config.args) or hasattr(config, "workerinput"):
+    """The defaults of pyproject.toml (`-m 'not slow'`: the fast tier; `-n auto`: a worker
+    process per core) choose among whole files and folders. Tests chosen by node id
+    (tests/test_x.py::test_y) or by -k run whatever their tier; those and runs with -s (to
+    see what tests print, which xdist's workers would keep) run in this process, unless -n
+    is given on the command line."""
+    if hasattr(config, "workerinput"):
         return
-    if config.option.markexpr == "not slow":
+    chosen = any("::" in a for a in config.args) or bool(config.option.keyword)
+    if chosen and config.option.markexpr == "not slow":
         config.option.markexpr = ""
     typed = config.invocation_params.args
-    if getattr(config.option, "numprocesses", None) and \
+    if (chosen or config.option.capture == "no") and \
+            getattr(config.option, "numprocesses", None) and \
             not any(str(a).startswith(("-n", "--numprocesses")) for a in typed):
         config.option.numprocesses, config.option.dist, config.option.tx = 0, "no", []
 

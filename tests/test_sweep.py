@@ -430,9 +430,12 @@ def test_ctrl_c_halfway_then_again_runs_only_the_rest_to_the_same_table(tmp_path
 
 
 def test_a_folder_of_another_sweep_and_a_scheduler_that_is_not_there_are_clear_errors(
-        tmp_path):
+        tmp_path, monkeypatch):
     """A folder whose sweep.csv has another sweep's columns is refused, naming the file; a
-    --scheduler address where no Dask scheduler answers is refused naming it; neither runs."""
+    --scheduler address where no Dask scheduler answers is refused naming it (after trying
+    it for SCHEDULER_TIMEOUT_S, 1 s here); neither runs."""
+    from orchestrator import sweep
+    monkeypatch.setattr(sweep, "SCHEDULER_TIMEOUT_S", 1.0)
     out = tmp_path / "out"
     out.mkdir()
     (out / "sweep.csv").write_text("run_id,other,status\n")
