@@ -454,3 +454,21 @@ def test_a_folder_of_another_sweep_and_a_scheduler_that_is_not_there_are_clear_e
     assert f"--scheduler tcp://127.0.0.1:{port}: no Dask scheduler answers there" in \
         str(e.value) and "allowed: tcp://HOST:PORT" in str(e.value)
     assert not (tmp_path / "d" / "runs").exists() or not any((tmp_path / "d" / "runs").iterdir())
+
+
+def test_run_batch_runs_any_list_of_runs_on_the_pool_and_answers_in_their_order(tmp_path):
+    """orchestrator.sweep.run_batch: runs of different scenarios and overrides on two workers,
+    each answered in the list's order with its status and metrics; a bad override is that
+    run's "invalid" status (the others run); the results folders are where the jobs say."""
+    from orchestrator.sweep import run_batch
+    jobs = [("two_mass", ["duration=0.7"], tmp_path / "a"),
+            ("surge_step", ["duration=0.3"], tmp_path / "b"),
+            ("two_mass", ["mass1.nosuch=1.0"], tmp_path / "c"),
+            ("two_mass", ["duration=0.2", "seed=3"], tmp_path / "d")]
+    out = run_batch(jobs, workers=2)
+    assert [s for s, _ in out] == ["completed", "completed", "invalid", "completed"]
+    assert [m.get("sim_time_s") for _, m in out] == [pytest.approx(0.7), pytest.approx(0.3),
+                                                     None, pytest.approx(0.2)]
+    assert "nosuch" in out[2][1]["failure"] and out[3][1]["seed"] == 3
+    assert all((j[2] / "trace.csv").is_file() for j in (jobs[0], jobs[1], jobs[3]))
+    assert run_batch([]) == []

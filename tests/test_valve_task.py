@@ -191,7 +191,7 @@ def _arrays(doc, path=""):
 
 
 @pytest.mark.slow
-@pytest.mark.xdist_group("regenerated_demos")  # one batch of runs for both
+@pytest.mark.xdist_group("regenerated_demos")  # one regeneration for both
 def test_the_default_demonstrations_and_skill_regenerate(regenerated):
     """valvesim demos record and learn make the shipped demonstrations and skill again: the
     same files, rows and columns, the demonstrations' numbers to 1e-9 and the skill's to a
@@ -214,7 +214,7 @@ def test_the_default_demonstrations_and_skill_regenerate(regenerated):
 
 
 @pytest.mark.slow
-@pytest.mark.xdist_group("regenerated_demos")  # one batch of runs for both
+@pytest.mark.xdist_group("regenerated_demos")  # one regeneration for both
 def test_demonstrations_and_skill_are_bit_for_bit_on_one_machine(regenerated, tmp_path):
     """The first demonstration recorded again, and the skill learned again from the
     regenerated demonstrations: the same bytes."""
