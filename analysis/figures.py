@@ -18,7 +18,7 @@ scenario, FMUs, files and master: ``orchestrator.results.run_key``) is reused, n
 the sweeps resume, so running the command again only executes the notebooks and draws.
 
 ``--quick`` skips step 1 and runs every sweep with one draw, each event's grid cut to its
-first and last values: the same figures from 20 runs (16 in the sweeps), in about a minute
+first and last values: the same figures from 20 runs (16 in the sweeps), in a minute or two
 (the tests use it).
 """
 from __future__ import annotations

@@ -251,10 +251,13 @@ def regress(names=None, update: bool = False, extra_sets=(), folder: Path = GOLD
     """Run each golden's scenario and compare (or, with ``update``, rewrite the golden and
     say what moved). With ``until`` (seconds; not with ``update``) only each run's first
     ``until`` seconds are run and compared: a quick check of every scenario's start."""
-    if until is not None and (update or not until > 0 or not math.isfinite(until)):
-        raise ConfigError([Problem("valvesim regress", "--until", f"{until!r}: " + (
-            "a golden is written from its whole run, not a prefix" if update else
-            "not a time > 0"), "seconds > 0, without --update")])
+    if until is not None and update:
+        raise ConfigError([Problem("valvesim regress", "--until", f"{until!r} with --update: "
+                                   "a golden is written from its whole run, not a prefix",
+                                   "--until to check, or --update alone to rewrite")])
+    if until is not None and not (until > 0 and math.isfinite(until)):
+        raise ConfigError([Problem("valvesim regress", "--until", f"{until!r}: not a time > 0",
+                                   "seconds > 0 (a finite number)")])
     outcomes = []
     for g in goldens(names, folder):
         with tempfile.TemporaryDirectory(prefix=f"valvesim_regress_{g.name}_") as tmp:
@@ -282,7 +285,9 @@ def regress(names=None, update: bool = False, extra_sets=(), folder: Path = GOLD
         o = compare(g, tr, read_golden_csv(g), until)
         if o.passed:
             worst = max(o.largest.values(), default=0.0)
-            span = f"the first {until:g} s, " if until is not None else ""
+            rows = len(tr["time"])
+            span = f"the first {float(tr['time'][-1]):g} s, {rows} row{'s' * (rows != 1)}, " \
+                if until is not None else ""
             say(f"{g.name}: ok ({span}{len(o.largest)} signals; the closest to its band at "
                 f"{worst:.2g} of it)")
         else:

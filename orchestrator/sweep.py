@@ -312,6 +312,7 @@ def _worker(conn) -> None:
     Ctrl-C is the master's to handle: the worker ignores it and is stopped by the master."""
     import signal
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    conn.send("ready")  # started: the module that spawned it imported again without harm
     while True:
         try:
             task = conn.recv()
@@ -374,22 +375,49 @@ def one_blas_thread():
                 os.environ[k] = v
 
 
+class WorkerStartError(RuntimeError):
+    """A worker process died before it could run anything."""
+
+
 class Pool:
     """Persistent worker processes (spawned, BLAS threads 1), one run each at a time, so that
-    the master knows which run a dead worker held."""
+    the master knows which run a dead worker held. Each worker says it is ready first: one
+    that dies while starting raises WorkerStartError (a run that kills its worker is a
+    run's failure; a worker that cannot start is the caller's)."""
 
     def __init__(self, n: int):
         import multiprocessing as mp
         self.ctx = mp.get_context("spawn")
-        self.workers = [self._start() for _ in range(n)]
+        self.workers = [self._spawn() for _ in range(n)]
+        for w in self.workers:
+            self._ready(w)
 
-    def _start(self):
+    def _spawn(self):
         with one_blas_thread():
             here, there = self.ctx.Pipe()
             p = self.ctx.Process(target=_worker, args=(there,), daemon=True)
             p.start()
         there.close()
         return {"proc": p, "conn": here, "task": None}
+
+    def _start(self):
+        return self._ready(self._spawn())
+
+    def _ready(self, w) -> dict:
+        from multiprocessing.connection import wait
+        wait([w["conn"], w["proc"].sentinel])
+        try:
+            if w["conn"].poll() and w["conn"].recv() == "ready":
+                return w
+        except (EOFError, OSError):
+            pass
+        w["proc"].join()
+        self.close()
+        raise WorkerStartError(
+            f"a sweep worker process exited with code {w['proc'].exitcode} while starting, "
+            "before it ran anything (its error is above, on stderr). The workers import the "
+            "module that started them again (Python's spawn start method): a script that "
+            "calls run_sweep or run_batch must call it under `if __name__ == \"__main__\":`.")
 
     def replace(self, w) -> dict:
         i = self.workers.index(w)
@@ -517,11 +545,24 @@ def _on_pool(tasks: list, n_workers: int, max_attempts: int, record, attempts: d
 
 def run_batch(jobs: list, workers: int | None = None, max_attempts: int = 2) -> list:
     """Runs of any scenarios on the sweep's pool: ``jobs`` a list of (scenario, sets, out),
-    each a built-in name or path, its ``--set`` texts and a new results folder; on
-    ``workers`` processes (default: one per core), a run whose worker dies given to another
-    as in a sweep. Returns (status, metrics) per job, in the jobs' order."""
+    each a built-in name or path, its ``--set`` texts and a results folder of its own, new or
+    empty (anything else is refused, before anything runs: ConfigError); on ``workers``
+    processes (default: one per core), a run whose worker dies given to another as in a
+    sweep. Returns (status, metrics) per job, in the jobs' order."""
     if not jobs:
         return []
+    problems, seen = Problems(), set()
+    for i, (_, _, out) in enumerate(jobs):
+        o = Path(out).absolute()
+        if o in seen:
+            problems.add(f"run_batch jobs[{i}]", "out", f"{cut(str(out), 200)} is another "
+                         "job's folder too", "a folder of its own for each run")
+        elif o.exists() and (not o.is_dir() or any(o.iterdir())):
+            problems.add(f"run_batch jobs[{i}]", "out", f"{cut(str(out), 200)} exists and is "
+                         "not an empty folder: a batch never overwrites", "a new or empty "
+                         "folder for each run")
+        seen.add(o)
+    problems.raise_if_any()
     done: dict = {}
     attempts = {i: 0 for i in range(len(jobs))}
     counts = {"retried": 0, "rss_kb": []}

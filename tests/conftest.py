@@ -29,19 +29,20 @@ os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
 @pytest.hookimpl(tryfirst=True)
 def pytest_configure(config):
     """The defaults of pyproject.toml (`-m 'not slow'`: the fast tier; `-n auto`: a worker
-    process per core) choose among whole files and folders. Tests chosen by node id
-    (tests/test_x.py::test_y) or by -k run whatever their tier; those and runs with -s (to
-    see what tests print, which xdist's workers would keep) run in this process, unless -n
-    is given on the command line."""
+    process per core) choose among whole files and folders. Tests named by node id
+    (tests/test_x.py::test_y) run whatever their tier, unless -m is given on the command line;
+    those, and a run with -s (to see what tests print, which xdist's workers would keep), run
+    in this process, unless -n is given on the command line."""
+    typed = [str(a) for a in config.invocation_params.args]
+    named = any("::" in a for a in config.args)
+    if named and config.option.markexpr == "not slow" and \
+            not any(a.startswith("-m") for a in typed):
+        config.option.markexpr = ""  # (in xdist's workers too: they choose again)
     if hasattr(config, "workerinput"):
         return
-    chosen = any("::" in a for a in config.args) or bool(config.option.keyword)
-    if chosen and config.option.markexpr == "not slow":
-        config.option.markexpr = ""
-    typed = config.invocation_params.args
-    if (chosen or config.option.capture == "no") and \
+    if (named or config.option.capture == "no") and \
             getattr(config.option, "numprocesses", None) and \
-            not any(str(a).startswith(("-n", "--numprocesses")) for a in typed):
+            not any(a.startswith(("-n", "--numprocesses")) for a in typed):
         config.option.numprocesses, config.option.dist, config.option.tx = 0, "no", []
 
 

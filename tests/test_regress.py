@@ -58,14 +58,20 @@ def test_a_prefix_shorter_than_asked_and_a_bad_until_are_refused(tmp_path, capsy
     tr = run_golden(g, tmp_path / "run", until=2.0)
     o = compare(g, tr, read_golden_csv(g), until=3.0)
     assert not o.passed and o.problems[0].startswith("time: the run has"), o.problems
-    for bad, said in ((0.0, "not a time > 0"), (float("nan"), "not a time > 0")):
-        with pytest.raises(ConfigError, match=said):
+    for bad in (0.0, -1.0, float("nan"), float("inf")):
+        with pytest.raises(ConfigError, match="not a time > 0; allowed: seconds > 0"):
             regress(["two_mass"], until=bad)
+    before = {p: p.read_bytes() for p in GOLDEN_DIR.iterdir()}
     with pytest.raises(ConfigError, match="a golden is written from its whole run"):
         regress(["two_mass"], update=True, until=1.0)
+    assert {p: p.read_bytes() for p in GOLDEN_DIR.iterdir()} == before
     from orchestrator.cli import main
     assert main(["regress", "two_mass", "--until", "-1"]) == 2
     assert "--until: -1.0: not a time > 0" in capsys.readouterr().err
+    said = []  # an until beyond the run: what was compared is said
+    assert regress(["two_mass"], until=1e9, say=said.append)[0].passed
+    g = goldens(["two_mass"])[0]
+    assert len(said) == 1 and f"the first {read_golden_csv(g)['time'][-1]:g} s, " in said[0]
 
 
 def _vehicle_mass():

@@ -472,3 +472,28 @@ def test_run_batch_runs_any_list_of_runs_on_the_pool_and_answers_in_their_order(
     assert "nosuch" in out[2][1]["failure"] and out[3][1]["seed"] == 3
     assert all((j[2] / "trace.csv").is_file() for j in (jobs[0], jobs[1], jobs[3]))
     assert run_batch([]) == []
+
+
+def test_run_batch_refuses_folders_in_use_and_a_script_without_its_main_guard(tmp_path):
+    """run_batch never overwrites: a job's folder that holds anything, or two jobs sharing a
+    folder, are refused before anything runs (the file stays). A script calling it at import
+    time (no `if __name__ == "__main__":`) gets one clear WorkerStartError, not failed runs."""
+    import sys
+    from orchestrator.sweep import run_batch
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "thesis.txt").write_text("keep me")
+    with pytest.raises(ConfigError) as e:
+        run_batch([("two_mass", [], tmp_path / "mine"), ("two_mass", [], tmp_path / "x"),
+                   ("two_mass", [], tmp_path / "x")])
+    text = str(e.value)
+    assert "jobs[0]: out:" in text and "exists and is not an empty folder" in text, text
+    assert "jobs[2]: out:" in text and "is another job's folder too" in text, text
+    assert (tmp_path / "mine" / "thesis.txt").read_text() == "keep me"
+    assert not (tmp_path / "x").exists()
+    script = tmp_path / "unguarded.py"
+    script.write_text("from orchestrator.sweep import run_batch\n"
+                      f"run_batch([('two_mass', ['duration=0.1'], {str(tmp_path / 'r')!r})])\n")
+    r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                       timeout=120, cwd=Path(__file__).resolve().parent.parent)
+    assert r.returncode == 1 and "WorkerStartError: a sweep worker process exited" in r.stderr
+    assert 'if __name__ == "__main__":' in r.stderr.splitlines()[-1]
