@@ -133,11 +133,16 @@ ENGINE = Path(__file__).resolve().parent  # the master's own code: this package
 
 def run_key(plan) -> str:
     """The SHA-256 of everything that decides a run's results (see the module's docstring):
-    the resolved scenario and system, each unit's FMU (a valvesim build by the hash of the
+    the resolved scenario and system (their descriptions aside), each unit's FMU (a valvesim build by the hash of the
     sources it carries, any other by its bytes), the files that String parameters of the
     declared type valvesim.File name, and this package's sources."""
     from models.framework.build import built_hash
     scenario, system = resolved_documents(plan)
+    # descriptions are words for people: they decide nothing
+    scenario.pop("description", None)
+    system.pop("description", None)
+    for u in system.get("units", {}).values():
+        u.pop("description", None)
     h = hashlib.sha256(json.dumps([scenario, system], sort_keys=True, default=str).encode())
     for name, ru in plan.units.items():
         ident = (ru.builtin and built_hash(ru.fmu_path)) or file_digest(ru.fmu_path)

@@ -493,6 +493,8 @@ def test_the_run_key_names_what_decides_the_results_and_a_finished_run_is_reused
     assert a.metrics["run_key"] == again.metrics["run_key"] == run_key(load("two_mass",
                                                                             ["duration=2.0"]))
     assert run_key(load("two_mass", ["duration=2.0", "mass1.mass=1.5"])) != a.metrics["run_key"]
+    assert run_key(load("two_mass", ["duration=2.0", 'description="words"'])) == \
+        a.metrics["run_key"]  # descriptions decide nothing
     stamp = (tmp_path / "a" / "trace.csv").stat().st_mtime_ns
     r, reused = run_or_reuse("two_mass", tmp_path / "a", ["duration=2.0"])
     assert reused and r.metrics == a.metrics
