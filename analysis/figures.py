@@ -51,7 +51,8 @@ def _run(name: str, folder: Path, say) -> Path:
     (the same resolved scenario, FMUs, files and master), else made again."""
     from orchestrator.api import run_or_reuse
     r, again = run_or_reuse(name, folder)
-    if r.status not in ("completed", "stopped"):
+    from orchestrator.results import finished
+    if not finished(r.status):
         raise RuntimeError(f"{name}: {r.status} (results in {folder})")
     m = r.metrics
     done = f"success {m.get('success')}" if "success" in m else \

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-OK_STATUS = ("completed", "stopped")
+from orchestrator.results import finished
 
 
 def read_sweep(path) -> list[dict]:
@@ -71,7 +71,7 @@ def bootstrap_mean(values, n_boot: int = 2000, seed: int = 0,
 
 def success_of(row: dict, metric: str = "success") -> bool:
     """A run's success: its ``metric`` (when the table has it) is 1, and it ended well."""
-    if row.get("status") not in OK_STATUS:
+    if not finished(row.get("status")):
         return False
     v = row.get(metric)
     return True if v is None and metric not in row else bool(v)
@@ -88,7 +88,7 @@ def summary(rows: list[dict], by: str, metric: str | None = None,
         row = {by: value, "runs": len(rs), "successes": k, "rate": p, "rate_low": lo,
                "rate_high": hi}
         if metric is not None:
-            m, mlo, mhi = bootstrap_mean([r.get(metric) for r in rs if r["status"] in OK_STATUS])
+            m, mlo, mhi = bootstrap_mean([r.get(metric) for r in rs if finished(r["status"])])
             row.update({metric: m, f"{metric}_low": mlo, f"{metric}_high": mhi})
         out.append(row)
     return out

@@ -40,6 +40,13 @@ def load_trace(folder: str | Path) -> dict[str, np.ndarray]:
         if len(r) != len(header):
             raise TraceError(f"{path}: line {i}: {len(r)} values, the header has {len(header)} "
                              "columns (a truncated or edited file?)")
+    columns = header
+    texts = [i for i, h in enumerate(header) if h in _text_columns(Path(folder))]
+    out = {header[i]: np.array([r[i] for r in body], dtype=object) for i in texts}
+    if texts:  # the numbers apart from the Strings' columns
+        keep = [i for i in range(len(header)) if i not in texts]
+        header = [header[i] for i in keep]
+        body = [[r[i] for i in keep] for r in body]
     try:
         data = np.array(body, dtype=float).reshape(len(body), len(header))
     except ValueError:
@@ -51,7 +58,17 @@ def load_trace(folder: str | Path) -> dict[str, np.ndarray]:
                     raise TraceError(f"{path}: line {i}: {name}: {x[:40]!r} is not a "
                                      "number") from None
         raise
-    return {h: data[:, i] for i, h in enumerate(header)}
+    out.update({h: data[:, i] for i, h in enumerate(header)})
+    return {h: out[h] for h in columns}
+
+
+def _text_columns(folder: Path) -> set:
+    """The columns that ``signals.json`` says are Strings (they stay text)."""
+    try:
+        signals = json.loads((folder / "signals.json").read_text())
+        return {k for k, v in signals.items() if v.get("type") == "String"}
+    except (OSError, ValueError, AttributeError):
+        return set()
 
 
 def load_metrics(folder: str | Path) -> dict:

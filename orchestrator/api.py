@@ -293,12 +293,12 @@ def finished_run(plan: Plan, out: Path) -> RunResult | None:
     """The run already in ``out``, if it finished (completed, or stopped by its stop_when)
     with the same run key as ``plan`` (the same resolved scenario, system, FMUs, files and
     master: see :func:`orchestrator.results.run_key`); else None."""
-    from .results import run_key
+    from .results import finished, run_key
     try:
         m = json.loads((Path(out) / "metrics.json").read_text())
     except (OSError, ValueError):
         return None
-    if not isinstance(m, dict) or m.get("status") not in ("completed", "stopped") or \
+    if not isinstance(m, dict) or not finished(m.get("status")) or \
             not (Path(out) / "trace.csv").is_file() or m.get("run_key") != run_key(plan):
         return None
     return RunResult(m["status"], m, Path(out), 0)

@@ -55,4 +55,6 @@ def build_c_fmu(name: str, dest: Path, src_dir: Path = C_SOURCES, cc: str | None
             z.write(xml, "modelDescription.xml")
             z.write(lib, f"binaries/{plat}/{ident}{ext}")
             z.write(src, f"sources/{name}.c")
+            for h in sorted(src_dir.glob("*.h")):  # the headers it may include
+                z.write(h, f"sources/{h.name}")
     return out

@@ -106,8 +106,8 @@ _KINDS = {
     "tables": (lambda v: isinstance(v, list) and all(isinstance(x, dict) for x in v),
                "an array of tables ([[...]])"),
     "value": (_is_value, "a number, a boolean, a string, or an array of numbers or booleans"),
-    "event_value": (lambda v: _is_value(v) and not isinstance(v, str),
-                    "a number, a boolean, or an array of them"),
+    "event_value": (_is_value, "a number, a boolean, a string (a String's value, an "
+                    "Enumeration's item by name), or an array of numbers or booleans"),
 }
 
 

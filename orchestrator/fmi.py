@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import atexit
 import itertools
+import math
 import os
 import shutil
 import tempfile
@@ -26,8 +27,8 @@ from fmpy.fmi1 import FMICallException
 from models.framework.teardown import release_pythonfmu_state
 
 STATUS = ("fmi2OK", "fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal", "fmi2Pending")
-CTYPE = {"Real": c_double, "Integer": c_int, "Boolean": c_int}
-NPTYPE = {"Real": np.float64, "Integer": np.int32, "Boolean": np.int32}
+CTYPE = {"Real": c_double, "Integer": c_int, "Boolean": c_int, "String": c_char_p}
+NPTYPE = {"Real": np.float64, "Integer": np.int32, "Boolean": np.int32, "String": object}
 
 
 class FMIError(Exception):
@@ -42,6 +43,20 @@ class FMIError(Exception):
         super().__init__(msg)
 
 
+class UnitEnded(Exception):
+    """A unit ended the simulation itself: fmi2DoStep returned fmi2Discard and
+    fmi2GetBooleanStatus(fmi2Terminated) is true (FMI 2.0, section 4.2.3). ``time`` is its
+    last successful time (fmi2LastSuccessfulTime), where its outputs are."""
+
+    def __init__(self, unit: str, time: float, step_start: float):
+        self.unit, self.time, self.step_start = unit, time, step_start
+        super().__init__(f"unit '{unit}' ended the simulation at t = {time!r} s")
+
+
+# fmi2StatusKind (FMI 2.0, section 4.2.3)
+DO_STEP_STATUS, PENDING_STATUS, LAST_SUCCESSFUL_TIME, TERMINATED = 0, 1, 2, 3
+
+
 @dataclass
 class Buffer:
     """Value references and values of one type, for one direction of one instance."""
@@ -53,10 +68,27 @@ class Buffer:
     def freeze(self):
         self.n = len(self.vrs)
         self.vr_array = (c_uint * self.n)(*self.vrs)
+        self.index = {nm: i for i, nm in enumerate(self.names)}
+        # Strings: a numpy array of str; each call goes through an array of char pointers
+        self.text = self.type == "String"
+        if self.text:
+            self.values = np.full(self.n, "", dtype=object)
+            self._bytes = []  # what the pointers of the last set point into
+            self.ptr = (c_char_p * self.n)()
+            return self
         self.values = np.zeros(self.n, dtype=NPTYPE[self.type])
         self.ptr = self.values.ctypes.data_as(POINTER(CTYPE[self.type]))
-        self.index = {nm: i for i, nm in enumerate(self.names)}
         return self
+
+    def pack(self):
+        """Strings: the values into the pointer array, before a set."""
+        self._bytes = [str(x).encode() for x in self.values]
+        self.ptr = (c_char_p * self.n)(*self._bytes)
+
+    def unpack(self):
+        """Strings: the pointer array after a get into the values (copied at once: an FMU's
+        strings are valid only until the next call into it)."""
+        self.values[:] = [b.decode("utf-8", "replace") if b else "" for b in self.ptr]
 
 
 # fmpy's logger proxy (fmpy/logging, which formats the printf-style message) keeps ONE
@@ -162,7 +194,7 @@ class Instance:
         self.last_error = ""  # the gist of the last error the FMU logged, for the failure
 
     def _on_log(self, status, category, message):
-        if status >= 3:  # fmi2Error and worse: keep the exception's last line, say
+        if status >= 2:  # fmi2Discard and worse: keep the exception's last line, say
             lines = [ln.strip() for ln in message.splitlines() if ln.strip()]
             generic = message.startswith("Fatal py exception encountered")  # pythonfmu's echo
             if lines and not (generic and self.last_error):
@@ -222,6 +254,8 @@ class Instance:
     def write(self, buf: Buffer):
         """Send a whole input buffer (one call)."""
         if buf.n:
+            if buf.text:
+                buf.pack()
             s = self._set[buf.type](self.c, buf.vr_array, buf.n, buf.ptr)
             if s > 1:
                 self.check(f"fmi2Set{buf.type}", s)
@@ -232,12 +266,38 @@ class Instance:
             s = self._get[buf.type](self.c, buf.vr_array, buf.n, buf.ptr)
             if s > 1:
                 self.check(f"fmi2Get{buf.type}", s)
+            if buf.text:
+                buf.unpack()
 
     def do_step(self, t: float, h: float):
         self.time = t
         s = self._do_step(self.c, t, h, 1)
         if s > 1:
+            if s == 2:
+                self._discarded(t, h)
             self.check("fmi2DoStep", s, t)
+
+    def _discarded(self, t: float, h: float):
+        """fmi2DoStep returned fmi2Discard: the unit ended the simulation (UnitEnded), or it
+        stopped short of the step's end, which a fixed-step master cannot repair (FMIError
+        that says how far it got)."""
+        dll = self.fmu.dll
+        ended, reached = c_int(0), c_double(math.nan)
+        asked = dll.fmi2GetBooleanStatus(self.c, TERMINATED, byref(ended))
+        got = dll.fmi2GetRealStatus(self.c, LAST_SUCCESSFUL_TIME, byref(reached))
+        last = reached.value if got == 0 and math.isfinite(reached.value) else None
+        if asked == 0 and ended.value:
+            raise UnitEnded(self.name, t if last is None else last, t)
+        self.worst = max(self.worst, 2)
+        where = f"it computed only up to t = {last!r} s (fmi2LastSuccessfulTime)" \
+            if last is not None else "it gives no fmi2LastSuccessfulTime"
+        said = "and did not end the simulation (fmi2Terminated false)" if asked == 0 else \
+            "and gives no fmi2Terminated status"
+        detail = f"the step from t = {t!r} s by {h!r} s stopped short: {where} {said}; a " \
+            "fixed-step master cannot repeat the step with a smaller one"
+        if self.last_error:
+            detail += f" (its log: {self.last_error})"
+        raise FMIError(self.name, "fmi2DoStep", 2, t, detail)
 
     # ------------------------------------------------------------------ teardown
     def close(self):

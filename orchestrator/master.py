@@ -21,12 +21,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .fmi import Buffer, FMIError, Instance
+from .fmi import Buffer, FMIError, Instance, UnitEnded
 from .interrupts import interrupt_pending, note_interrupt
 from .plan import Plan, parse_start
 from .results import ResultsWriter, run_key
 
-TYPES = ("Real", "Integer", "Boolean")
+TYPES = ("Real", "Integer", "Boolean", "String")  # the FMI calls' types (Var.api)
 
 
 @dataclass
@@ -49,12 +49,10 @@ class _Unit:
         self.inp = {t: Buffer(t) for t in TYPES}
         self.out = {t: Buffer(t) for t in TYPES}
         for v in vars_:
-            if v.type not in TYPES:
-                continue
             if v.causality == "input":
-                b = self.inp[v.type]
+                b = self.inp[v.api]
             elif v.causality == "output":
-                b = self.out[v.type]
+                b = self.out[v.api]
             else:
                 continue
             b.names.append(v.name)
@@ -82,7 +80,7 @@ class _Unit:
     def where(self, var):
         """(buffer, index) of an input or output scalar."""
         side = self.inp if var.causality == "input" else self.out
-        b = side[var.type]
+        b = side[var.api]
         return b, b.index[var.name]
 
     def refresh_modifier_lists(self):
@@ -170,26 +168,23 @@ class Master:
     def _recorder(self):
         p = self.plan
         gather = []  # (array, index) per column
-        int_cols = set()
         self.extra = {}  # unit -> {type: Buffer} for recorded parameters and locals
         self.sampled_to = -1  # the step of the last row written
         for col in p.record:
             uname, vname = col.split(".", 1)
             u = self.units[uname]
             v = p.units[uname].vars.scalars[vname]
-            if v.type != "Real":
-                int_cols.add(col)
             if v.causality == "input" and u.mult > 1 and p.algorithm == "jacobi":
                 b, i = u.where(v)
-                if v.type not in u.seen:
-                    u.seen[v.type] = (b.values.copy(), b.values.copy())
-                gather.append((u.seen[v.type][1], i))
+                if v.api not in u.seen:
+                    u.seen[v.api] = (b.values.copy(), b.values.copy())
+                gather.append((u.seen[v.api][1], i))
                 continue
             if v.causality in ("input", "output"):
                 b, i = u.where(v)
             else:
                 bufs = self.extra.setdefault(uname, {t: Buffer(t) for t in TYPES})
-                b = bufs[v.type]
+                b = bufs[v.api]
                 b.names.append(v.name)
                 b.vrs.append(v.vr)
                 i = len(b.vrs) - 1
@@ -206,7 +201,6 @@ class Master:
                 u.extra_reads = reads  # read when its step ends
             else:
                 self.extra_reads += reads
-        return int_cols
 
     def _sample(self, t):
         self.sampled_to = self.k
@@ -227,9 +221,9 @@ class Master:
                 values = [*values, frames[name]]
             by_type: dict = {}
             for v, x in values:
-                by_type.setdefault(v.type, ([], []))
-                by_type[v.type][0].append(v.vr)
-                by_type[v.type][1].append(x)
+                by_type.setdefault(v.api, ([], []))
+                by_type[v.api][0].append(v.vr)
+                by_type[v.api][1].append(x)
                 if v.causality == "input":
                     b, i = u.where(v)
                     b.values[i] = x
@@ -242,12 +236,12 @@ class Master:
             u = self.units[name]
             given = {v.name for v, _ in p.start_values[name]}
             for v in ru.vars.scalars.values():
-                if v.causality == "input" and v.name not in given and v.type in TYPES:
+                if v.causality == "input" and v.name not in given:
                     b, i = u.where(v)
                     if v.start is not None:
                         b.values[i] = parse_start(v)
                 if v.causality == "parameter" and v.name not in u.base_param and \
-                        v.start is not None and v.type in TYPES:
+                        v.start is not None:
                     u.base_param[v.name] = parse_start(v)
             for t in TYPES:
                 u.base_in[t] = u.inp[t].values.copy()
@@ -316,11 +310,11 @@ class Master:
                 base = u.base_param.get(v.name, 0.0)
                 xs.append(x if ev.action == "override" else
                           base + x if ev.action == "bias" else base)
-            u.inst.set_values(ev.var.type, [v.vr for v in ev.elements], xs, f"event {ev.key}")
+            u.inst.set_values(ev.var.api, [v.vr for v in ev.elements], xs, f"event {ev.key}")
             return
         for v, x in zip(ev.elements, values):
             b, i = u.where(v)
-            key = (v.type, i)
+            key = (v.api, i)
             if v.causality == "input":
                 mods = u.in_mods
             else:
@@ -330,7 +324,7 @@ class Master:
             else:
                 mods[key] = (ev.action, x)
             if v.causality == "input" and key not in u.connected:
-                base = u.base_in[v.type][i]
+                base = u.base_in[v.api][i]
                 _apply(b.values, i, ev.action, x, base)
         u.refresh_modifier_lists()
 
@@ -340,7 +334,7 @@ class Master:
         h = p.base_step
         wall0 = time.perf_counter()
         status, failure, exit_code = "completed", None, 0
-        stop_time = None
+        stop_time = ended = None
         bar = None
         loop_wall = startup_wall = 0.0
         process_startup = None
@@ -353,8 +347,8 @@ class Master:
         warnings.showwarning = self._python_warning  # the FMUs' Python warnings: into the log
         try:
             self._instantiate()
-            int_cols = self._recorder()
-            self.writer = ResultsWriter(self.out, p, list(p.record), int_cols)
+            self._recorder()
+            self.writer = ResultsWriter(self.out, p, list(p.record))
             self.log(f"scenario {p.scenario.path}; system {p.system.path}; "
                      f"{len(self.units)} units; {p.algorithm}; base step {h} s; "
                      f"{p.n_steps} steps; seed {p.scenario.seed}")
@@ -375,6 +369,8 @@ class Master:
                 loop_wall = time.perf_counter() - loop0
             if stop_time is not None:
                 status = "stopped"
+        except UnitEnded as e:
+            status, ended = self._ended_by_unit(e)
         except KeyboardInterrupt as e:
             status, exit_code = self._ended_by_signal()
             if isinstance(e, _Stop) and self.writer is not None and self.sampled_to < self.k:
@@ -404,11 +400,12 @@ class Master:
                 except Exception:
                     pass
         wall = time.perf_counter() - wall0
-        metrics = {"status": status, "sim_time_s": self.k * h, "wall_time_s": wall,
+        sim_time = self.k * h if ended is None else ended["time_s"]
+        metrics = {"status": status, "sim_time_s": sim_time, "wall_time_s": wall,
                    "steps": self.k, "startup_wall_time_s": startup_wall,
                    "loop_wall_time_s": loop_wall, "process_startup_s": process_startup,
                    "base_step_s": h, "seed": p.scenario.seed, "algorithm": p.algorithm,
-                   "real_time_factor": (self.k * h / wall) if wall > 0 else None,
+                   "real_time_factor": (sim_time / wall) if wall > 0 else None,
                    "run_key": run_key(p)}
         if self.profile:
             metrics["profile"] = {k: {"set_inputs_s": v[0], "do_step_s": v[1],
@@ -420,9 +417,11 @@ class Master:
             metrics["stop_when"] = p.scenario.stop_when
         if failure is not None:
             metrics["failure"] = failure
+        if ended is not None:
+            metrics["ended_by"] = ended
         try:
             if self.writer is None:  # failed before the folder existed: make it now
-                self.writer = ResultsWriter(self.out, p, [], set())
+                self.writer = ResultsWriter(self.out, p, [])
             try:  # the trace first: a full disk shows here, and makes the status say so
                 self.writer.flush()
             except OSError as e:
@@ -468,6 +467,21 @@ class Master:
     def _check_interrupt(self):
         if self.interrupted:
             raise _Stop
+
+    def _ended_by_unit(self, e: UnitEnded) -> tuple[str, dict]:
+        """(status, metrics' ended_by) of a run that a unit ended (UnitEnded): the trace's
+        last row is at the unit's last successful time, with its outputs there."""
+        u = self.units[e.unit]
+        try:
+            self._read_outputs(u, e.step_start)
+            if self.writer is not None and not (self.sampled_to == self.k and
+                                                e.time == self.k * self.plan.base_step):
+                self._sample(e.time)
+        except FMIError as err:  # the rows before stay; the last one cannot be had
+            self.log(f"warning: no row at t = {e.time!r} s: {err}")
+        self.log(f"unit '{e.unit}' ended the simulation at t = {e.time!r} s (fmi2Terminated)")
+        return (f"ended by unit '{e.unit}' at t = {_time_text(e.time)} s",
+                {"unit": e.unit, "time_s": e.time, "step_start_s": e.step_start})
 
     def _ended_by_signal(self) -> tuple[str, int]:
         """(status, exit code) of a run ended by Ctrl-C (130) or SIGTERM (143)."""

@@ -46,8 +46,18 @@ class Var:
     min: float | int | None = None
     max: float | int | None = None
     file: bool = False  # a String naming a file (declared type valvesim.File)
+    items: dict | None = None  # an Enumeration's items: name -> value
+    enum_type: str = ""  # an Enumeration's declared type
+    api: str = ""  # the FMI calls that move its values: fmi2Get/Set<api>
+
+    def __post_init__(self):
+        self.api = self.api or API_TYPE.get(self.type, self.type)
 
 
+# the FMI 2.0 calls that carry each type (an Enumeration moves as an Integer, FMI 2.0 section
+# 2.2.7); globs in [record] match the numeric ones, a String is recorded by its exact name
+API_TYPE = {"Enumeration": "Integer"}
+NUMERIC = ("Real", "Integer", "Boolean", "Enumeration")
 FILE_TYPE = "valvesim.File"  # models.framework.build's declared type of a file name
 # fmi2Integer is a C int
 INT_MIN, INT_MAX = -2 ** 31, 2 ** 31 - 1
@@ -81,11 +91,17 @@ class UnitVars:
                 continue
             unit = v.unit or (v.declaredType.unit if v.declaredType is not None and
                               getattr(v.declaredType, "unit", None) else "")
+            items, enum_type = None, ""
+            if v.type == "Enumeration":
+                enum_type = getattr(v.declaredType, "name", "") or ""
+                items = {it.name: int(it.value)
+                         for it in getattr(v.declaredType, "items", None) or ()}
             self.scalars[v.name] = Var(v.name, v.valueReference, v.type, v.causality,
                                        v.variability, v.initial, v.start, unit or "",
                                        v.description or "", _bound(v, "min", v.type),
                                        _bound(v, "max", v.type),
-                                       getattr(v.declaredType, "name", None) == FILE_TYPE)
+                                       getattr(v.declaredType, "name", None) == FILE_TYPE,
+                                       items, enum_type)
         groups: dict[str, dict[int, str]] = {}
         for n in self.scalars:
             m = _ELEMENT.match(n)
@@ -195,6 +211,8 @@ def _check_scalar(v: Var, x, check_range: bool = True) -> tuple[str, str] | None
     if v.type == "Boolean":
         return None if isinstance(x, bool) else (f"{v.name} is Boolean, got {x!r}",
                                                  "true or false")
+    if v.type == "Enumeration":
+        return _check_item(v, x)
     if v.type == "String" or isinstance(x, str):
         return None if isinstance(x, str) and v.type == "String" else (
             f"{v.name} is {v.type}, got {_short(x)}",
@@ -222,6 +240,35 @@ def _check_scalar(v: Var, x, check_range: bool = True) -> tuple[str, str] | None
         return (f"{_short(x)} is out of the range of {v.name} (its FMU's modelDescription "
                 "min/max)", range_text(v))
     return None
+
+
+def items_text(v: Var) -> str:
+    """An Enumeration's items in words: "1 (falling), 2 (rising) or 3 (resting)"."""
+    parts = [f"{value} ({name})" for name, value in (v.items or {}).items()]
+    return (", ".join(parts[:-1]) + " or " + parts[-1]) if len(parts) > 1 else \
+        "".join(parts) or "(its type declares no items)"
+
+
+def _check_item(v: Var, x) -> tuple[str, str] | None:
+    """Why ``x`` (an item's value, or its name) is no item of ``v``'s enumeration, or None."""
+    what = f"the Enumeration {v.name}" + (f" ({v.enum_type})" if v.enum_type else "")
+    allowed = f"one of its items: {items_text(v)}, by value or by name"
+    items = v.items or {}
+    if isinstance(x, str):
+        return None if x in items else (f"{_short(x)} is not an item of {what}", allowed)
+    if isinstance(x, bool) or not isinstance(x, (int, float)) or \
+            (isinstance(x, float) and not x.is_integer()):
+        return f"{what} got {_short(x)}", allowed
+    return None if int(x) in items.values() else \
+        (f"{_short(x)} is not the value of an item of {what}", allowed)
+
+
+def item_value(v: Var, x):
+    """An Enumeration's value given by value or by item name, as its integer value; any other
+    variable's value as it is."""
+    if v.type == "Enumeration":
+        return v.items[x] if isinstance(x, str) else int(x)
+    return x
 
 
 def _short(x, n: int = 40) -> str:
@@ -253,7 +300,7 @@ def _value_for(problems, file, key, vars_: list[Var], value, check_range: bool =
         if bad is not None:
             problems.add(file, key, *bad)
             return None
-    return values
+    return [item_value(v, x) for v, x in zip(vars_, values)]
 
 
 def _glob(pattern: str) -> re.Pattern:
@@ -637,6 +684,11 @@ def _connections(sys_cfg, units, refs, problems) -> list:
                 problems.add(sf, ckey, f"{src} is {s.type}, {dst} is {d.type}",
                              "connections between variables of the same type")
                 break
+            if s.type == "Enumeration" and s.items != d.items:
+                problems.add(sf, ckey, f"{su}.{s.name} is an Enumeration of items "
+                             f"{items_text(s)}, {du}.{d.name} one of {items_text(d)}",
+                             "connections between enumerations of the same items")
+                break
             if not same_unit(s.unit or "", d.unit or ""):
                 problems.add(sf, ckey, f"a unit mismatch: {su}.{s.name} is in {s.unit!r}, "
                              f"{du}.{d.name} in {d.unit!r}", "connections between variables "
@@ -688,13 +740,10 @@ def _events(sc, h, n_steps, units, start_values, fed, refs, problems, warnings) 
             problems.add(sc.path, f"{where}.variable", f"{ev.variable} is {_a(v0.causality)}",
                          "inputs, outputs and tunable parameters")
             continue
-        if v0.type not in ("Real", "Integer", "Boolean"):
-            problems.add(sc.path, f"{where}.variable", f"{ev.variable} is {v0.type}",
-                         "Real, Integer or Boolean variables")
-            continue
-        if ev.action == "bias" and v0.type == "Boolean":
-            problems.add(sc.path, f"{where}.action", f"cannot bias the Boolean {ev.variable}",
-                         "override or reset")
+        if ev.action == "bias" and v0.type not in ("Real", "Integer"):
+            problems.add(sc.path, f"{where}.action", f"cannot bias the {v0.type} "
+                         f"{ev.variable}", "override or reset (a bias adds to a Real or an "
+                         "Integer)")
             continue
         values = None
         if ev.action != "reset":
@@ -726,14 +775,19 @@ def _events(sc, h, n_steps, units, start_values, fed, refs, problems, warnings) 
 
 
 def parse_start(v: Var):
-    """The start value a model description declares for ``v`` (0 when it declares none)."""
+    """The start value a model description declares for ``v`` (when it declares none: 0,
+    false, "", or an Enumeration's first item)."""
     s = v.start
     if s is None:
-        return False if v.type == "Boolean" else 0
+        if v.type == "Enumeration":
+            return min(v.items.values()) if v.items else 0
+        return {"Boolean": False, "String": ""}.get(v.type, 0)
     if v.type == "Real":
         return float(s)
     if v.type == "Boolean":
         return s in (True, "true", "1", 1)
+    if v.type == "String":
+        return str(s)
     return int(s)
 
 
@@ -744,9 +798,11 @@ def _stop_condition(sc, refs, problems):
     u, vs = refs(sc.path, "stop_when", sc.stop_when)
     if vs is None:
         return None
-    if len(vs) != 1 or vs[0].causality != "output":
-        problems.add(sc.path, "stop_when", f"{sc.stop_when} is not a scalar output",
-                     "a scalar output (Boolean, Integer or Real; true or non-zero stops)")
+    if len(vs) != 1 or vs[0].causality != "output" or vs[0].type == "String":
+        problems.add(sc.path, "stop_when", f"{sc.stop_when} is " + (
+            "a String output" if len(vs) == 1 and vs[0].causality == "output" else
+            "not a scalar output"), "a scalar output (Boolean, Integer, Enumeration or Real; "
+                     "true or non-zero stops)")
         return None
     return u, vs[0]
 
@@ -768,11 +824,13 @@ def _recording(sc, sys_cfg, units, problems) -> tuple[list, dict]:
                          "has of its own", "another name (not " + ", ".join(RESERVED_METRICS) +
                          ")")
     all_names = [f"{u}.{n}" for u, ru in units.items() for n, v in ru.vars.scalars.items()
-                 if v.type in ("Real", "Integer", "Boolean")]
+                 if v.type in NUMERIC]
+    texts = {f"{u}.{n}" for u, ru in units.items() for n, v in ru.vars.scalars.items()
+             if v.type == "String"}
     record = []
     for i, pat in enumerate(sc.record_signals):
         rx = _glob(pat)
-        hits = [n for n in all_names if rx.match(n)]
+        hits = [n for n in all_names if rx.match(n)] or ([pat] if pat in texts else [])
         if not hits:  # a whole vector by its name
             u, _, var = pat.partition(".")
             if u in units and var in units[u].vars.vectors:
@@ -815,6 +873,11 @@ def _recording(sc, sys_cfg, units, problems) -> tuple[list, dict]:
         u, _, var = sig.partition(".")
         if sig not in all_names and u in units and var in units[u].vars.vectors:
             sig = tuple(f"{u}.{n}" for n in units[u].vars.vectors[var])  # its norm
+        elif sig in texts:
+            problems.add(sc.path, f"metrics.{name}", f"{_short(sig)} is a String",
+                         "a Real, Integer, Boolean or Enumeration variable (a reduction takes "
+                         "numbers)")
+            continue
         elif sig not in all_names:
             problems.add(sc.path, f"metrics.{name}", f"{_short(sig)} is not a variable",
                          "a scalar, or a vector by its name (its Euclidean norm); " +

@@ -37,6 +37,7 @@ import numpy as np
 
 from .config import SCENARIOS_DIR, builtin_names
 from .errors import ConfigError, Problem, Problems
+from .results import finished
 
 GOLDEN_DIR = Path(__file__).resolve().parent.parent / "tests" / "golden"
 GOLDEN_SCHEMA = {"scenario", "sets", "why_sets", "keep_every", "tolerance"}
@@ -177,7 +178,7 @@ def run_golden(g: Golden, out: Path, extra_sets=(), until: float | None = None) 
     if until is not None and until < plan0.scenario.duration:
         sets.append(f"duration={float(until)!r}")
     r = run(g.scenario, out, sets=sets)
-    if r.status not in ("completed", "stopped"):
+    if not finished(r.status):
         raise RunFailed(f"the run {r.status}")
     tr = load_trace(out)
     return {k: v[::g.keep_every] for k, v in tr.items()}

@@ -156,13 +156,39 @@ def run_key(plan) -> str:
     return h.hexdigest()
 
 
+# statuses of a run that went to its end: its duration, its stop condition, or a unit that
+# ended the simulation itself ("ended by unit 'NAME' at t = T s")
+FINISHED = ("completed", "stopped")
+ENDED_BY_UNIT = "ended by unit "
+
+
+def finished(status) -> bool:
+    """True for a run that ran to its end (completed, stopped, or ended by one of its units),
+    False for one that failed or was interrupted."""
+    return isinstance(status, str) and (status in FINISHED or status.startswith(ENDED_BY_UNIT))
+
+
+def _integer(x) -> str:
+    return str(int(x))
+
+
+def _csv_text(x) -> str:
+    """A String value as one CSV field on one line: quoted (quotes doubled) when it holds a
+    comma, a quote or spaces at its ends; a line break is written as the two characters \\n
+    (\\r likewise), so that every row stays one line of trace.csv."""
+    x = str(x).replace("\r", "\\r").replace("\n", "\\n")
+    if any(c in x for c in ',"') or x != x.strip():
+        return '"' + x.replace('"', '""') + '"'
+    return x
+
+
 class ResultsWriter:
     """Writes one results folder. Rows are buffered and flushed as whole lines."""
 
     FLUSH_ROWS = 2000
     FLUSH_SECONDS = 1.0
 
-    def __init__(self, out: Path, plan, columns: list[str], int_columns: set[str]):
+    def __init__(self, out: Path, plan, columns: list[str]):
         self.out = Path(out)
         self.out.mkdir(parents=True, exist_ok=True)
         scenario, system = resolved_documents(plan)
@@ -174,9 +200,13 @@ class ResultsWriter:
             var = plan.units[u].vars.scalars[v]
             signals[c] = {"unit": var.unit, "type": var.type, "causality": var.causality,
                           "description": var.description}
+            if var.items is not None:
+                signals[c]["items"] = var.items
         (self.out / "signals.json").write_text(json.dumps(signals, indent=1) + "\n")
         self.columns = columns
-        self._fmt = [(lambda x: str(int(x))) if c in int_columns else repr for c in columns]
+        kinds = [signals[c]["type"] for c in columns]
+        self._fmt = [repr if k == "Real" else _csv_text if k == "String" else _integer
+                     for k in kinds]
         self._trace = open(self.out / "trace.csv", "w", newline="")
         self._trace.write(",".join(["time"] + columns) + "\n")
         self._trace.flush()

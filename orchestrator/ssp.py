@@ -46,6 +46,10 @@ def _value_xml(var, value) -> str:
         return f'<ssv:Integer value="{int(value)}"/>'
     if t == "Boolean":
         return f'<ssv:Boolean value="{"true" if value else "false"}"/>'
+    if t == "Enumeration":  # by its item's name (SSP 1.0, ssv:Enumeration)
+        name = {x: n for n, x in (var.items or {}).items()}.get(int(value), str(int(value)))
+        return (f"<ssv:Enumeration value={quoteattr(name)}"
+                + (f" name={quoteattr(var.enum_type)}" if var.enum_type else "") + "/>")
     return f"<ssv:String value={quoteattr(str(value))}/>"
 
 
@@ -61,6 +65,7 @@ def parameter_set(name: str, values) -> str:
 def system_structure(plan, name: str) -> tuple[str, dict]:
     """The SSD document of a loaded plan and the SSV documents by archive path."""
     units_used: dict[str, str] = {}
+    enums_used: dict[str, dict] = {}  # the Enumerations' types: name -> items
     elements, ssvs = [], {}
     for uname, ru in plan.units.items():
         conns = []
@@ -71,8 +76,11 @@ def system_structure(plan, name: str) -> tuple[str, dict]:
             if v.type == "Real" and v.unit:
                 units_used[v.unit] = v.unit
                 unit = f" unit={quoteattr(v.unit)}"
+            if v.type == "Enumeration":
+                enums_used.setdefault(v.enum_type, v.items or {})
             typ = {"Real": f"<ssc:Real{unit}/>", "Integer": "<ssc:Integer/>",
-                   "Boolean": "<ssc:Boolean/>", "String": "<ssc:String/>"}[v.type]
+                   "Boolean": "<ssc:Boolean/>", "String": "<ssc:String/>",
+                   "Enumeration": f"<ssc:Enumeration name={quoteattr(v.enum_type)}/>"}[v.type]
             conns.append(f"          <ssd:Connector name={quoteattr(v.name)} "
                          f'kind="{v.causality}">{typ}</ssd:Connector>')
         ssv_path = f"resources/{uname}.ssv"
@@ -95,6 +103,12 @@ def system_structure(plan, name: str) -> tuple[str, dict]:
         f"      <ssd:Connection startElement={quoteattr(su)} startConnector={quoteattr(sv.name)}"
         f" endElement={quoteattr(du)} endConnector={quoteattr(dv.name)}/>"
         for su, sv, du, dv in plan.connections)
+    for v, _ in (x for values in plan.start_values.values() for x in values):
+        if v.type == "Enumeration":
+            enums_used.setdefault(v.enum_type, v.items or {})
+    enum_rows = [f"    <ssc:Enumeration name={quoteattr(e)}>" + "".join(
+        f"<ssc:Item name={quoteattr(n)} value=\"{x}\"/>" for n, x in items.items()) +
+        "</ssc:Enumeration>" for e, items in sorted(enums_used.items())]
     unit_rows = []
     for u in sorted(units_used):
         d = unit_definition(u)
@@ -126,6 +140,8 @@ def system_structure(plan, name: str) -> tuple[str, dict]:
            (f"    <ssd:Connections>\n{connections}\n    </ssd:Connections>\n"
             if connections else "") +
            f"  </ssd:System>\n" +
+           ("  <ssd:Enumerations>\n" + "\n".join(enum_rows) + "\n  </ssd:Enumerations>\n"
+            if enum_rows else "") +
            ("  <ssd:Units>\n" + "\n".join(unit_rows) + "\n  </ssd:Units>\n"
             if unit_rows else "") +
            f'  <ssd:DefaultExperiment startTime="0.0" stopTime="{_real(stop)}">\n'
@@ -342,7 +358,8 @@ def cosim_scenario(plan) -> tuple[dict, list[str]]:
             e = {"time": t, "model": ev.unit, "variable": v.name, "action": ev.action}
             if x is not None:
                 e["value"] = bool(x) if v.type == "Boolean" else \
-                    int(x) if v.type == "Integer" else float(x)
+                    int(x) if v.type in ("Integer", "Enumeration") else \
+                    str(x) if v.type == "String" else float(x)
             events.append(e)
     problems.raise_if_any()
     if plan.stop_when is not None:

@@ -431,11 +431,12 @@ def _binding(b, at, src, where, problems):
                 if text not in ("true", "false", "1", "0"):
                     raise ValueError(text)
                 value = text in ("true", "1")
-            elif kind == "String":
+            elif kind in ("String", "Enumeration"):  # an Enumeration by its item's name
                 value = text or ""
             else:
                 problems.add(sv_where, pat, f"a value of kind {cut(str(kind))}",
-                             "ssv:Real, ssv:Integer, ssv:Boolean or ssv:String")
+                             "ssv:Real, ssv:Integer, ssv:Boolean, ssv:String or "
+                             "ssv:Enumeration")
                 continue
         except (TypeError, ValueError):
             problems.add(sv_where, pat, f"{cut(str(text))!r} is not an ssv:{kind} value",

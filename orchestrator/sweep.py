@@ -46,6 +46,7 @@ import numpy as np
 
 from .config import _KINDS, _check_table, read_toml
 from .errors import ConfigError, Problem, Problems, cut
+from .results import finished
 
 SWEEPS_DIR = Path(__file__).resolve().parent / "sweeps"
 SWEEP_SCHEMA = {"scenario": "str", "description": "str", "seed": "seed",
@@ -473,7 +474,7 @@ def run_sweep(sw: Sweep, out: Path, workers: int | None = None, progress: bool =
         row.update({k: metrics.get(k) for k in metric_names})
         table.append(row)
         counts["done"] += 1
-        if status not in ("completed", "stopped"):
+        if not finished(status):
             counts["failed"] += 1
         if bar is not None:
             bar.update(1)

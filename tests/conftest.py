@@ -54,6 +54,14 @@ def c_fmu(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="session")
+def ball_fmu(tmp_path_factory) -> Path:
+    """The C test FMU of FMI 2.0's other parts (fmus/c/ball.c: Enumerations, Strings, a step
+    that ends the simulation), compiled with gcc for this session."""
+    from orchestrator.cfmu import build_c_fmu
+    return build_c_fmu("ball", tmp_path_factory.mktemp("cball"))
+
+
+@pytest.fixture(scope="session")
 def unit_fmus() -> dict:
     from models.framework.build import build_all
     return build_all()

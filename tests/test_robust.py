@@ -669,7 +669,7 @@ def test_sigterm_ends_a_run_like_ctrl_c_with_its_own_status(tmp_path):
 def test_an_event_value_of_the_wrong_type_is_one_problem(files):
     p = refused(files(SCENARIO + '[[events]]\ntime = 0.5\nvariable = "m.f_ext"\n'
                       'action = "override"\nvalue = "big"\n'))
-    assert len(p) == 1 and "events[0].value: 'big' is not a number" in p[0], p
+    assert len(p) == 1 and "events[0].value: f_ext is Real, got 'big'" in p[0], p
 
 
 def test_system_labels_reach_metrics_json_and_reserved_names_are_refused(write, tmp_path):

@@ -21,6 +21,7 @@
 #include <string.h>
 
 #include "fmi2Functions.h"
+#include "fmu_common.h"
 
 #define NR 10
 #define NI 2
@@ -166,21 +167,6 @@ fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[]) {
     (void)c; (void)vr; (void)v;
     return n ? fmi2Error : fmi2OK;
-}
-
-/* The step size the master meant (models/framework/slave.py snap_step, the same rule):
- * libcosim passes each step as the difference of two double time points, ulps off the step
- * it was given. A step within 1e-9 (relative) of a decimal of at most 6 significant digits
- * is that decimal; any other step is used as given. */
-static double snap_step(double h) {
-    if (!(h > 0.0) || !isfinite(h)) return h;
-    for (int digits = 1; digits <= 6; digits++) {
-        char buf[40];
-        snprintf(buf, sizeof buf, "%.*g", digits, h);
-        double nominal = strtod(buf, NULL);
-        if (fabs(nominal - h) <= 1e-9 * nominal) return nominal;
-    }
-    return h;
 }
 
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noPrior) {

@@ -22,15 +22,14 @@ all thrusts by one factor, which keeps the wrench's direction.
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 
+from ..framework.shipped import shipped  # an FMU ships its default designs beside this file
 from ..lib import designcache
 from ..lib import girona500 as g500
 from ..lib.gnc import ssa
 
-_SHIPPED = Path(__file__).resolve().parent  # an FMU ships its default designs next to this file
 
 MODE_OFF, MODE_VELOCITY, MODE_POSITION = 0, 1, 2
 # an integrator this small (m s or rad s) is round-off, not a sign: 1 um held for 1 us
@@ -87,7 +86,7 @@ def design(A, Bu, tau_T, keep, track, tol_state, tol_int, r_scale):
     R = np.diag(1.0 / np.asarray(r_scale, dtype=float) ** 2)
     Q = np.diag(q)
     return designcache.cached("lqr", (Aa, Ba, Q, R), lambda: lqr_gain(Aa, Ba, Q, R),
-                              shipped_dir=_SHIPPED)
+                              shipped_dir=shipped(__file__))
 
 
 def design_model(A, Bu, tau_T, keep, track):

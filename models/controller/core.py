@@ -10,6 +10,7 @@ import numpy as np
 from ..lib import task
 from ..lib.arm5e import pose_matrix, pose_vector
 from ..lib.dmp import DMP
+from ..framework.shipped import shipped
 
 TELEOP, AUTONOMOUS = 0, 1
 APPROACH, CLOSING, HOLDING, FAILED = 0, 1, 2, 3
@@ -23,7 +24,7 @@ PACE_DT = 0.1  # s: the step of the open-loop path that gives the feed-forward's
 
 def load_skill(path: str) -> DMP:
     """The skill file at ``path`` ("" for the default one shipped with the unit)."""
-    file = Path(path) if path else DEFAULT_SKILL
+    file = Path(path) if path else shipped(__file__, DEFAULT_SKILL.name)
     try:
         text = file.read_text()
     except OSError as e:

@@ -22,6 +22,7 @@ from pythonfmu import Fmi2Slave as _PythonFmuSlave
 from pythonfmu.enums import Fmi2Status
 
 from .ports import UnitSpec
+from .shipped import instance_resources
 from .teardown import register_in_python_host
 
 
@@ -138,6 +139,13 @@ class UnitSlave(_PythonFmuSlave):
                 conv = int if port.type == "Integer" else bool
                 self._o[a:a + port.size] = [conv(v) for v in value]
 
+    def _package_root(self):
+        """This instance's copy of the unit's package, ``<resources>/<package>`` (its
+        fmuResourceLocation), or None when pythonfmu gave no resources."""
+        if not self.resources:
+            return None
+        return os.path.join(self.resources, __package__.split(".")[0])
+
     def _fail(self, what):
         self.log(f"{self.unit.name}: {what}:\n{traceback.format_exc()}", Fmi2Status.error)
 
@@ -146,10 +154,11 @@ class UnitSlave(_PythonFmuSlave):
         spec = self.unit
         try:
             self._params = {p.name: self._value(p.name) for p in spec.ports_of("parameter")}
-            self._core = spec.core(self._params)
-            start = {p.name: self._value(p.name)
-                     for p in spec.ports if p.causality in ("output", "local")}
-            self._write(self._core.reset(start, dict(self._read_inputs())))
+            with instance_resources(self._package_root()):  # shipped files: this instance's
+                self._core = spec.core(self._params)
+                start = {p.name: self._value(p.name)
+                         for p in spec.ports if p.causality in ("output", "local")}
+                self._write(self._core.reset(start, dict(self._read_inputs())))
             self._initialized = True
         except Exception:
             self._fail("initialisation failed")

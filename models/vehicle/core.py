@@ -4,16 +4,15 @@ from __future__ import annotations
 import math
 import warnings
 from functools import partial
-from pathlib import Path
 
 import numpy as np
 
+from ..framework.shipped import shipped  # an FMU ships its kernel beside this file
 from ..lib import ckernel
 from ..lib import girona500 as g500
 from .symbolic import step_function
 
 DEFAULT_SUBSTEPS = 2
-_SHIPPED = Path(__file__).resolve().parent  # an FMU ships its kernel next to this file
 
 
 def kernel_name(substeps: int) -> str:
@@ -48,7 +47,7 @@ class VehicleCore:
         if use_kernel:
             n = self.substeps
             self.kernel = ckernel.load(kernel_name(n), partial(step_function, substeps=n),
-                                       shipped_dir=_SHIPPED)
+                                       shipped_dir=shipped(__file__))
             if self.kernel is None:
                 warnings.warn("vehicle: no compiled step kernel ("
                               + ckernel.LAST_ERROR.get(kernel_name(n), "unknown reason")

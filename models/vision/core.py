@@ -11,6 +11,7 @@ import numpy as np
 from ..lib import arm5e, vision
 from ..lib.arm5e import pose_matrix, pose_vector
 from ..lib.camera import Camera, inverse
+from ..framework.shipped import shipped
 from .noise import NoiseModel, visible_fraction
 
 DEFAULT_TEMPLATE = Path(__file__).resolve().parent / "template.png"
@@ -18,7 +19,7 @@ DEFAULT_TEMPLATE = Path(__file__).resolve().parent / "template.png"
 
 def load_template(path: str) -> np.ndarray:
     """The panel template (8-bit grey) at ``path`` ("" for the one shipped with the unit)."""
-    file = Path(path) if path else DEFAULT_TEMPLATE
+    file = Path(path) if path else shipped(__file__, DEFAULT_TEMPLATE.name)
     img = cv2.imread(str(file), cv2.IMREAD_GRAYSCALE)
     if img is None:
         raise ValueError(f"vision: {file} is not an image OpenCV can read")

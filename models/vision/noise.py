@@ -27,6 +27,7 @@ import numpy as np
 
 from ..lib import vision
 from ..lib.arm5e import pose_matrix
+from ..framework.shipped import shipped
 from ..lib.camera import Camera, inverse
 
 DEFAULT_NOISE_MODEL = Path(__file__).resolve().parent / "noise_model.json"
@@ -232,7 +233,7 @@ class NoiseModel:
 
     @classmethod
     def load(cls, path: str = "") -> "NoiseModel":
-        file = Path(path) if path else DEFAULT_NOISE_MODEL
+        file = Path(path) if path else shipped(__file__, DEFAULT_NOISE_MODEL.name)
         try:
             data = json.loads(file.read_text())
         except (OSError, ValueError) as e:
