@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .sweeps import read_sweep, success_of, wilson
+from .sweeps import SweepError, read_sweep, success_of, wilson
 from .traces import load_trace
 
 LOST_S = 5.0  # s: the panel in view this long without an accepted detection: lost
@@ -77,6 +77,14 @@ def monte_carlo(folder) -> dict:
     (position, m; roll, deg) of every completed run, and each failure's class by run id."""
     folder = Path(folder)
     rows = read_sweep(folder)
+    need = ("success", "final_position_error_m", "final_roll_error_deg")
+    missing = [c for c in need if rows and c not in rows[0]]
+    if not rows or missing:
+        raise SweepError(f"{folder}: " + ("its sweep.csv has no runs yet" if not rows else
+                         f"not a grasp sweep: its table has no {', '.join(missing)}") +
+                         "; allowed: a sweep of a grasp scenario (valve_grasp_monte_carlo, "
+                         "valve_grasp_oracle_monte_carlo, ...: their metrics define success "
+                         "and the final errors); for any sweep: python -m analysis.sweeps")
     ok = [r for r in rows if success_of(r)]
     k, n = len(ok), len(rows)
     p, lo, hi = wilson(k, n)
@@ -94,7 +102,8 @@ def monte_carlo(folder) -> dict:
     roll = np.array([r["final_roll_error_deg"] for r in rows
                      if r.get("final_roll_error_deg") is not None], float)
     wall = [r["wall_time_s"] for r in rows if r.get("wall_time_s") is not None]
-    return {"runs": n, "successes": k, "rate": p, "interval": (lo, hi),
+    return {"name": folder.resolve().name, "runs": n, "successes": k, "rate": p,
+            "interval": (lo, hi),
             "position_error_m": pos, "roll_error_deg": roll, "failures": failures,
             "by_class": {c: sum(v == c for v in failures.values()) for c in CLASSES},
             "wall_time_s": float(np.nansum(wall))}
@@ -118,7 +127,7 @@ def report(mc: dict) -> str:
     return "\n".join(lines)
 
 
-def plot_monte_carlo(mc: dict, title: str = "valve_grasp_perturbed, new start poses"):
+def plot_monte_carlo(mc: dict, title: str | None = None):
     """The final errors' histograms (success threshold marked) and the failures by class."""
     from .responses import _plt
     plt = _plt()
@@ -133,6 +142,7 @@ def plot_monte_carlo(mc: dict, title: str = "valve_grasp_perturbed, new start po
     ax[2].set_xlabel("failed runs")
     ax[2].invert_yaxis()
     lo, hi = mc["interval"]
+    title = title or f"{mc['name']}, new start poses"
     fig.suptitle(f"{title}: {mc['successes']} of {mc['runs']} succeed "
                  f"(Wilson 95 %: {100 * lo:.1f} to {100 * hi:.1f} %)", fontsize=10)
     for a in ax:
@@ -208,7 +218,12 @@ def main(argv=None) -> int:
         print(f"analysis.experiments: {a.folder}: no sweep.csv there; allowed: the output "
               "folder of valvesim sweep", file=sys.stderr)
         return 2
-    mc = monte_carlo(a.folder)
+    try:
+        mc = monte_carlo(a.folder)
+    except SweepError as e:
+        print(f"analysis.experiments: {e}", file=sys.stderr)
+        return 2
+    print(f"{mc['name']}:")
     print(report(mc))
     for rid, c in sorted(mc["failures"].items()):
         print(f"  {rid}: {c}")

@@ -11,16 +11,20 @@ from __future__ import annotations
 
 import csv
 import math
+import re
+import sys
 from pathlib import Path
 
 import numpy as np
 
 from orchestrator.results import finished
 
+_INTEGER = re.compile(r"[-+]?\d+")
+
 
 def read_sweep(path) -> list[dict]:
-    """The rows of a sweep's table (its folder or the csv itself); numbers as floats, empty
-    cells as None."""
+    """The rows of a sweep's table (its folder or the csv itself); integers as int (a seed
+    up to 2^63 keeps every digit), other numbers as floats, empty cells as None."""
     p = Path(path)
     if p.is_dir():
         p = p / "sweep.csv"
@@ -31,7 +35,7 @@ def read_sweep(path) -> list[dict]:
             if k in ("run_id", "status"):
                 continue
             try:
-                r[k] = float(v) if v != "" else None
+                r[k] = None if v == "" else int(v) if _INTEGER.fullmatch(v) else float(v)
             except ValueError:
                 pass
     return rows
@@ -69,24 +73,71 @@ def bootstrap_mean(values, n_boot: int = 2000, seed: int = 0,
     return float(x.mean()), float(np.quantile(means, a)), float(np.quantile(means, 1 - a))
 
 
-def success_of(row: dict, metric: str = "success") -> bool:
-    """A run's success: its ``metric`` (when the table has it) is 1, and it ended well."""
+# What makes a run a success, by the metrics its scenario defines: the first of these whose
+# every column the table has (the grasp's success; the valve turn's turned and complete)
+SUCCESS_METRICS = (("success",), ("turned", "complete"))
+
+
+class SweepError(ValueError):
+    """A sweep table that cannot answer what was asked; the message says what it lacks."""
+
+
+def success_metrics(rows: list[dict], success=None) -> tuple:
+    """The columns whose values must all be true for a run to succeed: ``success`` (a name, a
+    comma-separated list, or a tuple), else the first of :data:`SUCCESS_METRICS` the table
+    has; a table without them is refused (never a success rate from nothing)."""
+    cols = set(rows[0]) if rows else set()
+    if success:
+        names = tuple(n.strip() for n in success.split(",")) if isinstance(success, str) \
+            else tuple(success)
+        missing = [n for n in names if n not in cols]
+        if missing:
+            raise SweepError(f"no column {missing[0]!r} for the success; allowed: "
+                             + ", ".join(sorted(cols)))
+        return names
+    for names in SUCCESS_METRICS:
+        if all(n in cols for n in names):
+            return names
+    raise SweepError("the table has no success metric (" + " or ".join(
+        " and ".join(n) for n in SUCCESS_METRICS) + "); allowed: a sweep of a scenario "
+        "whose metrics define one (the grasp's success, the turn's turned and complete), or "
+        "the columns to count as success named (--success NAME[,NAME])")
+
+
+def success_of(row: dict, metric="success") -> bool:
+    """A run's success: it ended well and each of ``metric`` (a column or a tuple of them) is
+    true; a column the row lacks is an error (SweepError), not a success."""
     if not finished(row.get("status")):
         return False
-    v = row.get(metric)
-    return True if v is None and metric not in row else bool(v)
+    for name in (metric,) if isinstance(metric, str) else metric:
+        if name not in row:
+            raise SweepError(f"no column {name!r} for the success; allowed: "
+                             + ", ".join(row))
+        if not row[name]:
+            return False
+    return True
 
 
 def summary(rows: list[dict], by: str, metric: str | None = None,
-            success: str = "success") -> list[dict]:
-    """Per value of ``by``: runs, successes, the success rate and its Wilson interval, and the
-    metric's mean with its bootstrap interval (over the runs that ended well)."""
+            success=None) -> list[dict]:
+    """Per value of ``by``: runs, successes (the columns of :func:`success_metrics`), the
+    success rate and its Wilson interval, and the metric's mean with its bootstrap interval
+    (over the runs that ended well). With a metric, a table without success columns (and
+    ``success`` not named) gives its mean alone (the rates None)."""
+    if metric is None or success:
+        success = success_metrics(rows, success)
+    else:
+        try:
+            success = success_metrics(rows)
+        except SweepError:
+            success = None
     out = []
     for value, rs in group(rows, by).items():
-        k = sum(success_of(r, success) for r in rs)
-        p, lo, hi = wilson(k, len(rs))
-        row = {by: value, "runs": len(rs), "successes": k, "rate": p, "rate_low": lo,
-               "rate_high": hi}
+        row = {by: value, "runs": len(rs)}
+        if success is not None:
+            k = sum(success_of(r, success) for r in rs)
+            p, lo, hi = wilson(k, len(rs))
+            row.update({"successes": k, "rate": p, "rate_low": lo, "rate_high": hi})
         if metric is not None:
             m, mlo, mhi = bootstrap_mean([r.get(metric) for r in rs if finished(r["status"])])
             row.update({metric: m, f"{metric}_low": mlo, f"{metric}_high": mhi})
@@ -94,8 +145,7 @@ def summary(rows: list[dict], by: str, metric: str | None = None,
     return out
 
 
-def plot(rows: list[dict], by: str, metric: str | None = None, success: str = "success",
-         ax=None):
+def plot(rows: list[dict], by: str, metric: str | None = None, success=None, ax=None):
     """A metric's mean (or, with ``metric`` None, the success rate) against ``by``, with its
     95 % intervals as error bars; returns the figure."""
     import matplotlib
@@ -113,7 +163,8 @@ def plot(rows: list[dict], by: str, metric: str | None = None, success: str = "s
     err = np.vstack([y - np.array([r[lo_k] for r in s]), np.array([r[hi_k] for r in s]) - y])
     ax.errorbar(x, y, yerr=err, marker="o", capsize=3)
     ax.set_xlabel(by)
-    ax.set_ylabel(metric if metric else f"success rate ({success})")
+    ax.set_ylabel(metric if metric else
+                  f"success rate ({' and '.join(success_metrics(rows, success))})")
     ax.set_title(f"{len(rows)} runs; 95 % intervals ("
                  + ("bootstrap)" if metric else "Wilson)"))
     ax.grid(True, alpha=0.3)
@@ -129,24 +180,32 @@ def main(argv=None) -> int:
     ap.add_argument("sweep", help="the sweep's folder (its sweep.csv)")
     ap.add_argument("--by", required=True, help="the varied parameter (a sweep.csv column)")
     ap.add_argument("--metric", help="a metric column (default: the success rate)")
-    ap.add_argument("--success", default="success", help="the success metric's column")
+    ap.add_argument("--success", help="the columns that must be true for a success, "
+                    "comma-separated (default: success, or turned and complete)")
     ap.add_argument("--out", required=True, help="the figure (.png, .pdf, .svg)")
     a = ap.parse_args(argv)
+    err = sys.stderr
     try:
         rows = read_sweep(a.sweep)
     except OSError as e:
-        print(f"analysis.sweeps: {a.sweep}: cannot read its sweep.csv: {e.strerror or e}")
+        print(f"analysis.sweeps: {a.sweep}: cannot read its sweep.csv: {e.strerror or e}",
+              file=err)
         return 2
     if not rows:
-        print(f"analysis.sweeps: {a.sweep}: sweep.csv has no runs yet")
+        print(f"analysis.sweeps: {a.sweep}: sweep.csv has no runs yet", file=err)
         return 2
     for col in [a.by] + ([a.metric] if a.metric else []):
         if col not in rows[0]:
             print(f"analysis.sweeps: {a.sweep}: no column {col!r}; allowed: "
-                  + ", ".join(rows[0]))
+                  + ", ".join(rows[0]), file=err)
             return 2
+    try:
+        table = summary(rows, a.by, a.metric, a.success)
+    except SweepError as e:
+        print(f"analysis.sweeps: {a.sweep}: {e}", file=err)
+        return 2
     plot(rows, a.by, a.metric, a.success).savefig(a.out, dpi=110)
-    for r in summary(rows, a.by, a.metric, a.success):
+    for r in table:
         print(", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}"
                         for k, v in r.items()))
     print(f"{a.out}")

@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from .config import SCENARIOS_DIR, builtin_names
-from .errors import ConfigError, Problem, Problems
+from .errors import ConfigError, Problem, Problems, close_matches, cut
 from .results import finished
 
 GOLDEN_DIR = Path(__file__).resolve().parent.parent / "tests" / "golden"
@@ -163,9 +163,49 @@ def goldens(names=None, folder: Path = GOLDEN_DIR) -> list[Golden]:
     return [read_golden(have[n]) for n in names]
 
 
-def _applicable(sets: list, units) -> list:
-    """The extra --set texts whose unit the scenario's system has (the others skipped)."""
-    return [s for s in sets if s.split("=", 1)[0].split(".", 1)[0] in units]
+def _takes(plan, text: str) -> bool:
+    """Whether the run of ``plan`` can take the --set ``text``: a scenario key (seed, duration,
+    record.frames) any run takes; events.NAME.FIELD one with an event NAME; UNIT.VAR one whose
+    system has UNIT."""
+    from .config import SCENARIO_TOP_KEYS
+    key = text.split("=", 1)[0].strip()
+    if key in SCENARIO_TOP_KEYS or key == "record.frames" or "." not in key:
+        return True  # (a key that is none of these: load() says what is wrong with it)
+    if key.startswith("events."):
+        return key.split(".")[1] in {e.name for e in plan.scenario.events}
+    return key.split(".", 1)[0] in plan.units
+
+
+def _applicable(sets: list, plan) -> list:
+    """The extra --set texts the run of ``plan`` can take (the others are for other runs)."""
+    return [s for s in sets if _takes(plan, s)]
+
+
+def _check_sets(gs: list, extra_sets) -> None:
+    """A --set that no selected golden's run can take (a unit none of their systems has, an
+    event none of them names: a typo, say) is refused before anything runs."""
+    from .api import load
+    plans = [load(g.scenario, g.sets) for g in gs]
+    problems = []
+    for s in extra_sets:
+        if any(_takes(p, s) for p in plans):
+            continue
+        key = s.split("=", 1)[0].strip()
+        names = ", ".join(g.name for g in gs)
+        if key.startswith("events."):
+            have = sorted({e.name for p in plans for e in p.scenario.events if e.name})
+            what, allowed = f"no selected scenario ({names}) has an event " \
+                f"{key.split('.')[1]!r}", "events.NAME.FIELD with NAME one of: " + (
+                    close_matches(key.split(".")[1], have) if have else "(none has a named "
+                    "event)")
+        else:
+            units = sorted({u for p in plans for u in p.units})
+            what, allowed = f"no selected scenario ({names}) has a unit " \
+                f"{key.split('.', 1)[0]!r}", "a unit of theirs: " + \
+                close_matches(key.split(".", 1)[0], units)
+        problems.append(Problem("valvesim regress", f"--set {cut(s, 60)}", what, allowed))
+    if problems:
+        raise ConfigError(problems)
 
 
 def run_golden(g: Golden, out: Path, extra_sets=(), until: float | None = None) -> dict:
@@ -174,7 +214,7 @@ def run_golden(g: Golden, out: Path, extra_sets=(), until: float | None = None) 
     from analysis.traces import load_trace
     from .api import load, run
     plan0 = load(g.scenario, g.sets)
-    sets = list(g.sets) + _applicable(list(extra_sets), plan0.units)
+    sets = list(g.sets) + _applicable(list(extra_sets), plan0)
     if until is not None and until < plan0.scenario.duration:
         sets.append(f"duration={float(until)!r}")
     r = run(g.scenario, out, sets=sets)
@@ -260,7 +300,10 @@ def regress(names=None, update: bool = False, extra_sets=(), folder: Path = GOLD
         raise ConfigError([Problem("valvesim regress", "--until", f"{until!r}: not a time > 0",
                                    "seconds > 0 (a finite number)")])
     outcomes = []
-    for g in goldens(names, folder):
+    selected = goldens(names, folder)
+    if extra_sets:
+        _check_sets(selected, extra_sets)
+    for g in selected:
         with tempfile.TemporaryDirectory(prefix=f"valvesim_regress_{g.name}_") as tmp:
             try:
                 tr = run_golden(g, Path(tmp) / "run", extra_sets, until)

@@ -261,7 +261,9 @@ def runs(sw: Sweep) -> list[Run]:
 
 # ------------------------------------------------------------------ the table
 def columns(sw: Sweep, metric_names: list[str]) -> list[str]:
-    return [FIXED_COLUMNS[0], *sw.varied, *FIXED_COLUMNS[1:], *metric_names]
+    # a varied seed is the seed column itself (each replicate's own seed in it), not a second
+    return [FIXED_COLUMNS[0], *[k for k in sw.varied if k != "seed"], *FIXED_COLUMNS[1:],
+            *metric_names]
 
 
 def read_rows(path: Path) -> list[dict]:
@@ -470,7 +472,8 @@ def run_sweep(sw: Sweep, out: Path, workers: int | None = None, progress: bool =
         row = {"run_id": run.run_id, "point": run.point, "replicate": run.replicate,
                "seed": run.seed, "status": status, "failure": metrics.get("failure"),
                "wall_time_s": wall,
-               "attempts": attempts[run.run_id], **run.values}
+               "attempts": attempts[run.run_id],
+               **{k: v for k, v in run.values.items() if k != "seed"}}
         row.update({k: metrics.get(k) for k in metric_names})
         table.append(row)
         counts["done"] += 1

@@ -74,6 +74,32 @@ def test_a_prefix_shorter_than_asked_and_a_bad_until_are_refused(tmp_path, capsy
     assert len(said) == 1 and f"the first {read_golden_csv(g)['time'][-1]:g} s, " in said[0]
 
 
+def test_a_set_that_no_selected_scenario_can_take_is_refused_before_anything_runs(capsys):
+    """`regress station_keeping two_mass --set vehicel.mass=200` used to drop the typo's
+    override everywhere and report "2 of 2 passed"; a unit none of the selected systems has,
+    or an event none of their scenarios names, is refused (exit 2) and nothing runs. A set for
+    one of them only (vehicle.mass: station_keeping's) is fine."""
+    from orchestrator.cli import main
+    said = []
+    with pytest.raises(ConfigError, match=r"--set vehicel.mass=200: no selected scenario "
+                       r"\(station_keeping, two_mass\) has a unit 'vehicel'; allowed: a unit "
+                       r"of theirs: vehicle"):
+        regress(["station_keeping", "two_mass"], extra_sets=["vehicel.mass=200"],
+                say=said.append)
+    assert said == []  # nothing ran
+    with pytest.raises(ConfigError, match=r"--set events.psuh.time=3: no selected scenario "
+                       r"\(two_mass\) has an event 'psuh'"):
+        regress(["two_mass"], extra_sets=["events.psuh.time=3"])
+    assert main(["regress", "two_mass", "--until", "0.5", "--set", "mass9.mass=2"]) == 2
+    assert "has a unit 'mass9'; allowed: a unit of theirs: mass" in \
+        capsys.readouterr().err
+    from orchestrator.regress import _applicable
+    from orchestrator.api import load
+    plan = load("two_mass")
+    assert _applicable(["vehicle.mass=1", "mass1.mass=2", "seed=3"], plan) == \
+        ["mass1.mass=2", "seed=3"]
+
+
 def _vehicle_mass():
     from models.registry import UNITS  # noqa: F401 (the registry knows the units)
     from models.vehicle import UNIT

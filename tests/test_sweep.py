@@ -86,6 +86,26 @@ def test_a_sweep_may_vary_the_seed_itself_each_draw_its_own_noise(tmp_path):
         load_sweep(str(p))
 
 
+def test_a_varied_seed_is_one_column_of_the_table_holding_each_run_s_seed(tmp_path):
+    """A sweep that varies `seed` once wrote two columns named seed (pandas renamed one,
+    csv.DictReader kept one): the table has one, and it holds the seed each run ran with
+    (its replicate's, derived from the point's)."""
+    import csv
+    p = tmp_path / "seeds.toml"
+    p.write_text('scenario = "two_mass"\nreplicates = 2\n[grid]\n"seed" = [7, 11]\n'
+                 '"duration" = [0.05]\n')
+    sw = load_sweep(str(p))
+    assert run_sweep(sw, tmp_path / "out", workers=1)["failed"] == 0
+    with open(tmp_path / "out" / "sweep.csv", newline="") as f:
+        header = next(csv.reader(f))
+    assert header.count("seed") == 1 and len(header) == len(set(header)), header
+    rows = read_sweep(tmp_path / "out")
+    assert sorted(int(r["seed"]) for r in rows) == sorted(x.seed for x in runs(sw))
+    for r in rows:
+        m = json.loads((tmp_path / "out" / "runs" / r["run_id"] / "metrics.json").read_text())
+        assert m["seed"] == int(r["seed"])
+
+
 def test_a_bad_sweep_file_is_refused_with_every_problem_at_once(tmp_path):
     p = tmp_path / "bad.toml"
     p.write_text('scenario = "two_mass"\nreplicates = 0\nextra = 1\n[grid]\n'
@@ -497,3 +517,60 @@ def test_run_batch_refuses_folders_in_use_and_a_script_without_its_main_guard(tm
                        timeout=120, cwd=Path(__file__).resolve().parent.parent)
     assert r.returncode == 1 and "WorkerStartError: a sweep worker process exited" in r.stderr
     assert 'if __name__ == "__main__":' in r.stderr.splitlines()[-1]
+
+
+def _table(path, header, rows):
+    path.mkdir(parents=True, exist_ok=True)
+    (path / "sweep.csv").write_text(",".join(header) + "\n" + "".join(
+        ",".join(str(x) for x in r) + "\n" for r in rows))
+    return path
+
+
+def test_success_comes_from_the_metrics_the_scenario_defines_or_the_tool_refuses(
+        tmp_path, capsys):
+    """A valve_turn sweep has no `success` column: its success is turned and complete (once
+    every ended run read as a success there); a table with neither is refused, by the API
+    and by `python -m analysis.sweeps` (on stderr), never a rate of 100 %."""
+    from analysis.sweeps import SweepError, main, success_metrics, success_of
+    turn = read_sweep(_table(tmp_path / "turn", ["run_id", "x", "status", "turned", "complete"],
+                             [("a", 1, "stopped", 1.0, 1.0), ("b", 1, "stopped", 1.0, 0.0),
+                              ("c", 2, "stopped", 0.0, 0.0), ("d", 2, "failed: x", "", "")]))
+    assert success_metrics(turn) == ("turned", "complete")
+    s = summary(turn, "x")
+    assert [(r["x"], r["successes"], r["runs"]) for r in s] == [(1, 1, 2), (2, 0, 2)]
+    plain = read_sweep(_table(tmp_path / "plain", ["run_id", "x", "status", "peak"],
+                              [("a", 1, "completed", 0.5), ("b", 2, "completed", 0.7)]))
+    with pytest.raises(SweepError, match="the table has no success metric"):
+        summary(plain, "x")
+    with pytest.raises(SweepError, match="no column 'success'"):
+        success_of(plain[0])
+    assert [r["peak"] for r in summary(plain, "x", "peak")] == [0.5, 0.7]  # a mean needs none
+    assert "successes" not in summary(plain, "x", "peak")[0]
+    out = tmp_path / "f.png"
+    assert main([str(tmp_path / "plain"), "--by", "x", "--out", str(out)]) == 2
+    cap = capsys.readouterr()
+    assert cap.out == "" and "no success metric" in cap.err and not out.exists()
+    assert main([str(tmp_path / "plain"), "--by", "x", "--success", "peak",
+                 "--out", str(out)]) == 0 and out.is_file()
+    assert main([str(tmp_path / "nowhere"), "--by", "x", "--out", str(out)]) == 2
+    assert "cannot read its sweep.csv" in capsys.readouterr().err
+
+
+def test_the_monte_carlo_report_refuses_a_sweep_that_is_not_a_grasp_sweep(tmp_path, capsys):
+    from analysis.experiments import main, monte_carlo
+    from analysis.sweeps import SweepError
+    folder = _table(tmp_path / "two_mass_sweep", ["run_id", "x", "status", "peak"],
+                    [("a", 1, "completed", 0.5)])
+    with pytest.raises(SweepError, match="not a grasp sweep: its table has no success, "
+                       "final_position_error_m, final_roll_error_deg"):
+        monte_carlo(folder)
+    assert main([str(folder)]) == 2
+    cap = capsys.readouterr()
+    assert cap.out == "" and "not a grasp sweep" in cap.err
+    grasp = _table(tmp_path / "my_grasps", ["run_id", "status", "success",
+                                             "final_position_error_m", "final_roll_error_deg"],
+                   [("a", "stopped", 1.0, 0.002, 0.3), ("b", "stopped", 1.0, 0.004, 0.5)])
+    assert main([str(grasp)]) == 0
+    text = capsys.readouterr().out
+    assert text.startswith("my_grasps:") and "success: 2 of 2" in text
+    assert "valve_grasp_perturbed" not in text
