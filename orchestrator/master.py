@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from .fmi import Buffer, FMIError, Instance, UnitEnded
-from .interrupts import interrupt_pending, note_interrupt
+from .interrupts import interrupt_pending, note_interrupt, owns_signals
 from .plan import Plan, parse_start
 from .results import ResultsWriter, run_key
 
@@ -443,6 +443,10 @@ class Master:
                 except OSError:
                     pass
             exit_code = exit_code or 1
+        if self.interrupted and previous is not None and not owns_signals():
+            # a library call in a host told to stop: its handler, restored, has the signal now
+            import signal
+            signal.raise_signal(self.interrupted)
         return RunResult(status, metrics, self.out, exit_code)
 
     def _python_warning(self, message, category, filename, lineno, file=None, line=None):

@@ -666,6 +666,71 @@ def test_sigterm_ends_a_run_like_ctrl_c_with_its_own_status(tmp_path):
     assert (out / "log.txt").read_text().splitlines()[-1].endswith("status: " + m["status"])
 
 
+HOST = r"""
+import json, os, signal, sys, threading, time
+from pathlib import Path
+from orchestrator.api import run
+
+out = Path(sys.argv[1])
+mode = sys.argv[2]  # "handler": the host has a SIGTERM handler; "default"; "sigint"
+sig = signal.SIGINT if mode == "sigint" else signal.SIGTERM
+told = []
+
+def host_handler(signum, frame):
+    told.append((signum, json.loads((out / "a" / "metrics.json").read_text())["status"]))
+
+if mode == "handler":
+    signal.signal(signal.SIGTERM, host_handler)
+before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+
+def kill_when_the_trace_grows():
+    trace = out / "a" / "trace.csv"
+    while not (trace.is_file() and trace.stat().st_size > 2000):
+        time.sleep(0.02)
+    os.kill(os.getpid(), sig)
+
+threading.Thread(target=kill_when_the_trace_grows, daemon=True).start()
+try:
+    first = run("two_mass", out / "a", sets=["duration=100000.0"]).status
+except KeyboardInterrupt:
+    first = "KeyboardInterrupt"
+after = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+second = run("two_mass", out / "b", sets=["duration=1.0"]).status
+print(json.dumps({"first": first, "second": second, "told": told,
+                  "restored": after == before}))
+"""
+
+
+@pytest.mark.parametrize("mode", ["handler", "default", "sigint"])
+def test_a_signal_during_a_library_run_ends_it_then_reaches_the_host_which_stops(tmp_path,
+                                                                                 mode):
+    """A host (a notebook, a test session) runs scenarios through orchestrator.api.run, and
+    a signal arrives during one. That run ends with its results written; the host's handlers
+    are back, and the signal is handed to them: the host's own handler runs (it sees the
+    run's final status), a SIGTERM with the default handler ends the process, a Ctrl-C raises
+    KeyboardInterrupt where the host called. Nothing outlives the run: the next run completes
+    (once every later run ended "interrupted at t = 0.0 s")."""
+    script = tmp_path / "host.py"
+    script.write_text(HOST)
+    proc = subprocess.run([sys.executable, str(script), str(tmp_path), mode],
+                          capture_output=True, text=True, timeout=120, cwd=REPO,
+                          env={**os.environ, "PYTHONPATH": str(REPO)})
+    status = json.loads((tmp_path / "a" / "metrics.json").read_text())["status"]
+    if mode == "default":  # the host stopped: SIGTERM's default action, after the run's end
+        assert proc.returncode == -signal.SIGTERM, proc.stderr[-2000:]
+        assert re.fullmatch(r"terminated at t = [\d.]+ s \(SIGTERM\)", status), status
+        assert not (tmp_path / "b").exists()
+        return
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    said = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert said["second"] == "completed" and said["restored"], said
+    if mode == "handler":
+        assert said["first"].startswith("terminated at t = "), said
+        assert said["told"] == [[int(signal.SIGTERM), said["first"]]], said
+    else:
+        assert said["first"] == "KeyboardInterrupt" and status.startswith("interrupted at t = ")
+
+
 def test_an_event_value_of_the_wrong_type_is_one_problem(files):
     p = refused(files(SCENARIO + '[[events]]\ntime = 0.5\nvariable = "m.f_ext"\n'
                       'action = "override"\nvalue = "big"\n'))

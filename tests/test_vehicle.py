@@ -277,3 +277,34 @@ def test_an_unusable_kernel_folder_falls_back_to_the_temporary_directory(monkeyp
     monkeypatch.setattr(ckernel.tempfile, "gettempdir", lambda: str(tmp_path))
     d = ckernel.kernel_dir()
     assert d.parent == tmp_path and d.name.startswith("valvesim-kernels-") and d.is_dir()
+
+
+def test_without_a_c_compiler_the_vehicle_scenarios_run_on_the_numpy_reference_and_say_so(
+        tmp_path):
+    """A machine without gcc once failed every vehicle scenario (the FMU's kernel could not be
+    built). Now the FMU is built without it, the run completes on the numpy reference with a
+    warning (stderr and log.txt) that says how much slower, and the trace is the kernel's to
+    1e-9."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+    from analysis.traces import load_trace
+    repo = Path(__file__).resolve().parent.parent
+    env = {**os.environ, "CC": str(tmp_path / "no-such-cc"), "PATH": "/nonexistent",
+           "VALVESIM_KERNEL_DIR": str(tmp_path / "kernels"),
+           "VALVESIM_FMU_DIR": str(tmp_path / "fmus"), "PYTHONPATH": str(repo)}
+    args = ["run", "surge_step", "--set", "duration=1.0"]
+    proc = subprocess.run([sys.executable, "-m", "orchestrator.cli", *args, "--out",
+                           str(tmp_path / "numpy")], capture_output=True, text=True,
+                          timeout=600, env=env, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "numpy reference" in proc.stderr and "80 times slower" in proc.stderr
+    assert "80 times slower" in (tmp_path / "numpy" / "log.txt").read_text()
+    with_kernel = subprocess.run([sys.executable, "-m", "orchestrator.cli", *args, "--out",
+                                  str(tmp_path / "kernel"), "--quiet"], capture_output=True,
+                                 text=True, timeout=600, cwd=repo)
+    assert with_kernel.returncode == 0, with_kernel.stderr[-3000:]
+    a, b = load_trace(tmp_path / "numpy"), load_trace(tmp_path / "kernel")
+    for k in a:
+        np.testing.assert_allclose(a[k], b[k], rtol=0, atol=1e-9, err_msg=k)

@@ -20,9 +20,17 @@ def kernel_name(substeps: int) -> str:
 
 
 def kernel_artifacts() -> dict:
-    """The compiled step (default substeps) to ship inside the FMU."""
+    """The compiled step (default substeps) to ship inside the FMU; none where there is no C
+    compiler (the FMU then runs the numpy reference, and says so, about 80 times slower)."""
     n = DEFAULT_SUBSTEPS
-    return ckernel.artifacts(kernel_name(n), partial(step_function, substeps=n))
+    try:
+        return ckernel.artifacts(kernel_name(n), partial(step_function, substeps=n))
+    except ckernel.KernelError as e:
+        warnings.warn(f"vehicle: the FMU is built without its compiled step kernel ({e}); it "
+                      "runs the numpy reference instead, about 80 times slower (install gcc, "
+                      "or set CC, and rebuild: valvesim build vehicle --force)",
+                      RuntimeWarning, stacklevel=2)
+        return {}
 
 
 class VehicleCore:
