@@ -189,12 +189,26 @@ def find() -> dict:
     return found
 
 
-def main(name: str, quick: bool = False) -> int:
+EXIT_OVER_BUDGET = 3  # valvesim bench --strict, a figure over its budget
+
+
+def main(name: str, quick: bool = False, strict: bool = False) -> int:
+    """Run one benchmark. Its last line says whether every figure is within its budget; the
+    exit code is 0 either way (these machines are noisy: a figure is for people to read), or
+    with ``strict`` 3 when one is over."""
     found = find()
     if name not in found:
         shown = name if len(name) <= 60 else name[:57] + "..."
         print(f"valvesim: bench: no benchmark {shown!r}; allowed: {', '.join(sorted(found))}",
               file=sys.stderr)
         return 2
-    found[name](quick=quick)
-    return 0
+    res = found[name](quick=quick)
+    ok = res.get("within_budget") if isinstance(res, dict) else None
+    if ok is None:
+        print(f"{name}: no budget to hold its figures to")
+    elif ok:
+        print(f"{name}: every figure within its budget")
+    else:
+        print(f"{name}: OVER BUDGET: a figure above is outside its budget"
+              + ("" if strict else " (exit 0; --strict exits 3)"))
+    return EXIT_OVER_BUDGET if strict and ok is False else 0

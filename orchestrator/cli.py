@@ -80,8 +80,33 @@ def cmd_run(args) -> int:
           f"({_n(m['steps'], 'step')})")
     for k, v in m.items():
         if k not in SUMMARY_KEYS:
-            print(f"  {k} = {v}")
+            print(f"  {k} = {value_text(v, _boolean_metric(plan, k))}")
     return result.exit_code
+
+
+def value_text(v, boolean: bool = False) -> str:
+    """A metric for people: 10 significant digits (90, not 90.00000000000101), true or false
+    for a Boolean's reduction, "none" for one that has no value (not reached), a table's
+    fields in turn."""
+    if v is None:
+        return "none"
+    if isinstance(v, bool) or (boolean and v in (0, 1)):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return f"{v:.10g}"
+    if isinstance(v, dict):
+        return ", ".join(f"{k} {value_text(x)}" for k, x in v.items())
+    return str(v)
+
+
+def _boolean_metric(plan, name: str) -> bool:
+    """Whether the scenario's metric ``name`` reduces a Boolean signal to one of its values
+    (final, initial, min, max)."""
+    fn, sig, _ = plan.metrics.get(name, (None, None, None))
+    if fn not in ("final", "initial", "min", "max") or not isinstance(sig, str):
+        return False
+    unit, var = sig.split(".", 1)
+    return plan.units[unit].vars.scalars[var].type == "Boolean"
 
 
 # metrics.json keys the summary line already shows (or that only files need)
@@ -295,10 +320,14 @@ def cmd_info(args) -> int:
 
 def cmd_list(args) -> int:
     from models.framework.build import builtin_units
+    from . import bench
     from .config import SCENARIOS_DIR, SYSTEMS_DIR, builtin_names
-    print("units:     " + ", ".join(builtin_units()))
-    print("systems:   " + ", ".join(builtin_names(SYSTEMS_DIR)))
-    print("scenarios: " + ", ".join(builtin_names(SCENARIOS_DIR)))
+    from .sweep import SWEEPS_DIR
+    print("units:      " + ", ".join(builtin_units()))
+    print("systems:    " + ", ".join(builtin_names(SYSTEMS_DIR)))
+    print("scenarios:  " + ", ".join(builtin_names(SCENARIOS_DIR)))
+    print("sweeps:     " + ", ".join(builtin_names(SWEEPS_DIR)))
+    print("benchmarks: " + ", ".join(sorted(bench.find())))
     return 0
 
 
@@ -574,16 +603,28 @@ def cmd_bench(args) -> int:
         return 0 if args.list else _fail("bench: name a benchmark; allowed: "
                                          + ", ".join(sorted(bench.find())))
     try:
-        return bench.main(args.name, quick=args.quick)
+        return bench.main(args.name, quick=args.quick, strict=args.strict)
     except RuntimeError as e:  # CasADi wraps a Ctrl-C inside its solvers
         if "KeyboardInterrupt" in str(e):
             raise KeyboardInterrupt from None
         raise
 
 
+def _version() -> str:
+    """The installed package's version (pyproject.toml's), or the checkout's."""
+    try:
+        from importlib.metadata import version
+        return version("valvesim")
+    except Exception:  # a checkout that is not installed
+        import tomllib
+        with open(Path(__file__).resolve().parent.parent / "pyproject.toml", "rb") as f:
+            return tomllib.load(f)["project"]["version"] + " (not installed)"
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="valvesim", description="valvesim: an FMI 2.0 "
                                  "co-simulation of an AUV learning valve turning by demonstration")
+    ap.add_argument("--version", action="version", version=f"valvesim {_version()}")
     sub = ap.add_subparsers(dest="command", required=True)
     p = sub.add_parser("run", help="run a scenario into a results folder")
     p.add_argument("scenario", help="a scenario .toml file or a built-in scenario name")
@@ -702,6 +743,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("name", help="which benchmark (valvesim bench --list shows them)", nargs="?")
     p.add_argument("--list", action="store_true", help="list the benchmarks and where they live")
     p.add_argument("--quick", action="store_true", help="fewer repetitions")
+    p.add_argument("--strict", action="store_true", help="exit 3 when a figure is over its "
+                   "budget (by default the exit code is 0 and the last line says so)")
     p.set_defaults(func=cmd_bench)
     return ap
 
@@ -742,9 +785,8 @@ def main(argv=None) -> int:
               "VALVESIM_DEBUG=1 for the traceback, and please report it)", file=sys.stderr)
         return EXIT_INTERNAL
     finally:
-        if previous is not None:
-            import signal
-            signal.signal(signal.SIGINT, previous)
+        from .interrupts import release
+        release(previous)
 
 
 def _silence_stdout():

@@ -146,7 +146,13 @@ def _check_values(problems, file, prefix, table):
 def read_toml(path: Path, problems: Problems) -> dict | None:
     try:
         with open(path, "rb") as f:
-            return tomllib.load(f)
+            data = f.read()
+        if data.startswith(b"\xef\xbb\xbf"):  # an editor's UTF-8 byte-order mark
+            problems.add(path, "", "starts with a UTF-8 byte-order mark (EF BB BF), which TOML "
+                         "does not allow", "UTF-8 text without a BOM (save it as \"UTF-8\", "
+                         "not \"UTF-8 with BOM\")")
+            return None
+        return tomllib.loads(data.decode("utf-8"))
     except FileNotFoundError:
         problems.add(path, "", "file not found")
     except IsADirectoryError:

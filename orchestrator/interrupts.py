@@ -21,7 +21,7 @@ _EARLY = {"pending": False, "owner": False}
 
 def catch_early_interrupts():
     """Install the handler of the time before the run (the CLI does at its start); returns the
-    previous handler, or None off the main thread."""
+    previous handlers (give them to :func:`release`), or None off the main thread."""
     if threading.current_thread() is not threading.main_thread():
         return None
     _EARLY["pending"] = False
@@ -34,8 +34,18 @@ def catch_early_interrupts():
         if signum == signal.SIGTERM:  # unwinds like Ctrl-C (temporary files go), exit 143
             raise SystemExit(143)
         raise KeyboardInterrupt
-    signal.signal(signal.SIGTERM, handler)
-    return signal.signal(signal.SIGINT, handler)
+    return {signal.SIGTERM: signal.signal(signal.SIGTERM, handler),
+            signal.SIGINT: signal.signal(signal.SIGINT, handler)}
+
+
+def release(previous) -> None:
+    """The CLI's command returned (``valvesim.cli.main`` called from a host, a test): the
+    host's handlers and this module's state back."""
+    if previous is None:
+        return
+    for sig, handler in previous.items():
+        signal.signal(sig, handler)
+    _EARLY["pending"] = _EARLY["owner"] = False
 
 
 def note_interrupt() -> None:

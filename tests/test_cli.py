@@ -55,7 +55,7 @@ def test_validate_info_list_build(capsys, c_fmu):
     from orchestrator.config import SCENARIOS_DIR
     files = sorted(f.stem for f in SCENARIOS_DIR.glob("*.toml"))
     assert {"station_keeping", "surge_step", "two_mass"} <= set(files)
-    assert "scenarios: " + ", ".join(files) in listed
+    assert "scenarios:  " + ", ".join(files) in listed
     assert main(["build"]) == 0
     assert "up to date" in capsys.readouterr().out
 
@@ -130,3 +130,53 @@ def test_a_closed_pipe_ends_the_command_quietly(monkeypatch, capsys):
     monkeypatch.setattr("sys.stdout", ClosedPipe())
     assert main(["info", "g500_arm"]) == 141  # as `valvesim info g500_arm | head -1`
     assert capsys.readouterr().err == ""
+
+
+def test_version_list_a_bom_and_metrics_printed_for_people(capsys, tmp_path):
+    """--version; `list` names the sweeps and the benchmarks too; a TOML file that starts with
+    a byte-order mark is told so (not "Invalid statement"); printed metrics read as numbers
+    people write (90, not 90.00000000000101), true/false for a Boolean's, none for a missing
+    one."""
+    from orchestrator.cli import value_text
+    from orchestrator.sweep import SWEEPS_DIR
+    with pytest.raises(SystemExit) as e:
+        main(["--version"])
+    assert e.value.code == 0 and re.fullmatch(r"valvesim \d+\.\d+\.\d+.*\n",
+                                              capsys.readouterr().out)
+    assert main(["list"]) == 0
+    listed = capsys.readouterr().out
+    sweeps = sorted(p.stem for p in SWEEPS_DIR.glob("*.toml"))
+    assert "sweeps:     " + ", ".join(sweeps) in listed
+    assert re.search(r"benchmarks: .*master.*vehicle", listed)
+    bom = tmp_path / "bom.toml"
+    bom.write_bytes(b'\xef\xbb\xbfsystem = "two_mass"\nduration = 1.0\n')
+    assert main(["validate", str(bom)]) == 2
+    assert f"{bom}: starts with a UTF-8 byte-order mark" in capsys.readouterr().err
+    assert value_text(90.00000000000101) == "90" and value_text(0.1 + 0.2) == "0.3"
+    assert value_text(None) == "none" and value_text(True) == "true"
+    assert value_text(1.0, boolean=True) == "true" and value_text(0.0, boolean=True) == "false"
+    assert value_text({"unit": "a", "time_s": 1.0000000000000002}) == "unit a, time_s 1"
+    sc = tmp_path / "sc.toml"
+    sc.write_text('system = "two_mass"\nduration = 0.5\n[metrics]\nx_final = "final(mass1.x)"\n'
+                  'peak = "max(mass1.x)"\n')
+    assert main(["run", str(sc), "--out", str(tmp_path / "r")]) == 0
+    out = capsys.readouterr().out
+    shown = re.search(r"  x_final = (\S+)\n", out)[1]
+    assert len(shown.lstrip("-").replace(".", "").lstrip("0")) <= 10, shown  # 10 digits
+    assert "  peak = 0.1\n" in out
+
+
+def test_a_benchmark_over_its_budget_says_so_and_exits_3_with_strict(capsys, monkeypatch):
+    from orchestrator import bench
+    verdicts = {"fine": True, "slow": False, "free": None}
+    monkeypatch.setattr(bench, "find", lambda: {
+        n: (lambda quick=False, out=None, v=v: {"within_budget": v}) for n, v in
+        verdicts.items()})
+    assert main(["bench", "slow"]) == 0
+    assert "slow: OVER BUDGET: a figure above is outside its budget (exit 0; --strict exits 3)" \
+        in capsys.readouterr().out
+    assert main(["bench", "slow", "--strict"]) == 3
+    assert main(["bench", "fine", "--strict"]) == 0
+    assert "fine: every figure within its budget" in capsys.readouterr().out
+    assert main(["bench", "free", "--strict"]) == 0
+    assert "free: no budget to hold its figures to" in capsys.readouterr().out
