@@ -120,6 +120,10 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="a few runs per sweep")
     ap.add_argument("--workers", type=int, help="sweep workers (default: one per core)")
     a = ap.parse_args(argv)
+    if a.workers is not None and a.workers < 1:  # before any work (0 once meant the default)
+        print(f"valvesim figures: --workers {a.workers}: allowed: an integer >= 1 (or none: "
+              "one per core)", file=sys.stderr)
+        return 2
     try:
         make(Path(a.out), a.quick, a.workers)
     except ConfigError as e:

@@ -119,7 +119,7 @@ def cmd_figures(args) -> int:
     """analysis.figures: the runs, sweeps and notebooks behind every figure."""
     from analysis.figures import main as figures_main
     argv = [args.out] + (["--quick"] if args.quick else []) + \
-        (["--workers", str(args.workers)] if args.workers else [])
+        (["--workers", str(args.workers)] if args.workers is not None else [])
     return figures_main(argv)
 
 
@@ -302,7 +302,9 @@ def cmd_info(args) -> int:
     from .config import load_system
     problems = Problems()
     sy = load_system(sys_path, problems)
-    problems.raise_if_any()
+    if sy is None:
+        problems.raise_if_any()
+    # the system's own problems and those its FMUs show, all at once (as validate says them)
     sc = ScenarioConfig(path=sys_path, system=str(sys_path), duration=sy.base_step,
                         record_signals=[], system_config=sy)
     plan = make_plan(sc, problems)

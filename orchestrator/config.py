@@ -338,6 +338,7 @@ def apply_sets(sc: ScenarioConfig, sets: list[tuple[str, object]], problems: Pro
                              "true or false")
             else:
                 sc.record_frames = value
+                sc.set_origin[key] = "command line (--set)"
         elif "." in key:
             if not _is_value(value):
                 problems.add("command line (--set)", where, f"{value!r} is not a value",

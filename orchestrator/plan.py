@@ -436,7 +436,9 @@ def _frames(sc, units, start_values, problems) -> list:
             if FRAMES_PARAMETER not in start_values.get(u, {}):
                 out.append((u, v))
     if not out and not any(FRAMES_PARAMETER in start_values.get(u, {}) for u in units):
-        problems.add(sc.path, "record.frames", "no unit of the system saves frames (a String "
+        file, key = (sc.set_origin["record.frames"], "--set record.frames") \
+            if "record.frames" in sc.set_origin else (sc.path, "record.frames")
+        problems.add(file, key, "no unit of the system saves frames (a String "
                      f"parameter {FRAMES_PARAMETER})", "false, or a system with such a unit "
                      "(valve_task_vision's vision unit)")
     return out
@@ -461,7 +463,8 @@ def _unit_checks(sc, sys_cfg, units, start_values, frames, problems) -> None:
         for param, what, allowed in spec.check(values):
             ref = f"{name}.{param}"
             if recorded and param == FRAMES_PARAMETER:
-                file, key = sc.path, "record.frames"
+                file, key = (sc.set_origin["record.frames"], "--set record.frames") \
+                    if "record.frames" in sc.set_origin else (sc.path, "record.frames")
             elif ref in sc.set:
                 origin = sc.set_origin.get(ref, str(sc.path))
                 file, key = (origin, f"set.{ref}") if origin == str(sc.path) else \
@@ -540,25 +543,26 @@ def _resolve_units(sys_cfg: SystemConfig, problems: Problems, build_dir) -> dict
     return units
 
 
-def read_unit_vars(path: Path, file, key: str, problems: Problems) -> UnitVars | None:
-    """The variables of the FMU at ``path``, or None with the problem (naming the FMU file and
-    what is wrong with it) added under ``file``: ``key``."""
+def read_unit_vars(path: Path, file, key: str, problems: Problems,
+                   shown: str | None = None) -> UnitVars | None:
+    """The variables of the FMU at ``path``, or None with the problem (naming the FMU file,
+    or ``shown`` for it, and what is wrong with it) added under ``file``: ``key``."""
     try:
         md = read_model_description(str(path))
     except Exception as e:  # a broken third-party FMU: not a zip, no or bad XML, ...
-        problems.add(file, key, f"cannot read the FMU {path}: {type(e).__name__}: "
+        problems.add(file, key, f"cannot read the FMU {shown or path}: {type(e).__name__}: "
                      f"{_short(str(e), 300)}", "an FMI 2.0 co-simulation FMU (a zip with a "
                      "valid modelDescription.xml)")
         return None
     if md.fmiVersion != "2.0" or md.coSimulation is None:
-        problems.add(file, key, f"{path} is FMI {md.fmiVersion} "
+        problems.add(file, key, f"{shown or path} is FMI {md.fmiVersion} "
                      f"{'co-simulation' if md.coSimulation else 'model exchange'}",
                      "FMI 2.0 co-simulation FMUs")
         return None
     try:
         return UnitVars(md)
     except Exception as e:
-        problems.add(file, key, f"the FMU {path} has an unusable model structure: "
+        problems.add(file, key, f"the FMU {shown or path} has an unusable model structure: "
                      f"{type(e).__name__}: {_short(str(e), 300)}", "an FMI 2.0 co-simulation FMU")
         return None
 

@@ -293,7 +293,9 @@ def _component(el, name, at, src, where, problems, connectors, defs) -> UnitConf
         problems.add(where, at, f"its FMU {cut(source)!r} cannot be read: {_read_error(e)}",
                      "an intact archive")
         return None
-    vars_ = read_unit_vars(fmu, where, at, problems)
+    # named as the user knows it (the archive's member), not by valvesim's extraction cache
+    vars_ = read_unit_vars(fmu, where, at, problems,
+                           shown=f"{source} of the archive" if src.zip else None)
     if vars_ is None:
         if src.zip:
             fmu.unlink(missing_ok=True)  # not kept under its hash: it is no FMU

@@ -180,3 +180,18 @@ def test_a_benchmark_over_its_budget_says_so_and_exits_3_with_strict(capsys, mon
     assert "fine: every figure within its budget" in capsys.readouterr().out
     assert main(["bench", "free", "--strict"]) == 0
     assert "free: no budget to hold its figures to" in capsys.readouterr().out
+
+
+def test_info_on_a_system_lists_every_problem_validate_lists(tmp_path, capsys):
+    """info once stopped at the system file's first kind of problem (one of five)."""
+    (tmp_path / "sys.toml").write_text(
+        '[master]\nbase_step = 0.01\ncolour = "red"\n[units.a]\nfmu = "oscillator"\n'
+        'parameters = { mass = -1.0, stiffnes = 3.0 }\n[units.b]\nfmu = "oscilator"\n'
+        '[[connections]]\nfrom = "a.x"\nto = "a.nothing"\n')
+    (tmp_path / "sc.toml").write_text('system = "sys.toml"\nduration = 1.0\n')
+    assert main(["info", str(tmp_path / "sys.toml")]) == 2
+    info = capsys.readouterr().err
+    assert main(["validate", str(tmp_path / "sc.toml")]) == 2
+    validate = capsys.readouterr().err
+    assert info.startswith("valvesim: 5 problems found before the run:"), info
+    assert sorted(info.splitlines()[1:]) == sorted(validate.splitlines()[1:])

@@ -778,3 +778,52 @@ def test_a_label_names_parameters_in_braces_and_anything_else_is_refused(write, 
         system(labels)
         with pytest.raises(ConfigError, match=re.escape(said)):
             api_run(sc, out=tmp_path / "b")
+
+
+def test_ranges_and_places_are_checked_before_any_work(tmp_path, capsys):
+    """learn --states beyond the demonstrations' samples (100000 once ran 9 s into a 74.5 GiB
+    MemoryError), figures --workers 0 or -3 (once accepted), a vision.frames_dir that cannot
+    be made (once passed validate, then a raw OSError at start-up): each refused at once,
+    naming the option or the key."""
+    assert main(["learn", str(REPO / "models" / "controller" / "demos"), "--states", "100000",
+                 "--out", str(tmp_path / "s.json")]) == 2
+    err = capsys.readouterr().err
+    assert "100000 states for demonstrations of" in err and "allowed: 1 to " in err
+    assert not (tmp_path / "s.json").exists()
+    for bad in ("0", "-3"):
+        assert main(["figures", str(tmp_path / "figs"), "--workers", bad]) == 2
+        assert f"--workers {bad}: allowed: an integer >= 1" in capsys.readouterr().err
+    assert not (tmp_path / "figs").exists()
+    (tmp_path / "a_file").write_text("x")
+    sc = tmp_path / "frames.toml"
+    sc.write_text('system = "valve_task_vision"\nduration = 1.0\n[set]\n'
+                  f'"vision.frames_dir" = "{tmp_path / "a_file" / "frames"}"\n')
+    with pytest.raises(ConfigError, match=r"set.vision.frames_dir: '.*a_file/frames' cannot be "
+                       r"made: .*a_file is a file; allowed: a folder this user can write"):
+        load(sc)
+    with pytest.raises(ConfigError, match=r"frames_dir: '.*a_file' is a file, not a folder"):
+        load(sc, sets=[f'vision.frames_dir="{tmp_path / "a_file"}"'])
+
+
+def test_a_set_is_blamed_on_the_command_line_and_an_archive_s_fmu_by_its_member_name(
+        tmp_path, capsys):
+    """--set record.frames=true was blamed on the built-in scenario file; a broken FMU inside
+    an SSP archive was named by valvesim's extraction cache, not by the archive's member."""
+    assert main(["validate", "two_mass", "--set", "record.frames=true"]) == 2
+    err = capsys.readouterr().err
+    assert "command line (--set): --set record.frames: no unit of the system saves frames" in err
+    assert "two_mass.toml" not in err
+    from orchestrator.ssp import export_ssp
+    archive = tmp_path / "tm.ssp"
+    export_ssp(load("two_mass"), archive)
+    broken = tmp_path / "broken.ssp"
+    with zipfile.ZipFile(archive) as zin, zipfile.ZipFile(broken, "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item)
+            zout.writestr(item, b"not a zip" if item.filename == "resources/mass1.fmu" else data)
+    sc = tmp_path / "sc.toml"
+    sc.write_text(f'system = "{broken}"\nduration = 1.0\n')
+    assert main(["validate", str(sc)]) == 2
+    err = capsys.readouterr().err
+    assert "cannot read the FMU resources/mass1.fmu of the archive: BadZipFile" in err, err
+    assert "fmus/ssp" not in err

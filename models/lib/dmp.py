@@ -193,6 +193,10 @@ class DMP:
                                  "at strictly increasing times")
         D = dims.pop()
         n = int(self.n_samples or max(len(t) for t, _ in demos))
+        if self.n_states > n:  # checked before the work (once 74.5 GiB asked at 100000)
+            raise ValueError(f"{self.n_states} states for demonstrations of {n} samples: a "
+                             "state needs samples of its own; allowed: 1 to " + str(n) +
+                             " states (25, the default, for the grasp)")
         duration = float(np.mean([t[-1] - t[0] for t, _ in demos]))
         dt = duration / (n - 1)
         tt = np.linspace(0.0, duration, n)

@@ -6,6 +6,8 @@ Frames: C, the camera frame, is OpenCV's optical frame (z forward, x right, y do
 T_BC (:mod:`models.lib.camera`); P the panel frame (:mod:`models.lib.task`). ``panel_in_camera``
 is T_CP as (x, y, z, roll, pitch, yaw), ZYX angles of R_CP.
 """
+from pathlib import Path
+
 from ..framework.ports import INT32, Input, Output, Param, UnitSpec
 from ..lib.camera import Camera
 from .core import VisionCore
@@ -90,7 +92,29 @@ def check(params) -> list:
     if params["mode"] == "geometric" and params["frames_dir"]:
         out.append(("frames_dir", "the geometric mode renders no frames to save",
                     'empty, or mode = "image"'))
+    elif params["frames_dir"]:
+        why = _unwritable(Path(str(params["frames_dir"])).expanduser())
+        if why:
+            out.append(("frames_dir", f"{params['frames_dir']!r} {why}", "a folder this user "
+                        "can write, or one that can be made (empty: no frames saved)"))
     return out
+
+
+def _unwritable(folder: Path) -> str:
+    """Why frames cannot be saved in ``folder`` (made if missing), or ""."""
+    import os
+    if folder.exists():
+        if not folder.is_dir():
+            return "is a file, not a folder"
+        return "" if os.access(folder, os.W_OK | os.X_OK) else "is a folder this user cannot " \
+            "write"
+    parent = folder.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        return f"cannot be made: {parent} is a file"
+    return "" if os.access(parent, os.W_OK | os.X_OK) else \
+        f"cannot be made: this user cannot write {parent}"
 
 
 UNIT = UnitSpec(name="vision", description="front camera rendered from the true scene; panel "
