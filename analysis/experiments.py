@@ -213,7 +213,12 @@ def main(argv=None) -> int:
                                  "errors and failure classes")
     ap.add_argument("folder", help="the sweep's output folder (its sweep.csv and runs/)")
     ap.add_argument("--out", help="write the figure to this PNG")
+    ap.add_argument("--force", action="store_true", help="replace a figure that exists")
     a = ap.parse_args(argv)
+    from orchestrator.errors import overwrite_problem
+    if a.out and overwrite_problem(a.out, a.force):
+        print(f"analysis.experiments: {overwrite_problem(a.out, a.force)}", file=sys.stderr)
+        return 2
     if not (Path(a.folder) / "sweep.csv").is_file():
         print(f"analysis.experiments: {a.folder}: no sweep.csv there; allowed: the output "
               "folder of valvesim sweep", file=sys.stderr)

@@ -183,8 +183,13 @@ def main(argv=None) -> int:
     ap.add_argument("--success", help="the columns that must be true for a success, "
                     "comma-separated (default: success, or turned and complete)")
     ap.add_argument("--out", required=True, help="the figure (.png, .pdf, .svg)")
+    ap.add_argument("--force", action="store_true", help="replace a figure that exists")
     a = ap.parse_args(argv)
     err = sys.stderr
+    from orchestrator.errors import overwrite_problem
+    if overwrite_problem(a.out, a.force):
+        print(f"analysis.sweeps: {overwrite_problem(a.out, a.force)}", file=err)
+        return 2
     try:
         rows = read_sweep(a.sweep)
     except OSError as e:

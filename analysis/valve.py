@@ -88,14 +88,19 @@ def main(argv=None) -> int:
     ap.add_argument("folder", help="a results folder of valve_turn or valve_turn_pushed")
     ap.add_argument("--out", help="the PNG (default FOLDER/valve_turn.png)")
     ap.add_argument("--title", help="the figure's title (default: the folder's name)")
+    ap.add_argument("--force", action="store_true", help="replace a figure that exists")
     a = ap.parse_args(argv)
     folder = Path(a.folder)
+    out = Path(a.out) if a.out else folder / "valve_turn.png"
+    from orchestrator.errors import overwrite_problem
+    if overwrite_problem(out, a.force):
+        print(f"analysis.valve: {overwrite_problem(out, a.force)}", file=sys.stderr)
+        return 2
     try:
         fig = plot_turn(folder, a.title)
     except (ValueError, OSError) as e:
         print(f"analysis.valve: {e}", file=sys.stderr)
         return 2
-    out = Path(a.out) if a.out else folder / "valve_turn.png"
     fig.savefig(out, dpi=110)
     print(f"figure: {out}")
     return 0

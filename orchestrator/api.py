@@ -17,8 +17,10 @@ from .plan import Plan, make_plan
 # by force; CLAIM is made first, exclusively, so that two runs never share a folder
 CLAIM = ".valvesim-run"
 RESULTS_FILES = ("scenario.toml", "system.toml", "trace.csv", "metrics.json", "log.txt",
-                 "signals.json", "trace.png", ".metrics.json.tmp", CLAIM, "frames",
-                 "contact_sheet.png")
+                 "signals.json", ".metrics.json.tmp", CLAIM, "frames",
+                 # and the figures valvesim's own tools write into a results folder by
+                 # default (valvesim plot, valvesim frames, python -m analysis.valve)
+                 "trace.png", "contact_sheet.png", "valve_turn.png")
 FRAMES_DIR = "frames"  # [record] frames = true: the units' frames, and contact_sheet.png
 RESULTS_MARKERS = ("metrics.json", "scenario.toml", "trace.csv")
 # bytes per recorded value in trace.csv (a shortest round-trip double and its comma, at most

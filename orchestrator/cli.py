@@ -28,7 +28,7 @@ import os
 import sys
 from pathlib import Path
 
-from .errors import cut as _cut, os_error_text
+from .errors import cut as _cut, os_error_text, overwrite_problem
 
 EXIT_BAD_INPUT = 2
 EXIT_INTERNAL = 1
@@ -159,6 +159,9 @@ def cmd_export(args) -> int:
     from .ssp import plan_for, system_structure, validate_ssd, write_cosim_scenario, write_ssp
     if not args.ssp and not args.cosim_scenario:
         return _fail("export: give --ssp OUT.ssp, --cosim-scenario OUT.json, or both")
+    for option, out in (("--ssp", args.ssp), ("--cosim-scenario", args.cosim_scenario)):
+        if out and overwrite_problem(out, args.force, option):
+            return _fail(overwrite_problem(out, args.force, option))
     plan = plan_for(args.name, args.set)
     for w in plan.warnings:
         print(f"valvesim export: warning: {w}", file=sys.stderr)
@@ -349,6 +352,8 @@ def cmd_plot(args) -> int:
                      "(the figure of several runs belongs to none of them)")
     if out.suffix.lower() not in (".png", ".pdf", ".svg"):
         return _fail(f"--out {out}: not a .png, .pdf or .svg file name")
+    if overwrite_problem(out, args.force):
+        return _fail(overwrite_problem(out, args.force))
     try:
         fig, notes = plot_signals(args.results, args.signals or ["*"], with_notes=True)
     except (TraceError, ValueError) as e:
@@ -376,9 +381,8 @@ def cmd_learn(args) -> int:
     out = Path(args.out)
     if out.suffix != ".json":
         return _fail(f"--out {_cut(str(out), 300)}: not a .json file name")
-    if out.exists() and not args.force:
-        return _fail(f"--out {_cut(str(out), 300)}: exists; allowed: a new file, or --force "
-                     "to replace it")
+    if overwrite_problem(out, args.force):
+        return _fail(overwrite_problem(out, args.force))
     if args.states < 1:
         return _fail(f"--states {args.states}: allowed: an integer >= 1")
     try:
@@ -506,6 +510,8 @@ def cmd_frames(args) -> int:
     out = Path(args.out) if args.out else folder.parent / "contact_sheet.png"
     if out.suffix.lower() not in (".png", ".jpg", ".jpeg"):
         return _fail(f"--out {_cut(str(out), 300)}: not a .png or .jpg file name")
+    if overwrite_problem(out, args.force):
+        return _fail(overwrite_problem(out, args.force))
     picked = files[::args.every]
     images = [cv2.imread(str(f)) for f in picked]
     bad = [f for f, im in zip(picked, images) if im is None]
@@ -528,8 +534,9 @@ def _out_file_problem(out: Path, suffix: str, force: bool, seed: int) -> str | N
     not do, or None."""
     if out.suffix.lower() != suffix:
         return f"--out {_cut(str(out), 300)}: not a {suffix} file name"
-    if out.exists() and not force:
-        return f"--out {_cut(str(out), 300)}: exists; allowed: a new file, or --force to replace it"
+    problem = overwrite_problem(out, force)
+    if problem:
+        return problem
     if not 0 <= seed < 2 ** 63:
         return f"--seed {seed}: allowed: an integer from 0 to 2^63 - 1"
     return None
@@ -671,6 +678,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("name", help="a built-in scenario or system, or a path to its .toml file "
                    "(a name is looked up as a scenario first)")
     p.add_argument("--ssp", metavar="OUT.ssp", help="the SSP archive to write")
+    p.add_argument("--force", action="store_true", help="replace files that exist")
     p.add_argument("--cosim-scenario", metavar="OUT.json", help="the scenario's events in "
                    "libcosim's scenario format (load_scenario), to run beside the archive")
     p.add_argument("--set", action="append", default=[], metavar="UNIT.VAR=VALUE")
@@ -693,6 +701,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("results", nargs="+", help="results folders (overlaid)")
     p.add_argument("--signals", nargs="+", metavar="GLOB",
                    help="signals to plot, globs over unit.variable (default: all)")
+    p.add_argument("--force", action="store_true", help="replace a figure that exists")
     p.add_argument("--out", help="figure file, .png, .pdf or .svg (default RESULTS/trace.png "
                    "for one folder; required for several)")
     p.set_defaults(func=cmd_plot)
@@ -714,6 +723,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--every", type=int, default=8, help="every Nth frame (default 8: 2 s)")
     p.add_argument("--columns", type=int, default=6, help="thumbnails per row (default 6)")
     p.add_argument("--out", help="the sheet (default: contact_sheet.png beside the frames)")
+    p.add_argument("--force", action="store_true", help="replace a sheet that exists")
     p.set_defaults(func=cmd_frames)
     p = sub.add_parser("template", help="write the panel's texture of a seed (the vision "
                        "unit's reference image) as a PNG")

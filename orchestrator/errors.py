@@ -66,3 +66,16 @@ def close_matches(word: str, choices, n: int = 8) -> str:
     shown = best + rest[: max(0, n - len(best))]
     more = len(choices) - len(shown)
     return ", ".join(shown) + (f" (and {more} more)" if more > 0 else "")
+
+
+def overwrite_problem(out, force: bool, option: str = "--out") -> str | None:
+    """The one overwrite rule of every command that writes a file: a new file, or an existing
+    one replaced only with ``--force``; never a folder. The problem's text, or None."""
+    from pathlib import Path
+    out = Path(out)
+    if out.is_dir():
+        return f"{option} {cut(str(out), 300)}: is a folder; allowed: a file name"
+    if out.exists() and not force:
+        return f"{option} {cut(str(out), 300)}: exists; allowed: a new file, or --force to " \
+            "replace it"
+    return None

@@ -283,6 +283,26 @@ def _cell(v) -> str:
     return str(v)
 
 
+SWEEP_FILES = ("sweep.csv", "runs")  # what a sweep writes into its folder
+
+
+def _check_sweep_folder(out: Path) -> None:
+    """A sweep writes into a new or empty folder, or into a sweep's folder (to resume it):
+    never into one that holds anything else (a results folder, a home directory)."""
+    if out.exists() and not out.is_dir():
+        raise ConfigError([Problem(out, "", "exists and is not a folder", "a new or empty "
+                                   "folder, or a sweep's folder to resume it")])
+    if not out.is_dir():
+        return
+    foreign = sorted(e for e in os.listdir(out) if e not in SWEEP_FILES)
+    if foreign:
+        shown = ", ".join(repr(e) for e in foreign[:3]) + (" and more" if len(foreign) > 3
+                                                            else "")
+        raise ConfigError([Problem(out, "", f"is not a sweep's folder: it holds {shown}, "
+                                   "which no sweep writes", "a new or empty folder, or a "
+                                   "sweep's folder (sweep.csv, runs/) to resume it")])
+
+
 class Table:
     """sweep.csv, appended a row at a time (flushed and synced: a crash keeps every row)."""
 
@@ -453,6 +473,7 @@ def run_sweep(sw: Sweep, out: Path, workers: int | None = None, progress: bool =
     all_runs = runs(sw)
     first = load(sw.scenario, all_runs[0].sets)
     metric_names = ["sim_time_s", *first.metrics]
+    _check_sweep_folder(Path(out))
     out.mkdir(parents=True, exist_ok=True)
     (out / "runs").mkdir(exist_ok=True)
     table = Table(out / "sweep.csv", columns(sw, metric_names))

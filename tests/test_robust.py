@@ -827,3 +827,66 @@ def test_a_set_is_blamed_on_the_command_line_and_an_archive_s_fmu_by_its_member_
     err = capsys.readouterr().err
     assert "cannot read the FMU resources/mass1.fmu of the archive: BadZipFile" in err, err
     assert "fmus/ssp" not in err
+
+
+def test_every_command_that_writes_a_file_refuses_to_replace_one_without_force(tmp_path,
+                                                                                capsys):
+    """One overwrite rule (frames, plot, export and analysis.* --out once overwrote silently;
+    learn, template, noise-model and demos refused): a new file, or --force."""
+    import cv2
+    import numpy as np
+    from analysis import sweeps as analysis_sweeps
+    run_dir = tmp_path / "r"
+    assert main(["run", "two_mass", "--out", str(run_dir), "--set", "duration=0.2",
+                 "--quiet"]) == 0
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    cv2.imwrite(str(frames / "frame_00000.jpg"), np.zeros((48, 64, 3), np.uint8))
+    (tmp_path / "sw").mkdir()
+    (tmp_path / "sw" / "sweep.csv").write_text("run_id,x,status,peak\na,1,completed,0.5\n")
+    commands = {
+        "plot": (lambda *f: main(["plot", str(run_dir), "--out", str(tmp_path / "p.png"), *f]),
+                 tmp_path / "p.png"),
+        "plot, its default": (lambda *f: main(["plot", str(run_dir), *f]),
+                              run_dir / "trace.png"),
+        "frames": (lambda *f: main(["frames", str(frames), "--out", str(tmp_path / "c.png"),
+                                    *f]), tmp_path / "c.png"),
+        "export --ssp": (lambda *f: main(["export", "two_mass", "--ssp",
+                                          str(tmp_path / "t.ssp"), *f]), tmp_path / "t.ssp"),
+        "export --cosim-scenario": (lambda *f: main(["export", "two_mass", "--cosim-scenario",
+                                                     str(tmp_path / "t.json"), *f]),
+                                    tmp_path / "t.json"),
+        "analysis.sweeps": (lambda *f: analysis_sweeps.main(
+            [str(tmp_path / "sw"), "--by", "x", "--metric", "peak", "--out",
+             str(tmp_path / "s.png"), *f]), tmp_path / "s.png"),
+    }
+    for what, (command, out) in commands.items():
+        assert command() == 0, what
+        first = out.stat().st_mtime_ns
+        capsys.readouterr()
+        assert command() == 2, what
+        assert "exists; allowed: a new file, or --force to replace it" in \
+            capsys.readouterr().err, what
+        assert out.stat().st_mtime_ns == first, what  # untouched
+        assert command("--force") == 0, what
+    # run --force replaces a results folder that holds the figures the tools put there
+    (run_dir / "valve_turn.png").write_bytes(b"png")
+    assert main(["run", "two_mass", "--out", str(run_dir), "--set", "duration=0.2", "--quiet",
+                 "--force"]) == 0
+    assert not (run_dir / "trace.png").exists() and not (run_dir / "valve_turn.png").exists()
+
+
+def test_a_sweep_refuses_a_folder_that_is_not_a_sweep_s(tmp_path):
+    from orchestrator.sweep import load_sweep, run_sweep
+    p = tmp_path / "s.toml"
+    p.write_text('scenario = "two_mass"\n[grid]\n"duration" = [0.05]\n')
+    results = tmp_path / "results"
+    assert main(["run", "two_mass", "--out", str(results), "--set", "duration=0.1",
+                 "--quiet"]) == 0
+    before = sorted(os.listdir(results))
+    with pytest.raises(ConfigError, match=r"is not a sweep's folder: it holds '.valvesim-run', "
+                       r"'log.txt', 'metrics.json' and more, which no sweep writes"):
+        run_sweep(load_sweep(str(p)), results, workers=1)
+    assert sorted(os.listdir(results)) == before
+    assert run_sweep(load_sweep(str(p)), tmp_path / "new", workers=1)["failed"] == 0
+    assert run_sweep(load_sweep(str(p)), tmp_path / "new", workers=1)["skipped"] == 1
