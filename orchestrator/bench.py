@@ -7,7 +7,10 @@
    on the same FMU; budget: at most 1.5 times the baseline and at most 12 us;
 2. a Python unit with 6 inputs and 6 outputs (``lowpass``): one step through its FMU (set,
    doStep, get, as the master makes them) against a direct call of its core; budget: at most
-   15 us more.
+   15 us more;
+3. the hot path for FMI 3.0: the master's unit-step on a ring of the C ball as an FMI 3.0 FMU
+   (fmus/c/ball3.c) against the same ball as an FMI 2.0 FMU (ball.c), each passing its phase
+   (an Enumeration) to the next; budget: at most 1.2 times the FMI 2.0 one.
 
 The benchmarks of the units live beside them (``models/<unit>/bench.py``, see
 :mod:`models.registry`); ``valvesim bench NAME`` finds every one (:func:`find`).
@@ -31,6 +34,7 @@ from models.framework.timing import Report
 MASTER_BUDGET_RATIO = 1.5
 MASTER_BUDGET_US = 12.0
 PYUNIT_BUDGET_US = 15.0
+FMI3_BUDGET_RATIO = 1.2
 
 
 def _ring_files(tmp: Path, fmu: Path, n_units: int, steps: int, base_step: float):
@@ -43,6 +47,26 @@ def _ring_files(tmp: Path, fmu: Path, n_units: int, steps: int, base_step: float
         f'system = "ring.toml"\nduration = {steps * base_step}\n'
         f'[set]\n"m0.x" = 0.1\n[record]\nsignals = ["m0.x"]\nevery = {steps}\n')
     return tmp / "ring_run.toml"
+
+
+def bench_ball_ring(fmu: Path, n_units: int, steps: int) -> float:
+    """us per unit-step of the master's loop on a ring of C balls (FMI 2.0 or 3.0), each
+    passing its phase to the next as an Enumeration."""
+    from .api import load
+    from .master import Master
+    with tempfile.TemporaryDirectory(prefix="valvesim_bench_") as tmp:
+        units = "\n".join(f'[units.b{i}]\nfmu = "{fmu}"\nparameters = {{ end_at_rest = false }}'
+                          for i in range(n_units))
+        conns = "\n".join(f'[[connections]]\nfrom = "b{i}.phase"\n'
+                          f'to = "b{(i + 1) % n_units}.leader_phase"' for i in range(n_units))
+        (Path(tmp) / "ring.toml").write_text(f"[master]\nbase_step = 0.001\n{units}\n{conns}\n")
+        (Path(tmp) / "run.toml").write_text(
+            f'system = "ring.toml"\nduration = {steps * 0.001}\n[record]\nsignals = ["b0.h"]\n'
+            f"every = {steps}\n")
+        r = Master(load(Path(tmp) / "run.toml"), Path(tmp) / "out", progress=False).run()
+        if r.status != "completed":
+            raise RuntimeError(f"benchmark run failed: {r.status}")
+        return r.metrics["loop_wall_time_s"] / (steps * n_units) * 1e6
 
 
 def bench_fmpy_baseline(fmu: Path, n: int) -> float:
@@ -128,20 +152,25 @@ def run_master_bench(quick: bool = False, out=None) -> dict:
     n = 5000 if quick else 20000
     with tempfile.TemporaryDirectory(prefix="valvesim_cfmu_") as tmp:
         fmu = build_c_fmu("mass", Path(tmp))
-        base, ours, fmu_py, core_py = [], [], [], []
+        ball2, ball3 = build_c_fmu("ball", Path(tmp)), build_c_fmu("ball3", Path(tmp))
+        base, ours, fmu_py, core_py, fmi2, fmi3 = [], [], [], [], [], []
         for _ in range(repeats):  # interleaved, so drift hits both alike
             base.append(bench_fmpy_baseline(fmu, n))
             ours.append(bench_master(fmu, 4, n // 4 * 2))
             f, c = bench_python_unit(n // 4)
             fmu_py.append(f)
             core_py.append(c)
+            fmi2.append(bench_ball_ring(ball2, 4, n // 4))
+            fmi3.append(bench_ball_ring(ball3, 4, n // 4))
     b, o = statistics.median(base), statistics.median(ours)
     f, c = statistics.median(fmu_py), statistics.median(core_py)
+    f2, f3 = statistics.median(fmi2), statistics.median(fmi3)
     res = {"master_us": o, "fmpy_baseline_us": b, "master_ratio": o / b,
            "pyunit_fmu_us": f, "pyunit_core_us": c, "pyunit_extra_us": f - c,
-           "repeats": repeats}
+           "fmi2_ball_us": f2, "fmi3_ball_us": f3, "fmi3_ratio": f3 / f2, "repeats": repeats}
     ok1 = o / b <= MASTER_BUDGET_RATIO and o <= MASTER_BUDGET_US
     ok2 = f - c <= PYUNIT_BUDGET_US
+    ok3 = f3 / f2 <= FMI3_BUDGET_RATIO
     r = Report(f"valvesim bench master  (median of {repeats} interleaved repeats)", out)
     r.row("master overhead per unit-step, C FMU ring of 4 [us]", o, b,
           f"<= {MASTER_BUDGET_RATIO}x and <= {MASTER_BUDGET_US:g} us", ok1)
@@ -149,7 +178,9 @@ def run_master_bench(quick: bool = False, out=None) -> dict:
     r.row("Python unit 6 in/6 out, one step via its FMU [us]", f, c)
     r.row("  extra over calling its core directly [us]", f - c, None,
           f"<= {PYUNIT_BUDGET_US:g} us", ok2)
-    res["within_budget"] = ok1 and ok2
+    r.row("FMI 3.0 unit-step, C ball ring of 4 [us]", f3, f2, f"<= {FMI3_BUDGET_RATIO}x", ok3)
+    r.note("(baseline: the same ball as an FMI 2.0 FMU, the same ring)")
+    res["within_budget"] = ok1 and ok2 and ok3
     return res
 
 

@@ -1,8 +1,8 @@
 """Compile FMUs from C sources (valvesim's test FMUs in ``fmus/c``) with gcc.
 
-An FMU here is ``NAME.c`` plus ``NAME.xml`` (its modelDescription) in one folder. They are
-compiled against the FMI 2.0 headers that the fmpy wheel ships (``fmpy/c-code``), so no
-download is needed.
+An FMU here is ``NAME.c`` plus ``NAME.xml`` (its modelDescription, FMI 2.0 or 3.0) in one
+folder, with the headers of that folder they share. They are compiled against the FMI 2.0 and
+3.0 headers that the fmpy wheel ships (``fmpy/c-code``), so no download is needed.
 """
 from __future__ import annotations
 
@@ -39,8 +39,14 @@ def build_c_fmu(name: str, dest: Path, src_dir: Path = C_SOURCES, cc: str | None
         raise CompileError("no C compiler found (install gcc or set CC)")
     md = read_model_description(str(xml))
     ident = md.coSimulation.modelIdentifier
-    plat = {"Linux": "linux64", "Darwin": "darwin64", "Windows": "win64"}[platform.system()]
-    ext = {"linux64": ".so", "darwin64": ".dylib", "win64": ".dll"}[plat]
+    if md.fmiVersion.startswith("3"):  # FMI 3.0's platform tuples (section 2.5.1.1)
+        arch = {"x86_64": "x86_64", "AMD64": "x86_64", "aarch64": "aarch64",
+                "arm64": "aarch64"}.get(platform.machine(), platform.machine())
+        plat = f"{arch}-" + {"Linux": "linux", "Darwin": "darwin",
+                             "Windows": "windows"}[platform.system()]
+    else:
+        plat = {"Linux": "linux64", "Darwin": "darwin64", "Windows": "win64"}[platform.system()]
+    ext = {"Linux": ".so", "Darwin": ".dylib", "Windows": ".dll"}[platform.system()]
     dest = Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="valvesim_cfmu_") as tmp:

@@ -231,6 +231,11 @@ def cmd_build(args) -> int:
     return 0
 
 
+def _type_text(v) -> str:
+    """A variable's type as its modelDescription names it, an Enumeration's type beside."""
+    return v.fmi_type + (f" ({v.enum_type})" if v.enum_type else "")
+
+
 def _fmu_table(md) -> list[tuple]:
     from .plan import UnitVars
     uv = UnitVars(md)
@@ -247,12 +252,12 @@ def _fmu_table(md) -> list[tuple]:
             done.update(uv.vectors[base])
             units = sorted({e.unit for e in elems})
             starts = sorted({"" if e.start is None else str(e.start) for e in elems})
-            rows.append((f"{base}[1..{len(elems)}]", v.causality, v.type,
+            rows.append((f"{base}[1..{len(elems)}]", v.causality, _type_text(v),
                          units[0] if len(units) == 1 else ",".join(units),
                          starts[0] if len(starts) == 1 else "(varies)", v.description))
         else:
             done.add(name)
-            rows.append((name, v.causality, v.type, v.unit,
+            rows.append((name, v.causality, _type_text(v), v.unit,
                          "" if v.start is None else str(v.start), v.description))
     order = {"input": 0, "output": 1, "parameter": 2, "local": 3}
     rows.sort(key=lambda r: order.get(r[1], 4))

@@ -74,7 +74,7 @@ def overwrite_problem(out, force: bool, option: str = "--out") -> str | None:
     from pathlib import Path
     out = Path(out)
     if out.is_dir():
-        return f"{option} {cut(str(out), 300)}: is a folder; allowed: a file name"
+        return f"{option} {cut(str(out), 300)}: is a folder; allowed: a file to write"
     if out.exists() and not force:
         return f"{option} {cut(str(out), 300)}: exists; allowed: a new file, or --force to " \
             "replace it"

@@ -1,19 +1,24 @@
-"""Driving one FMI 2.0 co-simulation FMU instance with preallocated buffers.
+"""Driving one FMI 2.0 or FMI 3.0 co-simulation FMU instance with preallocated buffers.
 
-fmpy's :class:`fmpy.fmi2.FMU2Slave` loads the library and performs the start-up calls; the hot
-path (set inputs, doStep, get outputs) calls the library's functions directly with value
-references and values in preallocated ctypes/numpy buffers, because fmpy's convenience
-wrappers build new ctypes arrays on every call (about 8 to 12 us each, DESIGN section 8).
+fmpy's :class:`fmpy.fmi2.FMU2Slave` (:class:`fmpy.fmi3.FMU3Slave`) loads the library and
+performs the start-up calls; the hot path (set inputs, doStep, get outputs) calls the library's
+functions directly with value references and values in preallocated ctypes/numpy buffers,
+because fmpy's convenience wrappers build new ctypes arrays on every call (about 8 to 12 us
+each, DESIGN section 8). :class:`Instance` is FMI 2.0's, :class:`Instance3` FMI 3.0's; the
+master sees one interface.
 """
 from __future__ import annotations
 
 import atexit
+import ctypes
 import itertools
 import math
 import os
 import shutil
 import tempfile
-from ctypes import POINTER, byref, c_char_p, c_double, c_int, c_uint
+from ctypes import (POINTER, byref, c_bool, c_char_p, c_double, c_float, c_int, c_int8,
+                    c_int16, c_int32, c_int64, c_uint, c_uint8, c_uint16, c_uint32, c_uint64,
+                    c_void_p)
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -27,16 +32,27 @@ from fmpy.fmi1 import FMICallException
 from models.framework.teardown import release_pythonfmu_state
 
 STATUS = ("fmi2OK", "fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal", "fmi2Pending")
-CTYPE = {"Real": c_double, "Integer": c_int, "Boolean": c_int, "String": c_char_p}
-NPTYPE = {"Real": np.float64, "Integer": np.int32, "Boolean": np.int32, "String": object}
+STATUS3 = ("fmi3OK", "fmi3Warning", "fmi3Discard", "fmi3Error", "fmi3Fatal")
+# each call type (plan.Var.api) -> its C type and the numpy type of its buffer
+CTYPE = {"Real": c_double, "Integer": c_int, "Boolean": c_int, "String": c_char_p,
+         "Float64": c_double, "Float32": c_float, "Int8": c_int8, "UInt8": c_uint8,
+         "Int16": c_int16, "UInt16": c_uint16, "Int32": c_int32, "UInt32": c_uint32,
+         "Int64": c_int64, "UInt64": c_uint64}
+NPTYPE = {"Real": np.float64, "Integer": np.int32, "Boolean": np.int32, "String": object,
+          "Float64": np.float64, "Float32": np.float32, "Int8": np.int8, "UInt8": np.uint8,
+          "Int16": np.int16, "UInt16": np.uint16, "Int32": np.int32, "UInt32": np.uint32,
+          "Int64": np.int64, "UInt64": np.uint64}
+FLOATS = ("Real", "Float64", "Float32")  # the types whose outputs must be finite
 
 
 class FMIError(Exception):
     """An FMI call returned an error status (or an output was not finite)."""
 
-    def __init__(self, unit: str, function: str, status: int | str, time: float, detail: str = ""):
+    def __init__(self, unit: str, function: str, status: int | str, time: float, detail: str = "",
+                 names=STATUS):
         self.unit, self.function, self.time = unit, function, time
-        self.status = STATUS[status] if isinstance(status, int) and 0 <= status < 6 else str(status)
+        self.status = names[status] if isinstance(status, int) and 0 <= status < len(names) \
+            else str(status)
         msg = f"unit '{unit}' returned {self.status} from {function} at t = {time!r} s"
         if detail:
             msg += f": {detail}"
@@ -59,15 +75,31 @@ DO_STEP_STATUS, PENDING_STATUS, LAST_SUCCESSFUL_TIME, TERMINATED = 0, 1, 2, 3
 
 @dataclass
 class Buffer:
-    """Value references and values of one type, for one direction of one instance."""
+    """Value references and values of one type, for one direction of one instance. FMI 3.0
+    (``arrays``): an array's elements are consecutive values of one value reference, which the
+    calls list once (``nvr`` value references, ``n`` values); FMI 2.0: one of each a value."""
 
     type: str
     names: list = field(default_factory=list)
     vrs: list = field(default_factory=list)
+    arrays: bool = False
+
+    def add(self, var, elements=None) -> int:
+        """Add a variable; an FMI 3.0 array's element brings its whole array (``elements``:
+        the names of all its elements), once. Returns the variable's index."""
+        if var.name in self.names:
+            return self.names.index(var.name)
+        for name in elements if var.size > 1 else [var.name]:
+            self.names.append(name)
+            self.vrs.append(var.vr)
+        return self.names.index(var.name)
 
     def freeze(self):
         self.n = len(self.vrs)
-        self.vr_array = (c_uint * self.n)(*self.vrs)
+        vrs = [vr for i, vr in enumerate(self.vrs) if i == 0 or vr != self.vrs[i - 1]] \
+            if self.arrays else self.vrs
+        self.nvr = len(vrs)
+        self.vr_array = (c_uint * self.nvr)(*vrs)
         self.index = {nm: i for i, nm in enumerate(self.names)}
         # Strings: a numpy array of str; each call goes through an array of char pointers
         self.text = self.type == "String"
@@ -75,15 +107,19 @@ class Buffer:
             self.values = np.full(self.n, "", dtype=object)
             self._bytes = []  # what the pointers of the last set point into
             self.ptr = (c_char_p * self.n)()
+            self.addr = (ctypes.addressof(self.vr_array), ctypes.addressof(self.ptr))
             return self
-        self.values = np.zeros(self.n, dtype=NPTYPE[self.type])
-        self.ptr = self.values.ctypes.data_as(POINTER(CTYPE[self.type]))
+        boolean3 = self.arrays and self.type == "Boolean"  # FMI 3.0's fmi3Boolean is a C bool
+        self.values = np.zeros(self.n, dtype=np.bool_ if boolean3 else NPTYPE[self.type])
+        self.ptr = self.values.ctypes.data_as(POINTER(c_bool if boolean3 else CTYPE[self.type]))
+        self.addr = (ctypes.addressof(self.vr_array), self.values.ctypes.data)
         return self
 
     def pack(self):
         """Strings: the values into the pointer array, before a set."""
         self._bytes = [str(x).encode() for x in self.values]
         self.ptr = (c_char_p * self.n)(*self._bytes)
+        self.addr = (self.addr[0], ctypes.addressof(self.ptr))
 
     def unpack(self):
         """Strings: the pointer array after a get into the values (copied at once: an FMU's
@@ -112,6 +148,18 @@ def _dispatch(env, instance, status, category, message):
 
 
 _LOGGER = fmi2CallbackLoggerTYPE(_dispatch)
+
+
+def _dispatch3(env, status, category, message):
+    _dispatch(env, None, status, category, message)
+
+
+def _fmi3_logger():
+    from fmpy.fmi3 import fmi3LogMessageCallback
+    return fmi3LogMessageCallback(_dispatch3)
+
+
+_LOGGER3 = None  # made at the first FMI 3.0 instance (one for the process, never freed)
 _CALLOC = fmi2CallbackAllocateMemoryTYPE(calloc)
 _FREE = fmi2CallbackFreeMemoryTYPE(free)
 
@@ -146,7 +194,8 @@ atexit.register(release_pythonfmu_state)
 
 
 class Instance:
-    """One instantiated FMU: start-up sequence, buffered I/O and the raw hot-path calls.
+    """One instantiated FMI 2.0 FMU: start-up sequence, buffered I/O and the raw hot-path
+    calls.
 
     Parameters
     ----------
@@ -159,6 +208,10 @@ class Instance:
     log : callable(unit, status, category, message)
         Receives every message the FMU logs.
     """
+
+    TYPES = ("Real", "Integer", "Boolean", "String")  # its calls' types (plan.Var.api)
+    ARRAYS = False  # one value a value reference
+    NAMES = STATUS
 
     def __init__(self, name: str, fmu_path: Path, md, log, unzip_root: Path | None = None):
         self.name = name
@@ -206,7 +259,7 @@ class Instance:
         if status > 1:
             self.worst = max(self.worst, status)
             raise FMIError(self.name, function, status, self.time if time is None else time,
-                           self.last_error)
+                           self.last_error, self.NAMES)
 
     def _call(self, function: str, call):
         """A start-up or teardown call through fmpy, its status checked (fmpy raises its own
@@ -319,3 +372,187 @@ class Instance:
                 _LOG_TARGETS.pop(self._env, None)
 
 
+class Instance3(Instance):
+    """One instantiated FMI 3.0 co-simulation FMU, behind the interface of :class:`Instance`.
+
+    Instantiated without event mode, early return or intermediate update (a fixed-step master
+    uses none of them). A step that asks to end the simulation (terminateSimulation) raises
+    :class:`UnitEnded` at its last successful time; one that returns early all the same, or
+    that discards, raises :class:`FMIError` saying so. Arrays move whole, one value reference
+    for all their values (see :class:`Buffer`); an Enumeration moves as an Int64.
+    """
+
+    TYPES = ("Float64", "Float32", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32",
+             "Int64", "UInt64", "Boolean", "String")
+    ARRAYS = True
+    NAMES = STATUS3
+
+    def __init__(self, name: str, fmu_path: Path, md, log, unzip_root: Path | None = None):
+        global _LOGGER3
+        from fmpy.fmi3 import FMU3Slave, fmi3IntermediateUpdateCallback, fmi3ValueReference
+        self.name = name
+        self.md = md
+        self._log = log
+        self.unzip_dir = _extracted(Path(fmu_path), unzip_root)
+        self.fmu = FMU3Slave(guid=md.guid, unzipDirectory=self.unzip_dir,
+                             modelIdentifier=md.coSimulation.modelIdentifier,
+                             instanceName=name)
+        self._env = next(_ENV_IDS)
+        _LOG_TARGETS[self._env] = self._on_log
+        if _LOGGER3 is None:
+            _LOGGER3 = _fmi3_logger()
+        self._no_update = fmi3IntermediateUpdateCallback()
+        resources = os.path.join(self.unzip_dir, "resources") + os.path.sep
+        self.c = self.fmu.fmi3InstantiateCoSimulation(
+            name.encode(), md.guid.encode(), resources.encode(), False, True, False, False,
+            (fmi3ValueReference * 0)(), 0, c_void_p(self._env), _LOGGER3, self._no_update)
+        if not self.c:
+            _LOG_TARGETS.pop(self._env, None)
+            raise FMIError(name, "fmi3InstantiateCoSimulation", "failed", 0.0,
+                           self.last_error if hasattr(self, "last_error") else "")
+        self.fmu.component = self.c
+        dll = self.fmu.dll
+        self._set = {t: getattr(dll, f"fmi3Set{t}") for t in self.TYPES}
+        self._get = {t: getattr(dll, f"fmi3Get{t}") for t in self.TYPES}
+        # the hot path's own prototypes on the same library: addresses as plain integers (the
+        # typed pointers fmpy declares cost about 0.5 us a call more, measured)
+        lean = ctypes.CDLL(dll._name)
+        self._hot_set, self._hot_get = {}, {}
+        for t in self.TYPES:
+            for table, name in ((self._hot_set, f"fmi3Set{t}"), (self._hot_get, f"fmi3Get{t}")):
+                f = getattr(lean, name)
+                f.argtypes = [c_void_p, c_void_p, ctypes.c_size_t, c_void_p, ctypes.c_size_t]
+                f.restype = c_int
+                table[t] = f
+        self._do_step = lean.fmi3DoStep
+        self._do_step.argtypes = [c_void_p, c_double, c_double, c_bool, c_void_p, c_void_p,
+                                  c_void_p, c_void_p]
+        self._do_step.restype = c_int
+        # eventHandlingNeeded, terminateSimulation and earlyReturn: three bytes of one word,
+        # so that the hot path reads one value to know that neither of the last two is set
+        self._flags = ctypes.c_uint32(0)
+        base = ctypes.addressof(self._flags)
+        ctypes.memset(base + 1, 1, 2)
+        self._ended_or_early = self._flags.value
+        self._flags.value = 0
+        self._last = c_double(0.0)
+        self._step_out = (base, base + 1, base + 2, ctypes.addressof(self._last))
+        self.time = 0.0
+        self.worst = 0
+        self.freed = False
+        self.last_error = ""
+        self._start = self._stop = None
+
+    def setup(self, start_time: float, stop_time: float | None):
+        """FMI 3.0 has no setup call: the times go into fmi3EnterInitializationMode."""
+        self.time, self._start, self._stop = start_time, start_time, stop_time
+
+    def enter_init(self):
+        stop = self._stop
+        self.check("fmi3EnterInitializationMode", self.fmu.dll.fmi3EnterInitializationMode(
+            self.c, False, c_double(0.0), c_double(self._start or 0.0), stop is not None,
+            c_double(stop if stop is not None else 0.0)))
+
+    def exit_init(self):
+        self.check("fmi3ExitInitializationMode", self.fmu.dll.fmi3ExitInitializationMode(self.c))
+
+    def set_values(self, typ: str, vrs: list, values: list, what: str = "set"):
+        if not vrs:
+            return
+        n = len(values)
+        unique = [vr for i, vr in enumerate(vrs) if i == 0 or vr != vrs[i - 1]]
+        vra = (c_uint * len(unique))(*unique)
+        if typ == "String":
+            va = (c_char_p * n)(*[str(v).encode() for v in values])
+        elif typ == "Boolean":
+            va = (c_bool * n)(*[bool(v) for v in values])
+        else:
+            conv = float if typ in FLOATS else int
+            va = (CTYPE[typ] * n)(*[conv(v) for v in values])
+        self.check(f"fmi3Set{typ} ({what})", self._set[typ](self.c, vra, len(unique), va, n))
+
+    def get_values(self, typ: str, vrs: list) -> list:
+        if not vrs:
+            return []
+        n = len(vrs)
+        unique = [vr for i, vr in enumerate(vrs) if i == 0 or vr != vrs[i - 1]]
+        vra = (c_uint * len(unique))(*unique)
+        va = ((c_bool if typ == "Boolean" else CTYPE[typ]) * n)()
+        self.check(f"fmi3Get{typ}", self._get[typ](self.c, vra, len(unique), va, n))
+        return [v.decode() for v in va] if typ == "String" else list(va)
+
+    # ------------------------------------------------------------------ hot path
+    def write(self, buf: Buffer):
+        if buf.n:
+            if buf.text:
+                buf.pack()
+            vrs, values = buf.addr
+            s = self._hot_set[buf.type](self.c, vrs, buf.nvr, values, buf.n)
+            if s > 1:
+                self.check(f"fmi3Set{buf.type}", s)
+
+    def read(self, buf: Buffer):
+        if buf.n:
+            vrs, values = buf.addr
+            s = self._hot_get[buf.type](self.c, vrs, buf.nvr, values, buf.n)
+            if s > 1:
+                self.check(f"fmi3Get{buf.type}", s)
+            if buf.text:
+                buf.unpack()
+
+    def do_step(self, t: float, h: float):
+        self.time = t
+        a, b, c, d = self._step_out
+        s = self._do_step(self.c, t, h, True, a, b, c, d)
+        if s > 1 or self._flags.value & self._ended_or_early:
+            self._after_step(s, t, h)
+
+    def _flag(self, k: int) -> bool:
+        """Byte ``k`` of the step's flags (1: terminateSimulation, 2: earlyReturn)."""
+        return ctypes.string_at(ctypes.addressof(self._flags) + k, 1) != b"\0"
+
+    def _after_step(self, s: int, t: float, h: float):
+        """What a step that did not simply end at t + h means."""
+        ended, early = self._flag(1), self._flag(2)
+        last = self._last.value if math.isfinite(self._last.value) else t
+        if s > 1:
+            if s == 2:
+                self.worst = max(self.worst, 2)
+                detail = (f"the step from t = {t!r} s by {h!r} s stopped short: it computed only "
+                          f"up to t = {last!r} s (lastSuccessfulTime)" +
+                          (" and asked to end the simulation" if ended else "") +
+                          "; a fixed-step master cannot repeat the step with a smaller one")
+                if self.last_error:
+                    detail += f" (its log: {self.last_error})"
+                raise FMIError(self.name, "fmi3DoStep", 2, t, detail, STATUS3)
+            self.check("fmi3DoStep", s, t)
+        if ended:  # terminateSimulation: at the early return, else the step's end
+            raise UnitEnded(self.name, last if early else t + h, t)
+        self.worst = max(self.worst, 3)
+        raise FMIError(self.name, "fmi3DoStep", "fmi3OK with earlyReturn", t,
+                       f"it returned early, at t = {last!r} s (lastSuccessfulTime), from the "
+                       f"step of {h!r} s, although valvesim instantiates it with "
+                       "earlyReturnAllowed false: a fixed-step master cannot go on from "
+                       "there", STATUS3)
+
+    def close(self):
+        """fmi3Terminate and fmi3FreeInstance after a good run; only free after fmi3Error;
+        after fmi3Fatal no further call (FMI 3.0, section 2.3.1)."""
+        if self.freed:
+            return
+        self.freed = True
+        dll = self.fmu.dll
+        try:
+            if self.worst < 3:
+                dll.fmi3Terminate(self.c)
+        finally:
+            try:
+                if self.worst < 4:
+                    dll.fmi3FreeInstance(self.c)
+            finally:
+                _LOG_TARGETS.pop(self._env, None)
+
+
+def instance_for(md):
+    """The Instance class for an FMU's model description (FMI 2.0 or 3.0)."""
+    return Instance3 if str(md.fmiVersion).startswith("3") else Instance

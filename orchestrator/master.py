@@ -21,12 +21,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .fmi import Buffer, FMIError, Instance, UnitEnded
+from .fmi import FLOATS, Buffer, FMIError, UnitEnded, instance_for
 from .interrupts import interrupt_pending, note_interrupt, owns_signals
 from .plan import Plan, parse_start
 from .results import ResultsWriter, run_key
 
-TYPES = ("Real", "Integer", "Boolean", "String")  # the FMI calls' types (Var.api)
 
 
 @dataclass
@@ -45,24 +44,21 @@ class _Unit:
         self.inst = inst
         self.mult = ru.step_mult
         self.h = ru.step_mult * base_step
-        vars_ = ru.vars.scalars.values()
-        self.inp = {t: Buffer(t) for t in TYPES}
-        self.out = {t: Buffer(t) for t in TYPES}
-        for v in vars_:
+        self.vars = ru.vars
+        self.inp = self.buffers()
+        self.out = self.buffers()
+        for v in ru.vars.scalars.values():
             if v.causality == "input":
-                b = self.inp[v.api]
+                self.inp[v.api].add(v, ru.vars.elements.get(v.array))
             elif v.causality == "output":
-                b = self.out[v.api]
-            else:
-                continue
-            b.names.append(v.name)
-            b.vrs.append(v.vr)
+                self.out[v.api].add(v, ru.vars.elements.get(v.array))
         for b in (*self.inp.values(), *self.out.values()):
             b.freeze()
         self.writes = [b for b in self.inp.values() if b.n]
         self.reads = [b for b in self.out.values() if b.n]
-        self.real_out = self.out["Real"].values
-        self.zeros = np.zeros(self.out["Real"].n)
+        # the outputs that must be finite: (values, zeros) per float type it has
+        self.finite = [(b.values, np.zeros(b.n)) for t, b in self.out.items()
+                       if t in FLOATS and b.n]
         self.copies: list = []
         self.jacobi_copies: list = []  # (dst, slice, latch, src, slice, lcm of the two steps)
         # Jacobi, a slower unit: the inputs its step started from (type -> (as written, as
@@ -76,6 +72,10 @@ class _Unit:
         self.out_mod_list: list = []
         self.base_in: dict = {}
         self.base_param: dict = {}
+
+    def buffers(self) -> dict:
+        """An empty buffer for each type of the instance's calls."""
+        return {t: Buffer(t, arrays=self.inst.ARRAYS) for t in self.inst.TYPES}
 
     def where(self, var):
         """(buffer, index) of an input or output scalar."""
@@ -156,7 +156,8 @@ class Master:
         p = self.plan
         for name, ru in p.units.items():
             try:
-                inst = Instance(name, ru.fmu_path, ru.vars.md, self._fmu_log, self.unzip_root)
+                inst = instance_for(ru.vars.md)(name, ru.fmu_path, ru.vars.md, self._fmu_log,
+                                                self.unzip_root)
             except FMIError:
                 raise  # already names the unit and the call
             except Exception as e:
@@ -183,11 +184,9 @@ class Master:
             if v.causality in ("input", "output"):
                 b, i = u.where(v)
             else:
-                bufs = self.extra.setdefault(uname, {t: Buffer(t) for t in TYPES})
+                bufs = self.extra.setdefault(uname, u.buffers())
                 b = bufs[v.api]
-                b.names.append(v.name)
-                b.vrs.append(v.vr)
-                i = len(b.vrs) - 1
+                i = b.add(v, u.vars.elements.get(v.array))
             gather.append((b, i))
         for bufs in self.extra.values():
             for b in bufs.values():
@@ -236,6 +235,11 @@ class Master:
             u = self.units[name]
             given = {v.name for v, _ in p.start_values[name]}
             for v in ru.vars.scalars.values():
+                if v.causality == "output" and v.type == "Enumeration":
+                    # an Enumeration's value before its unit is first read (a connection in a
+                    # loop at initialisation) is an item (its start, else its first), never 0
+                    b, i = u.where(v)
+                    b.values[i] = parse_start(v)
                 if v.causality == "input" and v.name not in given:
                     b, i = u.where(v)
                     if v.start is not None:
@@ -243,7 +247,7 @@ class Master:
                 if v.causality == "parameter" and v.name not in u.base_param and \
                         v.start is not None:
                     u.base_param[v.name] = parse_start(v)
-            for t in TYPES:
+            for t in u.inp:
                 u.base_in[t] = u.inp[t].values.copy()
         for u in self.units.values():
             u.inst.enter_init()
@@ -292,11 +296,12 @@ class Master:
             self._check_finite(u, 0.0)
 
     def _check_finite(self, u: _Unit, t: float):
-        vals = u.real_out
-        if vals.size and not math.isfinite(vals.dot(u.zeros)):
-            bad = [n for n, x in zip(u.out["Real"].names, vals) if not math.isfinite(x)]
-            raise FMIError(u.name, "fmi2GetReal", "non-finite output", t,
-                           "not finite: " + ", ".join(bad))
+        for typ, b in u.out.items():
+            if typ not in FLOATS or not b.n or math.isfinite(b.values.dot(np.zeros(b.n))):
+                continue
+            bad = [n for n, x in zip(b.names, b.values) if not math.isfinite(x)]
+            raise FMIError(u.name, f"fmi{3 if u.inst.ARRAYS else 2}Get{typ}",
+                           "non-finite output", t, "not finite: " + ", ".join(bad))
 
     # ------------------------------------------------------------------ events
     def _fire(self, ev, t):
@@ -528,8 +533,9 @@ class Master:
         if u.out_mod_list:
             for arr, i, a, v in u.out_mod_list:
                 arr[i] = v if a == "override" else arr[i] + v
-        if not math.isfinite(u.real_out.dot(u.zeros)):
-            self._check_finite(u, t + u.h)
+        for vals, zeros in u.finite:
+            if not math.isfinite(vals.dot(zeros)):
+                self._check_finite(u, t + u.h)
 
     def _loop(self, bar):
         p = self.plan

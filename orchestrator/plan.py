@@ -48,16 +48,38 @@ class Var:
     file: bool = False  # a String naming a file (declared type valvesim.File)
     items: dict | None = None  # an Enumeration's items: name -> value
     enum_type: str = ""  # an Enumeration's declared type
-    api: str = ""  # the FMI calls that move its values: fmi2Get/Set<api>
+    api: str = ""  # the FMI calls that move its values: fmi2Get/Set<api>, fmi3Get/Set<api>
+    fmi_type: str = ""  # the type as its modelDescription names it (Float64, Int8, ...)
+    element: int = 0  # an FMI 3.0 array's element: its index (0-based) among ``size``
+    size: int = 1  # the values its value reference holds (an FMI 3.0 array's, else 1)
+    array: str = ""  # an FMI 3.0 array's element: the array's name
 
     def __post_init__(self):
         self.api = self.api or API_TYPE.get(self.type, self.type)
+        self.fmi_type = self.fmi_type or self.type
 
 
 # the FMI 2.0 calls that carry each type (an Enumeration moves as an Integer, FMI 2.0 section
 # 2.2.7); globs in [record] match the numeric ones, a String is recorded by its exact name
 API_TYPE = {"Enumeration": "Integer"}
 NUMERIC = ("Real", "Integer", "Boolean", "Enumeration")
+# FMI 3.0: each type -> (valvesim's type, the calls that move it); an Enumeration moves as an
+# Int64 (FMI 3.0, section 2.4.7.5). Binary and Clock variables are not supported (said by name).
+FMI3_TYPES = {"Float64": ("Real", "Float64"), "Float32": ("Real", "Float32"),
+              **{t: ("Integer", t) for t in ("Int8", "UInt8", "Int16", "UInt16", "Int32",
+                                             "UInt32", "Int64", "UInt64")},
+              "Boolean": ("Boolean", "Boolean"), "String": ("String", "String"),
+              "Enumeration": ("Enumeration", "Int64")}
+FMI3_UNSUPPORTED = ("Binary", "Clock")
+SUPPORTED_TEXT = ("FMI 2.0 Real, Integer, Boolean, String and Enumeration; FMI 3.0 Float64, "
+                  "Float32, Int8 to UInt64, Boolean, String and Enumeration, arrays of fixed "
+                  "size among them")
+# the values an Integer's calls carry (fmi2Integer is a C int)
+INT_RANGES = {"Integer": (-2 ** 31, 2 ** 31 - 1), "Int8": (-2 ** 7, 2 ** 7 - 1),
+              "UInt8": (0, 2 ** 8 - 1), "Int16": (-2 ** 15, 2 ** 15 - 1),
+              "UInt16": (0, 2 ** 16 - 1), "Int32": (-2 ** 31, 2 ** 31 - 1),
+              "UInt32": (0, 2 ** 32 - 1), "Int64": (-2 ** 63, 2 ** 63 - 1),
+              "UInt64": (0, 2 ** 64 - 1)}
 FILE_TYPE = "valvesim.File"  # models.framework.build's declared type of a file name
 # fmi2Integer is a C int
 INT_MIN, INT_MAX = -2 ** 31, 2 ** 31 - 1
@@ -65,6 +87,42 @@ INT_MIN, INT_MAX = -2 ** 31, 2 ** 31 - 1
 MAX_STEPS = 2 ** 53
 # the smallest positive double: a "min" of it means "> 0" (FMI's ranges are inclusive)
 _POSITIVE = 5e-324
+
+
+_FLOAT_BITS = {"Real": 64, "Float64": 64, "Float32": 32}
+
+
+def _holds(dst_api: str, src_api: str) -> bool:
+    """Whether every value the calls of ``src_api`` carry fits those of ``dst_api`` (Real is
+    Float64, an FMI 2.0 Integer an Int32)."""
+    if src_api in INT_RANGES and dst_api in INT_RANGES:
+        (a, b), (c, d) = INT_RANGES[src_api], INT_RANGES[dst_api]
+        return c <= a and b <= d
+    if src_api in _FLOAT_BITS and dst_api in _FLOAT_BITS:
+        return _FLOAT_BITS[src_api] <= _FLOAT_BITS[dst_api]
+    return True  # Boolean, String: one kind each; Enumerations: their items are compared
+
+
+def _dimension(d, by_vr) -> int | None:
+    """An FMI 3.0 array dimension's size: its start, or its structural parameter's start (a
+    fixed or constant one); None for a size that can change at run time."""
+    if getattr(d, "start", None) is not None:
+        return int(d.start)
+    p = by_vr.get(getattr(d, "valueReference", None))
+    if p is None or p.start is None or p.variability not in ("fixed", "constant"):
+        return None
+    return int(p.start)
+
+
+def _array_start(start, n: int) -> list:
+    """An FMI 3.0 array's start (space-separated values, or one for every element) per
+    element; None for each when it has none."""
+    if start is None:
+        return [None] * n
+    parts = start.split() if isinstance(start, str) else list(start)
+    if len(parts) == 1:
+        parts = parts * n
+    return (parts + [None] * n)[:n]
 
 
 def _bound(v, attr: str, typ: str):
@@ -85,10 +143,23 @@ class UnitVars:
 
     def __init__(self, md):
         self.md = md
+        self.version = 3 if str(md.fmiVersion).startswith("3") else 2
         self.scalars: dict[str, Var] = {}
+        self.unsupported: dict[str, str] = {}  # name -> its type (Binary, Clock)
+        self.elements: dict[str, list[str]] = {}  # an FMI 3.0 array -> its elements' names
+        by_vr = {v.valueReference: v for v in md.modelVariables} if self.version == 3 else {}
         for v in md.modelVariables:
-            if v.type not in ("Real", "Integer", "Boolean", "String", "Enumeration"):
+            if self.version == 3:
+                if v.type not in FMI3_TYPES:
+                    self.unsupported[v.name] = v.type
+                    continue
+                typ, api = FMI3_TYPES[v.type]
+            elif v.type in ("Real", "Integer", "Boolean", "String", "Enumeration"):
+                typ, api = v.type, API_TYPE.get(v.type, v.type)
+            else:
                 continue
+            if v.causality == "independent":
+                continue  # time: the master's own
             unit = v.unit or (v.declaredType.unit if v.declaredType is not None and
                               getattr(v.declaredType, "unit", None) else "")
             items, enum_type = None, ""
@@ -96,12 +167,28 @@ class UnitVars:
                 enum_type = getattr(v.declaredType, "name", "") or ""
                 items = {it.name: int(it.value)
                          for it in getattr(v.declaredType, "items", None) or ()}
-            self.scalars[v.name] = Var(v.name, v.valueReference, v.type, v.causality,
-                                       v.variability, v.initial, v.start, unit or "",
-                                       v.description or "", _bound(v, "min", v.type),
-                                       _bound(v, "max", v.type),
-                                       getattr(v.declaredType, "name", None) == FILE_TYPE,
-                                       items, enum_type)
+            lo, hi = _bound(v, "min", typ), _bound(v, "max", typ)
+            fixed = (getattr(v.declaredType, "name", None) == FILE_TYPE, items, enum_type,
+                     api, v.type)
+            dims = getattr(v, "dimensions", None) or []
+            if not dims:
+                self.scalars[v.name] = Var(v.name, v.valueReference, typ, v.causality,
+                                           v.variability, v.initial, v.start, unit or "",
+                                           v.description or "", lo, hi, *fixed)
+                continue
+            shape = [_dimension(d, by_vr) for d in dims]
+            if any(n is None for n in shape):
+                self.unsupported[v.name] = f"{v.type} array sized at run time"
+                continue
+            n = int(np.prod(shape))
+            starts = _array_start(v.start, n)
+            names = [f"{v.name}[{','.join(str(i + 1) for i in idx)}]"
+                     for idx in np.ndindex(*shape)]
+            self.elements[v.name] = names
+            for k, name in enumerate(names):
+                self.scalars[name] = Var(name, v.valueReference, typ, v.causality,
+                                         v.variability, v.initial, starts[k], unit or "",
+                                         v.description or "", lo, hi, *fixed, k, n, v.name)
         groups: dict[str, dict[int, str]] = {}
         for n in self.scalars:
             m = _ELEMENT.match(n)
@@ -114,9 +201,12 @@ class UnitVars:
         for u in md.outputs:
             name = u.variable.name
             if u.dependencies is None:  # FMI 2: no attribute means all inputs
-                self.depends[name] = list(inputs)
+                deps = list(inputs)
             else:
-                self.depends[name] = [d.name for d in u.dependencies if d.causality == "input"]
+                deps = [e for d in u.dependencies if d.causality == "input"
+                        for e in self.elements.get(d.name, [d.name])]
+            for e in self.elements.get(name, [name]):  # an FMI 3.0 array: each element
+                self.depends[e] = deps
 
     def names(self, causality: str | None = None) -> list[str]:
         """Scalar and vector names, optionally only those of one causality."""
@@ -224,9 +314,11 @@ def _check_scalar(v: Var, x, check_range: bool = True) -> tuple[str, str] | None
             return f"{v.name} is Integer, got {x!r}", "an integer"
         if isinstance(x, float) and not math.isfinite(x):
             return f"{v.name} is Integer, got {x!r}", "an integer"
-        if not INT_MIN <= int(x) <= INT_MAX:
-            return (f"{v.name} is a 32-bit Integer, {_short(x)} does not fit",
-                    f"integers from {INT_MIN} to {INT_MAX}" +
+        lo, hi = INT_RANGES.get(v.api, (INT_MIN, INT_MAX))
+        if not lo <= int(x) <= hi:
+            what = "a 32-bit Integer" if v.api in ("Integer", "Int32") else f"an {v.api}"
+            return (f"{v.name} is {what}, {_short(x)} does not fit",
+                    f"integers from {lo} to {hi}" +
                     (f" ({range_text(v)})" if range_text(v) else ""))
     if v.type == "Real":
         try:
@@ -279,6 +371,13 @@ def _short(x, n: int = 40) -> str:
 def _value_for(problems, file, key, vars_: list[Var], value, check_range: bool = True):
     """Check that ``value`` fits the variable(s) (one scalar, or an array of their size), their
     type and their declared range; the values as a list, or None with the problem added."""
+    part = next((v for v in vars_ if v.size > 1 and
+                 sum(x.vr == v.vr for x in vars_) != v.size), None)
+    if part is not None:  # FMI 3.0 sets an array's values in one call, all of them
+        base = part.array
+        problems.add(file, key, f"{part.name} is an element of the FMI 3.0 array {base} of "
+                     f"{part.size} values, which is set whole", f"{base} = [{part.size} values]")
+        return None
     if isinstance(value, list):
         if len(vars_) == 1:
             problems.add(file, key, f"an array of {len(value)} values for the scalar "
@@ -378,6 +477,11 @@ class _Refs:
                                   close_matches(u, self.sys_cfg.units))
             return None, None  # a unit whose FMU failed: its own problem says so
         vs = self.units[u].vars.resolve(var)
+        if vs is None and var in self.units[u].vars.unsupported:
+            self.problems.add(file, key, f"{u}.{cut(var, 60)} is a "
+                              f"{self.units[u].vars.unsupported[var]} variable, which valvesim "
+                              "does not move", SUPPORTED_TEXT)
+            return None, None
         if vs is None:
             self.problems.add(file, key, f"unit {u!r} has no variable {_short(var)}",
                               close_matches(var, self.units[u].vars.names()))
@@ -551,20 +655,31 @@ def read_unit_vars(path: Path, file, key: str, problems: Problems,
         md = read_model_description(str(path))
     except Exception as e:  # a broken third-party FMU: not a zip, no or bad XML, ...
         problems.add(file, key, f"cannot read the FMU {shown or path}: {type(e).__name__}: "
-                     f"{_short(str(e), 300)}", "an FMI 2.0 co-simulation FMU (a zip with a "
-                     "valid modelDescription.xml)")
+                     f"{_short(str(e), 300)}", "an FMI 2.0 or 3.0 co-simulation FMU (a zip "
+                     "with a valid modelDescription.xml)")
         return None
-    if md.fmiVersion != "2.0" or md.coSimulation is None:
-        problems.add(file, key, f"{shown or path} is FMI {md.fmiVersion} "
-                     f"{'co-simulation' if md.coSimulation else 'model exchange'}",
-                     "FMI 2.0 co-simulation FMUs")
+    allowed = "FMI 2.0 and FMI 3.0 co-simulation FMUs"
+    if md.fmiVersion not in ("2.0", "3.0") or md.coSimulation is None:
+        kind = "co-simulation" if md.coSimulation else "model exchange" if \
+            getattr(md, "modelExchange", None) else "scheduled execution" if \
+            getattr(md, "scheduledExecution", None) else "no interface valvesim can drive"
+        problems.add(file, key, f"{shown or path} is FMI {md.fmiVersion} {kind}", allowed)
         return None
     try:
-        return UnitVars(md)
+        uv = UnitVars(md)
     except Exception as e:
         problems.add(file, key, f"the FMU {shown or path} has an unusable model structure: "
-                     f"{type(e).__name__}: {_short(str(e), 300)}", "an FMI 2.0 co-simulation FMU")
+                     f"{type(e).__name__}: {_short(str(e), 300)}", allowed)
         return None
+    clocks = [n for n, t in uv.unsupported.items() if t == "Clock"]
+    if clocks:  # clocked co-simulation needs event mode, which valvesim's master does not use
+        problems.add(file, key, f"{shown or path} has clocks ({', '.join(clocks[:4])}"
+                     f"{' and more' if len(clocks) > 4 else ''}): FMI 3.0 clocks, event mode "
+                     "and intermediate update in co-simulation are not supported",
+                     "FMI 3.0 co-simulation FMUs without clocks, which valvesim drives without "
+                     "event mode, early return or intermediate update")
+        return None
+    return uv
 
 
 def _start_values(sc, sys_cfg, units, fed, refs, problems) -> dict:
@@ -580,6 +695,11 @@ def _start_values(sc, sys_cfg, units, fed, refs, problems) -> dict:
             for var, value in table.items():
                 f, key = uc.origins.get(var, (sf, f"units.{name}.{label}.{var}"))
                 vs = units[name].vars.resolve(var)
+                if vs is None and var in units[name].vars.unsupported:
+                    problems.add(f, key, f"{name}.{cut(var, 60)} is a "
+                                 f"{units[name].vars.unsupported[var]} variable, which "
+                                 "valvesim does not move", SUPPORTED_TEXT)
+                    continue
                 if vs is None:
                     problems.add(f, key, f"unit {name!r} has no variable {_short(var)}",
                                  close_matches(var, units[name].vars.names()))
@@ -687,6 +807,12 @@ def _connections(sys_cfg, units, refs, problems) -> list:
             if s.type != d.type:
                 problems.add(sf, ckey, f"{src} is {s.type}, {dst} is {d.type}",
                              "connections between variables of the same type")
+                break
+            if s.type != "Enumeration" and not _holds(d.api, s.api):
+                problems.add(sf, ckey, f"{su}.{s.name} is {s.fmi_type}, {du}.{d.name} "
+                             f"{d.fmi_type}, which does not hold every value of it",
+                             "a connection into a type that holds every value of its source "
+                             "(the same type; or Int32 into Int64, Float32 into Float64)")
                 break
             if s.type == "Enumeration" and s.items != d.items:
                 problems.add(sf, ckey, f"{su}.{s.name} is an Enumeration of items "

@@ -62,6 +62,14 @@ def ball_fmu(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="session")
+def ball3_fmu(tmp_path_factory) -> Path:
+    """The same ball as an FMI 3.0 co-simulation FMU (fmus/c/ball3.c: arrays, Enumerations,
+    Strings, termination, early return), compiled with gcc for this session."""
+    from orchestrator.cfmu import build_c_fmu
+    return build_c_fmu("ball3", tmp_path_factory.mktemp("cball3"))
+
+
+@pytest.fixture(scope="session")
 def unit_fmus() -> dict:
     from models.framework.build import build_all
     return build_all()

@@ -681,6 +681,8 @@ def host_handler(signum, frame):
 
 if mode == "handler":
     signal.signal(signal.SIGTERM, host_handler)
+if mode == "sigint":  # Python's own, as in a notebook (a process started with SIGINT ignored,
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # by xdist say, has none)
 before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
 
 def kill_when_the_trace_grows():

@@ -229,7 +229,10 @@ def test_the_push_sweep_deviation_grows_with_the_push(tmp_path):
     k = np.polyfit(f[lin], dev[lin] - dev[0], 1)
     np.testing.assert_allclose(dev[lin] - dev[0], np.polyval(k, f[lin]), rtol=0.03)
     assert np.all(dev[f > 100] > 1.2 * (dev[0] + np.polyval(k, f[f > 100])))
-    assert all(r["rate"] == 1.0 for r in s)  # every run ended well (no success metric here)
+    # every run ended well; with no success metric here, the summary has no rate (it once
+    # read 100 % for any ended run)
+    from orchestrator.results import finished
+    assert all(finished(r["status"]) for r in rows) and "rate" not in s[0]
     fig = plot(rows, "events.push.value", "max_deviation_m")
     fig.savefig(tmp_path / "push.png")
     import matplotlib.pyplot as plt
@@ -552,7 +555,8 @@ def test_success_comes_from_the_metrics_the_scenario_defines_or_the_tool_refuses
     assert cap.out == "" and "no success metric" in cap.err and not out.exists()
     assert main([str(tmp_path / "plain"), "--by", "x", "--success", "peak",
                  "--out", str(out)]) == 0 and out.is_file()
-    assert main([str(tmp_path / "nowhere"), "--by", "x", "--out", str(out)]) == 2
+    assert main([str(tmp_path / "nowhere"), "--by", "x", "--out", str(tmp_path / "g.png")]) \
+        == 2
     assert "cannot read its sweep.csv" in capsys.readouterr().err
 
 

@@ -136,7 +136,7 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
         if (r >= NB_I) return fmi2Error;
         int input = r == B_SURFACE || r == B_LEADER_PHASE;
         if (m->initialised && !input) return fmi2Error;
-        if ((r == B_SURFACE && ball_restitution(v[k]) < 0.0) ||
+        if ((r == B_SURFACE && !ball_valid_surface(v[k])) ||
             ((r == B_LEADER_PHASE || r == B_PHASE || r == B_LEADER_PHASE_SEEN) &&
              !ball_valid_phase(v[k]))) {
             char msg[96];
@@ -180,7 +180,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noPri
         return fmi2Error;
     }
     m->ball.time = t;
-    switch (ball_step(&m->ball, snap_step(h))) {
+    switch (ball_step(&m->ball, snap_step(h), 0)) {
     case BALL_RESTED:
         snprintf(msg, sizeof msg, "the ball came to rest at t = %.17g s: the simulation ends",
                  m->ball.time);

@@ -38,6 +38,7 @@ enum { PHASE_FALLING = 1, PHASE_RISING = 2, PHASE_RESTING = 3 };
 
 typedef struct {
     double r[NB_R];
+    double e[3];           /* the restitution of concrete, rubber and sand */
     int i[NB_I];
     int b[NB_B];
     char s[NB_S][BALL_STRING_MAX];
@@ -51,19 +52,15 @@ static void ball_defaults(Ball *m) {
     memset(m, 0, sizeof *m);
     memcpy(m->r, R, sizeof R);
     memcpy(m->i, I, sizeof I);
+    m->e[0] = 0.8;
+    m->e[1] = 0.9;
+    m->e[2] = 0.3;
     m->b[B_END_AT_REST] = 1;
     strcpy(m->s[B_LABEL], "ball");
 }
 
-/* The restitution of a surface, or a negative number for a value that is none of its items. */
-static double ball_restitution(int surface) {
-    switch (surface) {
-    case SURFACE_CONCRETE: return 0.8;
-    case SURFACE_RUBBER: return 0.9;
-    case SURFACE_SAND: return 0.3;
-    default: return -1.0;
-    }
-}
+/* Whether a value is an item of the Surface enumeration. */
+static int ball_valid_surface(int s) { return s >= SURFACE_CONCRETE && s <= SURFACE_SAND; }
 
 static int ball_valid_phase(int p) { return p >= PHASE_FALLING && p <= PHASE_RESTING; }
 
@@ -88,11 +85,12 @@ static void ball_outputs(Ball *m) {
 }
 
 /* What a step did. */
-enum { BALL_STEPPED, BALL_RESTED, BALL_DISCARDED };
+enum { BALL_STEPPED, BALL_RESTED, BALL_DISCARDED, BALL_BOUNCED };
 
 /* Step the ball from m->time by h (the caller checked the inputs); returns what happened.
- * On BALL_RESTED (with end_at_rest) and BALL_DISCARDED, m->time is where the step stopped. */
-static int ball_step(Ball *m, double h) {
+ * On BALL_RESTED (with end_at_rest), BALL_DISCARDED and BALL_BOUNCED (with stop_at_bounce:
+ * the step stops at the first bounce), m->time is where the step stopped. */
+static int ball_step(Ball *m, double h, int stop_at_bounce) {
     double *r = m->r;
     double t = m->time, end = t + h;
     int result = BALL_STEPPED;
@@ -100,7 +98,7 @@ static int ball_step(Ball *m, double h) {
         end = r[B_DISCARD_TIME] > t ? r[B_DISCARD_TIME] : t;
         result = BALL_DISCARDED;
     }
-    double e = ball_restitution(m->i[B_SURFACE]), g = r[B_G];
+    double e = m->e[m->i[B_SURFACE] - 1], g = r[B_G];
     while (t < end && !m->b[B_RESTING]) {
         double x = r[B_H], v = r[B_V];
         double tau = (v + sqrt(v * v + 2.0 * g * (x > 0.0 ? x : 0.0))) / g;  /* to the impact */
@@ -125,6 +123,11 @@ static int ball_step(Ball *m, double h) {
                 ball_outputs(m);
                 return BALL_RESTED;
             }
+        }
+        if (stop_at_bounce) {
+            m->time = t;
+            ball_outputs(m);
+            return BALL_BOUNCED;
         }
     }
     m->time = end;
