@@ -102,7 +102,9 @@ def monte_carlo(folder) -> dict:
     roll = np.array([r["final_roll_error_deg"] for r in rows
                      if r.get("final_roll_error_deg") is not None], float)
     wall = [r["wall_time_s"] for r in rows if r.get("wall_time_s") is not None]
-    return {"name": folder.resolve().name, "runs": n, "successes": k, "rate": p,
+    from .sweeps import world_note
+    return {"name": folder.resolve().name, "world": world_note(folder), "runs": n,
+            "successes": k, "rate": p,
             "interval": (lo, hi),
             "position_error_m": pos, "roll_error_deg": roll, "failures": failures,
             "by_class": {c: sum(v == c for v in failures.values()) for c in CLASSES},
@@ -140,9 +142,15 @@ def plot_monte_carlo(mc: dict, title: str | None = None):
     names = list(mc["by_class"])
     ax[2].barh(names, [mc["by_class"][c] for c in names], color="C3")
     ax[2].set_xlabel("failed runs")
+    ax[2].set_xlim(0, max(1, *[mc["by_class"][c] for c in names]))  # counts: from 0
+    ax[2].xaxis.get_major_locator().set_params(integer=True)
+    if not any(mc["by_class"].values()):
+        ax[2].text(0.5, 0.5, "no failures", transform=ax[2].transAxes, ha="center",
+                   va="center", fontsize=10, color="0.3")
     ax[2].invert_yaxis()
     lo, hi = mc["interval"]
-    title = title or f"{mc['name']}, new start poses"
+    title = title or f"{mc['name']}, new start poses" + (
+        f" ({mc['world']})" if mc.get("world") else "")
     fig.suptitle(f"{title}: {mc['successes']} of {mc['runs']} succeed "
                  f"(Wilson 95 %: {100 * lo:.1f} to {100 * hi:.1f} %)", fontsize=10)
     for a in ax:
@@ -203,6 +211,10 @@ def plot_phase_stop(folder, by: str = "events.push_y.value"):
         _rate_bar(a, [f"phase stop {s:g}" for s in stops],
                   [[r for r in rows if r[by] == v and r["controller.phase_stop"] == s]
                    for s in stops], f"push_y {v:g} N for 1 s")
+    from .sweeps import world_note
+    note = world_note(folder)
+    if note:
+        fig.suptitle(f"{Path(folder).name}: {note}", fontsize=9)
     fig.tight_layout()
     return fig
 

@@ -63,10 +63,13 @@ def wilson(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float, 
 
 def bootstrap_mean(values, n_boot: int = 2000, seed: int = 0,
                    level: float = 0.95) -> tuple[float, float, float]:
-    """The mean and its percentile bootstrap interval (seeded: the same numbers every time)."""
+    """The mean and its percentile bootstrap interval (seeded: the same numbers every time);
+    one value has a mean and no interval (NaN bounds: resampling one value says nothing)."""
     x = np.asarray([v for v in values if v is not None and math.isfinite(v)], dtype=float)
     if len(x) == 0:
         return math.nan, math.nan, math.nan
+    if len(x) == 1:
+        return float(x[0]), math.nan, math.nan
     rng = np.random.default_rng(seed)
     means = x[rng.integers(0, len(x), (n_boot, len(x)))].mean(axis=1)
     a = (1 - level) / 2
@@ -145,9 +148,30 @@ def summary(rows: list[dict], by: str, metric: str | None = None,
     return out
 
 
-def plot(rows: list[dict], by: str, metric: str | None = None, success=None, ax=None):
+def world_note(folder) -> str:
+    """What world a sweep's runs were made in, from their results' labels (metrics.json):
+    "navigation ekf-slam, vision geometric (...)", or "" when the runs do not say."""
+    import json
+    labels = {}
+    for m in sorted((Path(folder) / "runs").glob("*/metrics.json"))[:3]:
+        try:
+            d = json.loads(m.read_text())
+        except (OSError, ValueError):
+            continue
+        for k in ("navigation", "vision"):
+            if isinstance(d.get(k), str):
+                labels.setdefault(k, d[k])
+    parts = [f"{k} {v}" for k, v in labels.items()]
+    if labels.get("vision") == "geometric":
+        parts[-1] += " (no images: the image mode's noise model)"
+    return ", ".join(parts)
+
+
+def plot(rows: list[dict], by: str, metric: str | None = None, success=None, ax=None,
+         note: str = ""):
     """A metric's mean (or, with ``metric`` None, the success rate) against ``by``, with its
-    95 % intervals as error bars; returns the figure."""
+    95 % intervals as error bars (none where a point has one run: nothing to resample);
+    ``note`` (say :func:`world_note`) goes into the title. Returns the figure."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -165,8 +189,15 @@ def plot(rows: list[dict], by: str, metric: str | None = None, success=None, ax=
     ax.set_xlabel(by)
     ax.set_ylabel(metric if metric else
                   f"success rate ({' and '.join(success_metrics(rows, success))})")
-    ax.set_title(f"{len(rows)} runs; 95 % intervals ("
-                 + ("bootstrap)" if metric else "Wilson)"))
+    per = sorted({r["runs"] for r in s})
+    runs = f"{per[0]} run{'s' * (per[0] != 1)} a point" if len(per) == 1 else \
+        f"{per[0]} to {per[-1]} runs a point"
+    if metric and per[-1] < 2:
+        what = "one value a point: no interval"
+    else:
+        what = "95 % intervals (" + ("bootstrap)" if metric else "Wilson)")
+    ax.set_title(f"{len(rows)} runs, {runs}; {what}" + (f"\n{note}" if note else ""),
+                 fontsize=9)
     ax.grid(True, alpha=0.3)
     fig.tight_layout()
     return fig

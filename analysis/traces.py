@@ -206,5 +206,6 @@ def plot_signals(folders, patterns=("*",), title: str | None = None, with_notes:
     if title or len(traces) == 1:
         status = load_metrics(traces[0][0]).get("status", "") if len(traces) == 1 else ""
         fig.suptitle(title or f"{traces[0][0].name} ({status})")
-    fig.tight_layout(rect=(0, 0.03, 1, 1))
+    # room for the title above the panels (it once overlapped the first ones)
+    fig.tight_layout(rect=(0, 0.03, 1, 0.95 if (title or len(traces) == 1) else 1))
     return (fig, notes) if with_notes else fig

@@ -121,9 +121,11 @@ def frames_contact_sheet(out: Path, every: int = 8, columns: int = 6) -> Path | 
         return None
     import cv2
     from models.lib.vision import contact_sheet
-    images = [im for im in (cv2.imread(str(f)) for f in files[::every]) if im is not None]
+    picked = [(f, cv2.imread(str(f))) for f in files[::every]]
+    picked = [(f, im) for f, im in picked if im is not None]
     sheet = Path(out) / "contact_sheet.png"
-    if images and cv2.imwrite(str(sheet), contact_sheet(images, columns=columns)):
+    if picked and cv2.imwrite(str(sheet), contact_sheet(
+            [im for _, im in picked], columns=columns, captions=[f.stem for f, _ in picked])):
         return sheet
     return None
 

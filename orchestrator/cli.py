@@ -522,7 +522,8 @@ def cmd_frames(args) -> int:
     bad = [f for f, im in zip(picked, images) if im is None]
     if bad:
         return _fail(f"{_cut(str(bad[0]), 300)}: not an image OpenCV can read")
-    sheet = contact_sheet(images, columns=min(args.columns, len(images)))
+    sheet = contact_sheet(images, columns=min(args.columns, len(images)),
+                          captions=[f.stem for f in picked])
     try:
         written = cv2.imwrite(str(out), sheet)
     except cv2.error:

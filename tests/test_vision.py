@@ -285,7 +285,12 @@ def test_a_run_saves_its_frames_with_the_detection_and_frames_makes_a_contact_sh
     assert yellow.sum() > 200  # the panel's outline is drawn: it was found
     assert main(["frames", str(tmp_path), "--every", "2"]) == 0
     sheet = cv2.imread(str(tmp_path / "contact_sheet.png"))
-    assert sheet.shape == (160, 5 * 213, 3)  # 5 thumbnails: one row (no wider than them)
+    from models.lib.vision import CAPTION_PX
+    assert sheet.shape == (160 + CAPTION_PX, 5 * 213, 3)  # 5 thumbnails: one row, captioned
+    ink = np.where((sheet[160:, :213] < 100).all(axis=2).any(axis=1))[0]
+    assert ink.size and ink[-1] - ink[0] + 1 >= 8  # the caption (frame_00000) legible: >= 8 px
+    assert main(["frames", str(tmp_path), "--every", "2"]) == 2  # it exists: --force
+    assert main(["frames", str(tmp_path), "--every", "2", "--force"]) == 0
     assert main(["frames", str(tmp_path / "run")]) == 2
     assert "no frame_*.jpg there" in capsys.readouterr().err
     for args, said in ((["--columns", "0"], "--columns 0: allowed: an integer >= 1"),

@@ -643,12 +643,25 @@ def draw(image: np.ndarray, cam: Camera, detection: Detection | None, centres, a
     return out
 
 
-def contact_sheet(images: list, columns: int = 6, width: int = 213) -> np.ndarray:
-    """The images as thumbnails ``width`` px wide, ``columns`` to a row."""
+CAPTION_PX = 20  # the strip under each thumbnail: its caption about 11 px tall, legible
+
+
+def contact_sheet(images: list, columns: int = 6, width: int = 213,
+                  captions: list | None = None) -> np.ndarray:
+    """The images as thumbnails ``width`` px wide, ``columns`` to a row; with ``captions``,
+    each written under its thumbnail at a legible size (the frames' own drawn labels shrink
+    with them to a third)."""
     if not images:
         raise ValueError("contact_sheet: no images")
     h = int(round(images[0].shape[0] * width / images[0].shape[1]))
     thumbs = [cv2.resize(im, (width, h), interpolation=cv2.INTER_AREA) for im in images]
+    if captions is not None:
+        for k, (im, text) in enumerate(zip(list(thumbs), captions)):
+            strip = np.full((CAPTION_PX, width, 3), 255, np.uint8)
+            cv2.putText(strip, str(text)[:32], (4, CAPTION_PX - 6), cv2.FONT_HERSHEY_SIMPLEX,
+                        0.45, (0, 0, 0), 1, cv2.LINE_AA)
+            thumbs[k] = np.vstack([im if im.ndim == 3 else cv2.cvtColor(im, cv2.COLOR_GRAY2BGR),
+                                   strip])
     rows = []
     for i in range(0, len(thumbs), columns):
         row = thumbs[i:i + columns]
