@@ -70,6 +70,15 @@ def ball3_fmu(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="session")
+def tank3_fmu(tmp_path_factory) -> Path:
+    """An FMI 3.0 FMU written in Python (fmus/python3/tank.py), built with pythonfmu3."""
+    pytest.importorskip("pythonfmu3")
+    from pythonfmu3.builder import FmuBuilder
+    return FmuBuilder.build_FMU(REPO / "fmus" / "python3" / "tank.py",
+                                dest=tmp_path_factory.mktemp("tank3"))
+
+
+@pytest.fixture(scope="session")
 def unit_fmus() -> dict:
     from models.framework.build import build_all
     return build_all()

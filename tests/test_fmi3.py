@@ -198,3 +198,35 @@ def test_integer_and_float_connections_must_hold_every_value_of_their_source():
     assert not _holds("Int32", "Int64") and not _holds("UInt8", "Int8")
     assert _holds("Float64", "Float32") and _holds("Real", "Float64")
     assert not _holds("Float32", "Real")
+
+
+def test_an_fmi3_fmu_built_from_python_drains_as_the_closed_form_and_as_fmpy(
+        write, tank3_fmu, tmp_path):
+    """fmus/python3/tank.py, built by pythonfmu3: Torricelli's tank from 0.8 m, no inflow;
+    every row's level is the exact sqrt(h) = sqrt(h0) - k t / (2 A); empty, it ends the run
+    at the end of the step that holds t = 2 A sqrt(h0) / k (a String output says so), with
+    fmpy's rows (to rounding: fmpy's steps, differences of its time points, are ulps off
+    0.1 s, and this FMU does not snap them); run twice in this process, the same trace."""
+    from fmpy import simulate_fmu
+    _system(write, tmp_path, {"tank": (tank3_fmu, 'label = "west"', "level = 0.8")}, step=0.1)
+    sc = _scenario(write, 60.0, '["tank.level", "tank.empty", "tank.steps", "tank.state"]')
+    r = run(sc, tmp_path / "out")
+    t_empty = 2 * 1.0 * math.sqrt(0.8) / 0.1
+    assert r.exit_code == 0 and r.status.startswith("ended by unit 'tank'"), r.status
+    k = math.ceil(t_empty / 0.1)
+    assert r.metrics["ended_by"]["time_s"] == pytest.approx(k * 0.1, abs=1e-9)
+    tr = read_trace(tmp_path / "out" / "trace.csv")
+    t = tr["time"]
+    exact = np.maximum(math.sqrt(0.8) - 0.1 * t / 2, 0.0) ** 2
+    np.testing.assert_allclose(tr["tank.level"], exact, rtol=0, atol=1e-12)
+    assert tr["tank.state"][-1] == "west: empty" and tr["tank.state"][1] == "west: draining"
+    assert tr["tank.empty"][-1] == 1 and tr["tank.steps"][-1] == k
+    ref = simulate_fmu(str(tank3_fmu), stop_time=60.0, output_interval=0.1,
+                       start_values={"level": 0.8}, output=["level", "empty", "steps"])
+    np.testing.assert_allclose(ref["time"], t, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ref["level"], tr["tank.level"], rtol=1e-12, atol=1e-15)
+    for name in ("empty", "steps"):
+        np.testing.assert_array_equal(ref[name], tr[f"tank.{name}"], err_msg=name)
+    run(sc, tmp_path / "again")
+    assert (tmp_path / "again" / "trace.csv").read_bytes() == \
+        (tmp_path / "out" / "trace.csv").read_bytes()
