@@ -240,7 +240,8 @@ def main(argv=None) -> int:
     except SweepError as e:
         print(f"analysis.sweeps: {a.sweep}: {e}", file=err)
         return 2
-    plot(rows, a.by, a.metric, a.success).savefig(a.out, dpi=110)
+    folder = Path(a.sweep) if Path(a.sweep).is_dir() else Path(a.sweep).parent
+    plot(rows, a.by, a.metric, a.success, note=world_note(folder)).savefig(a.out, dpi=110)
     for r in table:
         print(", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}"
                         for k, v in r.items()))
