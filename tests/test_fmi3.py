@@ -6,6 +6,7 @@ name."""
 from __future__ import annotations
 
 import math
+import re
 import shutil
 import zipfile
 
@@ -230,3 +231,25 @@ def test_an_fmi3_fmu_built_from_python_drains_as_the_closed_form_and_as_fmpy(
     run(sc, tmp_path / "again")
     assert (tmp_path / "again" / "trace.csv").read_bytes() == \
         (tmp_path / "out" / "trace.csv").read_bytes()
+
+
+def test_events_info_and_validate_on_an_fmi3_unit(write, ball3_fmu, tmp_path, capsys):
+    """An event turns the FMI 3.0 ball's surface (an Enumeration, by item name) to sand before
+    its first bounce: it rests as on sand; info names FMI 3.0's types; validate says ok."""
+    from orchestrator.cli import main
+    _system(write, tmp_path, {"ball": (ball3_fmu, "end_at_rest = false", "")})
+    sc = _scenario(write, 3.0, '["ball.bounces", "ball.surface"]',
+                   extra='[[events]]\ntime = 0.2\nvariable = "ball.surface"\naction = '
+                         '"override"\nvalue = "sand"\n')
+    r = run(sc, tmp_path / "out")
+    tr = read_trace(tmp_path / "out" / "trace.csv")
+    assert r.status == "completed" and tr["ball.surface"][-1] == 3
+    assert tr["ball.bounces"][-1] == rest_time(1.0, 0.3)[1]
+    assert main(["validate", str(sc)]) == 0
+    assert "ok: 1 unit" in capsys.readouterr().out
+    assert main(["info", str(ball3_fmu)]) == 0
+    out = capsys.readouterr().out
+    assert "(FMI 3.0, co-simulation)" in out
+    assert re.search(r"surface +input +Enumeration \(Surface\)", out)
+    assert re.search(r"restitution\[1\.\.3\] +parameter +Float64", out)
+    assert re.search(r"bounces +output +Int32", out)

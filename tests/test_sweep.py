@@ -578,3 +578,30 @@ def test_the_monte_carlo_report_refuses_a_sweep_that_is_not_a_grasp_sweep(tmp_pa
     text = capsys.readouterr().out
     assert text.startswith("my_grasps:") and "success: 2 of 2" in text
     assert "valve_grasp_perturbed" not in text
+    from analysis.experiments import plot_monte_carlo
+    fig = plot_monte_carlo(monte_carlo(grasp))  # no failures: the counts' axis from 0, said
+    assert fig.axes[2].get_xlim()[0] == 0 and fig.axes[2].get_xlim()[1] >= 1
+    assert any(t.get_text() == "no failures" for t in fig.axes[2].texts)
+    assert fig._suptitle.get_text().startswith("my_grasps, new start poses: 2 of 2 succeed")
+
+
+def test_a_sweep_figure_names_its_world_and_claims_no_interval_over_one_run(tmp_path):
+    """A geometric-mode sweep's figure says so in its title (success_vs_push once did not);
+    one run a point has no bootstrap interval (grasp_push_magnitude once claimed one)."""
+    from analysis.sweeps import world_note
+    folder = _table(tmp_path / "sw", ["run_id", "x", "status", "success", "t"],
+                    [("a", 1, "stopped", 1.0, 3.0), ("b", 2, "stopped", 1.0, 4.0)])
+    for rid in ("a", "b"):
+        (folder / "runs" / rid).mkdir(parents=True)
+        (folder / "runs" / rid / "metrics.json").write_text(
+            json.dumps({"status": "stopped", "navigation": "ekf-slam", "vision": "geometric"}))
+    note = world_note(folder)
+    assert note == "navigation ekf-slam, vision geometric (no images: the image mode's noise " \
+        "model)"
+    rows = read_sweep(folder)
+    assert bootstrap_mean([3.0]) [0] == 3.0 and all(np.isnan(bootstrap_mean([3.0])[1:]))
+    fig = plot(rows, "x", "t", note=note)
+    title = fig.axes[0].get_title()
+    assert "1 run a point; one value a point: no interval" in title and "vision geometric" in title
+    fig = plot(rows, "x")
+    assert "95 % intervals (Wilson)" in fig.axes[0].get_title()
