@@ -17,9 +17,9 @@ A run already in ``OUT/runs/NAME`` that finished with the same run key (the same
 scenario, FMUs, files and master: ``orchestrator.results.run_key``) is reused, not made again;
 the sweeps resume, so running the command again only executes the notebooks and draws.
 
-``--quick`` skips step 1 and runs every sweep with one draw, each event's grid cut to its
-first and last values: the same figures from 20 runs (16 in the sweeps), in a minute or two
-(the tests use it).
+``--quick`` skips step 1 and runs every sweep with one draw, each axis of its grid cut to its
+first and last values (the ablations' presets to clean and severe): the same figures from 16
+runs (12 in the sweeps), in a minute or so (the tests use it).
 """
 from __future__ import annotations
 
@@ -38,7 +38,7 @@ def _sweep(name: str, out: Path, quick: bool, workers, say) -> Path:
     if quick:
         sw.draws = 1
         for k, v in sw.grid.items():
-            if k.startswith("events.") and len(v) > 2:
+            if len(v) > 2:
                 sw.grid[k] = [v[0], v[-1]]
     folder = out / "sweeps" / name
     c = run_sweep(sw, folder, workers=workers, progress=not quick)

@@ -249,7 +249,7 @@ def _read_digest(path: Path):
 def shared_run(request, tmp_path_factory):
     """shared_run(scenario, sets=()) -> RunResult: a run made once per run key and
     environment (see SharedRuns), its folder ``.out`` read-only."""
-    cache = request.config.cache
+    cache = getattr(request.config, "cache", None)
     if cache is not None:
         root = cache.mkdir("valvesim-shared-runs")
     else:  # -p no:cacheprovider: the session's own folder (one for all its xdist workers)
