@@ -62,6 +62,15 @@ def load_trace(folder: str | Path) -> dict[str, np.ndarray]:
     return {h: out[h] for h in columns}
 
 
+def _types(folder: Path) -> dict:
+    """{column: its type} from ``signals.json`` ({} when it cannot be read)."""
+    try:
+        return {k: v.get("type", "") for k, v in
+                json.loads((Path(folder) / "signals.json").read_text()).items()}
+    except (OSError, ValueError, AttributeError):
+        return {}
+
+
 def _text_columns(folder: Path) -> set:
     """The columns that ``signals.json`` says are Strings (they stay text)."""
     try:
@@ -135,9 +144,18 @@ def plot_signals(folders, patterns=("*",), title: str | None = None, with_notes:
     cols: list[str] = []
     for _, tr in traces:
         cols += [c for c in tr if c != "time" and _match(c, patterns) and c not in cols]
+    texts = [c for c in cols if any(c in tr and tr[c].dtype == object for _, tr in traces)]
+    if texts:  # a String's values are words: there is no axis to draw them on
+        notes.append("Strings not plotted: " + ", ".join(texts[:6])
+                     + (f" (and {len(texts) - 6} more)" if len(texts) > 6 else ""))
+        cols = [c for c in cols if c not in texts]
+    discrete = {c for f, _ in traces for c, k in _types(f).items()
+                if k in ("Boolean", "Integer", "Enumeration")}
     if not cols:
         recorded = sorted({c for _, tr in traces for c in tr if c != "time"})
-        raise ValueError(f"no recorded signal matches {list(patterns)}; recorded: "
+        raise ValueError(f"no recorded signal matches {list(patterns)}"
+                         + (" (but Strings, which have no axis)" if texts else "") +
+                         "; recorded: "
                          + ", ".join(recorded[:30]) + (" ..." if len(recorded) > 30 else ""))
     for name, (f, tr) in zip(names, traces):
         missing = [c for c in cols if c not in tr]
@@ -174,6 +192,7 @@ def plot_signals(folders, patterns=("*",), title: str | None = None, with_notes:
                     notes.append(f"{names[i]}: {c} has values beyond 1e300 or infinite, "
                                  "not drawn")
                 ax.plot(tr["time"], y, lw=1.2, label=label,
+                        drawstyle="steps-post" if c in discrete else "default",
                         ls=signal_style if by_folder else styles[i % len(styles)],
                         color=f"C{i % 10}" if by_folder else color)
         ax.set_ylabel(f"{unit}\n[{phys}]" if phys else unit)

@@ -159,7 +159,10 @@ def cmd_export(args) -> int:
     from .ssp import plan_for, system_structure, validate_ssd, write_cosim_scenario, write_ssp
     if not args.ssp and not args.cosim_scenario:
         return _fail("export: give --ssp OUT.ssp, --cosim-scenario OUT.json, or both")
-    for option, out in (("--ssp", args.ssp), ("--cosim-scenario", args.cosim_scenario)):
+    for option, out, suffix in (("--ssp", args.ssp, ".ssp"),
+                                ("--cosim-scenario", args.cosim_scenario, ".json")):
+        if out and Path(out).suffix.lower() != suffix:
+            return _fail(f"{option} {_cut(str(out), 300)}: not a {suffix} file name")
         if out and overwrite_problem(out, args.force, option):
             return _fail(overwrite_problem(out, args.force, option))
     plan = plan_for(args.name, args.set)
@@ -231,6 +234,19 @@ def cmd_build(args) -> int:
     return 0
 
 
+def _print_enumerations(uv) -> None:
+    """Each Enumeration type the FMU's variables use, with its items (a value by number or
+    by name: the names are here)."""
+    seen = {}
+    for v in uv.scalars.values():
+        if v.type == "Enumeration" and v.enum_type not in seen:
+            seen[v.enum_type] = v.items or {}
+    if seen:
+        print("\nenumerations:")
+        for name, items in seen.items():
+            print(f"  {name or '(unnamed)'}: " + ", ".join(f"{x} {n}" for n, x in items.items()))
+
+
 def _type_text(v) -> str:
     """A variable's type as its modelDescription names it, an Enumeration's type beside."""
     return v.fmi_type + (f" ({v.enum_type})" if v.enum_type else "")
@@ -251,10 +267,11 @@ def _fmu_table(md) -> list[tuple]:
             elems = [uv.scalars[n] for n in uv.vectors[base]]
             done.update(uv.vectors[base])
             units = sorted({e.unit for e in elems})
-            starts = sorted({"" if e.start is None else str(e.start) for e in elems})
+            starts = ["" if e.start is None else str(e.start) for e in elems]
+            shown = starts[0] if len(set(starts)) == 1 else " ".join(starts)
             rows.append((f"{base}[1..{len(elems)}]", v.causality, _type_text(v),
                          units[0] if len(units) == 1 else ",".join(units),
-                         starts[0] if len(starts) == 1 else "(varies)", v.description))
+                         shown if len(shown) <= 24 else "(varies)", v.description))
         else:
             done.add(name)
             rows.append((name, v.causality, _type_text(v), v.unit,
@@ -297,6 +314,7 @@ def cmd_info(args) -> int:
         print(f"{md.modelName}: {md.description or ''}\n  {path} (FMI {md.fmiVersion}, "
               f"{'co-simulation' if md.coSimulation else 'model exchange'})\n")
         _print_table(_fmu_table(md), header)
+        _print_enumerations(uv)
         return 0
     sys_path = p if p.suffix == ".toml" else SYSTEMS_DIR / f"{target}.toml"
     if not sys_path.is_file():
@@ -322,6 +340,7 @@ def cmd_info(args) -> int:
     for name, ru in plan.units.items():
         print(f"\n[{name}] {ru.builtin or ru.fmu_path}, step {ru.step_mult * plan.base_step} s")
         _print_table(_fmu_table(ru.vars.md), header)
+        _print_enumerations(ru.vars)
     print("\nconnections:")
     for a, b, _ in sy.connections:
         print(f"  {a} -> {b}")
@@ -357,8 +376,9 @@ def cmd_plot(args) -> int:
                      "(the figure of several runs belongs to none of them)")
     if out.suffix.lower() not in (".png", ".pdf", ".svg"):
         return _fail(f"--out {out}: not a .png, .pdf or .svg file name")
-    if overwrite_problem(out, args.force):
-        return _fail(overwrite_problem(out, args.force))
+    option = "--out" if args.out else "the figure (plot's default)"
+    if overwrite_problem(out, args.force, option):
+        return _fail(overwrite_problem(out, args.force, option))
     try:
         fig, notes = plot_signals(args.results, args.signals or ["*"], with_notes=True)
     except (TraceError, ValueError) as e:

@@ -268,7 +268,7 @@ def load_scenario(path: Path, problems: Problems) -> ScenarioConfig | None:
             continue
         if action == "reset" and ("value" in ec or "duration" in ec):
             problems.add(path, key, "a reset takes neither value nor duration",
-                         "time, variable, action")
+                         "time, variable, action and name")
             continue
         if action == "bias" and isinstance(ec.get("value"), bool):
             problems.add(path, key + ".value", "a bias cannot be a boolean", "a number")
@@ -330,6 +330,7 @@ def apply_sets(sc: ScenarioConfig, sets: list[tuple[str, object]], problems: Pro
                 problems.add("command line (--set)", where, f"{value!r} is not {text}", text)
             else:
                 setattr(sc, key, value)
+                sc.set_origin[key] = "command line (--set)"
         elif key.startswith("events."):
             _set_event(sc, key, value, problems)
         elif key == "record.frames":  # a sweep's runs without the frames, a run with them

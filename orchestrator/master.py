@@ -96,7 +96,7 @@ def _copy_ops(units: dict, connections: list):
     for su, s, du, d in connections:
         sb, si = units[su].where(s)
         db, di = units[du].where(d)
-        units[du].connected.add((d.type, di))
+        units[du].connected.add((d.api, di))
         pairs.setdefault((du, id(db), id(sb)), (su, db, sb, []))[3].append((di, si))
     for (du, _, _), (su, db, sb, idx) in pairs.items():
         idx.sort()
@@ -223,7 +223,7 @@ class Master:
                 by_type.setdefault(v.api, ([], []))
                 by_type[v.api][0].append(v.vr)
                 by_type[v.api][1].append(x)
-                if v.causality == "input":
+                if v.causality in ("input", "output"):  # an output: a state's start
                     b, i = u.where(v)
                     b.values[i] = x
                 if v.causality == "parameter":
@@ -235,9 +235,13 @@ class Master:
             u = self.units[name]
             given = {v.name for v, _ in p.start_values[name]}
             for v in ru.vars.scalars.values():
-                if v.causality == "output" and v.type == "Enumeration":
-                    # an Enumeration's value before its unit is first read (a connection in a
-                    # loop at initialisation) is an item (its start, else its first), never 0
+                # an output's value before its unit is first read (a connection around a ring
+                # at initialisation, read by a unit initialised before the one it comes from):
+                # a state's start value (initial exact or approx, as set or declared), and an
+                # Enumeration's start or first item, never a 0 that is none of its items
+                if v.causality == "output" and v.name not in given and (
+                        v.type == "Enumeration" or
+                        (v.initial in ("exact", "approx") and v.start is not None)):
                     b, i = u.where(v)
                     b.values[i] = parse_start(v)
                 if v.causality == "input" and v.name not in given:
@@ -435,7 +439,9 @@ class Master:
                         self._write_failure(e))
                     metrics["status"] = status
             metrics.update(self.writer.reductions(p.metrics))
-            self.log(f"status: {status}")
+            # the status at the level it is: a failure an error, an interruption a warning
+            level = 3 if status.startswith("failed") else 1 if exit_code else 0
+            self.writer.log(sim_time, "master", level, "", f"status: {status}")
             self.writer.write_metrics(metrics)
             self.writer.close()
         except OSError as e:  # what could not be written is said where it can be

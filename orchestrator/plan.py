@@ -226,7 +226,7 @@ class UnitVars:
 
 def _a(word: str) -> str:
     """The word with its indefinite article: "an input", "a local"."""
-    return ("an " if word[:1] in "aeiou" else "a ") + word
+    return ("an " if word[:1].lower() in "aeiou" else "a ") + word
 
 
 def _dependency_text(var: Var) -> str:
@@ -364,15 +364,21 @@ def item_value(v: Var, x):
 
 
 def _short(x, n: int = 40) -> str:
-    """repr(x), cut to ``n`` characters (a 100 kB value is not echoed whole)."""
+    """repr(x), cut to ``n`` characters (a 100 kB value is not echoed whole); a boolean as the
+    files write it (true, not True)."""
+    if isinstance(x, bool):
+        return "true" if x else "false"
     return cut(repr(x), n)
 
 
-def _value_for(problems, file, key, vars_: list[Var], value, check_range: bool = True):
+def _value_for(problems, file, key, vars_: list[Var], value, check_range: bool = True,
+               whole: bool = True):
     """Check that ``value`` fits the variable(s) (one scalar, or an array of their size), their
-    type and their declared range; the values as a list, or None with the problem added."""
+    type and their declared range; the values as a list, or None with the problem added. With
+    ``whole``, an FMI 3.0 array is set whole (what goes to the FMU: start values, parameters);
+    a master-side modifier (an event on an input or an output) may take one element."""
     part = next((v for v in vars_ if v.size > 1 and
-                 sum(x.vr == v.vr for x in vars_) != v.size), None)
+                 sum(x.vr == v.vr for x in vars_) != v.size), None) if whole else None
     if part is not None:  # FMI 3.0 sets an array's values in one call, all of them
         base = part.array
         problems.add(file, key, f"{part.name} is an element of the FMI 3.0 array {base} of "
@@ -391,7 +397,9 @@ def _value_for(problems, file, key, vars_: list[Var], value, check_range: bool =
     else:
         if len(vars_) != 1:
             problems.add(file, key, f"one value for a vector of size {len(vars_)}",
-                         f"an array of {len(vars_)} values, or one element as name[i]")
+                         f"an array of {len(vars_)} values" + (
+                             " (an FMI 3.0 array is set whole)" if whole and vars_[0].size > 1
+                             else ", or one element as name[i]"))
             return None
         values = [value]
     for v, x in zip(vars_, values):
@@ -879,7 +887,7 @@ def _events(sc, h, n_steps, units, start_values, fed, refs, problems, warnings) 
         if ev.action != "reset":
             bias = ev.action == "bias"
             values = _value_for(problems, sc.path, f"{where}.value", vs, ev.value,
-                                check_range=not bias)
+                                check_range=not bias, whole=v0.causality == "parameter")
             if values is None:
                 continue
             # a bias adds to the unmodified value: where that is known before the run (a
@@ -889,7 +897,8 @@ def _events(sc, h, n_steps, units, start_values, fed, refs, problems, warnings) 
                 base = [start_values[u].get(v.name, (v, parse_start(v)))[1] for v in vs]
                 biased = [b + x for b, x in zip(base, values)]
                 if _value_for(problems, sc.path, f"{where}.value", vs,
-                              biased if len(vs) > 1 else biased[0]) is None:
+                              biased if len(vs) > 1 else biased[0],
+                              whole=v0.causality == "parameter") is None:
                     continue
         if ev.time >= end:
             warnings.append(f"{sc.path}: {where}.time: {ev.time!r} s is at or after the end "
@@ -925,14 +934,17 @@ def _stop_condition(sc, refs, problems):
     """(unit, Var) of ``stop_when``, a scalar output, or None."""
     if not sc.stop_when:
         return None
-    u, vs = refs(sc.path, "stop_when", sc.stop_when)
+    origin = sc.set_origin.get("stop_when")
+    file, key = (origin, "--set stop_when") if origin else (sc.path, "stop_when")
+    u, vs = refs(file, key, sc.stop_when)
     if vs is None:
         return None
-    if len(vs) != 1 or vs[0].causality != "output" or vs[0].type == "String":
-        problems.add(sc.path, "stop_when", f"{sc.stop_when} is " + (
-            "a String output" if len(vs) == 1 and vs[0].causality == "output" else
-            "not a scalar output"), "a scalar output (Boolean, Integer, Enumeration or Real; "
-                     "true or non-zero stops)")
+    if len(vs) != 1 or vs[0].causality != "output" or vs[0].type in ("String", "Enumeration"):
+        problems.add(file, key, f"{sc.stop_when} is " + (
+            f"{_a(vs[0].type)} output" if len(vs) == 1 and vs[0].causality == "output" else
+            "not a scalar output") + (" (its items are numbers, none of them false: it would "
+                                      "stop at once)" if vs[0].type == "Enumeration" else ""),
+                     "a scalar output (Boolean, Integer or Real; true or non-zero stops)")
         return None
     return u, vs[0]
 
@@ -965,6 +977,14 @@ def _recording(sc, sys_cfg, units, problems) -> tuple[list, dict]:
             u, _, var = pat.partition(".")
             if u in units and var in units[u].vars.vectors:
                 hits = [f"{u}.{n}" for n in units[u].vars.vectors[var]]
+        only_texts = sorted(n for n in texts if rx.match(n))
+        if not hits and only_texts:
+            problems.add(sc.path, f"record.signals[{i}]", f"{_short(pat)} matches only "
+                         f"Strings ({', '.join(only_texts[:3])}"
+                         f"{' and more' if len(only_texts) > 3 else ''}), and a String is "
+                         "recorded by its exact name (a glob takes the numeric variables)",
+                         "their exact names, e.g. " + only_texts[0])
+            continue
         if not hits and units and not failed:
             problems.add(sc.path, f"record.signals[{i}]", f"{_short(pat)} matches no variable",
                          "glob patterns (* and ?) over unit.variable, e.g. " +

@@ -358,6 +358,13 @@ def _component(el, name, at, src, where, problems, connectors, defs) -> UnitConf
                 continue
             (parameters if v.causality == "parameter" else start)[pname] = value
             origins[pname] = (pfile, pat)
+    # an FMI 3.0 array is set whole: SSP has no arrays, so its elements come one by one
+    # (as valvesim exports them) and are gathered again into the array's value
+    for base, elements in vars_.elements.items():
+        for table in (parameters, start):
+            if base in vars_.vectors and all(e in table for e in elements):
+                table[base] = [table.pop(e) for e in elements]
+                origins[base] = origins[elements[0]]
     # a connector or value with a problem is left out (said above), not the component
     return UnitConfig(name=name, fmu=str(fmu), step=step, parameters=parameters, start=start,
                       description=el.get("description", ""), origins=origins)

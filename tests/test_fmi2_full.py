@@ -210,7 +210,7 @@ def test_an_event_sets_an_enumeration_by_its_item_s_name(write, ball_fmu, tmp_pa
      r"\(Surface\).*allowed: one of its items: 1 \(concrete\), 2 \(rubber\) or 3 \(sand\)"),
     ("start", 'surface = "ice"', r"'ice' is not an item of the Enumeration surface"),
     ("start", 'surface = 1.5', r"the Enumeration surface \(Surface\) got 1.5"),
-    ("start", 'surface = true', r"the Enumeration surface \(Surface\) got True"),
+    ("start", "surface = true", r"the Enumeration surface \(Surface\) got true"),
     ("parameters", 'label = 3', r"label is String, got 3.*allowed: a string"),
     ("start", 'leader = 2', r"leader is String, got 2"),
 ])
@@ -307,3 +307,81 @@ def test_a_slower_unit_s_rows_are_those_the_readme_says(write, ball_fmu, tmp_pat
     k = np.arange(31)
     at = np.ceil(k / 3).astype(int) if algorithm == "gauss-seidel" else k // 3
     np.testing.assert_array_equal(slow, ref[at])
+
+
+def test_plot_leaves_strings_out_with_a_note_and_draws_enumerations_as_steps(
+        write, ball_fmu, tmp_path, capsys):
+    from analysis.traces import plot_signals
+    from orchestrator.cli import main
+    sc = _two_balls(write, ball_fmu, tmp_path)
+    assert run(sc, tmp_path / "out").status == "completed"
+    fig, notes = plot_signals([tmp_path / "out"], ["*"], with_notes=True)
+    assert any(n.startswith("Strings not plotted: follower.leader_seen") for n in notes), notes
+    lines = [ln for ax in fig.axes for ln in ax.get_lines()]
+    steps = {ln.get_label(): ln.get_drawstyle() for ln in lines}
+    assert steps["phase"] == "steps-post" and steps["h"] == "default", steps
+    assert main(["plot", str(tmp_path / "out")]) == 0
+    assert main(["plot", str(tmp_path / "out")]) == 2
+    assert "the figure (plot's default) " in capsys.readouterr().err
+
+
+def test_the_messages_name_strings_enumerations_and_origins_as_they_are(write, ball_fmu,
+                                                                         tmp_path, capsys):
+    """A glob that matches only Strings says how Strings are recorded; an Enumeration cannot
+    stop a run (its items are all non-zero); --set stop_when is blamed on the command line;
+    true is written true; info lists the Enumerations' items."""
+    from orchestrator.cli import main
+    sc = _two_balls(write, ball_fmu, tmp_path, record='["*.phase_name"]')
+    with pytest.raises(ConfigError, match=r"'\*.phase_name' matches only Strings "
+                       r"\(follower.phase_name, leader.phase_name\), and a String is recorded "
+                       r"by its exact name.*allowed: their exact names, e.g. "
+                       r"follower.phase_name"):
+        load(sc)
+    sc = _one_ball(write, ball_fmu, tmp_path, top='stop_when = "ball.phase"')
+    with pytest.raises(ConfigError, match=r"stop_when: ball.phase is an Enumeration output "
+                       r"\(its items are numbers, none of them false"):
+        load(sc)
+    sc = _one_ball(write, ball_fmu, tmp_path)
+    with pytest.raises(ConfigError, match=r"command line \(--set\): --set stop_when: "
+                       r"ball.phase_name is a String output"):
+        load(sc, sets=['stop_when="ball.phase_name"'])
+    with pytest.raises(ConfigError, match=r"the Enumeration surface \(Surface\) got true;"):
+        load(sc, sets=["ball.surface=true"])
+    assert main(["info", str(ball_fmu)]) == 0
+    out = capsys.readouterr().out
+    assert "enumerations:\n  Surface: 1 concrete, 2 rubber, 3 sand\n  Phase: 1 falling, " \
+        "2 rising, 3 resting" in out
+
+
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+def test_around_a_ring_the_first_row_holds_each_state_s_start(write, c_fmu, tmp_path,
+                                                             algorithm):
+    """Two C masses in a ring of connections (no direct feedthrough): the unit initialised
+    first reads its neighbour's position before that neighbour is read, and once got 0 there
+    (x_other 0 and a coupling force of the wrong sign in the row at t = 0); it now gets the
+    neighbour's start value."""
+    shutil.copy(c_fmu, tmp_path / "mass.fmu")
+    write("ring.toml", f"""
+        [master]
+        base_step = 0.01
+        algorithm = "{algorithm}"
+        [units.m1]
+        fmu = "mass.fmu"
+        start = {{ x = 0.1 }}
+        [units.m2]
+        fmu = "mass.fmu"
+        start = {{ x = 0.2 }}
+        [[connections]]
+        from = "m1.x"
+        to = "m2.x_other"
+        [[connections]]
+        from = "m2.x"
+        to = "m1.x_other"
+        """)
+    sc = write("run.toml", 'system = "ring.toml"\nduration = 0.05\n[record]\n'
+               'signals = ["*.x", "*.x_other", "*.f_coupling"]\n')
+    assert run(sc, tmp_path / "out").status == "completed"
+    tr = read_trace(tmp_path / "out" / "trace.csv")
+    assert tr["m1.x_other"][0] == 0.2 and tr["m2.x_other"][0] == 0.1
+    assert tr["m1.f_coupling"][0] == pytest.approx(5.0 * (0.2 - 0.1))
+    assert tr["m2.f_coupling"][0] == pytest.approx(5.0 * (0.1 - 0.2))

@@ -253,3 +253,59 @@ def test_events_info_and_validate_on_an_fmi3_unit(write, ball3_fmu, tmp_path, ca
     assert re.search(r"surface +input +Enumeration \(Surface\)", out)
     assert re.search(r"restitution\[1\.\.3\] +parameter +Float64", out)
     assert re.search(r"bounces +output +Int32", out)
+
+
+def test_an_event_on_a_connected_enumeration_input_holds_in_fmi2_and_fmi3(
+        write, ball_fmu, ball3_fmu, tmp_path):
+    """An override on an input a connection feeds holds over the connection for its duration
+    (once logged and lost for an Enumeration, the input being known by its type where it was
+    looked up by its calls' type)."""
+    _system(write, tmp_path, {
+        "lead": (ball_fmu, "end_at_rest = false", ""),
+        "two": (ball_fmu, "end_at_rest = false", ""),
+        "three": (ball3_fmu, "end_at_rest = false", "")},
+        connections=[("lead.phase", "two.leader_phase"), ("lead.phase", "three.leader_phase")])
+    events = "".join(f'[[events]]\ntime = 0.1\nvariable = "{u}.leader_phase"\naction = '
+                     f'"override"\nvalue = "resting"\nduration = 0.2\n' for u in ("two", "three"))
+    r = run(_scenario(write, 0.6, '["lead.phase", "*.leader_phase_seen", "*.leader_phase"]',
+                      extra=events), tmp_path / "out")
+    assert r.status == "completed", r.status
+    tr = read_trace(tmp_path / "out" / "trace.csv")
+    t = tr["time"]
+    held = (t > 0.1 + 1e-9) & (t < 0.3 - 1e-9)
+    for u in ("two", "three"):
+        assert np.all(tr[f"{u}.leader_phase_seen"][held] == 3), u
+        after = t > 0.31
+        np.testing.assert_array_equal(tr[f"{u}.leader_phase_seen"][after],
+                                      tr["lead.phase"][after])
+
+
+def test_an_fmi3_array_parameter_goes_through_ssp_and_back(write, ball3_fmu, tmp_path):
+    """SSP has no arrays: the elements go one by one and are gathered again on import."""
+    from orchestrator.ssp import export_ssp
+    _system(write, tmp_path, {"ball": (ball3_fmu, "restitution = [0.7, 0.6, 0.2]", "")})
+    sc = _scenario(write, 3.0, '["ball.h", "ball.bounces"]')
+    export_ssp(load(sc), tmp_path / "b.ssp")
+    sc2 = write("from_ssp.toml", sc.read_text().replace('"system.toml"', '"b.ssp"'))
+    plan = load(sc2)
+    got = {v.name: x for v, x in plan.start_values["ball"]}
+    assert [got[f"restitution[{i}]"] for i in (1, 2, 3)] == [0.7, 0.6, 0.2]
+    run(sc, tmp_path / "a")
+    run(sc2, tmp_path / "b")
+    assert (tmp_path / "a" / "trace.csv").read_bytes() == (tmp_path / "b" / "trace.csv").read_bytes()
+
+
+def test_events_on_array_elements_and_messages_about_arrays(write, ball3_fmu, tmp_path):
+    """A master-side modifier may take one element of an FMI 3.0 output array; a parameter
+    array takes one value only as a whole array, and the message says so."""
+    _system(write, tmp_path, {"ball": (ball3_fmu, "end_at_rest = false", "")})
+    sc = _scenario(write, 0.5, '["ball.hv", "ball.h"]', extra='[[events]]\ntime = 0.2\n'
+                   'variable = "ball.hv[1]"\naction = "bias"\nvalue = 10.0\n')
+    assert run(sc, tmp_path / "out").status == "completed"
+    tr = read_trace(tmp_path / "out" / "trace.csv")
+    late = tr["time"] > 0.21
+    np.testing.assert_allclose(tr["ball.hv[1]"][late], tr["ball.h"][late] + 10.0, atol=1e-12)
+    _system(write, tmp_path, {"ball": (ball3_fmu, "restitution = 0.5", "")})
+    with pytest.raises(ConfigError, match=r"one value for a vector of size 3; allowed: an "
+                       r"array of 3 values \(an FMI 3.0 array is set whole\)"):
+        load(_scenario(write, 1.0, '["ball.h"]'))

@@ -871,6 +871,9 @@ def test_every_command_that_writes_a_file_refuses_to_replace_one_without_force(t
             capsys.readouterr().err, what
         assert out.stat().st_mtime_ns == first, what  # untouched
         assert command("--force") == 0, what
+    assert main(["export", "two_mass", "--ssp", str(tmp_path / "t.txt")]) == 2
+    assert "--ssp " + str(tmp_path / "t.txt") + ": not a .ssp file name" in \
+        capsys.readouterr().err and not (tmp_path / "t.txt").exists()
     # run --force replaces a results folder that holds the figures the tools put there
     (run_dir / "valve_turn.png").write_bytes(b"png")
     assert main(["run", "two_mass", "--out", str(run_dir), "--set", "duration=0.2", "--quiet",
