@@ -696,6 +696,3 @@ def _progress(total: int, enabled: bool):
     return tqdm(total=total, unit="step", delay=1.0, mininterval=0.5, file=sys.stderr,
                 leave=False, dynamic_ncols=True)
 
-
-def run_plan(plan: Plan, out: Path, progress: bool = True) -> RunResult:
-    return Master(plan, out, progress=progress).run()

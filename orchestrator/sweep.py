@@ -55,7 +55,6 @@ DISTRIBUTIONS = ("uniform", "normal", "integers", "choice")
 FIXED_COLUMNS = ("run_id", "point", "replicate", "seed", "status", "failure", "wall_time_s",
                  "attempts")
 SCHEDULER_TIMEOUT_S = 10.0  # how long a --scheduler address is tried before it is refused
-TOP_SETTABLE = ("duration", "seed")
 
 
 @dataclass

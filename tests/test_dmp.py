@@ -116,6 +116,22 @@ def test_each_step_is_exact_and_stable_where_explicit_euler_diverges():
     assert np.all(np.isfinite(xs)) and abs(xs[-1][0]) < 0.05
 
 
+def test_the_acceleration_is_eq_1_and_what_the_exact_step_integrates():
+    """DMP.acceleration, the paper's Eq. 1 (xdd = Kbar (target - x) - kV xd): by hand at a
+    state, and the derivative of the exact step over a short step (second order: the error of
+    the one-sided difference falls 10 times for a step 10 times shorter)."""
+    d = DMP().fit(approaches(D=3))
+    x, xd = np.array([0.3, -0.1, 0.2]), np.array([0.05, 0.0, -0.02])
+    Kbar, target = d._system(12.0)
+    np.testing.assert_allclose(d.acceleration(12.0, x, xd), Kbar @ (target - x) - d.kV * xd,
+                               rtol=0, atol=1e-12)
+    errors = []
+    for h in (1e-3, 1e-4):
+        _, v1 = d.step(12.0, x, xd, h)
+        errors.append(np.abs((v1 - xd) / h - d.acceleration(12.0, x, xd)).max())
+    assert errors[1] < errors[0] / 5 and errors[1] < 1e-3 * np.abs(d.acceleration(12.0, x, xd)).max()
+
+
 def test_feedback_from_the_measured_state_carries_on_along_the_skill_after_a_push():
     demos = approaches(D=3)
     d = DMP().fit(demos)

@@ -264,12 +264,3 @@ class UnitSpec:
         given = self.defaults("input")
         given.update(inputs or {})
         return core, core.reset(self.defaults("output", "local"), given)
-
-    def info_rows(self) -> list[tuple]:
-        """(name, causality, type, size, unit, default, description) per port, for tables."""
-        rows = []
-        for p in self.ports:
-            unit = p.unit[0] if len(set(p.unit)) == 1 else ",".join(p.unit)
-            dflt = p.default[0] if len(set(p.default)) == 1 else list(p.default)
-            rows.append((p.name, p.causality, p.type, p.size, unit, dflt, p.description))
-        return rows

@@ -186,11 +186,6 @@ class EKFSLAM:
         H[0, 2] = 1.0
         return self._update(np.array([z - self.x[2]]), H, np.array([[sigma ** 2]]), 1)
 
-    def _camera_model(self, R_WB):
-        """(R_CW, the camera's position in the world)."""
-        R_WC = R_WB @ self.T_BC[:3, :3]
-        return R_WC.T, self.x[0:3] + R_WB @ self.T_BC[:3, 3]
-
     def update_camera(self, T_CP, cov6, R_WB, sigma_att: float = 0.0) -> float | None:
         """The panel's pose in the camera frame with its covariance (translation, rotation
         vector in the camera frame). Adds the landmark on the first sighting (returns 0.0)."""
