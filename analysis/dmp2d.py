@@ -55,8 +55,8 @@ def plot_fig3(demos, dmp: DMP, new_starts=((0.0, 0.3), (0.0, -0.3))):
     """Fig. 3: top, the demonstrations and the obstacles; bottom, the encoding: the K
     attractors (their positions, numbered in time order) and reproductions from each
     demonstration's start and from new starts."""
-    from .responses import _plt
-    plt = _plt()
+    from .plotting import pyplot
+    plt = pyplot()
     fig, ax = plt.subplots(2, 1, figsize=(7, 8), sharex=True)
     for a in ax:
         for ox, oy, r in OBSTACLES:
@@ -91,8 +91,8 @@ def plot_fig3(demos, dmp: DMP, new_starts=((0.0, 0.3), (0.0, -0.3))):
 
 def plot_fig4(dmp: DMP):
     """Fig. 4: the weights h_i(t) of each Gaussian over the skill's time."""
-    from .responses import _plt
-    plt = _plt()
+    from .plotting import pyplot
+    plt = pyplot()
     t = np.linspace(0.0, dmp.duration_, 400)
     H = dmp.activations(t)
     fig, a = plt.subplots(figsize=(7, 3))

@@ -131,8 +131,8 @@ def report(mc: dict) -> str:
 
 def plot_monte_carlo(mc: dict, title: str | None = None):
     """The final errors' histograms (success threshold marked) and the failures by class."""
-    from .responses import _plt
-    plt = _plt()
+    from .plotting import pyplot
+    plt = pyplot()
     fig, ax = plt.subplots(1, 3, figsize=(13, 3.8))
     ax[0].hist(1e3 * mc["position_error_m"], bins=30, color="C0")
     ax[0].set_xlabel("final grasp-point error [mm]")
@@ -178,8 +178,8 @@ def plot_ablations(ablation_dir, oracle_dir, vision_dir):
     """Three panels side by side: oracle against vision (the oracle sweep against the same
     starts of the Monte Carlo), phase stopping off and on, and the camera presets (the
     ablation sweep's grid)."""
-    from .responses import _plt
-    plt = _plt()
+    from .plotting import pyplot
+    plt = pyplot()
     fig, ax = plt.subplots(1, 3, figsize=(13, 3.8))
     oracle = read_sweep(oracle_dir)
     n = len(oracle)
@@ -201,8 +201,8 @@ def plot_ablations(ablation_dir, oracle_dir, vision_dir):
 
 def plot_phase_stop(folder, by: str = "events.push_y.value"):
     """Success with the phase stopping off and on, at each push of the phase-stop sweep."""
-    from .responses import _plt
-    plt = _plt()
+    from .plotting import pyplot
+    plt = pyplot()
     rows = read_sweep(folder)
     pushes = sorted({r[by] for r in rows})
     stops = sorted({r["controller.phase_stop"] for r in rows})

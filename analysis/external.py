@@ -84,8 +84,8 @@ def _frame_file(folder: Path, t: float) -> Path | None:
 def plot_moments(folder, tr: dict, moments, labels=None, title: str = ""):
     """One row per moment: the 3-D sketch (left), the onboard frame (right, if saved)."""
     import cv2
-    from .responses import _plt
-    plt = _plt()
+    from .plotting import pyplot
+    plt = pyplot()
     folder = Path(folder)
     centre, R_P, valves = _panel(folder)
     t = np.asarray(tr["time"])

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .responses import _plt
+from .plotting import pyplot
 
 MEASURED = [f"controller.measured[{i}]" for i in range(1, 7)]
 DESIRED = [f"controller.desired[{i}]" for i in range(1, 7)]
@@ -32,7 +32,7 @@ def plot_reproduction(demos: list, tr: dict, title: str, push=None):
     believes (``controller.measured``: the navigation's estimate with perception); where the
     trace has the truth (``panel.grasp_pose``) it is drawn beside, and the distance to the
     handle is given both ways."""
-    plt = _plt()
+    plt = pyplot()
     pushes = [] if push is None else [push] if np.isscalar(push[0]) else list(push)
     if "navigation.landmark" in tr:  # with perception: from when the panel is known
         tr = {k: v[np.asarray(tr["navigation.landmark"]) > 0] for k, v in tr.items()}

@@ -15,6 +15,8 @@ import numpy as np
 
 from orchestrator.results import recovery_time
 
+from .plotting import pyplot
+
 
 @dataclass(frozen=True)
 class StepFigures:
@@ -48,15 +50,8 @@ def position_error(tr: dict) -> np.ndarray:
     return np.sqrt(sum(tr[f"vehicle.eta[{i}]"] ** 2 for i in (1, 2, 3)))
 
 
-def _plt():
-    import matplotlib
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-    return plt
-
-
 def plot_surge_step(tr: dict, target: float = 0.2):
-    plt = _plt()
+    plt = pyplot()
     f = step_figures(tr["time"], tr["vehicle.nu[1]"], target)
     fig, (a1, a2) = plt.subplots(2, 1, sharex=True, figsize=(8, 5.5))
     t = tr["time"]
@@ -82,7 +77,7 @@ def plot_surge_step(tr: dict, target: float = 0.2):
 
 def plot_station_keeping(runs: dict, t_push: float = 10.0):
     """``runs``: label -> trace of a station-keeping run pushed at ``t_push``."""
-    plt = _plt()
+    plt = pyplot()
     fig, (a1, a2) = plt.subplots(2, 1, sharex=True, figsize=(8, 5.5))
     for label, tr in runs.items():
         t, d = tr["time"], position_error(tr)
@@ -110,7 +105,7 @@ def plot_station_keeping(runs: dict, t_push: float = 10.0):
 def plot_reach(tr: dict):
     """The end-effector's distance to its target, the branch of the hierarchical command, the
     vehicle's advance and the arm's joints, from a run of the ``g500_arm`` system."""
-    plt = _plt()
+    plt = pyplot()
     t = tr["time"]
     fig, (a1, a2, a3) = plt.subplots(3, 1, sharex=True, figsize=(8, 7))
     e = tr["reach.ee_error"]

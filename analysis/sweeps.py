@@ -172,9 +172,8 @@ def plot(rows: list[dict], by: str, metric: str | None = None, success=None, ax=
     """A metric's mean (or, with ``metric`` None, the success rate) against ``by``, with its
     95 % intervals as error bars (none where a point has one run: nothing to resample);
     ``note`` (say :func:`world_note`) goes into the title. Returns the figure."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from .plotting import pyplot
+    plt = pyplot()
     s = summary(rows, by, metric, success)
     if ax is None:
         fig, ax = plt.subplots(figsize=(6.4, 4.0))

@@ -129,9 +129,8 @@ def plot_signals(folders, patterns=("*",), title: str | None = None, with_notes:
     named in a note (on the figure, and returned with ``with_notes=True``) rather than dropped.
 
     Returns the figure, or (figure, notes) with ``with_notes``."""
-    import matplotlib
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
+    from .plotting import pyplot
+    plt = pyplot()
     if isinstance(folders, (str, Path)):
         folders = [folders]
     traces = [(Path(f), load_trace(f)) for f in folders]

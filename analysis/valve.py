@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .responses import _plt
+from .plotting import pyplot
 from .traces import load_trace
 
 STATES = ("approach", "closing", "holding", "failed", "turning", "releasing", "backing off",
@@ -49,7 +49,7 @@ def plot_turn(folder, title: str | None = None):
         raise ValueError(f"{folder}: the trace lacks {', '.join(missing)}; allowed: a run of "
                          "valve_turn or valve_turn_pushed (their [record] keeps them)")
     f_lim, t_lim, breakaway = _limits(folder)
-    plt = _plt()
+    plt = pyplot()
     t = tr["time"]
     fig, ax = plt.subplots(4, 1, figsize=(10, 10), sharex=True)
     ax[0].plot(t, np.degrees(tr["valve.handle_angle"]), label="handle angle (truth)")
