@@ -69,8 +69,9 @@ class UnitEnded(Exception):
         super().__init__(f"unit '{unit}' ended the simulation at t = {time!r} s")
 
 
-# fmi2StatusKind (FMI 2.0, section 4.2.3)
-DO_STEP_STATUS, PENDING_STATUS, LAST_SUCCESSFUL_TIME, TERMINATED = 0, 1, 2, 3
+# fmi2StatusKind (FMI 2.0, section 4.2.3): fmi2DoStepStatus 0 and fmi2PendingStatus 1 are
+# asked of asynchronous steps, which valvesim does not make
+LAST_SUCCESSFUL_TIME, TERMINATED = 2, 3
 
 
 @dataclass
@@ -136,7 +137,7 @@ _LOG_TARGETS: dict = {}
 _ENV_IDS = itertools.count(1)
 
 
-def _dispatch(env, instance, status, category, message):
+def _dispatch(env, _instance, status, category, message):
     target = _LOG_TARGETS.get(env or 0)
     if target is None:
         return

@@ -50,7 +50,6 @@ class Var:
     enum_type: str = ""  # an Enumeration's declared type
     api: str = ""  # the FMI calls that move its values: fmi2Get/Set<api>, fmi3Get/Set<api>
     fmi_type: str = ""  # the type as its modelDescription names it (Float64, Int8, ...)
-    element: int = 0  # an FMI 3.0 array's element: its index (0-based) among ``size``
     size: int = 1  # the values its value reference holds (an FMI 3.0 array's, else 1)
     array: str = ""  # an FMI 3.0 array's element: the array's name
 
@@ -70,7 +69,6 @@ FMI3_TYPES = {"Float64": ("Real", "Float64"), "Float32": ("Real", "Float32"),
                                              "UInt32", "Int64", "UInt64")},
               "Boolean": ("Boolean", "Boolean"), "String": ("String", "String"),
               "Enumeration": ("Enumeration", "Int64")}
-FMI3_UNSUPPORTED = ("Binary", "Clock")
 SUPPORTED_TEXT = ("FMI 2.0 Real, Integer, Boolean, String and Enumeration; FMI 3.0 Float64, "
                   "Float32, Int8 to UInt64, Boolean, String and Enumeration, arrays of fixed "
                   "size among them")
@@ -188,7 +186,7 @@ class UnitVars:
             for k, name in enumerate(names):
                 self.scalars[name] = Var(name, v.valueReference, typ, v.causality,
                                          v.variability, v.initial, starts[k], unit or "",
-                                         v.description or "", lo, hi, *fixed, k, n, v.name)
+                                         v.description or "", lo, hi, *fixed, n, v.name)
         groups: dict[str, dict[int, str]] = {}
         for n in self.scalars:
             m = _ELEMENT.match(n)

@@ -374,7 +374,6 @@ class Feasibility:
                                   "error_on_fail": False}}
         self.solver = ca.nlpsol("arm5e_feasibility", "sqpmethod",
                                 {"x": q, "p": ca.vertcat(target, R_d, w), "f": f}, opts)
-        self.fk_pos = ca.Function("fk_pos", [q], [pos])
         self.lbx = np.array(p.q_min)
         self.ubx = np.array(p.q_max)
         mid = 0.5 * (self.lbx + self.ubx)

@@ -1,0 +1,55 @@
+"""What vulture (the dead-code finder, tests/test_layout.py) cannot see being used: each name
+here is used, by whom is said beside it. A line is added only with its user named."""
+# ruff: noqa
+from models.framework import slave
+from models.lib import valve, vision
+from models.pilot import core as pilot_core
+from orchestrator import fmi, master
+from analysis import dmp2d, experiments, external
+
+# pythonfmu calls these on the slave, by name, from its C++ wrapper
+slave.UnitSlave
+slave.UnitSlave.exit_initialization_mode
+slave.UnitSlave.get_real
+slave.UnitSlave.set_real
+slave.UnitSlave.get_integer
+slave.UnitSlave.get_boolean
+slave.UnitSlave.set_integer
+slave.UnitSlave.set_boolean
+slave.UnitSlave.get_string
+slave.UnitSlave.set_string
+# numpy reads this flag (a read-only view of the inputs' buffer)
+slave.np.ndarray.writeable
+# ctypes structures and zip entries whose fields the C side or zipfile read
+fmi.fmi2CallbackFunctions.logger
+fmi.fmi2CallbackFunctions.allocateMemory
+fmi.fmi2CallbackFunctions.freeMemory
+fmi.fmi2CallbackFunctions.componentEnvironment
+
+fmi._remove_extractions  # registered with atexit
+master.warnings.showwarning  # set for the run (the units' Python warnings into log.txt)
+import zipfile
+zipfile.ZipInfo.compress_type  # set in models/framework/build.py (reproducible archives)
+zipfile.ZipInfo.external_attr
+# pymunk reads these attributes of its bodies, shapes and spaces (models/lib/valve.py)
+valve.pymunk.Space.damping
+valve.pymunk.Space.collision_slop
+valve.pymunk.Space.collision_bias
+valve.pymunk.Shape.elasticity
+valve.pymunk.Shape.sensor
+# a detection's diagnostics: set when it came by tracking (models/lib/vision.py)
+vision.Detection.tracked
+# the pilot's legs as named constants (TO_PREGRASP is leg 1: the README's and the tests' word)
+pilot_core.TO_PREGRASP
+# the notebooks in analysis/notebooks call these (vulture does not read notebooks)
+dmp2d.plot_fig3
+dmp2d.plot_fig4
+experiments.plot_ablations
+experiments.plot_phase_stop
+external.plot_moments
+# pytest calls its hooks and autouse fixtures by name (tests/conftest.py)
+import sys
+sys.dont_write_bytecode
+from tests import conftest
+conftest.pytest_configure
+conftest._close_figures
