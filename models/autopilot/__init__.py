@@ -35,7 +35,7 @@ PORTS = (
     *G500.param_ports(),
     Param("pose_tolerance", 4, ("m", "m", "m", "rad"), "Bryson tolerance of the pose error "
           "(x, y, z, yaw) in the station-keeping LQR", default=(0.05, 0.05, 0.05, 0.05),
-          source="chosen: issue 3's recovery figures without saturating at 100 N", min=POSITIVE),
+          source="chosen: a 100 N push recovered without saturating", min=POSITIVE),
     Param("velocity_tolerance", 6, ("m/s",) * 3 + ("rad/s",) * 3, "Bryson tolerance of the "
           "body velocity in both LQRs", default=(0.1, 0.1, 0.1, 0.5, 0.5, 0.1),
           source="chosen", min=POSITIVE),
@@ -44,7 +44,7 @@ PORTS = (
           min=POSITIVE),
     Param("velocity_integral_tolerance", 4, ("m", "m", "m", "rad"), "Bryson tolerance of the "
           "integrated velocity error", default=(0.5, 0.5, 0.5, 0.5),
-          source="chosen: overshoot under 10 % on a 0.2 m/s surge step (issue 3)",
+          source="chosen: overshoot under 10 % on a 0.2 m/s surge step",
           min=POSITIVE),
     Param("allocation_weights", 5, "1", "weights W of the pseudo-inverse W^-1 B^T (B W^-1 "
           "B^T)^-1; a larger weight spares that thruster", default=1.0, source="chosen",

@@ -131,11 +131,11 @@ PORTS = (
           "point", default=0.1, source="chosen", min=POSITIVE),
     Param("search_after", 1, "s", "autonomous, the panel not yet known: hold this long, then "
           "move the grasp point ahead along the heading (a start too far for the detector)",
-          default=5.0, source="chosen (issue 15)", min=0.0),
+          default=5.0, source="chosen: time for a first sighting", min=0.0),
     Param("search_speed", 1, "m/s", "... at this speed", default=0.05,
-          source="chosen (issue 15): the skill's own pace near its start", min=0.0),
+          source="chosen: the skill's own pace near its start", min=0.0),
     Param("search_distance", 1, "m", "... at most this far (0: no search)", default=1.0,
-          source="chosen (issue 15): from the start region's farthest (camera 3.15 m from the "
+          source="chosen: from the start region's farthest (camera 3.15 m from the "
           "panel) into the detector's sure range (within 2.5 m, noise model)", min=0.0),
     Param("jaw_command", 2, "rad", "the jaws' open and closed commands",
           default=(1.337696, -0.05816), source="uwsim g500ARM5.urdf jaw limits (DESIGN 4.2)"),
@@ -162,7 +162,7 @@ PORTS = (
           source="chosen", min=POSITIVE),
     Param("view_distance", 1, "m", "the viewing pose: the vehicle's origin this far behind "
           "the valve along its axis", default=3.0,
-          source="chosen: the camera 2.55 m from the panel, where it sees it whole (issue 12)",
+          source="chosen: the camera 2.55 m from the panel, where it sees it whole",
           min=0.0),
     Param("view_reach", 1, "m", "the grasp point's distance ahead of the vehicle's origin "
           "with the arm at its centre: backing off ends with the target view_distance less "
@@ -192,7 +192,7 @@ PORTS = (
           "never came to rest", default=30.0, source="chosen", min=0.0),
     Param("verify_tolerance", 1, "rad", "the look at the viewing pose verifies the turn when "
           "the camera's angle is within this of the start angle plus turn_angle",
-          default=0.0873, source="chosen: 5 deg (the issue's tolerance of the turn)",
+          default=0.0873, source="chosen: 5 deg, the turn's acceptance tolerance",
           min=0.0),
     Param("retreat", 1, "m", "the safety watch backs off this far along the valve's axis",
           default=0.3, source="chosen", min=0.0),

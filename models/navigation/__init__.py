@@ -63,7 +63,7 @@ PORTS = (
           "cola2_nav: Q = diag(0.02) (DESIGN 4.4): 87 % of the times", min=0.0),
     Param("delta_velocity", 1, "1", "the prediction driven by the IMU's delta-velocities (its "
           "accelerometers) instead of the constant-velocity model", default=True,
-          type="Boolean", source="chosen (issue 15; the paper's IMU reports attitude and rates "
+          type="Boolean", source="chosen (the paper's IMU reports attitude and rates "
           "only): the constant-velocity model lags a manoeuvring vehicle; after a push at the "
           "final position the arm and vehicle fed by it limit-cycle (1.25 Hz, 2.7 cm, the "
           "thrusters saturated) and valve_grasp_perturbed succeeds in 9 of 20 start poses, "

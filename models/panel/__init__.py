@@ -67,7 +67,7 @@ PORTS = (
           default=(3.5, 0.0, 1.0),
           source="chosen: 3.5 m ahead of the origin and 1 m below it: a vehicle holding near "
           "0.1 m depth grasps with the arm stretched ahead and below, about 2.6 m from a start "
-          "at the origin (issue 12: starts at least 2.5 m back)",
+          "at the origin (start poses at least 2.5 m back)",
           tunable=True),
     Param("panel_heading", 1, "rad", "heading of a vehicle facing the panel", default=0.0,
           source="chosen", tunable=True),

@@ -85,7 +85,7 @@ PORTS = (
     Param("slip_angle", 1, "rad", "the bar's turn in the gripping jaws that counts as a slip",
           default=0.1745, source="chosen: 10 deg", min=0.0),
     Param("turned_tolerance", 1, "rad", "the turn counts as done within this of the travel",
-          default=0.0873, source="chosen: 5 deg (the issue)", min=0.0),
+          default=0.0873, source="chosen: 5 deg, the turn's acceptance tolerance", min=0.0),
     *Valve.param_ports(),
     *Jaws.param_ports(exclude=("roll_tolerance",)),
 )

@@ -55,13 +55,13 @@ PORTS = (
                    0.25, -0.125, 0.11), source=UDG),
     Param("mode", 1, "", "image: render each frame and detect in it; geometric: the true pose "
           "with the noise model's noise, no image (for sweeps)", default="image",
-          type="String", source="chosen (issue 13)"),
+          type="String", source="chosen: image, the paper's perception"),
     Param("noise_model", 1, "", "the geometric mode's noise model and the image mode's "
           "covariance calibration; empty: the one shipped with the unit (valvesim noise-model)",
           default="", type="String", source="measured by valvesim noise-model", file=True),
     Param("draw_arm", 1, "1", "draw the ARM5E's links (its default geometry at the input q) "
           "where they are in front of the camera", default=True, type="Boolean",
-          source="chosen (issue 13)"),
+          source="chosen: the arm hides the panel in a real camera too"),
     Param("arm_radius", 5, "m", "the links' radii: base, upper arm, elbow, forearm, jaws",
           default=(0.05, 0.045, 0.045, 0.04, 0.02),
           source="chosen: CSIP Micro ARM 5E, links about 90 mm across (DESIGN 4.2)", min=0.0),
