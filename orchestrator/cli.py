@@ -34,7 +34,7 @@ EXIT_BAD_INPUT = 2
 EXIT_INTERNAL = 1
 
 
-def _n(count: int, word: str) -> str:
+def count_of(count: int, word: str) -> str:
     """"1 step", "2 steps"."""
     return f"{count} {word}" + ("" if count == 1 else "s")
 
@@ -60,8 +60,8 @@ def cmd_run(args) -> int:
     if not args.quiet:
         for w in plan.warnings:
             print(f"valvesim: warning: {w}", file=sys.stderr)
-        print(f"running {plan.scenario.path.name}: {_n(len(plan.units), 'unit')}, "
-              f"{_n(plan.n_steps, 'step')} of {plan.base_step} s -> {out}", file=sys.stderr)
+        print(f"running {plan.scenario.path.name}: {count_of(len(plan.units), 'unit')}, "
+              f"{count_of(plan.n_steps, 'step')} of {plan.base_step} s -> {out}", file=sys.stderr)
     result = Master(plan, out, progress=not args.quiet).run()
     sheet = frames_contact_sheet(out) if plan.frames else None
     if args.quiet:
@@ -77,7 +77,7 @@ def cmd_run(args) -> int:
              if m.get("process_startup_s") is not None else "")
     print(f"simulated {m['sim_time_s']:.6g} s in {m['wall_time_s']:.3g} s wall: start-up "
           f"{m['startup_wall_time_s']:.3g} s{since}, loop {m['loop_wall_time_s']:.3g} s "
-          f"({_n(m['steps'], 'step')})")
+          f"({count_of(m['steps'], 'step')})")
     for k, v in m.items():
         if k not in SUMMARY_KEYS:
             print(f"  {k} = {value_text(v, _boolean_metric(plan, k))}")
@@ -147,7 +147,7 @@ def cmd_sweep(args) -> int:
     c = run_sweep(sw, out, workers=args.workers, progress=not args.quiet,
                   scheduler=args.scheduler)
     if not args.quiet:
-        print(f"{out / 'sweep.csv'}: {_n(c['runs'], 'run')}; {c['done']} run now, "
+        print(f"{out / 'sweep.csv'}: {count_of(c['runs'], 'run')}; {c['done']} run now, "
               f"{c['skipped']} done before; {c['failed']} failed, {c['retried']} retried after "
               "their worker died")
     return 0
@@ -172,7 +172,7 @@ def cmd_export(args) -> int:
     if args.cosim_scenario:  # first: a refused event leaves no archive either
         out, notes = write_cosim_scenario(plan, Path(args.cosim_scenario))
         n = sum(1 for _ in _events_of(out))
-        print(f"{out}: {_n(n, 'event')} in libcosim's scenario format, end "
+        print(f"{out}: {count_of(n, 'event')} in libcosim's scenario format, end "
               f"{plan.n_steps * plan.base_step!r} s")
         for note in notes:
             print(f"  note: {note}")
@@ -182,8 +182,8 @@ def cmd_export(args) -> int:
         problems = validate_ssd(ssd)
         for p in problems:
             print(f"valvesim export: warning: {out}: SystemStructure.ssd {p}", file=sys.stderr)
-        print(f"{out}: {_n(len(plan.units), 'component')}, "
-              f"{_n(len(plan.connections), 'connection')}, base step {plan.base_step} s; "
+        print(f"{out}: {count_of(len(plan.units), 'component')}, "
+              f"{count_of(len(plan.connections), 'connection')}, base step {plan.base_step} s; "
               f"SystemStructure.ssd {'valid' if not problems else 'INVALID'} against the SSP 1.0 "
               "schemas")
         rc = 1 if problems else 0
@@ -203,10 +203,10 @@ def cmd_validate(args) -> int:
     for w in plan.warnings:
         print(f"valvesim: warning: {w}", file=sys.stderr)
     n_conn = len(plan.connections)
-    print(f"{plan.scenario.path}: ok: {_n(len(plan.units), 'unit')} "
-          f"({', '.join(plan.order)}), {_n(n_conn, 'scalar connection')}, "
-          f"{_n(len(plan.events), 'event')}, {_n(plan.n_steps, 'step')} of {plan.base_step} s "
-          f"({plan.algorithm}), {_n(len(plan.record), 'recorded signal')}")
+    print(f"{plan.scenario.path}: ok: {count_of(len(plan.units), 'unit')} "
+          f"({', '.join(plan.order)}), {count_of(n_conn, 'scalar connection')}, "
+          f"{count_of(len(plan.events), 'event')}, {count_of(plan.n_steps, 'step')} of {plan.base_step} s "
+          f"({plan.algorithm}), {count_of(len(plan.record), 'recorded signal')}")
     return 0
 
 
@@ -428,7 +428,7 @@ def cmd_learn(args) -> int:
         tmp.unlink(missing_ok=True)
         return _fail(f"--out {_cut(str(out), 300)}: cannot be written: {os_error_text(e)}")
     print(f"{out}: {skill.n_states} states over {skill.duration_:.6g} s, from "
-          f"{_n(len(hashes), 'demonstration')}")
+          f"{count_of(len(hashes), 'demonstration')}")
     return 0
 
 
@@ -445,7 +445,7 @@ def cmd_demos_record(args) -> int:
         return _fail(f"--out {_cut(str(out), 300)}: exists and is not a folder")
     old = sorted(out.glob("*.csv")) if out.is_dir() else []
     if old and not args.force:
-        return _fail(f"--out {_cut(str(out), 300)}: already holds {_n(len(old), 'demonstration')}"
+        return _fail(f"--out {_cut(str(out), 300)}: already holds {count_of(len(old), 'demonstration')}"
                      "; allowed: a new or empty folder, or --force to replace them")
     fixed = [s for s in args.set if s.split("=", 1)[0].split("[", 1)[0].strip()
              in ("controller.mode", "pilot.seed", "vehicle.eta")]
@@ -481,7 +481,7 @@ def cmd_demos_record(args) -> int:
         return _fail(f"--out {_cut(str(out), 300)}: cannot be written: {os_error_text(e)}")
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    print(f"{out}: {_n(len(files), 'demonstration')}")
+    print(f"{out}: {count_of(len(files), 'demonstration')}")
     return 0
 
 
@@ -503,7 +503,7 @@ def cmd_skill(args) -> int:
                      "allowed: a file written by valvesim learn")
     print(f"{path}: {skill.dim}-D skill, {skill.n_states} states over {skill.duration_:.6g} s, "
           f"stiffness {skill.stiffness}{' (consistent targets)' if skill.consistent else ''}, "
-          f"from {_n(len(recorded), 'demonstration')}")
+          f"from {count_of(len(recorded), 'demonstration')}")
     if args.demos is not None:
         try:
             warnings = check_hashes(path, recorded, Path(args.demos))
@@ -551,7 +551,7 @@ def cmd_frames(args) -> int:
     if not written:
         return _fail(f"--out {_cut(str(out), 300)}: cannot be written (a .png or .jpg name "
                      "in a writable folder)")
-    print(f"{out}: {_n(len(picked), 'frame')} of {len(files)}")
+    print(f"{out}: {count_of(len(picked), 'frame')} of {len(files)}")
     return 0
 
 
@@ -625,7 +625,7 @@ def cmd_noise_model(args) -> int:
     if problem:
         return _fail(problem)
     print(noise.summary(model))
-    print(f"{out}: the noise model of {_n(args.frames, 'frame')}, preset {args.preset}, "
+    print(f"{out}: the noise model of {count_of(args.frames, 'frame')}, preset {args.preset}, "
           f"seed {args.seed}")
     return 0
 

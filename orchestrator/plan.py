@@ -19,7 +19,7 @@ from fmpy import read_model_description
 
 from .config import (ScenarioConfig, SystemConfig, builtin_names, find_system, load_system,
                      SYSTEMS_DIR)
-from .units import same_unit
+from .physical_units import same_unit
 from .errors import Problems, close_matches, cut, os_error_text
 
 _ELEMENT = re.compile(r"^(?P<base>.+)\[(?P<i>\d+)\]$")
@@ -222,7 +222,7 @@ class UnitVars:
         return None
 
 
-def _a(word: str) -> str:
+def with_article(word: str) -> str:
     """The word with its indefinite article: "an input", "a local"."""
     return ("an " if word[:1].lower() in "aeiou" else "a ") + word
 
@@ -609,7 +609,7 @@ def _labels(sys_cfg, start_values, refs, problems) -> dict:
             v = vs[0]
             if len(vs) != 1 or v.causality != "parameter":
                 problems.add(sys_cfg.path, key, f"{_short(m[1])} is " + (
-                    "a vector" if len(vs) != 1 else _a(v.causality)), "a scalar parameter")
+                    "a vector" if len(vs) != 1 else with_article(v.causality)), "a scalar parameter")
                 ok = False
                 continue
             values.append(start_values.get(u, {}).get(v.name, (v, v.start))[1])
@@ -711,7 +711,7 @@ def _start_values(sc, sys_cfg, units, fed, refs, problems) -> dict:
                                  close_matches(var, units[name].vars.names()))
                     continue
                 if label == "parameters" and vs[0].causality != "parameter":
-                    problems.add(f, key, f"{var} is {_a(vs[0].causality)}, not a parameter",
+                    problems.add(f, key, f"{var} is {with_article(vs[0].causality)}, not a parameter",
                                  "parameters; initial values go in start = {...}")
                     continue
                 if _not_settable(problems, f, key, var, name, vs, fed):
@@ -799,7 +799,7 @@ def _connections(sys_cfg, units, refs, problems) -> list:
         for ref, vs, u, want, key in ((src, svs, su, "output", f"{ckey}.from"),
                                       (dst, dvs, du, "input", f"{ckey}.to")):
             if any(v.causality != want for v in vs):
-                problems.add(sf, key, f"{ref} is {_a(vs[0].causality)}, not an {want}",
+                problems.add(sf, key, f"{ref} is {with_article(vs[0].causality)}, not an {want}",
                              f"{want}s of {u}: " + ", ".join(units[u].vars.names(want)))
                 bad = True
         if len(svs) != len(dvs):
@@ -873,7 +873,7 @@ def _events(sc, h, n_steps, units, start_values, fed, refs, problems, warnings) 
                          "inputs, outputs and tunable parameters; set fixed parameters in [set]")
             continue
         if v0.causality not in ("input", "output", "parameter"):
-            problems.add(sc.path, f"{where}.variable", f"{ev.variable} is {_a(v0.causality)}",
+            problems.add(sc.path, f"{where}.variable", f"{ev.variable} is {with_article(v0.causality)}",
                          "inputs, outputs and tunable parameters")
             continue
         if ev.action == "bias" and v0.type not in ("Real", "Integer"):
@@ -939,7 +939,7 @@ def _stop_condition(sc, refs, problems):
         return None
     if len(vs) != 1 or vs[0].causality != "output" or vs[0].type in ("String", "Enumeration"):
         problems.add(file, key, f"{sc.stop_when} is " + (
-            f"{_a(vs[0].type)} output" if len(vs) == 1 and vs[0].causality == "output" else
+            f"{with_article(vs[0].type)} output" if len(vs) == 1 and vs[0].causality == "output" else
             "not a scalar output") + (" (its items are numbers, none of them false: it would "
                                       "stop at once)" if vs[0].type == "Enumeration" else ""),
                      "a scalar output (Boolean, Integer or Real; true or non-zero stops)")

@@ -21,7 +21,7 @@ from pathlib import Path
 from .config import ALGORITHMS, SystemConfig, UnitConfig
 from .errors import Problems, cut
 from .ssp import OSP, OSP_TYPE, SSC, SSD, SSV, VS, VS_TYPE
-from .units import unit_definition
+from .physical_units import unit_definition
 
 SSD_NAME = "SystemStructure.ssd"
 FMU_TYPES = ("application/x-fmu-sharedlibrary", None)
@@ -236,7 +236,7 @@ def _namespace_check(ann, where, problems):
 
 def _unit_definitions(root) -> dict:
     """The SSD's own ssd:Units: name -> (SI exponents, factor), as units.unit_definition."""
-    from .units import BASE
+    from .physical_units import BASE
     out = {}
     for u in root.iterfind(f"{_q(SSD, 'Units')}/{_q(SSC, 'Unit')}"):
         base = u.find(_q(SSC, "BaseUnit"))

@@ -5,7 +5,7 @@ from models.framework import slave
 from models.lib import valve, vision
 from models.pilot import core as pilot_core
 from orchestrator import fmi, master
-from analysis import dmp2d, experiments, external
+from analysis import dmp2d, experiments, outside_view
 
 # pythonfmu calls these on the slave, by name, from its C++ wrapper
 slave.UnitSlave
@@ -46,7 +46,7 @@ dmp2d.plot_fig3
 dmp2d.plot_fig4
 experiments.plot_ablations
 experiments.plot_phase_stop
-external.plot_moments
+outside_view.plot_moments
 # pytest calls its hooks and autouse fixtures by name (tests/conftest.py)
 import sys
 sys.dont_write_bytecode
