@@ -151,12 +151,12 @@ def summary(rows: list[dict], by: str, metric: str | None = None,
 def world_note(folder) -> str:
     """What world a sweep's runs were made in, from their results' labels (metrics.json):
     "navigation ekf-slam, vision geometric (...)", or "" when the runs do not say."""
-    import json
+    from .traces import TraceError, load_metrics
     labels = {}
     for m in sorted((Path(folder) / "runs").glob("*/metrics.json"))[:3]:
         try:
-            d = json.loads(m.read_text())
-        except (OSError, ValueError):
+            d = load_metrics(m.parent)
+        except TraceError:
             continue
         for k in ("navigation", "vision"):
             if isinstance(d.get(k), str):

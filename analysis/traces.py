@@ -62,22 +62,9 @@ def load_trace(folder: str | Path) -> dict[str, np.ndarray]:
     return {h: out[h] for h in columns}
 
 
-def _types(folder: Path) -> dict:
-    """{column: its type} from ``signals.json`` ({} when it cannot be read)."""
-    try:
-        return {k: v.get("type", "") for k, v in
-                json.loads((Path(folder) / "signals.json").read_text()).items()}
-    except (OSError, ValueError, AttributeError):
-        return {}
-
-
 def _text_columns(folder: Path) -> set:
     """The columns that ``signals.json`` says are Strings (they stay text)."""
-    try:
-        signals = json.loads((folder / "signals.json").read_text())
-        return {k for k, v in signals.items() if v.get("type") == "String"}
-    except (OSError, ValueError, AttributeError):
-        return set()
+    return {k for k, t in _field(folder, "type").items() if t == "String"}
 
 
 def load_metrics(folder: str | Path) -> dict:
@@ -95,10 +82,27 @@ def load_units(folder: str | Path, notes: list | None = None) -> dict[str, str]:
     if not path.exists():
         return {}
     try:
-        return {k: v.get("unit", "") for k, v in json.loads(path.read_text()).items()}
+        return {k: v.get("unit", "") for k, v in load_signals(folder).items()}
     except (OSError, ValueError, AttributeError) as e:
         if notes is not None:
             notes.append(f"{path} is unreadable ({type(e).__name__}): panels not split by unit")
+        return {}
+
+
+def load_signals(folder: str | Path) -> dict:
+    """A results folder's ``signals.json``: {column: {unit, type, causality, description,
+    items}}; raises OSError or ValueError when it cannot be read."""
+    signals = json.loads((Path(folder) / "signals.json").read_text())
+    if not isinstance(signals, dict) or not all(isinstance(v, dict) for v in signals.values()):
+        raise ValueError("signals.json: not a table of signals")
+    return signals
+
+
+def _field(folder, name: str) -> dict:
+    """{column: its ``name`` field} from ``signals.json``; {} when it cannot be read."""
+    try:
+        return {k: v.get(name, "") for k, v in load_signals(folder).items()}
+    except (OSError, ValueError):
         return {}
 
 
@@ -148,7 +152,7 @@ def plot_signals(folders, patterns=("*",), title: str | None = None, with_notes:
         notes.append("Strings not plotted: " + ", ".join(texts[:6])
                      + (f" (and {len(texts) - 6} more)" if len(texts) > 6 else ""))
         cols = [c for c in cols if c not in texts]
-    discrete = {c for f, _ in traces for c, k in _types(f).items()
+    discrete = {c for f, _ in traces for c, k in _field(f, "type").items()
                 if k in ("Boolean", "Integer", "Enumeration")}
     if not cols:
         recorded = sorted({c for _, tr in traces for c in tr if c != "time"})

@@ -27,7 +27,7 @@ def fmi_headers() -> Path:
 
 def build_c_fmu(name: str, dest: Path, src_dir: Path = C_SOURCES, cc: str | None = None) -> Path:
     """Compile ``src_dir/NAME.c`` into ``dest/NAME.fmu``; returns its path."""
-    import platform
+    import fmpy
     from fmpy import read_model_description
     src, xml = src_dir / f"{name}.c", src_dir / f"{name}.xml"
     for f in (src, xml):
@@ -39,14 +39,9 @@ def build_c_fmu(name: str, dest: Path, src_dir: Path = C_SOURCES, cc: str | None
         raise CompileError("no C compiler found (install gcc or set CC)")
     md = read_model_description(str(xml))
     ident = md.coSimulation.modelIdentifier
-    if md.fmiVersion.startswith("3"):  # FMI 3.0's platform tuples (section 2.5.1.1)
-        arch = {"x86_64": "x86_64", "AMD64": "x86_64", "aarch64": "aarch64",
-                "arm64": "aarch64"}.get(platform.machine(), platform.machine())
-        plat = f"{arch}-" + {"Linux": "linux", "Darwin": "darwin",
-                             "Windows": "windows"}[platform.system()]
-    else:
-        plat = {"Linux": "linux64", "Darwin": "darwin64", "Windows": "win64"}[platform.system()]
-    ext = {"Linux": ".so", "Darwin": ".dylib", "Windows": ".dll"}[platform.system()]
+    # the binaries' folder as fmpy looks for it: FMI 2.0's platform, FMI 3.0's platform tuple
+    plat = fmpy.platform_tuple if md.fmiVersion.startswith("3") else fmpy.platform
+    ext = fmpy.sharedLibraryExtension
     dest = Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="valvesim_cfmu_") as tmp:

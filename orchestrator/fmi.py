@@ -398,6 +398,7 @@ class Instance3(Instance):
         self.fmu = FMU3Slave(guid=md.guid, unzipDirectory=self.unzip_dir,
                              modelIdentifier=md.coSimulation.modelIdentifier,
                              instanceName=name)
+        self.last_error = ""  # what the FMU logs while instantiating, for the failure
         self._env = next(_ENV_IDS)
         _LOG_TARGETS[self._env] = self._on_log
         if _LOGGER3 is None:
@@ -410,7 +411,7 @@ class Instance3(Instance):
         if not self.c:
             _LOG_TARGETS.pop(self._env, None)
             raise FMIError(name, "fmi3InstantiateCoSimulation", "failed", 0.0,
-                           self.last_error if hasattr(self, "last_error") else "")
+                           self.last_error, STATUS3)
         self.fmu.component = self.c
         dll = self.fmu.dll
         self._set = {t: getattr(dll, f"fmi3Set{t}") for t in self.TYPES}
@@ -441,7 +442,6 @@ class Instance3(Instance):
         self.time = 0.0
         self.worst = 0
         self.freed = False
-        self.last_error = ""
         self._start = self._stop = None
 
     def setup(self, start_time: float, stop_time: float | None):

@@ -181,11 +181,10 @@ def _applicable(sets: list, plan) -> list:
     return [s for s in sets if _takes(plan, s)]
 
 
-def _check_sets(gs: list, extra_sets) -> None:
-    """A --set that no selected golden's run can take (a unit none of their systems has, an
-    event none of them names: a typo, say) is refused before anything runs."""
-    from .api import load
-    plans = [load(g.scenario, g.sets) for g in gs]
+def _check_sets(gs: list, plans: list, extra_sets) -> None:
+    """A --set that no selected golden's run (``plans``, one a golden) can take (a unit none
+    of their systems has, an event none of them names: a typo, say) is refused before
+    anything runs."""
     problems = []
     for s in extra_sets:
         if any(_takes(p, s) for p in plans):
@@ -208,12 +207,14 @@ def _check_sets(gs: list, extra_sets) -> None:
         raise ConfigError(problems)
 
 
-def run_golden(g: Golden, out: Path, extra_sets=(), until: float | None = None) -> dict:
+def run_golden(g: Golden, out: Path, extra_sets=(), until: float | None = None,
+               plan0=None) -> dict:
     """Run the golden's scenario into ``out`` (with ``until``, its first ``until`` seconds
-    only); its trace, decimated as the golden is."""
+    only); its trace, decimated as the golden is. ``plan0``: the golden's own plan, if loaded
+    already."""
     from analysis.traces import load_trace
     from .api import load, run
-    plan0 = load(g.scenario, g.sets)
+    plan0 = plan0 or load(g.scenario, g.sets)
     sets = list(g.sets) + _applicable(list(extra_sets), plan0)
     if until is not None and until < plan0.scenario.duration:
         sets.append(f"duration={float(until)!r}")
@@ -300,13 +301,16 @@ def regress(names=None, update: bool = False, extra_sets=(), folder: Path = GOLD
         raise ConfigError([Problem("valvesim regress", "--until", f"{until!r}: not a time > 0",
                                    "seconds > 0 (a finite number)")])
     outcomes = []
+    from .api import load
     selected = goldens(names, folder)
-    if extra_sets:
-        _check_sets(selected, extra_sets)
+    plans = {}
+    if extra_sets:  # loaded once: to check the sets, then to run
+        plans = {g.name: load(g.scenario, g.sets) for g in selected}
+        _check_sets(selected, list(plans.values()), extra_sets)
     for g in selected:
         with tempfile.TemporaryDirectory(prefix=f"valvesim_regress_{g.name}_") as tmp:
             try:
-                tr = run_golden(g, Path(tmp) / "run", extra_sets, until)
+                tr = run_golden(g, Path(tmp) / "run", extra_sets, until, plans.get(g.name))
             except RunFailed as e:
                 say(f"{g.name}: FAILED\n  {e}")
                 outcomes.append(Outcome(g.name, False, [], [str(e)], [], {}))

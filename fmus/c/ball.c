@@ -14,7 +14,7 @@
 #include "fmi2Functions.h"
 #include "fmu_common.h"
 #include "ball_model.h"
-#include "fmi2_unsupported.h"
+#include "fmi2_shared.h"
 
 #define GUID "{3b1f9a52-6a0e-4c53-9d7e-0ba11f0002a0}"
 
@@ -30,13 +30,6 @@ static void log_msg(Instance *m, fmi2Status s, const char *cat, const char *msg)
         m->cb->logger(m->cb->componentEnvironment, m->name, s, cat, "%s", msg);
 }
 
-const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
-const char *fmi2GetVersion(void) { return fmi2Version; }
-
-fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cats[]) {
-    (void)c; (void)on; (void)n; (void)cats;
-    return fmi2OK;
-}
 
 fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String res,
                               const fmi2CallbackFunctions *cb, fmi2Boolean vis, fmi2Boolean log) {

@@ -22,7 +22,7 @@
 
 #include "fmi2Functions.h"
 #include "fmu_common.h"
-#include "fmi2_unsupported.h"
+#include "fmi2_shared.h"
 
 #define NR 10
 #define NI 2
@@ -54,13 +54,6 @@ static void deriv(const Mass *m, const double s[2], double d[2]) {
     d[1] = (-r[6] * s[0] - r[7] * s[1] + r[8] * (r[0] - s[0]) + r[1]) / r[5];
 }
 
-const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
-const char *fmi2GetVersion(void) { return fmi2Version; }
-
-fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cats[]) {
-    (void)c; (void)on; (void)n; (void)cats;
-    return fmi2OK;
-}
 
 fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String res,
                               const fmi2CallbackFunctions *cb, fmi2Boolean vis, fmi2Boolean log) {

@@ -1,8 +1,18 @@
-/* The FMI 2.0 functions valvesim's C test FMUs (mass.c, ball.c) do not offer, defined once:
- * canGetAndSetFMUstate = false, no directional derivatives, no input derivatives, and the
- * status inquiries of a kind they do not have. Include it after fmi2Functions.h. */
-#ifndef FMI2_UNSUPPORTED_H
-#define FMI2_UNSUPPORTED_H
+/* The FMI 2.0 functions valvesim's C test FMUs (mass.c, ball.c) define alike, once: the
+ * version inquiries, debug logging (they log everything), and what they do not offer
+ * (canGetAndSetFMUstate = false, no directional or input derivatives, no asynchronous step,
+ * the status inquiries of a kind they do not have). Include it after fmi2Functions.h. */
+#ifndef FMI2_SHARED_H
+#define FMI2_SHARED_H
+
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cats[]) {
+    (void)c; (void)on; (void)n; (void)cats;
+    return fmi2OK;
+}
+
 
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *v) {
     (void)c; (void)s; (void)v; return fmi2Discard;
