@@ -14,6 +14,8 @@ import numpy as np
 
 from models.lib.dmp import DMP
 
+from .plotting import pyplot
+
 GOAL = np.array([1.0, 0.0])
 OBSTACLES = ((0.5, 0.22, 0.12), (0.5, -0.22, 0.12))  # (x, y, radius) m: the gap is 0.2 m wide
 
@@ -55,7 +57,6 @@ def plot_fig3(demos, dmp: DMP, new_starts=((0.0, 0.3), (0.0, -0.3))):
     """Fig. 3: top, the demonstrations and the obstacles; bottom, the encoding: the K
     attractors (their positions, numbered in time order) and reproductions from each
     demonstration's start and from new starts."""
-    from .plotting import pyplot
     plt = pyplot()
     fig, ax = plt.subplots(2, 1, figsize=(7, 8), sharex=True)
     for a in ax:
@@ -91,7 +92,6 @@ def plot_fig3(demos, dmp: DMP, new_starts=((0.0, 0.3), (0.0, -0.3))):
 
 def plot_fig4(dmp: DMP):
     """Fig. 4: the weights h_i(t) of each Gaussian over the skill's time."""
-    from .plotting import pyplot
     plt = pyplot()
     t = np.linspace(0.0, dmp.duration_, 400)
     H = dmp.activations(t)

@@ -27,8 +27,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .sweeps import SweepError, read_sweep, success_of, wilson
-from .traces import load_trace
+from orchestrator.errors import overwrite_problem
+from orchestrator.results_reader import load_trace
+
+from .plotting import pyplot
+from .sweeps import SweepError, read_sweep, success_of, wilson, world_note
 
 LOST_S = 5.0  # s: the panel in view this long without an accepted detection: lost
 CLASSES = ("lost panel", "grasp missed", "IK dead end", "timeout", "other")
@@ -102,7 +105,6 @@ def monte_carlo(folder) -> dict:
     roll = np.array([r["final_roll_error_deg"] for r in rows
                      if r.get("final_roll_error_deg") is not None], float)
     wall = [r["wall_time_s"] for r in rows if r.get("wall_time_s") is not None]
-    from .sweeps import world_note
     return {"name": folder.resolve().name, "world": world_note(folder), "runs": n,
             "successes": k, "rate": p,
             "interval": (lo, hi),
@@ -131,7 +133,6 @@ def report(mc: dict) -> str:
 
 def plot_monte_carlo(mc: dict, title: str | None = None):
     """The final errors' histograms (success threshold marked) and the failures by class."""
-    from .plotting import pyplot
     plt = pyplot()
     fig, ax = plt.subplots(1, 3, figsize=(13, 3.8))
     ax[0].hist(1e3 * mc["position_error_m"], bins=30, color="C0")
@@ -178,7 +179,6 @@ def plot_ablations(ablation_dir, oracle_dir, vision_dir):
     """Three panels side by side: oracle against vision (the oracle sweep against the same
     starts of the Monte Carlo), phase stopping off and on, and the camera presets (the
     ablation sweep's grid)."""
-    from .plotting import pyplot
     plt = pyplot()
     fig, ax = plt.subplots(1, 3, figsize=(13, 3.8))
     oracle = read_sweep(oracle_dir)
@@ -201,7 +201,6 @@ def plot_ablations(ablation_dir, oracle_dir, vision_dir):
 
 def plot_phase_stop(folder, by: str = "events.push_y.value"):
     """Success with the phase stopping off and on, at each push of the phase-stop sweep."""
-    from .plotting import pyplot
     plt = pyplot()
     rows = read_sweep(folder)
     pushes = sorted({r[by] for r in rows})
@@ -211,7 +210,6 @@ def plot_phase_stop(folder, by: str = "events.push_y.value"):
         _rate_bar(a, [f"phase stop {s:g}" for s in stops],
                   [[r for r in rows if r[by] == v and r["controller.phase_stop"] == s]
                    for s in stops], f"push_y {v:g} N for 1 s")
-    from .sweeps import world_note
     note = world_note(folder)
     if note:
         fig.suptitle(f"{Path(folder).name}: {note}", fontsize=9)
@@ -227,7 +225,6 @@ def main(argv=None) -> int:
     ap.add_argument("--out", help="write the figure to this PNG")
     ap.add_argument("--force", action="store_true", help="replace a figure that exists")
     a = ap.parse_args(argv)
-    from orchestrator.errors import overwrite_problem
     if a.out and overwrite_problem(a.out, a.force):
         print(f"analysis.experiments: {overwrite_problem(a.out, a.force)}", file=sys.stderr)
         return 2

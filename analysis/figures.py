@@ -27,13 +27,20 @@ import argparse
 import sys
 from pathlib import Path
 
+from orchestrator.api import run_or_reuse
+from orchestrator.errors import ConfigError
+from orchestrator.results import finished
+from orchestrator.sweep import load_sweep, run_sweep
+
+from .responses import _figures
+from .valve import plot_turn
+
 NOTEBOOKS = Path(__file__).resolve().parent / "notebooks"
 SWEEPS = ("valve_grasp_monte_carlo", "valve_grasp_push_magnitude", "valve_grasp_ablations",
           "valve_grasp_oracle_monte_carlo", "valve_grasp_phase_stop")
 
 
 def _sweep(name: str, out: Path, quick: bool, workers, say) -> Path:
-    from orchestrator.sweep import load_sweep, run_sweep
     sw = load_sweep(name)
     if quick:
         sw.draws = 1
@@ -49,9 +56,7 @@ def _sweep(name: str, out: Path, quick: bool, workers, say) -> Path:
 def _run(name: str, folder: Path, say) -> Path:
     """The run of ``name`` in ``folder``: the one there if it finished with the same run key
     (the same resolved scenario, FMUs, files and master), else made again."""
-    from orchestrator.api import run_or_reuse
     r, again = run_or_reuse(name, folder)
-    from orchestrator.results import finished
     if not finished(r.status):
         raise RuntimeError(f"{name}: {r.status} (results in {folder})")
     m = r.metrics
@@ -84,11 +89,10 @@ def execute_notebooks(params: dict, out: Path, say=print) -> list:
     import papermill as pm
     done = []
     (out / "notebooks").mkdir(parents=True, exist_ok=True)
-    root = Path(__file__).resolve().parent.parent
     for name, p in params.items():
         dest = out / "notebooks" / name
         pm.execute_notebook(str(NOTEBOOKS / name), str(dest), parameters=p,
-                            kernel_name="python3", cwd=str(root), progress_bar=False)
+                            kernel_name="python3", cwd=str(Path.cwd()), progress_bar=False)
         say(f"{dest}: executed")
         done.append(dest)
     return done
@@ -96,14 +100,12 @@ def execute_notebooks(params: dict, out: Path, say=print) -> list:
 
 def make(out: Path, quick: bool = False, workers=None, say=print) -> list:
     """Everything above into ``out``; returns the PNGs written."""
-    from .responses import _figures
     out.mkdir(parents=True, exist_ok=True)
     if not quick:
         _figures(out)
     runs = {n: _run(n, out / "runs" / n, say) for n in ("valve_grasp", "valve_grasp_perturbed")}
     sweeps = {n: _sweep(n, out, quick, workers, say) for n in SWEEPS}
     execute_notebooks(notebook_parameters(out, runs, sweeps), out, say)
-    from .valve import plot_turn
     for name in ("valve_turn", "valve_turn_pushed"):
         fig = plot_turn(_run(name, out / "runs" / name, say), title=f"{name}: the valve turn")
         fig.savefig(out / f"{name}.png", dpi=110)
@@ -114,7 +116,6 @@ def make(out: Path, quick: bool = False, workers=None, say=print) -> list:
 
 
 def main(argv=None) -> int:
-    from orchestrator.errors import ConfigError
     ap = argparse.ArgumentParser(prog="valvesim figures", description=__doc__.splitlines()[0])
     ap.add_argument("out", help="the folder for the figures, runs and sweeps")
     ap.add_argument("--quick", action="store_true", help="a few runs per sweep")

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from models.controller.core import DEFAULT_SKILL
+from models.lib import demos as _demos
+
 from .plotting import pyplot
 
 MEASURED = [f"controller.measured[{i}]" for i in range(1, 7)]
@@ -14,8 +17,6 @@ TRUE = [f"panel.grasp_pose[{i}]" for i in range(1, 7)]  # the truth, judged by t
 def default_demonstrations() -> list:
     """The default skill's five demonstrations, (t, pose (N, 6)) in the valve frame, their
     rolls brought to the bar's (models.lib.demos.align_rolls)."""
-    from models.controller.core import DEFAULT_SKILL
-    from models.lib import demos as _demos
     return _demos.align_rolls([_demos.read_demo(f) for f in
                                _demos.demo_files(DEFAULT_SKILL.parent / "demos")])
 

@@ -8,12 +8,16 @@ parameters, as the run's system.toml resolved them).
 """
 from __future__ import annotations
 
+import tomllib
 from pathlib import Path
 
 import numpy as np
 
 from models.lib import arm5e
 from models.lib.gnc import Rzyx
+from models.panel import UNIT
+
+from .plotting import pyplot
 
 # the Girona500's three hulls as a box (m): length, width, height (models.lib.girona500 size)
 HULL = (1.5, 1.0, 1.0)
@@ -22,8 +26,6 @@ PANEL_SIZE = (0.8, 0.5)  # m: the panel's face (models.lib.vision's outline)
 
 def _panel(folder: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The panel's centre, rotation and valve centres (world) as the run resolved them."""
-    import tomllib
-    from models.panel import UNIT
     params = {}
     keep = ("panel_position", "panel_heading", "valve_centres")
     system, scenario = Path(folder) / "system.toml", Path(folder) / "scenario.toml"
@@ -66,7 +68,6 @@ def arm_points(eta, q) -> np.ndarray:
 
 def _frame_file(folder: Path, t: float) -> Path | None:
     """The vision unit's frame at time t (its step from the run's system.toml)."""
-    import tomllib
     frames = Path(folder) / "frames"
     period = 0.25
     system = Path(folder) / "system.toml"
@@ -84,7 +85,6 @@ def _frame_file(folder: Path, t: float) -> Path | None:
 def plot_moments(folder, tr: dict, moments, labels=None, title: str = ""):
     """One row per moment: the 3-D sketch (left), the onboard frame (right, if saved)."""
     import cv2
-    from .plotting import pyplot
     plt = pyplot()
     folder = Path(folder)
     centre, R_P, valves = _panel(folder)
@@ -131,7 +131,6 @@ def plot_moments(folder, tr: dict, moments, labels=None, title: str = ""):
 
 def events(folder) -> list:
     """The run's events as (name, time, duration) from its resolved scenario.toml."""
-    import tomllib
     doc = tomllib.loads((Path(folder) / "scenario.toml").read_text())
     return [(e.get("name", ""), float(e["time"]), float(e.get("duration", 0.0)))
             for e in doc.get("events", [])]

@@ -13,8 +13,12 @@ from pathlib import Path
 
 import numpy as np
 
+from orchestrator.api import run_or_reuse
+from orchestrator.errors import ConfigError
 from orchestrator.results import recovery_time
+from orchestrator.results_reader import load_trace
 
+from .grasp import default_demonstrations, plot_reproduction
 from .plotting import pyplot
 
 
@@ -136,7 +140,6 @@ def plot_reach(tr: dict):
 def main(argv=None) -> int:
     """Regenerate the figures into OUT; their runs go to OUT/runs (this command's own results
     folders): a run there that finished with the same run key is reused, any other replaced."""
-    from orchestrator.errors import ConfigError
     argv = sys.argv[1:] if argv is None else argv
     if len(argv) != 1:
         print("usage: python -m analysis.responses OUT_FOLDER", file=sys.stderr)
@@ -159,8 +162,6 @@ def main(argv=None) -> int:
 
 
 def _figures(out: Path):
-    from orchestrator.api import run_or_reuse
-    from .traces import load_trace
     runs = out / "runs"
 
     def run_into(name, folder, sets=(), stopped=False):  # a finished run there is reused
@@ -182,7 +183,6 @@ def _figures(out: Path):
     plot_reach(run_into("reach_beyond", runs / "reach_beyond")).savefig(
         out / "reach_beyond.png", dpi=90)
     print(out / "reach_beyond.png")
-    from .grasp import default_demonstrations, plot_reproduction
     shown = default_demonstrations()
     for name, push in (("grasp_oracle", None), ("grasp_oracle_pushed", (20.0, 21.0))):
         tr = run_into(name, runs / name, stopped=True)

@@ -9,6 +9,7 @@ and a figure of either against the parameter.
 """
 from __future__ import annotations
 
+import argparse
 import csv
 import math
 import re
@@ -17,7 +18,11 @@ from pathlib import Path
 
 import numpy as np
 
+from orchestrator.errors import overwrite_problem
 from orchestrator.results import finished
+from orchestrator.results_reader import TraceError, load_metrics
+
+from .plotting import pyplot
 
 _INTEGER = re.compile(r"[-+]?\d+")
 
@@ -151,7 +156,6 @@ def summary(rows: list[dict], by: str, metric: str | None = None,
 def world_note(folder) -> str:
     """What world a sweep's runs were made in, from their results' labels (metrics.json):
     "navigation ekf-slam, vision geometric (...)", or "" when the runs do not say."""
-    from .traces import TraceError, load_metrics
     labels = {}
     for m in sorted((Path(folder) / "runs").glob("*/metrics.json"))[:3]:
         try:
@@ -172,7 +176,6 @@ def plot(rows: list[dict], by: str, metric: str | None = None, success=None, ax=
     """A metric's mean (or, with ``metric`` None, the success rate) against ``by``, with its
     95 % intervals as error bars (none where a point has one run: nothing to resample);
     ``note`` (say :func:`world_note`) goes into the title. Returns the figure."""
-    from .plotting import pyplot
     plt = pyplot()
     s = summary(rows, by, metric, success)
     if ax is None:
@@ -204,7 +207,6 @@ def plot(rows: list[dict], by: str, metric: str | None = None, success=None, ax=
 
 def main(argv=None) -> int:
     """``python -m analysis.sweeps SWEEP_DIR --by KEY [--metric NAME] --out FILE.png``."""
-    import argparse
     ap = argparse.ArgumentParser(prog="python -m analysis.sweeps", description="a sweep's "
                                  "metric (or success rate) against a varied parameter")
     ap.add_argument("sweep", help="the sweep's folder (its sweep.csv)")
@@ -216,7 +218,6 @@ def main(argv=None) -> int:
     ap.add_argument("--force", action="store_true", help="replace a figure that exists")
     a = ap.parse_args(argv)
     err = sys.stderr
-    from orchestrator.errors import overwrite_problem
     if overwrite_problem(a.out, a.force):
         print(f"analysis.sweeps: {overwrite_problem(a.out, a.force)}", file=err)
         return 2

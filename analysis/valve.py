@@ -6,14 +6,18 @@ the vehicle's roll (the reaction about the stem rolls it). ``python -m analysis.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
+import tomllib
 from pathlib import Path
 
 import numpy as np
 
+from models.controller import UNIT as CONTROLLER
+from models.valve import UNIT as VALVE
+from orchestrator.errors import overwrite_problem
+from orchestrator.results_reader import load_trace
+
 from .plotting import pyplot
-from .traces import load_trace
 
 STATES = ("approach", "closing", "holding", "failed", "turning", "releasing", "backing off",
           "viewing", "complete", "aborting", "settling")
@@ -25,9 +29,6 @@ def _limits(folder: Path) -> tuple[float, float, float]:
     """The controller's force and torque limits and the valve's breakaway torque as the run
     resolved them (the units' defaults, then the system's parameters, then the scenario's
     [set])."""
-    import tomllib
-    from models.controller import UNIT as CONTROLLER
-    from models.valve import UNIT as VALVE
     c, v = CONTROLLER.defaults("parameter"), VALVE.defaults("parameter")
     for name, values in (("controller", c), ("valve", v)):
         sysdoc = tomllib.loads((folder / "system.toml").read_text()) \
@@ -92,7 +93,6 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     folder = Path(a.folder)
     out = Path(a.out) if a.out else folder / "valve_turn.png"
-    from orchestrator.errors import overwrite_problem
     if overwrite_problem(out, a.force):
         print(f"analysis.valve: {overwrite_problem(out, a.force)}", file=sys.stderr)
         return 2

@@ -1,9 +1,7 @@
 """The registry of built-in units: each name is a package under ``models/`` whose
 ``__init__`` defines ``UNIT = UnitSpec(...)``. A unit is added by writing its package and
-naming it here; nothing searches files for it.
-
-A unit package may also hold ``bench.py`` with ``BENCHMARKS = {name: function}``: ``valvesim
-bench NAME`` finds it there (the file is a tool and is not packaged into the FMU).
+naming it here; nothing searches files for it. Its benchmarks live in the ``benchmarks``
+package, above the models.
 """
 from __future__ import annotations
 

@@ -7,11 +7,19 @@ import shutil
 import time
 from pathlib import Path
 
-from .config import apply_sets, find_scenario, load_scenario, parse_set_option, builtin_names, \
-    SCENARIOS_DIR
+from .config import (
+    SCENARIOS_DIR,
+    apply_sets,
+    builtin_names,
+    find_scenario,
+    load_scenario,
+    parse_set_option,
+)
 from .errors import ConfigError, Problem, Problems
 from .master import Master, RunResult
 from .plan import Plan, make_plan
+from .plugins import after_run
+from .results import finished, run_key
 
 # what a run writes into its results folder: only a folder that holds nothing else is replaced
 # by force; CLAIM is made first, exclusively, so that two runs never share a folder
@@ -107,27 +115,6 @@ def _remove_frames(folder: Path) -> None:
         folder.rmdir()
     except OSError:
         pass
-
-
-def frames_contact_sheet(out: Path, every: int = 8, columns: int = 6) -> Path | None:
-    """After a run with [record] frames: out/contact_sheet.png of every ``every``-th frame
-    saved under out/frames (the first unit's folder when there are several), or None."""
-    folder = Path(out) / FRAMES_DIR
-    files = sorted(folder.glob("frame_*.jpg"))
-    if not files and folder.is_dir():
-        subs = sorted(d for d in folder.iterdir() if d.is_dir())
-        files = sorted(subs[0].glob("frame_*.jpg")) if subs else []
-    if not files:
-        return None
-    import cv2
-    from models.lib.vision import contact_sheet
-    picked = [(f, cv2.imread(str(f))) for f in files[::every]]
-    picked = [(f, im) for f, im in picked if im is not None]
-    sheet = Path(out) / "contact_sheet.png"
-    if picked and cv2.imwrite(str(sheet), contact_sheet(
-            [im for _, im in picked], columns=columns, captions=[f.stem for f, _ in picked])):
-        return sheet
-    return None
 
 
 def prepare_out(out: Path, force: bool = False, option: str = "--out") -> None:
@@ -297,7 +284,6 @@ def finished_run(plan: Plan, out: Path) -> RunResult | None:
     """The run already in ``out``, if it finished (completed, or stopped by its stop_when)
     with the same run key as ``plan`` (the same resolved scenario, system, FMUs, files and
     master: see :func:`orchestrator.results.run_key`); else None."""
-    from .results import finished, run_key
     try:
         m = json.loads((Path(out) / "metrics.json").read_text())
     except (OSError, ValueError):
@@ -329,6 +315,5 @@ def run(scenario: str | Path | Plan, out: Path | None = None, sets=(), progress:
     check_sizes(plan, Path(out) if out is not None else Path("results"))
     out = claim_out(plan, Path(out) if out is not None else None, force, option="out")
     result = Master(plan, out, progress=progress).run()
-    if plan.frames:
-        frames_contact_sheet(out)
+    after_run(plan, out)
     return result

@@ -13,6 +13,9 @@ import tempfile
 import zipfile
 from pathlib import Path
 
+import fmpy
+from fmpy import read_model_description
+
 C_SOURCES = Path(__file__).resolve().parent.parent / "fmus" / "c"
 
 
@@ -21,19 +24,18 @@ class CompileError(Exception):
 
 
 def fmi_headers() -> Path:
-    import fmpy
     return Path(fmpy.__file__).parent / "c-code"
 
 
 def build_c_fmu(name: str, dest: Path, src_dir: Path = C_SOURCES, cc: str | None = None) -> Path:
     """Compile ``src_dir/NAME.c`` into ``dest/NAME.fmu``; returns its path."""
-    import fmpy
-    from fmpy import read_model_description
     src, xml = src_dir / f"{name}.c", src_dir / f"{name}.xml"
     for f in (src, xml):
         if not f.is_file():
-            raise CompileError(f"{f}: not found (the C test FMUs live in fmus/c of a source "
-                               "checkout)")
+            raise CompileError(f"{f}: not found: the C test FMUs' sources come with a source "
+                               "checkout (fmus/c), not with an installed valvesim; for "
+                               "`valvesim bench master` and the tests: git clone the "
+                               "repository and pip install -e '.[test]' there")
     cc = cc or os.environ.get("CC") or shutil.which("gcc") or shutil.which("cc")
     if not cc:
         raise CompileError("no C compiler found (install gcc or set CC)")

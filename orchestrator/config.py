@@ -11,7 +11,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .errors import Problems, cut
+from .errors import Problems, truncated
 
 HERE = Path(__file__).resolve().parent
 SYSTEMS_DIR = HERE / "systems"
@@ -240,7 +240,7 @@ def load_scenario(path: Path, problems: Problems) -> ScenarioConfig | None:
     path = Path(path)
     if path.suffix.lower() in (".ssp", ".ssd"):
         problems.add(path, "", "an SSP system, not a scenario",
-                     f'a scenario .toml that names it: system = "{cut(path.name, 80)}" and a '
+                     f'a scenario .toml that names it: system = "{truncated(path.name, 80)}" and a '
                      "duration (README, Scenario files)")
         return None
     data = read_toml(path, problems)
@@ -299,7 +299,7 @@ def load_scenario(path: Path, problems: Problems) -> ScenarioConfig | None:
 
 def parse_set_option(text: str, problems: Problems) -> tuple[str, object] | None:
     """``unit.variable=value`` (or ``duration=20``) from the command line; the value is TOML."""
-    where = f"--set {cut(text.split('=', 1)[0], 80)}"
+    where = f"--set {truncated(text.split('=', 1)[0], 80)}"
     if "=" not in text:
         problems.add("command line (--set)", where, "no '=' in the override",
                      "unit.variable=value or one of " + ", ".join(SCENARIO_TOP_KEYS) + "=value")
@@ -311,7 +311,7 @@ def parse_set_option(text: str, problems: Problems) -> tuple[str, object] | None
         if key in ("stop_when", "description"):
             value = raw
         else:
-            problems.add("command line (--set)", where, f"value {cut(raw, 60)!r} is not a "
+            problems.add("command line (--set)", where, f"value {truncated(raw, 60)!r} is not a "
                          "TOML value" + (" (nested too deeply)" if raw.count("[") > 500 else ""),
                          "a number, true/false, an array [1.0, 2.0] or a quoted string")
             return None

@@ -1,6 +1,10 @@
 """Errors the orchestrator reports to people: one line per problem, all problems at once."""
 from __future__ import annotations
 
+import difflib
+import errno
+from pathlib import Path
+
 
 class Problem:
     """One problem in an input file: ``FILE: KEY: what is wrong; allowed: ...``."""
@@ -12,7 +16,7 @@ class Problem:
 
     def __init__(self, file, key: str, what: str, allowed: str = ""):
         self.file, self.key, self.what, self.allowed = (
-            cut(str(x), self.LIMITS[n]) for n, x in
+            truncated(str(x), self.LIMITS[n]) for n, x in
             (("file", file), ("key", key), ("what", what), ("allowed", allowed)))
 
     def __str__(self):
@@ -20,19 +24,26 @@ class Problem:
         return s + (f"; allowed: {self.allowed}" if self.allowed else "")
 
 
-def cut(text: str, n: int = 80) -> str:
+def truncated(text: str, n: int = 80) -> str:
     """``text`` cut to ``n`` characters, "..." marking the cut: no message echoes a long input
     (a 100 kB name) whole."""
     return text if len(text) <= n else text[: n - 3] + "..."
 
 
+def quoted(x, n: int = 40) -> str:
+    """repr(x), truncated to ``n`` characters (a 100 kB value is not echoed whole); a boolean as
+    the files write it (true, not True)."""
+    if isinstance(x, bool):
+        return "true" if x else "false"
+    return truncated(repr(x), n)
+
+
 def os_error_text(e: OSError) -> str:
     """An OSError in words: "is not a folder" where a folder was expected and a file is, else
     its message and the file it names."""
-    import errno
     if e.errno in (errno.EEXIST, errno.ENOTDIR):
         return "is not a folder"
-    return f"{e.strerror or e}" + (f": {cut(str(e.filename), 300)}" if e.filename else "")
+    return f"{e.strerror or e}" + (f": {truncated(str(e.filename), 300)}" if e.filename else "")
 
 
 class ConfigError(Exception):
@@ -59,7 +70,6 @@ class Problems(list):
 
 def close_matches(word: str, choices, n: int = 8) -> str:
     """A short 'allowed' text: the closest choices first, then a count of the rest."""
-    import difflib
     choices = sorted(set(choices))
     best = difflib.get_close_matches(word, choices, n=3, cutoff=0.5)
     rest = [c for c in choices if c not in best]
@@ -71,11 +81,10 @@ def close_matches(word: str, choices, n: int = 8) -> str:
 def overwrite_problem(out, force: bool, option: str = "--out") -> str | None:
     """The one overwrite rule of every command that writes a file: a new file, or an existing
     one replaced only with ``--force``; never a folder. The problem's text, or None."""
-    from pathlib import Path
     out = Path(out)
     if out.is_dir():
-        return f"{option} {cut(str(out), 300)}: is a folder; allowed: a file to write"
+        return f"{option} {truncated(str(out), 300)}: is a folder; allowed: a file to write"
     if out.exists() and not force:
-        return f"{option} {cut(str(out), 300)}: exists; allowed: a new file, or --force to " \
+        return f"{option} {truncated(str(out), 300)}: exists; allowed: a new file, or --force to " \
             "replace it"
     return None

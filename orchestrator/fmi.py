@@ -16,18 +16,45 @@ import math
 import os
 import shutil
 import tempfile
-from ctypes import (POINTER, byref, c_bool, c_char_p, c_double, c_float, c_int, c_int8,
-                    c_int16, c_int32, c_int64, c_uint, c_uint8, c_uint16, c_uint32, c_uint64,
-                    c_void_p)
+from ctypes import (
+    POINTER,
+    byref,
+    c_bool,
+    c_char_p,
+    c_double,
+    c_float,
+    c_int,
+    c_int8,
+    c_int16,
+    c_int32,
+    c_int64,
+    c_uint,
+    c_uint8,
+    c_uint16,
+    c_uint32,
+    c_uint64,
+    c_void_p,
+)
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from fmpy import extract
-from fmpy.fmi2 import (FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE,
-                       fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE)
-from fmpy import calloc, free
+from fmpy import calloc, extract, free
 from fmpy.fmi1 import FMICallException
+from fmpy.logging import addLoggerProxy
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+)
+from fmpy.fmi3 import (
+    FMU3Slave,
+    fmi3IntermediateUpdateCallback,
+    fmi3LogMessageCallback,
+    fmi3ValueReference,
+)
 
 from models.framework.teardown import release_pythonfmu_state
 
@@ -156,7 +183,6 @@ def _dispatch3(env, status, category, message):
 
 
 def _fmi3_logger():
-    from fmpy.fmi3 import fmi3LogMessageCallback
     return fmi3LogMessageCallback(_dispatch3)
 
 
@@ -229,11 +255,8 @@ class Instance:
         self._callbacks.allocateMemory = _CALLOC
         self._callbacks.freeMemory = _FREE
         self._callbacks.componentEnvironment = self._env
-        try:  # fmpy's C helper formats the printf-style message before it reaches Python
-            from fmpy.logging import addLoggerProxy
-            addLoggerProxy(byref(self._callbacks))
-        except Exception:  # pragma: no cover - the helper ships with fmpy's wheels
-            pass
+        # fmpy's C helper formats the printf-style message before it reaches Python
+        addLoggerProxy(byref(self._callbacks))
         self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
         self.c = self.fmu.component
         dll = self.fmu.dll
@@ -390,7 +413,6 @@ class Instance3(Instance):
 
     def __init__(self, name: str, fmu_path: Path, md, log, unzip_root: Path | None = None):
         global _LOGGER3
-        from fmpy.fmi3 import FMU3Slave, fmi3IntermediateUpdateCallback, fmi3ValueReference
         self.name = name
         self.md = md
         self._log = log

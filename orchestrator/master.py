@@ -13,19 +13,22 @@ from __future__ import annotations
 
 import math
 import os
+import signal
 import sys
+import threading
 import time
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
-from .fmi import FLOATS, Buffer, FMIError, UnitEnded, instance_for
+from .fmi import FLOATS, Buffer, FMIError, Instance, UnitEnded, instance_for
 from .interrupts import interrupt_pending, note_interrupt, owns_signals
-from .plan import Plan, parse_start
+from .plan import Plan
 from .results import ResultsWriter, run_key
-
+from .variables import parse_start
 
 
 @dataclass
@@ -121,6 +124,15 @@ def _apply(arr, i, action, value, base):
         arr[i] = base + value
     else:
         arr[i] = base
+
+
+@dataclass
+class _Outcome:
+    """How a run ended: its status, exit code, and the failure or the unit that ended it."""
+    status: str
+    exit_code: int = 0
+    failure: dict | None = None
+    ended: dict | None = None
 
 
 class Master:
@@ -339,14 +351,13 @@ class Master:
 
     # ------------------------------------------------------------------ run
     def run(self) -> RunResult:
-        p = self.plan
-        h = p.base_step
+        """Run the plan: set up, initialise and step the units (:meth:`_simulate`), the way
+        the run ended as a status (:meth:`_outcome`), then the metrics and every file
+        written (:meth:`_metrics`, :meth:`_write_results`). A failure keeps its results."""
         wall0 = time.perf_counter()
-        status, failure, exit_code = "completed", None, 0
-        stop_time = ended = None
-        bar = None
-        loop_wall = startup_wall = 0.0
-        process_startup = None
+        self.times = {"startup_wall": 0.0, "loop_wall": 0.0, "process_startup": None}
+        self.bar = None
+        stop_time = None
         # Ctrl-C from here on only sets a flag, checked between FMI calls: raised inside an
         # FMU's Python code (the autopilot's design at start-up, say) it would come back as
         # fmi2Fatal, a unit failure, instead of an interruption
@@ -355,64 +366,89 @@ class Master:
         caught.__enter__()
         warnings.showwarning = self._python_warning  # the FMUs' Python warnings: into the log
         try:
-            self._instantiate()
-            self._recorder()
-            self.writer = ResultsWriter(self.out, p, list(p.record))
-            self.log(f"scenario {p.scenario.path}; system {p.system.path}; "
-                     f"{len(self.units)} units; {p.algorithm}; base step {h} s; "
-                     f"{p.n_steps} steps; seed {p.scenario.seed}")
-            for w in p.warnings:
-                self.writer.log(0.0, "master", 1, "", f"warning: {w}")
-            self._initialise()
-            self._sample(0.0)
-            self._check_interrupt()
-            bar = _progress(p.n_steps, self.progress)
-            loop0 = time.perf_counter()
-            startup_wall = loop0 - wall0
-            process_startup = process_age()
-            if bar is not None:
-                bar.set_postfix_str(f"start-up {startup_wall:.2f} s", refresh=False)
-            try:
-                stop_time = self._loop(bar)
-            finally:
-                loop_wall = time.perf_counter() - loop0
-            if stop_time is not None:
-                status = "stopped"
-        except UnitEnded as e:
-            status, ended = self._ended_by_unit(e)
-        except KeyboardInterrupt as e:
-            status, exit_code = self._ended_by_signal()
-            if isinstance(e, _Stop) and self.writer is not None and self.sampled_to < self.k:
-                self._sample(self.k * h)  # between steps: every output is at t = k h
-        except FMIError as e:
-            if self.interrupted:  # a second Ctrl-C that reached an FMU's own code
-                status, exit_code = self._ended_by_signal()
-            else:
-                status = f"failed: {e}"
-                failure = {"unit": e.unit, "time_s": e.time, "fmi_status": e.status,
-                           "function": e.function, "message": str(e)}
-                exit_code = 1
-        except OSError as e:  # the results themselves: a full disk, say
-            status, failure, exit_code = self._master_failure(self._write_failure(e))
+            stop_time = self._simulate(wall0)
+            outcome = _Outcome("stopped" if stop_time is not None else "completed")
         except Exception as e:  # the run ends, its results are still written
-            status, failure, exit_code = self._master_failure(
-                f"failed: internal error at t = {_time_text(self.k * h)} s: "
-                f"{type(e).__name__}: {e}")
+            outcome = self._outcome(e)
+        except KeyboardInterrupt as e:
+            outcome = self._outcome(e)
         finally:
             caught.__exit__(None, None, None)
             _restore_sigint(previous)
-            if bar is not None:
-                bar.close()
+            if self.bar is not None:
+                self.bar.close()
             for u in self.units.values():
                 try:
                     u.inst.close()
                 except Exception:
                     pass
-        wall = time.perf_counter() - wall0
-        sim_time = self.k * h if ended is None else ended["time_s"]
-        metrics = {"status": status, "sim_time_s": sim_time, "wall_time_s": wall,
-                   "steps": self.k, "startup_wall_time_s": startup_wall,
-                   "loop_wall_time_s": loop_wall, "process_startup_s": process_startup,
+        metrics = self._metrics(outcome, time.perf_counter() - wall0, stop_time)
+        self._write_results(outcome, metrics)
+        if self.interrupted and previous is not None and not owns_signals():
+            # a library call in a host told to stop: its handler, restored, has the signal now
+            signal.raise_signal(self.interrupted)
+        return RunResult(outcome.status, metrics, self.out, outcome.exit_code)
+
+    def _simulate(self, wall0: float) -> float | None:
+        """Instantiate, record, initialise and step the units; the stop condition's time, or
+        None when the run went to its end."""
+        p = self.plan
+        self._instantiate()
+        self._recorder()
+        self.writer = ResultsWriter(self.out, p, list(p.record))
+        self.log(f"scenario {p.scenario.path}; system {p.system.path}; "
+                 f"{len(self.units)} units; {p.algorithm}; base step {p.base_step} s; "
+                 f"{p.n_steps} steps; seed {p.scenario.seed}")
+        for w in p.warnings:
+            self.writer.log(0.0, "master", 1, "", f"warning: {w}")
+        self._initialise()
+        self._sample(0.0)
+        self._check_interrupt()
+        self.bar = _progress(p.n_steps, self.progress)
+        loop0 = time.perf_counter()
+        self.times["startup_wall"] = loop0 - wall0
+        self.times["process_startup"] = process_age()
+        if self.bar is not None:
+            self.bar.set_postfix_str(f"start-up {loop0 - wall0:.2f} s", refresh=False)
+        try:
+            return self._loop(self.bar)
+        finally:
+            self.times["loop_wall"] = time.perf_counter() - loop0
+
+    def _outcome(self, e: BaseException) -> _Outcome:
+        """The status, exit code and failure of a run that ``e`` ended: a unit that ended
+        the simulation, an interruption (Ctrl-C 130, SIGTERM 143), a unit's FMI failure, the
+        results that could not be written, or the master's own error."""
+        h = self.plan.base_step
+        if isinstance(e, UnitEnded):
+            status, ended = self._ended_by_unit(e)
+            return _Outcome(status, ended=ended)
+        if isinstance(e, KeyboardInterrupt):
+            status, exit_code = self._ended_by_signal()
+            if isinstance(e, _Stop) and self.writer is not None and self.sampled_to < self.k:
+                self._sample(self.k * h)  # between steps: every output is at t = k h
+            return _Outcome(status, exit_code)
+        if isinstance(e, FMIError):
+            if self.interrupted:  # a second Ctrl-C that reached an FMU's own code
+                return _Outcome(*self._ended_by_signal())
+            return _Outcome(f"failed: {e}", 1, {"unit": e.unit, "time_s": e.time,
+                                                "fmi_status": e.status, "function": e.function,
+                                                "message": str(e)})
+        if isinstance(e, OSError):  # the results themselves: a full disk, say
+            return self._master_failure(self._write_failure(e))
+        return self._master_failure(f"failed: internal error at t = {_time_text(self.k * h)} s: "
+                                    f"{type(e).__name__}: {e}")
+
+    def _metrics(self, outcome: _Outcome, wall: float, stop_time: float | None) -> dict:
+        """metrics.json's run metrics (the reductions of the trace are added when it is
+        written)."""
+        p = self.plan
+        h = p.base_step
+        sim_time = self.k * h if outcome.ended is None else outcome.ended["time_s"]
+        metrics = {"status": outcome.status, "sim_time_s": sim_time, "wall_time_s": wall,
+                   "steps": self.k, "startup_wall_time_s": self.times["startup_wall"],
+                   "loop_wall_time_s": self.times["loop_wall"],
+                   "process_startup_s": self.times["process_startup"],
                    "base_step_s": h, "seed": p.scenario.seed, "algorithm": p.algorithm,
                    "real_time_factor": (sim_time / wall) if wall > 0 else None,
                    "run_key": run_key(p)}
@@ -424,41 +460,44 @@ class Master:
         if stop_time is not None:
             metrics["stop_time_s"] = stop_time
             metrics["stop_when"] = p.scenario.stop_when
-        if failure is not None:
-            metrics["failure"] = failure
-        if ended is not None:
-            metrics["ended_by"] = ended
+        if outcome.failure is not None:
+            metrics["failure"] = outcome.failure
+        if outcome.ended is not None:
+            metrics["ended_by"] = outcome.ended
+        return metrics
+
+    def _write_results(self, outcome: _Outcome, metrics: dict) -> None:
+        """The trace, the reductions, the status in the log, metrics.json; what cannot be
+        written is said on stderr, and a run that had succeeded then fails (``outcome`` is
+        updated)."""
+        p = self.plan
         try:
             if self.writer is None:  # failed before the folder existed: make it now
                 self.writer = ResultsWriter(self.out, p, [])
             try:  # the trace first: a full disk shows here, and makes the status say so
                 self.writer.flush()
             except OSError as e:
-                if exit_code == 0:
-                    status, metrics["failure"], exit_code = self._master_failure(
-                        self._write_failure(e))
-                    metrics["status"] = status
+                if outcome.exit_code == 0:
+                    failed = self._master_failure(self._write_failure(e))
+                    outcome.status, outcome.exit_code = failed.status, failed.exit_code
+                    metrics["status"], metrics["failure"] = failed.status, failed.failure
             metrics.update(self.writer.reductions(p.metrics))
             # the status at the level it is: a failure an error, an interruption a warning
-            level = 3 if status.startswith("failed") else 1 if exit_code else 0
-            self.writer.log(sim_time, "master", level, "", f"status: {status}")
+            level = 3 if outcome.status.startswith("failed") else 1 if outcome.exit_code else 0
+            self.writer.log(metrics["sim_time_s"], "master", level, "",
+                            f"status: {outcome.status}")
             self.writer.write_metrics(metrics)
             self.writer.close()
         except OSError as e:  # what could not be written is said where it can be
             where = e.filename or str(self.out)
             print(f"valvesim: cannot write {where}: {e.strerror or e}; the run's status: "
-                  f"{status}", file=sys.stderr)
+                  f"{outcome.status}", file=sys.stderr)
             if self.writer is not None:
                 try:
                     self.writer.close()
                 except OSError:
                     pass
-            exit_code = exit_code or 1
-        if self.interrupted and previous is not None and not owns_signals():
-            # a library call in a host told to stop: its handler, restored, has the signal now
-            import signal
-            signal.raise_signal(self.interrupted)
-        return RunResult(status, metrics, self.out, exit_code)
+            outcome.exit_code = outcome.exit_code or 1
 
     def _python_warning(self, message, category, filename, lineno, file=None, line=None):
         """A Python warning raised in the process during the run (a unit's core, numpy):
@@ -474,10 +513,10 @@ class Master:
         return (f"failed: cannot write the results at t = {t} s: {e.strerror or e}"
                 + (f": {e.filename}" if e.filename else ""))
 
-    def _master_failure(self, status: str) -> tuple[str, dict, int]:
-        """(status, failure, exit code) of a run that failed in the master, not in a unit."""
-        return status, {"unit": None, "time_s": self.k * self.plan.base_step,
-                        "fmi_status": None, "function": None, "message": status}, 1
+    def _master_failure(self, status: str) -> _Outcome:
+        """The outcome of a run that failed in the master, not in a unit."""
+        return _Outcome(status, 1, {"unit": None, "time_s": self.k * self.plan.base_step,
+                                    "fmi_status": None, "function": None, "message": status})
 
     def _check_interrupt(self):
         if self.interrupted:
@@ -500,7 +539,6 @@ class Master:
 
     def _ended_by_signal(self) -> tuple[str, int]:
         """(status, exit code) of a run ended by Ctrl-C (130) or SIGTERM (143)."""
-        import signal
         t = _time_text(self.k * self.plan.base_step)
         if self.interrupted == signal.SIGTERM:
             return f"terminated at t = {t} s (SIGTERM)", 143
@@ -544,17 +582,21 @@ class Master:
                 self._check_finite(u, t + u.h)
 
     def _loop(self, bar):
+        """The steps: at each, the events due, one step of the algorithm (chosen before the
+        loop: :meth:`_gauss_seidel`, :meth:`_gauss_seidel_profiled` or :meth:`_jacobi`), the
+        sample when due, the stop condition. Returns the stop condition's time, or None."""
         p = self.plan
         h = p.base_step
         n = p.n_steps
         every = p.scenario.record_every
         order = [self.units[u] for u in p.order]
-        period = math.lcm(*[u.mult for u in order]) if order else 1
-        if period > 10000:
-            period = None
-        schedule = None
-        if period is not None:
-            schedule = [[u for u in order if j % u.mult == 0] for j in range(period)]
+        sample = self._sample
+        if p.algorithm == "jacobi":
+            step = self._jacobi(order)
+        elif self.profile is not None:
+            step, sample = self._gauss_seidel_profiled(order), self._sample_profiled
+        else:
+            step = self._gauss_seidel(order)
         events = list(p.events)
         ev_i = 0
         next_ev = events[0].step if events else n + 1
@@ -563,19 +605,6 @@ class Master:
             su, sv = p.stop_when
             b, stop_i = self.units[su].where(sv)
             stop_arr = b.values
-        jacobi = p.algorithm == "jacobi"
-        write, read = self._write_inputs, self._read_outputs
-        write_j = self._write_inputs_jacobi
-        ending = None
-        if jacobi and period is not None:
-            ending = [[u for u in order if (j + 1) % u.mult == 0] for j in range(period)]
-        prof = None
-        if self.profile is not None and not jacobi:
-            prof = self.profile
-            for u in order:
-                prof[u.name] = [0.0, 0.0, 0.0]
-            prof["(master: recording)"] = [0.0, 0.0, 0.0]
-        clock = time.perf_counter
         tick = 0
         for k in range(n):
             if self.interrupted:
@@ -586,49 +615,11 @@ class Master:
                 self._fire(events[ev_i], t)
                 ev_i += 1
                 next_ev = events[ev_i].step if ev_i < len(events) else n + 1
-            due = schedule[k % period] if schedule is not None else \
-                [u for u in order if k % u.mult == 0]
-            if jacobi:  # every due unit's inputs from the previous step's outputs, then step
-                for u in due:
-                    write_j(u, k)
-                for u in due:
-                    u.inst.do_step(t, u.h)
-                # a unit's step from t to t + H gives its outputs at t + H: they are read
-                # (handed on, recorded) when its step ends in time, as libcosim does
-                for u in (ending[k % period] if ending is not None else
-                          [u for u in order if (k + 1) % u.mult == 0]):
-                    read(u, t - (u.mult - 1) * h)
-                    for started, seen in u.seen.values():
-                        seen[:] = started
-                    for inst, b in u.extra_reads:
-                        inst.read(b)
-            elif prof is not None:  # Gauss-Seidel, each call timed
-                for u in due:
-                    c = prof[u.name]
-                    t0 = clock()
-                    write(u)
-                    t1 = clock()
-                    u.inst.do_step(t, u.h)
-                    t2 = clock()
-                    read(u, t)
-                    t3 = clock()
-                    c[0] += t1 - t0
-                    c[1] += t2 - t1
-                    c[2] += t3 - t2
-            else:  # Gauss-Seidel: each unit sees what its predecessors produced this step
-                for u in due:
-                    write(u)
-                    u.inst.do_step(t, u.h)
-                    read(u, t)
+            step(k, t)
             k1 = k + 1
             self.k = k1
             if k1 % every == 0 or k1 == n:
-                if prof is not None:
-                    t0 = clock()
-                    self._sample(k1 * h)
-                    prof["(master: recording)"][0] += clock() - t0
-                else:
-                    self._sample(k1 * h)
+                sample(k1 * h)
             if stop_arr is not None and stop_arr[stop_i]:
                 if k1 % every != 0 and k1 != n:
                     self._sample(k1 * h)
@@ -641,6 +632,89 @@ class Master:
                     bar.update(256)
         return None
 
+    def _gauss_seidel(self, order: list):
+        """step(k, t) of Gauss-Seidel: each unit due sees what its predecessors produced this
+        step (inputs set, doStep, outputs got, in the step order)."""
+        due_at = _schedule(order, 0)
+        write, read = self._write_inputs, self._read_outputs
+
+        def step(k: int, t: float) -> None:
+            for u in due_at(k):
+                write(u)
+                u.inst.do_step(t, u.h)
+                read(u, t)
+        return step
+
+    def _gauss_seidel_profiled(self, order: list):
+        """step(k, t) of Gauss-Seidel with each call timed into the profile (inputs set,
+        doStep, outputs got per unit)."""
+        due_at = _schedule(order, 0)
+        write, read = self._write_inputs, self._read_outputs
+        prof = self.profile
+        for u in order:
+            prof[u.name] = [0.0, 0.0, 0.0]
+        prof[RECORDING] = [0.0, 0.0, 0.0]
+        clock = time.perf_counter
+
+        def step(k: int, t: float) -> None:
+            for u in due_at(k):
+                c = prof[u.name]
+                t0 = clock()
+                write(u)
+                t1 = clock()
+                u.inst.do_step(t, u.h)
+                t2 = clock()
+                read(u, t)
+                t3 = clock()
+                c[0] += t1 - t0
+                c[1] += t2 - t1
+                c[2] += t3 - t2
+        return step
+
+    def _sample_profiled(self, t: float) -> None:
+        """:meth:`_sample`, its time into the profile's recording row."""
+        t0 = time.perf_counter()
+        self._sample(t)
+        self.profile[RECORDING][0] += time.perf_counter() - t0
+
+    def _jacobi(self, order: list):
+        """step(k, t) of Jacobi: every due unit's inputs from the previous step's outputs,
+        then each steps; a unit's step from t to t + H gives its outputs at t + H, read
+        (handed on, recorded) when its step ends in time, as libcosim does."""
+        due_at, ending_at = _schedule(order, 0), _schedule(order, 1)
+        write, read = self._write_inputs_jacobi, self._read_outputs
+        h = self.plan.base_step
+
+        def step(k: int, t: float) -> None:
+            due = due_at(k)
+            for u in due:
+                write(u, k)
+            for u in due:
+                u.inst.do_step(t, u.h)
+            for u in ending_at(k):
+                read(u, t - (u.mult - 1) * h)
+                for started, seen in u.seen.values():
+                    seen[:] = started
+                for inst, b in u.extra_reads:
+                    inst.read(b)
+        return step
+
+
+RECORDING = "(master: recording)"  # the profile's row of the master's own recording
+# the longest schedule kept as a table (in base steps): the lcm of the units' steps
+MAX_PERIOD = 10000
+
+
+def _schedule(order: list, offset: int):
+    """due_at(k): the units (in the step order) whose step boundary is at base step
+    k + ``offset`` (0: the units that start a step at k; 1: those whose step ends at k + 1);
+    a table over the units' common period when it is at most MAX_PERIOD steps long."""
+    period = math.lcm(*[u.mult for u in order]) if order else 1
+    if period > MAX_PERIOD:
+        return lambda k: [u for u in order if (k + offset) % u.mult == 0]
+    table = [[u for u in order if (j + offset) % u.mult == 0] for j in range(period)]
+    return lambda k: table[k % period]
+
 
 class _Stop(KeyboardInterrupt):
     """Raised by the master itself between FMI calls, once a signal asked the run to end."""
@@ -651,8 +725,6 @@ def _catch_sigint(master: Master):
     calls (every base step in the loop): raised as KeyboardInterrupt inside an FMU's Python code
     it would come back as fmi2Fatal. A second Ctrl-C interrupts at once (a call that hangs).
     Returns the previous handlers."""
-    import signal
-    import threading
     if threading.current_thread() is not threading.main_thread():
         return None
 
@@ -667,7 +739,6 @@ def _catch_sigint(master: Master):
 
 
 def _restore_sigint(previous):
-    import signal
     for sig, handler in (previous or {}).items():
         signal.signal(sig, handler)
 
@@ -692,7 +763,6 @@ def process_age() -> float | None:
 def _progress(total: int, enabled: bool):
     if not enabled:
         return None
-    from tqdm import tqdm
     return tqdm(total=total, unit="step", delay=1.0, mininterval=0.5, file=sys.stderr,
                 leave=False, dynamic_ncols=True)
 

@@ -1,5 +1,5 @@
 """Regression tests on stepped traces (issue 15): every built-in scenario's trace against its
-golden in ``tests/golden/``.
+golden in ``orchestrator/goldens/`` (package data: an installed valvesim has them).
 
 Per scenario two files:
 
@@ -35,11 +35,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import SCENARIOS_DIR, builtin_names
-from .errors import ConfigError, Problem, Problems, close_matches, cut
+from orchestrator.results_reader import load_trace
+
+from .api import load, run
+from .config import SCENARIO_TOP_KEYS, SCENARIOS_DIR, builtin_names, read_toml
+from .errors import ConfigError, Problem, Problems, close_matches, truncated
 from .results import finished
 
-GOLDEN_DIR = Path(__file__).resolve().parent.parent / "tests" / "golden"
+GOLDEN_DIR = Path(__file__).resolve().parent / "goldens"
 GOLDEN_SCHEMA = {"scenario", "sets", "why_sets", "keep_every", "tolerance"}
 MAX_GOLDEN_BYTES = 200 * 1024
 
@@ -105,7 +108,6 @@ class Outcome:
 
 def read_golden(path: Path) -> Golden:
     """A golden's NAME.toml, checked: every problem at once, a clear ConfigError."""
-    from .config import read_toml
     problems = Problems()
     t = read_toml(path, problems)
     if t is None:
@@ -167,7 +169,6 @@ def _takes(plan, text: str) -> bool:
     """Whether the run of ``plan`` can take the --set ``text``: a scenario key (seed, duration,
     record.frames) any run takes; events.NAME.FIELD one with an event NAME; UNIT.VAR one whose
     system has UNIT."""
-    from .config import SCENARIO_TOP_KEYS
     key = text.split("=", 1)[0].strip()
     if key in SCENARIO_TOP_KEYS or key == "record.frames" or "." not in key:
         return True  # (a key that is none of these: load() says what is wrong with it)
@@ -202,7 +203,7 @@ def _check_sets(gs: list, plans: list, extra_sets) -> None:
             what, allowed = f"no selected scenario ({names}) has a unit " \
                 f"{key.split('.', 1)[0]!r}", "a unit of theirs: " + \
                 close_matches(key.split(".", 1)[0], units)
-        problems.append(Problem("valvesim regress", f"--set {cut(s, 60)}", what, allowed))
+        problems.append(Problem("valvesim regress", f"--set {truncated(s, 60)}", what, allowed))
     if problems:
         raise ConfigError(problems)
 
@@ -212,8 +213,6 @@ def run_golden(g: Golden, out: Path, extra_sets=(), until: float | None = None,
     """Run the golden's scenario into ``out`` (with ``until``, its first ``until`` seconds
     only); its trace, decimated as the golden is. ``plan0``: the golden's own plan, if loaded
     already."""
-    from analysis.traces import load_trace
-    from .api import load, run
     plan0 = plan0 or load(g.scenario, g.sets)
     sets = list(g.sets) + _applicable(list(extra_sets), plan0)
     if until is not None and until < plan0.scenario.duration:
@@ -279,7 +278,6 @@ def compare(g: Golden, tr: dict, gold: dict, until: float | None = None) -> Outc
 
 
 def read_golden_csv(g: Golden) -> dict:
-    from analysis.traces import load_trace
     if not g.csv.is_file():
         raise ConfigError([Problem(g.csv, "", "no golden trace",
                                    f"write it with valvesim regress {g.name} --update")])
@@ -301,7 +299,6 @@ def regress(names=None, update: bool = False, extra_sets=(), folder: Path = GOLD
         raise ConfigError([Problem("valvesim regress", "--until", f"{until!r}: not a time > 0",
                                    "seconds > 0 (a finite number)")])
     outcomes = []
-    from .api import load
     selected = goldens(names, folder)
     plans = {}
     if extra_sets:  # loaded once: to check the sets, then to run

@@ -26,8 +26,9 @@ from array import array
 from pathlib import Path
 
 import numpy as np
-
 import tomli_w
+
+from models.framework.build import built_hash
 
 STATUS_LABELS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
 
@@ -136,7 +137,6 @@ def run_key(plan) -> str:
     the resolved scenario and system (their descriptions aside), each unit's FMU (a valvesim build by the hash of the
     sources it carries, any other by its bytes), the files that String parameters of the
     declared type valvesim.File name, and this package's sources."""
-    from models.framework.build import built_hash
     scenario, system = resolved_documents(plan)
     # descriptions are words for people: they decide nothing
     scenario.pop("description", None)

@@ -17,11 +17,17 @@ import posixpath
 import zipfile
 import zlib
 from pathlib import Path
+from urllib.parse import unquote
+
+from lxml import etree
+
+from models.framework.build import default_fmu_dir
 
 from .config import ALGORITHMS, SystemConfig, UnitConfig
-from .errors import Problems, cut
-from .ssp import OSP, OSP_TYPE, SSC, SSD, SSV, VS, VS_TYPE
-from .physical_units import unit_definition
+from .errors import Problems, truncated
+from .physical_units import BASE, unit_definition
+from .ssp_format import OSP, OSP_TYPE, SSC, SSD, SSV, VS, VS_TYPE, schema_problems
+from .variables import read_unit_vars
 
 SSD_NAME = "SystemStructure.ssd"
 FMU_TYPES = ("application/x-fmu-sharedlibrary", None)
@@ -40,7 +46,6 @@ READ_ERRORS = (zipfile.BadZipFile, zipfile.LargeZipFile, NotImplementedError, Ru
 def member_name(source: str) -> str:
     """An SSD's reference to a file as a path within the archive (or beside the .ssd):
     ``file:`` and ``./`` prefixes dropped, %-escapes decoded, ``..`` resolved."""
-    from urllib.parse import unquote
     if source.startswith("file:"):
         source = source[5:]
     source = unquote(source).lstrip("/") if source.startswith("///") else unquote(source)
@@ -72,7 +77,6 @@ class _Source:
         written atomically: sweeps' workers share it). Raises one of READ_ERRORS."""
         if not self.zip:
             return (self.path.parent / name).resolve()
-        from models.framework.build import default_fmu_dir
         data = self.zip.read(name)
         folder = default_fmu_dir() / "ssp" / hashlib.sha256(data).hexdigest()[:16]
         target = folder / Path(name).name
@@ -86,7 +90,7 @@ class _Source:
 
 def _read_error(e: Exception) -> str:
     text = e.args[0] if isinstance(e, KeyError) and e.args else str(e)
-    return f"{type(e).__name__}: {cut(str(text), 200)}"
+    return f"{type(e).__name__}: {truncated(str(text), 200)}"
 
 
 def _q(ns: str, tag: str) -> str:
@@ -95,7 +99,6 @@ def _q(ns: str, tag: str) -> str:
 
 def load_ssp_system(path: Path, problems: Problems) -> SystemConfig | None:
     """The system an SSP archive or .ssd describes, or None with its problems added."""
-    from lxml import etree
     path = Path(path)
     n0 = len(problems)
     if not path.is_file():
@@ -123,14 +126,13 @@ def load_ssp_system(path: Path, problems: Problems) -> SystemConfig | None:
         problems.add(where, "", f"cannot be read: {_read_error(e)}", "an intact archive")
         return None
     if root.tag != _q(SSD, "SystemStructureDescription"):
-        problems.add(where, "", f"the root element is {cut(etree.QName(root).localname)}, "
+        problems.add(where, "", f"the root element is {truncated(etree.QName(root).localname)}, "
                      "not ssd:SystemStructureDescription", "an SSP 1.0 System Structure "
                      "Description (namespace " + SSD + ")")
         return None
-    from .ssp import schema_problems
     invalid = schema_problems(root)
     for p in invalid[:10]:
-        problems.add(where, "", f"not valid against the SSP 1.0 schemas: {cut(p, 300)}",
+        problems.add(where, "", f"not valid against the SSP 1.0 schemas: {truncated(p, 300)}",
                      "a System Structure Description the SSP 1.0 schemas accept")
     if len(invalid) > 10:
         problems.add(where, "", f"and {len(invalid) - 10} more schema problems (the first 10 "
@@ -165,7 +167,7 @@ def load_ssp_system(path: Path, problems: Problems) -> SystemConfig | None:
                          "systems and signal dictionaries are not supported")
             continue
         if name in connectors:
-            problems.add(where, at, f"a second component named {cut(name)!r}",
+            problems.add(where, at, f"a second component named {truncated(name)!r}",
                          "a name of its own for each component")
             continue
         connectors[name] = None  # its connectors, once its FMU is had
@@ -203,7 +205,7 @@ def _experiment(root, where, problems) -> tuple[float | None, dict]:
             at = f"vs:Master (line {m.sourceline})"
             alg = m.get("algorithm", "jacobi")
             if alg not in ALGORITHMS:
-                problems.add(where, at, f"algorithm {cut(alg)!r} is not an algorithm",
+                problems.add(where, at, f"algorithm {truncated(alg)!r} is not an algorithm",
                              ", ".join(ALGORITHMS))
             master["algorithm"] = alg
             if m.get("order"):
@@ -222,7 +224,6 @@ def _experiment(root, where, problems) -> tuple[float | None, dict]:
 def _namespace_check(ann, where, problems):
     """libcosim's and valvesim's annotations in their own namespaces: an element of theirs
     in another namespace would be skipped, changing the run without a word."""
-    from lxml import etree
     ns = {OSP_TYPE: OSP, VS_TYPE: VS}.get(ann.get("type"))
     for el in ann.iter():
         if el is ann or not isinstance(el.tag, str):
@@ -231,12 +232,11 @@ def _namespace_check(ann, where, problems):
         if ns is not None and q.namespace != ns:
             problems.add(where, f"ssc:Annotation type={ann.get('type')!r} (line "
                          f"{el.sourceline})", f"<{q.localname}> in the namespace "
-                         f"{cut(str(q.namespace))!r}", f"the namespace {ns}")
+                         f"{truncated(str(q.namespace))!r}", f"the namespace {ns}")
 
 
 def _unit_definitions(root) -> dict:
     """The SSD's own ssd:Units: name -> (SI exponents, factor), as units.unit_definition."""
-    from .physical_units import BASE
     out = {}
     for u in root.iterfind(f"{_q(SSD, 'Units')}/{_q(SSC, 'Unit')}"):
         base = u.find(_q(SSC, "BaseUnit"))
@@ -259,38 +259,36 @@ def _positive(text, where, at, attr, problems) -> float | None:
     except ValueError:
         x = None
     if x is None or not (x > 0.0) or x == float("inf"):
-        problems.add(where, at, f"{attr}={cut(str(text))!r} is not a number > 0",
+        problems.add(where, at, f"{attr}={truncated(str(text))!r} is not a number > 0",
                      "a step in seconds, > 0")
         return None
     return x
 
 
 def _component(el, name, at, src, where, problems, connectors, defs) -> UnitConfig | None:
-    from lxml import etree
-    from .plan import read_unit_vars
     if not name.replace("_", "a").isalnum() or not name[:1].isalpha():
-        problems.add(where, at, f"the name {cut(name)!r} is not an identifier",
+        problems.add(where, at, f"the name {truncated(name)!r} is not an identifier",
                      "letters, digits and _, starting with a letter (valvesim's unit names)")
         return None
     if el.get("type") not in FMU_TYPES:
-        problems.add(where, at, f"type {cut(el.get('type'))!r}",
+        problems.add(where, at, f"type {truncated(el.get('type'))!r}",
                      "application/x-fmu-sharedlibrary (an FMU)")
         return None
     if el.get("implementation", "any").lower() not in ("any", "cosimulation"):
-        problems.add(where, at, f"implementation {cut(el.get('implementation'))!r}",
+        problems.add(where, at, f"implementation {truncated(el.get('implementation'))!r}",
                      "CoSimulation or Any (valvesim runs FMUs as co-simulation)")
         return None
     source = member_name(el.get("source", ""))
     if not src.has(source):
-        problems.add(where, at, f"its FMU {cut(source)!r} is not in the " +
-                     ("archive" if src.zip else f"folder {cut(str(src.path.parent), 200)}"),
+        problems.add(where, at, f"its FMU {truncated(source)!r} is not in the " +
+                     ("archive" if src.zip else f"folder {truncated(str(src.path.parent), 200)}"),
                      "a source naming an FMU the archive holds (resources/NAME.fmu)" if src.zip
                      else "a source naming an FMU beside the .ssd")
         return None
     try:
         fmu = src.fmu(source)
     except READ_ERRORS as e:
-        problems.add(where, at, f"its FMU {cut(source)!r} cannot be read: {_read_error(e)}",
+        problems.add(where, at, f"its FMU {truncated(source)!r} cannot be read: {_read_error(e)}",
                      "an intact archive")
         return None
     # named as the user knows it (the archive's member), not by valvesim's extraction cache
@@ -311,15 +309,15 @@ def _component(el, name, at, src, where, problems, connectors, defs) -> UnitConf
     conns = connectors[name] = {}
     for c in el.findall(f"{_q(SSD, 'Connectors')}/{_q(SSD, 'Connector')}"):
         cname, ckind = c.get("name", ""), c.get("kind", "")
-        cat = f"{at}: Connector {cut(cname)!r} (line {c.sourceline})"
+        cat = f"{at}: Connector {truncated(cname)!r} (line {c.sourceline})"
         v = vars_.scalars.get(cname)
         conns[cname] = None  # until checked: its connections are not said again
         if v is None:
-            problems.add(where, cat, f"{cut(source)} has no variable {cut(cname)!r}",
+            problems.add(where, cat, f"{truncated(source)} has no variable {truncated(cname)!r}",
                          "a connector per FMU variable, named as in its modelDescription")
             continue
         if ckind not in KINDS:
-            problems.add(where, cat, f"kind {cut(ckind)!r}", ", ".join(KINDS))
+            problems.add(where, cat, f"kind {truncated(ckind)!r}", ", ".join(KINDS))
             continue
         if ckind != v.causality:
             problems.add(where, cat, f"kind {ckind!r}, but the FMU's variable is "
@@ -333,7 +331,7 @@ def _component(el, name, at, src, where, problems, connectors, defs) -> UnitConf
             continue
         unit = typ[0].get("unit") if typ and kind == "Real" else None
         if unit and v.unit and not _same(unit, v.unit, defs):
-            problems.add(where, cat, f"a unit mismatch: the connector is in {cut(unit)!r}, "
+            problems.add(where, cat, f"a unit mismatch: the connector is in {truncated(unit)!r}, "
                          f"the FMU's variable in {v.unit!r}", f"unit {v.unit!r} (valvesim "
                          "does not convert units)")
             continue
@@ -343,8 +341,8 @@ def _component(el, name, at, src, where, problems, connectors, defs) -> UnitConf
         for pname, kind, value, unit, pfile, pat in _binding(b, at, src, where, problems):
             v = vars_.scalars.get(pname)
             if v is None:
-                problems.add(pfile, pat, f"the FMU of {name!r} ({cut(source)}) has no "
-                             f"variable {cut(pname)!r}", "parameters and start values of the "
+                problems.add(pfile, pat, f"the FMU of {name!r} ({truncated(source)}) has no "
+                             f"variable {truncated(pname)!r}", "parameters and start values of the "
                              "FMU's variables")
                 continue
             if kind != v.type:
@@ -352,7 +350,7 @@ def _component(el, name, at, src, where, problems, connectors, defs) -> UnitConf
                              f"ssv:{v.type}")
                 continue
             if unit and v.unit and not _same(unit, v.unit, defs):
-                problems.add(pfile, pat, f"a unit mismatch: the value is in {cut(unit)!r}, "
+                problems.add(pfile, pat, f"a unit mismatch: the value is in {truncated(unit)!r}, "
                              f"{pname} in {v.unit!r}", f"unit {v.unit!r} (valvesim does not "
                              "convert units)")
                 continue
@@ -386,7 +384,6 @@ def _same(unit: str, fmu_unit: str, defs: dict) -> bool:
 def _binding(b, at, src, where, problems):
     """(name, type, value, unit, file, key) of a parameter binding's values: of the SSV
     file it names, or inline."""
-    from lxml import etree
     bat = f"{at}: ParameterBinding (line {b.sourceline})"
     if b.find(_q(SSD, "ParameterMapping")) is not None:
         problems.add(where, bat, "a parameter mapping", "bindings without ssd:ParameterMapping "
@@ -397,7 +394,7 @@ def _binding(b, at, src, where, problems):
     if source:
         name = member_name(source)
         if not src.has(name):
-            problems.add(where, bat, f"its parameter set {cut(source)!r} is not in the " +
+            problems.add(where, bat, f"its parameter set {truncated(source)!r} is not in the " +
                          ("archive" if src.zip else "folder"), "a source naming an SSV file "
                          "the archive holds")
             return
@@ -425,7 +422,7 @@ def _binding(b, at, src, where, problems):
         return
     for p in pset.iter(_q(SSV, "Parameter")):
         name = p.get("name", "")
-        pat = f"Parameter {cut(name)!r} (line {p.sourceline})"
+        pat = f"Parameter {truncated(name)!r} (line {p.sourceline})"
         if sv_where == where:  # inline: within the component
             pat = f"{bat}: {pat}"
         kids = [k for k in p if isinstance(k.tag, str)]
@@ -443,12 +440,12 @@ def _binding(b, at, src, where, problems):
             elif kind in ("String", "Enumeration"):  # an Enumeration by its item's name
                 value = text or ""
             else:
-                problems.add(sv_where, pat, f"a value of kind {cut(str(kind))}",
+                problems.add(sv_where, pat, f"a value of kind {truncated(str(kind))}",
                              "ssv:Real, ssv:Integer, ssv:Boolean, ssv:String or "
                              "ssv:Enumeration")
                 continue
         except (TypeError, ValueError):
-            problems.add(sv_where, pat, f"{cut(str(text))!r} is not an ssv:{kind} value",
+            problems.add(sv_where, pat, f"{truncated(str(text))!r} is not an ssv:{kind} value",
                          f"a value of type {kind}")
             continue
         unit = kids[0].get("unit") if kind == "Real" else None
@@ -469,13 +466,13 @@ def _connections(system, sys_cfg, connectors, where, problems):
                              "connections between components' connectors")
                 bad = True
             elif el not in connectors:
-                problems.add(where, at, f"no component {cut(el)!r}",
+                problems.add(where, at, f"no component {truncated(el)!r}",
                              ", ".join(sorted(connectors)) or "(none)")
                 bad = True
             elif connectors[el] is None:  # a component with a problem of its own
                 bad = True
             elif con not in connectors[el]:
-                problems.add(where, at, f"component {el!r} has no connector {cut(con)!r}",
+                problems.add(where, at, f"component {el!r} has no connector {truncated(con)!r}",
                              _names(connectors[el]) or "(it declares none)")
                 bad = True
             elif connectors[el][con] is None:  # a connector with a problem of its own

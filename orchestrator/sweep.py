@@ -36,16 +36,22 @@ import hashlib
 import itertools
 import json
 import math
+import multiprocessing as mp
 import os
 import shutil
+import signal
 import time
 from dataclasses import dataclass, field
+from multiprocessing.connection import Connection, wait
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
-from .config import _KINDS, _check_table, read_toml
-from .errors import ConfigError, Problem, Problems, cut
+from .api import load
+from .api import run as run_scenario
+from .config import _KINDS, _check_table, find_scenario, find_system, read_toml
+from .errors import ConfigError, Problem, Problems, truncated
 from .results import finished
 
 SWEEPS_DIR = Path(__file__).resolve().parent / "sweeps"
@@ -106,13 +112,11 @@ def load_sweep(name_or_path: str) -> Sweep:
     """The sweep file, checked: its keys, every varied key and value against the scenario
     (each grid value and a draw of each distribution, through the scenario's own checks).
     Raises ConfigError listing every problem."""
-    from .api import load
-    from .config import find_scenario
     problems = Problems()
     path = find_sweep(str(name_or_path))
     if not path.is_file() and path.parent == SWEEPS_DIR:
         names = sorted(p.stem for p in SWEEPS_DIR.glob("*.toml"))
-        problems.add(path, "", f"no sweep {cut(str(name_or_path), 80)!r}",
+        problems.add(path, "", f"no sweep {truncated(str(name_or_path), 80)!r}",
                      "a path to a sweep .toml file, or a built-in sweep: " + ", ".join(names))
         problems.raise_if_any()
     top = read_toml(path, problems)
@@ -127,12 +131,12 @@ def load_sweep(name_or_path: str) -> Sweep:
             sc = path.parent / s
         sw.scenario = sc
         if not sc.is_file():
-            problems.add(path, "scenario", f"{cut(s, 80)!r} is not a scenario file or a "
+            problems.add(path, "scenario", f"{truncated(s, 80)!r} is not a scenario file or a "
                          "built-in scenario", "a built-in scenario name (valvesim list) or a "
                          "path relative to the sweep file")
     for key, values in t.get("grid", {}).items():
         if not isinstance(values, list) or not values:
-            problems.add(path, f"grid.{key}", f"{cut(repr(values), 60)} is not a non-empty "
+            problems.add(path, f"grid.{key}", f"{truncated(repr(values), 60)} is not a non-empty "
                          "array of values", "[value, value, ...]")
             continue
         sw.grid[key] = values
@@ -158,7 +162,7 @@ def load_sweep(name_or_path: str) -> Sweep:
                     or (dist == "integers" and len(args) == 2
                         and all(type(a) is int for a in args) and args[0] < args[1]))
             if not ok:
-                problems.add(path, f"random.{key}", f"{cut(repr(spec), 60)} is not a "
+                problems.add(path, f"random.{key}", f"{truncated(repr(spec), 60)} is not a "
                              "distribution", "{ uniform = [low, high] }, { normal = [mean, "
                              "sd >= 0] }, { integers = [low, high] } (high excluded) or "
                              "{ choice = [value, ...] }")
@@ -200,7 +204,7 @@ def _check_against_scenario(sw: Sweep, load, problems: Problems) -> None:
         except ConfigError as e:
             where = ", ".join(f"{k} = {_toml_value(v)}" for k, v in values.items())
             for line in str(e).splitlines()[1:]:
-                problems.add(sw.path, "grid/random", f"with {cut(where, 120)}: "
+                problems.add(sw.path, "grid/random", f"with {truncated(where, 120)}: "
                              f"{line.strip()}", "values the scenario accepts")
             return
 
@@ -227,9 +231,8 @@ def _content(path: Path) -> str:
 
 def runs(sw: Sweep) -> list[Run]:
     """Every run of the sweep, in order: point by point, replicates within."""
-    from .config import find_system, read_toml as _rt
     scen_hash = _content(sw.scenario)
-    top = _rt(sw.scenario, Problems()) or {}
+    top = read_toml(sw.scenario, Problems()) or {}
     system = find_system(str(top.get("system", "")), sw.scenario)
     sys_hash = _content(system) if system.is_file() else ""
     grid_points = [dict(zip(sw.grid, combo)) for combo in itertools.product(*sw.grid.values())]
@@ -313,7 +316,7 @@ class Table:
                 have = next(csv.reader(f), [])
             if have != header:
                 raise ConfigError([Problem(path, "", "its columns are another sweep's ("
-                                           f"{cut(','.join(have), 120)})", "the same sweep's "
+                                           f"{truncated(','.join(have), 120)})", "the same sweep's "
                                            "folder to resume it, or a new --out")])
         else:
             with open(path, "w", newline="") as f:
@@ -332,7 +335,6 @@ class Table:
 def _worker(conn) -> None:
     """A worker process: runs one scenario at a time, for as long as the master sends them.
     Ctrl-C is the master's to handle: the worker ignores it and is stopped by the master."""
-    import signal
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     conn.send("ready")  # started: the module that spawned it imported again without harm
     while True:
@@ -351,13 +353,12 @@ def run_one(scenario: str, sets: list, out: str) -> tuple:
     (status, metrics, wall time, this process's memory in kB, whether an earlier attempt's
     folder was found: on Dask, where the scheduler retries a run whose worker died, that is how
     the retry is known)."""
-    from .api import run
     t0 = time.perf_counter()
     earlier = Path(out).is_dir()
     try:
         if earlier:  # an earlier attempt's, cut short: the sweep owns runs/
             shutil.rmtree(out)
-        r = run(scenario, Path(out), sets=sets)
+        r = run_scenario(scenario, Path(out), sets=sets)
         status, metrics = r.status, dict(r.metrics)
     except ConfigError as e:
         status, metrics = "invalid", {"failure": str(e).splitlines()[-1].strip()}
@@ -401,6 +402,15 @@ class WorkerStartError(RuntimeError):
     """A worker process died before it could run anything."""
 
 
+@dataclass
+class Worker:
+    """One of the pool's worker processes: the process, the master's end of its pipe, and the
+    task it holds (None when idle: a run's (id, scenario, sets, folder))."""
+    proc: mp.process.BaseProcess
+    conn: Connection
+    task: tuple | None = None
+
+
 class Pool:
     """Persistent worker processes (spawned, BLAS threads 1), one run each at a time, so that
     the master knows which run a dead worker held. Each worker says it is ready first: one
@@ -408,35 +418,33 @@ class Pool:
     run's failure; a worker that cannot start is the caller's)."""
 
     def __init__(self, n: int):
-        import multiprocessing as mp
         self.ctx = mp.get_context("spawn")
         self.workers = [self._spawn() for _ in range(n)]
         for w in self.workers:
             self._ready(w)
 
-    def _spawn(self):
+    def _spawn(self) -> Worker:
         with one_blas_thread():
             here, there = self.ctx.Pipe()
             p = self.ctx.Process(target=_worker, args=(there,), daemon=True)
             p.start()
         there.close()
-        return {"proc": p, "conn": here, "task": None}
+        return Worker(p, here)
 
     def _start(self):
         return self._ready(self._spawn())
 
     def _ready(self, w) -> dict:
-        from multiprocessing.connection import wait
-        wait([w["conn"], w["proc"].sentinel])
+        wait([w.conn, w.proc.sentinel])
         try:
-            if w["conn"].poll() and w["conn"].recv() == "ready":
+            if w.conn.poll() and w.conn.recv() == "ready":
                 return w
         except (EOFError, OSError):
             pass
-        w["proc"].join()
+        w.proc.join()
         self.close()
         raise WorkerStartError(
-            f"a sweep worker process exited with code {w['proc'].exitcode} while starting, "
+            f"a sweep worker process exited with code {w.proc.exitcode} while starting, "
             "before it ran anything (its error is above, on stderr). The workers import the "
             "module that started them again (Python's spawn start method): a script that "
             "calls run_sweep or run_batch must call it under `if __name__ == \"__main__\":`.")
@@ -444,7 +452,7 @@ class Pool:
     def replace(self, w) -> dict:
         i = self.workers.index(w)
         try:
-            w["conn"].close()
+            w.conn.close()
         except OSError:
             pass
         self.workers[i] = self._start()
@@ -453,14 +461,14 @@ class Pool:
     def close(self) -> None:
         for w in self.workers:
             try:
-                w["conn"].send(None)
+                w.conn.send(None)
             except (OSError, BrokenPipeError):
                 pass
         for w in self.workers:
-            w["proc"].join(timeout=10)
-            if w["proc"].is_alive():
-                w["proc"].kill()
-                w["proc"].join()
+            w.proc.join(timeout=10)
+            if w.proc.is_alive():
+                w.proc.kill()
+                w.proc.join()
 
 
 def run_sweep(sw: Sweep, out: Path, workers: int | None = None, progress: bool = False,
@@ -468,7 +476,6 @@ def run_sweep(sw: Sweep, out: Path, workers: int | None = None, progress: bool =
     """Run every run of the sweep not yet in OUT/sweep.csv on ``workers`` processes (default:
     one per core). A run whose worker dies is given to another worker; one that killed
     ``max_attempts`` workers is a failed row. Returns counts."""
-    from .api import load
     all_runs = runs(sw)
     first = load(sw.scenario, all_runs[0].sets)
     metric_names = ["sim_time_s", *first.metrics]
@@ -484,7 +491,6 @@ def run_sweep(sw: Sweep, out: Path, workers: int | None = None, progress: bool =
         return counts
     bar = None
     if progress:
-        from tqdm import tqdm
         bar = tqdm(total=len(todo), unit="run", dynamic_ncols=True, delay=0.5)
     attempts = {r.run_id: 0 for r in todo}
 
@@ -527,35 +533,34 @@ def _on_pool(tasks: list, n_workers: int, max_attempts: int, record, attempts: d
     run whose worker dies is given to another; one that killed ``max_attempts`` workers is
     recorded as failed. ``attempts`` (key(task) -> count) and ``counts`` ("retried",
     "rss_kb") are updated."""
-    from multiprocessing.connection import wait
     queue = list(tasks)
     pool = Pool(n_workers)
     try:
-        while queue or any(w["task"] for w in pool.workers):
+        while queue or any(w.task for w in pool.workers):
             for w in pool.workers:
-                if w["task"] is None and queue:
+                if w.task is None and queue:
                     task = queue.pop(0)
                     attempts[key(task[0])] += 1
-                    w["task"] = task
-                    w["conn"].send((key(task[0]), *task[1:]))
-            busy = [w for w in pool.workers if w["task"] is not None]
-            ready = wait([w["conn"] for w in busy] + [w["proc"].sentinel for w in busy])
+                    w.task = task
+                    w.conn.send((key(task[0]), *task[1:]))
+            busy = [w for w in pool.workers if w.task is not None]
+            ready = wait([w.conn for w in busy] + [w.proc.sentinel for w in busy])
             for w in busy:
-                task = w["task"]
-                if w["conn"] in ready:
+                task = w.task
+                if w.conn in ready:
                     try:
-                        rid, status, metrics, wall, rss, _ = w["conn"].recv()
+                        rid, status, metrics, wall, rss, _ = w.conn.recv()
                     except (EOFError, OSError):
                         rid = None
                     if rid is not None:
-                        w["task"] = None
-                        counts["rss_kb"].append((w["proc"].pid, rss))
+                        w.task = None
+                        counts["rss_kb"].append((w.proc.pid, rss))
                         record(task[0], status, metrics, wall)
                         continue
-                if w["proc"].sentinel in ready or not w["proc"].is_alive():
-                    w["proc"].join()
+                if w.proc.sentinel in ready or not w.proc.is_alive():
+                    w.proc.join()
                     pool.replace(w)
-                    w["task"] = None
+                    w.task = None
                     n = attempts[key(task[0])]
                     if n >= max_attempts:
                         record(task[0], "failed", {"failure": f"its worker died {n} times"},
@@ -579,10 +584,10 @@ def run_batch(jobs: list, workers: int | None = None, max_attempts: int = 2) -> 
     for i, (_, _, out) in enumerate(jobs):
         o = Path(out).absolute()
         if o in seen:
-            problems.add(f"run_batch jobs[{i}]", "out", f"{cut(str(out), 200)} is another "
+            problems.add(f"run_batch jobs[{i}]", "out", f"{truncated(str(out), 200)} is another "
                          "job's folder too", "a folder of its own for each run")
         elif o.exists() and (not o.is_dir() or any(o.iterdir())):
-            problems.add(f"run_batch jobs[{i}]", "out", f"{cut(str(out), 200)} exists and is "
+            problems.add(f"run_batch jobs[{i}]", "out", f"{truncated(str(out), 200)} exists and is "
                          "not an empty folder: a batch never overwrites", "a new or empty "
                          "folder for each run")
         seen.add(o)
@@ -621,7 +626,7 @@ def _run_dask(sw, out, todo, scheduler, workers, record, attempts, counts) -> No
             try:
                 client = Client(scheduler, timeout=SCHEDULER_TIMEOUT_S)
             except (OSError, TimeoutError) as e:
-                raise ConfigError([Problem(f"--scheduler {cut(scheduler, 100)}", "",
+                raise ConfigError([Problem(f"--scheduler {truncated(scheduler, 100)}", "",
                                            f"no Dask scheduler answers there ({e})",
                                            "tcp://HOST:PORT of a running scheduler, or "
                                            "local")]) from None

@@ -96,7 +96,7 @@ def write(tmp_path):
 
 def read_trace(path: Path) -> dict:
     """trace.csv -> {column: numpy array} (the analysis package's reader)."""
-    from analysis.traces import load_trace
+    from orchestrator.results_reader import load_trace
     return load_trace(Path(path).parent)
 
 
@@ -138,7 +138,7 @@ def libcosim_worst(tmp_path):
 
 def _libcosim_worst(plan, trace: dict, folder: Path, events: bool) -> dict:
     import numpy as np
-    from orchestrator.ssp import export_ssp, libcosim_run, write_cosim_scenario
+    from orchestrator.ssp_export import export_ssp, libcosim_run, write_cosim_scenario
     scenario = write_cosim_scenario(plan, folder / "cosim.json")[0] if events else None
     archive = export_ssp(plan, folder / "exported.ssp")
     signals = [c for c in trace if c != "time"]

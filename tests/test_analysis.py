@@ -2,7 +2,8 @@
 import numpy as np
 import pytest
 
-from analysis.traces import load_trace, plot_signals
+from orchestrator.results_reader import load_trace
+from analysis.traces import plot_signals
 from orchestrator.api import run
 
 
@@ -46,7 +47,7 @@ def test_plot_of_several_folders_overlays_them_and_names_missing_signals(tmp_pat
 
 
 def test_a_truncated_or_broken_trace_is_named_with_its_line(tmp_path):
-    from analysis.traces import TraceError
+    from orchestrator.results_reader import TraceError
     run("two_mass", out=tmp_path / "r", sets=["duration=0.1"])
     f = tmp_path / "r" / "trace.csv"
     text = f.read_text()

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from analysis.traces import load_trace
+from orchestrator.results_reader import load_trace
 from models.lib import arm5e
 from models.arm import UNIT
 from orchestrator.api import run

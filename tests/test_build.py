@@ -97,8 +97,6 @@ def test_a_build_is_known_fresh_from_its_record_and_stale_after_any_change(tmp_p
         assert root / "lowpass" / extra in unit_sources("lowpass", root)
         (root / "lowpass" / extra).unlink()
     assert is_fresh(fmu, "lowpass", root)
-    (root / "lowpass" / "bench.py").write_text("# a tool, not part of the unit\n")
-    assert is_fresh(fmu, "lowpass", root)
     core = root / "lowpass" / "core.py"
     saved = core.read_bytes()
     core.unlink()

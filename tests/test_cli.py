@@ -137,7 +137,7 @@ def test_version_list_a_bom_and_metrics_printed_for_people(capsys, tmp_path):
     a byte-order mark is told so (not "Invalid statement"); printed metrics read as numbers
     people write (90, not 90.00000000000101), true/false for a Boolean's, none for a missing
     one."""
-    from orchestrator.cli import value_text
+    from orchestrator.cli.running import value_text
     from orchestrator.sweep import SWEEPS_DIR
     with pytest.raises(SystemExit) as e:
         main(["--version"])
@@ -167,7 +167,7 @@ def test_version_list_a_bom_and_metrics_printed_for_people(capsys, tmp_path):
 
 
 def test_a_benchmark_over_its_budget_says_so_and_exits_3_with_strict(capsys, monkeypatch):
-    from orchestrator import bench
+    import benchmarks as bench
     verdicts = {"fine": True, "slow": False, "free": None}
     monkeypatch.setattr(bench, "find", lambda: {
         n: (lambda quick=False, out=None, v=v: {"within_budget": v}) for n, v in

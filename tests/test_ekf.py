@@ -107,7 +107,7 @@ def test_the_filter_s_structured_steps_equal_the_textbook_ones():
     """The predict by blocks and the update with the Joseph form multiplied out and a Cholesky
     solve (what valvesim bench navigation times) give the dense textbook forms' numbers."""
     import copy
-    from models.navigation.bench import filter_with_landmark, textbook_predict, textbook_update
+    from benchmarks.navigation import filter_with_landmark, textbook_predict, textbook_update
     f, T = filter_with_landmark()
     ref = copy.deepcopy(f)
     for k in range(5):
@@ -218,7 +218,7 @@ def test_grasp_vision_grasps_from_ten_new_starts_within_2_cm_judged_on_the_truth
     5 deg of the true handle. The DVL is the scenario's (Stonefish's 0.0015 m/s); with the
     unit's default 0.01 m/s the figure is printed (the blind final approach's random walk)."""
     from models.lib import task
-    from orchestrator.demos import valve_transform
+    from valvetask.recording import valve_transform
     from orchestrator.sweep import run_batch
     T_WV = valve_transform([])
     jobs = []
@@ -243,7 +243,7 @@ N_RUNS = 20
 
 def _consistency_runs(tmp_path, extra=()):
     """N_RUNS seeded runs of ekf_consistency, on the sweep pool's two workers: their traces."""
-    from analysis.traces import load_trace
+    from orchestrator.results_reader import load_trace
     from orchestrator.sweep import run_batch
     jobs = [("ekf_consistency", [f"navigation.seed={s}", f"vision.seed={s}", *extra],
              tmp_path / str(s)) for s in range(N_RUNS)]
@@ -370,7 +370,7 @@ def test_grasp_vision_pushed_is_thrown_off_the_path_and_still_grasps(shared_run)
     point is thrown over 10 cm off the path of the same start unpushed, the navigation follows
     (no DVL lockout reset needed), and the grasp, judged on the truth, ends within 2 cm and
     5 deg."""
-    from analysis.traces import load_trace
+    from orchestrator.results_reader import load_trace
     free_run, pushed_run = shared_run("grasp_vision"), shared_run("grasp_vision_pushed")
     free, pushed = free_run.metrics, pushed_run.metrics
     assert free["success"] == 1.0 and pushed["success"] == 1.0
@@ -393,7 +393,7 @@ def test_grasp_vision_occluded_the_arm_hides_the_handle_and_the_landmark_carries
     jaws hide the handle they go for in the last seconds (vision.handles_occluded), whose
     angle the vision unit then no longer takes (the arm's edges are not the bar's); the grasp
     ends within 2 cm, 5 deg; the frames and their contact sheet are kept."""
-    from analysis.traces import load_trace
+    from orchestrator.results_reader import load_trace
     from orchestrator.api import run
     m = run("grasp_vision_occluded", tmp_path / "run").metrics
     tr = load_trace(tmp_path / "run")

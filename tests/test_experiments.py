@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from analysis.experiments import CLASSES, classify, monte_carlo, report
-from analysis.traces import load_trace
+from orchestrator.results_reader import load_trace
 from models.lib import task
 from orchestrator.api import run
-from orchestrator.demos import valve_transform
+from valvetask.recording import valve_transform
 from orchestrator.sweep import load_sweep
 
 # beyond the start region, the camera 4.2 m from the panel, where the noise model (measured

@@ -257,7 +257,7 @@ def test_the_ball_system_exports_to_ssp_and_runs_from_it_bit_for_bit(write, ball
                                                                      tmp_path):
     """Enumeration connectors and values in the SSP archive (its SSD valid against the SSP
     1.0 schemas), imported again: the same trace to the bit."""
-    from orchestrator.ssp import export_ssp
+    from orchestrator.ssp_export import export_ssp
     sc = _two_balls(write, ball_fmu, tmp_path, follower='start = { surface = "sand" }')
     plan = load(sc)
     archive = tmp_path / "balls.ssp"

@@ -194,11 +194,11 @@ def test_what_fmi3_brings_that_valvesim_does_not_drive_is_refused_by_name(write,
 
 
 def test_integer_and_float_connections_must_hold_every_value_of_their_source():
-    from orchestrator.plan import _holds
-    assert _holds("Int64", "Int32") and _holds("Integer", "Int32") and _holds("Int32", "Integer")
-    assert not _holds("Int32", "Int64") and not _holds("UInt8", "Int8")
-    assert _holds("Float64", "Float32") and _holds("Real", "Float64")
-    assert not _holds("Float32", "Real")
+    from orchestrator.variables import holds
+    assert holds("Int64", "Int32") and holds("Integer", "Int32") and holds("Int32", "Integer")
+    assert not holds("Int32", "Int64") and not holds("UInt8", "Int8")
+    assert holds("Float64", "Float32") and holds("Real", "Float64")
+    assert not holds("Float32", "Real")
 
 
 def test_an_fmi3_fmu_built_from_python_drains_as_the_closed_form_and_as_fmpy(
@@ -282,7 +282,7 @@ def test_an_event_on_a_connected_enumeration_input_holds_in_fmi2_and_fmi3(
 
 def test_an_fmi3_array_parameter_goes_through_ssp_and_back(write, ball3_fmu, tmp_path):
     """SSP has no arrays: the elements go one by one and are gathered again on import."""
-    from orchestrator.ssp import export_ssp
+    from orchestrator.ssp_export import export_ssp
     _system(write, tmp_path, {"ball": (ball3_fmu, "restitution = [0.7, 0.6, 0.2]", "")})
     sc = _scenario(write, 3.0, '["ball.h", "ball.bounces"]')
     export_ssp(load(sc), tmp_path / "b.ssp")

@@ -1,5 +1,5 @@
 """Regression tests on stepped traces (issue 15): every built-in scenario against its golden in
-tests/golden (orchestrator.regress), the goldens small and each band with its reason; a 1 %
+orchestrator/goldens (orchestrator.regress), the goldens small and each band with its reason; a 1 %
 change of one vehicle parameter fails the scenarios with a vehicle and names its signals,
 while the others pass; --update rewrites a golden and says what moved."""
 from __future__ import annotations

@@ -425,7 +425,7 @@ def test_a_huge_name_is_not_echoed_whole(files, write, tmp_path, capsys):
 
 
 def test_a_real_internal_error_exits_1_without_a_traceback(monkeypatch, capsys):
-    import orchestrator.cli as cli
+    import orchestrator.cli.fmus as cli
     monkeypatch.setattr(cli, "cmd_list", lambda args: 1 / 0)
     assert main(["list"]) == 1
     err = capsys.readouterr().err
@@ -533,7 +533,7 @@ def test_a_full_disk_during_the_run_fails_it_with_the_file_named(files, tmp_path
                     rf"device: {re.escape(str(out / 'trace.csv'))}$", m["status"]), m["status"]
     assert (out / "log.txt").read_text().splitlines()[-1].endswith("status: " + m["status"])
     assert not (out / ".metrics.json.tmp").exists()
-    from analysis.traces import load_trace
+    from orchestrator.results_reader import load_trace
     load_trace(out)  # whole lines only: a valid (here empty) prefix, no half row
     assert "No space left on device" in capsys.readouterr().err
 
@@ -660,7 +660,7 @@ def test_sigterm_ends_a_run_like_ctrl_c_with_its_own_status(tmp_path):
     assert proc.returncode == 143, stderr
     m = json.loads((out / "metrics.json").read_text())
     assert re.fullmatch(r"terminated at t = [\d.]+ s \(SIGTERM\)", m["status"]), m["status"]
-    from analysis.traces import load_trace
+    from orchestrator.results_reader import load_trace
     t_end = float(m["status"].split("t = ")[1].split(" s")[0])
     assert load_trace(out)["time"][-1] == pytest.approx(t_end, abs=1e-9)  # a row at the end
     assert (out / "log.txt").read_text().splitlines()[-1].endswith("status: " + m["status"])
@@ -815,7 +815,7 @@ def test_a_set_is_blamed_on_the_command_line_and_an_archive_s_fmu_by_its_member_
     err = capsys.readouterr().err
     assert "command line (--set): --set record.frames: no unit of the system saves frames" in err
     assert "two_mass.toml" not in err
-    from orchestrator.ssp import export_ssp
+    from orchestrator.ssp_export import export_ssp
     archive = tmp_path / "tm.ssp"
     export_ssp(load("two_mass"), archive)
     broken = tmp_path / "broken.ssp"

@@ -14,11 +14,12 @@ import numpy as np
 import pytest
 from lxml import etree
 
-from analysis.traces import load_trace
+from orchestrator.results_reader import load_trace
 from orchestrator.api import run
 from orchestrator.config import SCENARIOS_DIR, SYSTEMS_DIR, builtin_names
 from orchestrator.errors import ConfigError
-from orchestrator.ssp import SSV, export_ssp, plan_for, unit_definition, validate_ssd
+from orchestrator.ssp_export import export_ssp, plan_for, unit_definition
+from orchestrator.ssp_format import SSV, validate_ssd
 
 
 @pytest.mark.parametrize("system", builtin_names(SYSTEMS_DIR))
@@ -95,7 +96,7 @@ def test_libcosim_runs_station_keeping_with_its_push_bit_for_bit(write, tmp_path
     """The exported g500 (autopilot at 0.05 s, vehicle at 0.01 s) with station_keeping's
     push as libcosim's scenario (load_scenario), against the same scenario in valvesim's
     Jacobi master: every recorded signal, every step."""
-    from orchestrator.ssp import cosim_scenario
+    from orchestrator.ssp_export import cosim_scenario
     write("sys.toml", (SYSTEMS_DIR / "g500.toml").read_text().replace(
         'algorithm = "gauss-seidel"', 'algorithm = "jacobi"'))
     text = (SCENARIOS_DIR / "station_keeping.toml").read_text()
@@ -199,7 +200,7 @@ def test_libcosim_runs_multirate_two_mass_with_the_c_fmu_and_events_bit_for_bit(
 
 def test_a_scenario_event_libcosim_would_fire_elsewhere_is_refused_by_name(write, tmp_path,
                                                                           c_fmu):
-    from orchestrator.ssp import cosim_scenario
+    from orchestrator.ssp_export import cosim_scenario
     write("sys.toml", TWO_MASS_MULTIRATE.format(cfmu=c_fmu))
     sc = write("sc.toml", """
         system = "sys.toml"
@@ -260,7 +261,7 @@ def test_the_export_command_writes_a_checked_archive_and_refuses_a_bad_name(tmp_
 
 @pytest.mark.parametrize("scenario", builtin_names(SCENARIOS_DIR))
 def test_every_builtin_scenario_exports_its_events_one_per_element(scenario):
-    from orchestrator.ssp import cosim_scenario
+    from orchestrator.ssp_export import cosim_scenario
     plan = plan_for(scenario)
     doc, notes = cosim_scenario(plan)
     assert doc["end"] == plan.n_steps * plan.base_step

@@ -15,7 +15,7 @@ from orchestrator.api import load, run
 from orchestrator.cli import main
 from orchestrator.config import SCENARIOS_DIR, SYSTEMS_DIR
 from orchestrator.errors import ConfigError
-from orchestrator.ssp import export_ssp, plan_for
+from orchestrator.ssp_export import export_ssp, plan_for
 
 
 @pytest.fixture(scope="module")
@@ -261,8 +261,8 @@ def test_an_ssp_made_elsewhere_runs_as_in_libcosim_bit_for_bit(tmp_path, c_fmu):
     step hint on one component (4 ms on a 1 ms base step). valvesim runs it on Jacobi."""
     pytest.importorskip("libcosimpy")
     import numpy as np
-    from analysis.traces import load_trace
-    from orchestrator.ssp import libcosim_run
+    from orchestrator.results_reader import load_trace
+    from orchestrator.ssp_export import libcosim_run
     archive = tmp_path / "elsewhere.ssp"
     with zipfile.ZipFile(archive, "w") as z:
         z.writestr("SystemStructure.ssd", FOREIGN_SSD)
@@ -291,7 +291,7 @@ def test_a_loop_of_direct_dependencies_runs_on_jacobi_initialised_as_libcosim(
     input from the previous step, and initialises over the loop as libcosim does (as many
     rounds of set inputs and get outputs in initialisation mode as there are units), the
     same traces as libcosim's, bit for bit."""
-    from analysis.traces import load_trace
+    from orchestrator.results_reader import load_trace
     system = """
         [master]
         base_step = 0.01
@@ -432,7 +432,7 @@ def test_small_systems_export_valid_and_import(write, tmp_path):
     for name in ("one", "two"):
         archive = export_ssp(plan_for(str(tmp_path / f"{name}.toml")), tmp_path / f"{name}.ssp")
         with zipfile.ZipFile(archive) as z:
-            from orchestrator.ssp import validate_ssd
+            from orchestrator.ssp_format import validate_ssd
             assert validate_ssd(z.read("SystemStructure.ssd").decode()) == []
         sc = write(f"{name}_sc.toml", f'system = "{name}.ssp"\nduration = 0.1\n')
         assert run(sc, tmp_path / f"{name}_run").status == "completed"

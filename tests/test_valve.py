@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from analysis.sweeps import read_sweep
-from analysis.traces import load_trace
+from orchestrator.results_reader import load_trace
 from models.lib import arm5e, task
 from models.autopilot import UNIT as AUTOPILOT
 from models.lib.girona500 import G500, restoring

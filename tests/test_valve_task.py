@@ -10,14 +10,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from analysis.traces import load_trace
+from orchestrator.results_reader import load_trace
 from models.controller import UNIT as CONTROLLER
-from models.controller.core import load_skill
+from models.controller.core import DMP_STATES, ControllerCore, GraspState, load_skill
 from models.lib import arm5e, demos, task
-from models.lib.arm5e import pose_matrix
+from models.lib.arm5e import pose_matrix, pose_vector
 from models.panel import UNIT as PANEL
+from models.pilot import UNIT as PILOT
+from models.pilot.core import Leg
 from orchestrator.api import run
-from orchestrator.demos import valve_transform
+from valvetask.recording import valve_transform
 
 REPO = Path(__file__).resolve().parent.parent
 SHIPPED = REPO / "models" / "controller"
@@ -124,6 +126,51 @@ def _R(R):
     T = np.eye(4)
     T[:3, :3] = R
     return T
+
+
+def test_every_controller_state_has_its_handler_and_its_integer_in_the_port():
+    """The turn task's dispatch table (ControllerCore.TASK_HANDLERS) has a method of the core
+    for every state the DMP's tick does not drive, and none for those it does; grasp_state's
+    description numbers the states as GraspState does, and the output is the state's plain
+    integer (what the traces record)."""
+    handlers = ControllerCore.TASK_HANDLERS
+    assert set(handlers).isdisjoint(DMP_STATES)
+    assert set(handlers) | set(DMP_STATES) == set(GraspState)
+    assert all(getattr(ControllerCore, f.__name__) is f for f in handlers.values())
+    desc = next(p.description for p in CONTROLLER.ports if p.name == "grasp_state")
+    assert {int(n): w for n, w in re.findall(r"(\d+) (\w+)", desc)} == \
+        {s.value: s.name.lower() for s in GraspState}
+    core, out, inp = _controller(0)
+    o = core.step(0.0, 0.1, {**inp, "grip": 1.0})
+    assert type(out["grasp_state"]) is int and out["grasp_state"] == GraspState.APPROACH
+    assert type(o["grasp_state"]) is int and o["grasp_state"] == GraspState.CLOSING
+
+
+def test_the_pilot_flies_its_legs_in_turn_and_outputs_their_integers():
+    """The pilot in a closed loop of its own (its joystick's rates move the grasp point, the
+    vehicle still): to the via point, to the pre-grasp point, onto the handle, closing, done,
+    each in turn; the leg output is the leg's plain integer, numbered as the port's
+    description says."""
+    eta = np.array([0.2, 0.1, 0.2, 0.0, 0.0, 0.05])
+    x_be = np.array(arm5e.grasp_pose(arm5e.ARM5E(), task.CARRY_Q))
+    T_WV = pose_matrix(eta) @ pose_matrix(x_be) @ pose_matrix([0.8, 0.2, -0.1, 0.3, 0.0, 0.0])
+    inp = dict(PILOT.defaults("input"), eta=eta, x_be=x_be,
+               valve_pose=np.tile(pose_vector(T_WV), 4))
+    core, o = PILOT.make_core({"seed": 3}, inp)
+    legs, dt = [o["leg"]], 0.1
+    for k in range(3000):
+        if o["done"]:
+            break
+        j = o["joystick"]  # m/s in the vehicle frame, and the wrist's roll rate (rad/s)
+        inp["x_be"] = inp["x_be"] + np.array([*j[:3], j[3], 0.0, 0.0]) * dt
+        o = core.step(k * dt, dt, inp)
+        legs.append(o["leg"])
+    assert o["done"] and all(type(leg) is int for leg in legs)
+    assert [leg for i, leg in enumerate(legs) if i == 0 or leg != legs[i - 1]] == list(Leg)
+    desc = next(p.description for p in PILOT.ports if p.name == "leg")
+    named = {int(n): re.sub(r"\bthe |-| point", "", words)  # "to the via point": "to via"
+             for n, words in re.findall(r"(\d+) ([^,]+)", desc)}
+    assert named == {leg.value: leg.name.lower().replace("_", " ") for leg in Leg}
 
 
 def test_a_missing_or_wrong_skill_file_is_refused_by_name(tmp_path):

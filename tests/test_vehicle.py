@@ -289,7 +289,7 @@ def test_without_a_c_compiler_the_vehicle_scenarios_run_on_the_numpy_reference_a
     import subprocess
     import sys
     from pathlib import Path
-    from analysis.traces import load_trace
+    from orchestrator.results_reader import load_trace
     repo = Path(__file__).resolve().parent.parent
     env = {**os.environ, "CC": str(tmp_path / "no-such-cc"), "PATH": "/nonexistent",
            "VALVESIM_KERNEL_DIR": str(tmp_path / "kernels"),

@@ -6,6 +6,7 @@ from models.lib import valve, vision
 from models.pilot import core as pilot_core
 from orchestrator import fmi, master
 from analysis import dmp2d, experiments, outside_view
+from valvetask import vision_commands
 
 # pythonfmu calls these on the slave, by name, from its C++ wrapper
 slave.UnitSlave
@@ -53,3 +54,7 @@ sys.dont_write_bytecode
 from tests import conftest
 conftest.pytest_configure
 conftest._close_figures
+
+# an entry point in pyproject.toml ("valvesim.after_run"): orchestrator.plugins calls it after
+# every run
+vision_commands.contact_sheet_after_run

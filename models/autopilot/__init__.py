@@ -56,4 +56,4 @@ PORTS = (
 UNIT = UnitSpec(name="autopilot", description="Girona500 velocity and station-keeping LQR with "
                 "integral action, weighted pseudo-inverse thruster allocation",
                 ports=PORTS, core=AutopilotCore, default_step=0.05,
-                artifacts=design_artifacts)
+                artifacts=lambda: design_artifacts(UNIT))

@@ -30,7 +30,6 @@ from ..lib import designcache
 from ..lib import girona500 as g500
 from ..lib.gnc import ssa
 
-
 MODE_OFF, MODE_VELOCITY, MODE_POSITION = 0, 1, 2
 # an integrator this small (m s or rad s) is round-off, not a sign: 1 um held for 1 us
 Z_ROUNDOFF = 1e-12
@@ -112,11 +111,11 @@ def lqr_gain(A, B, Q, R) -> np.ndarray:
     return np.asarray(K, dtype=float)
 
 
-def design_artifacts() -> dict:
-    """``designs.json`` with the default parameters' gains, to ship inside the FMU."""
-    from . import UNIT
+def design_artifacts(unit) -> dict:
+    """``designs.json`` with the default parameters' gains (of the port table ``unit``'s
+    defaults), to ship inside the FMU."""
     with designcache.recording() as entries:
-        UNIT.make_core()
+        unit.make_core()
     return {designcache.SHIPPED: designcache.shipped_file(entries)}
 
 

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import ast
 import hashlib
+import importlib
 import importlib.util
 import json
 import os
@@ -33,6 +34,10 @@ import zipfile
 from pathlib import Path
 from xml.etree.ElementTree import Element, SubElement, indent, tostring
 
+import pythonfmu
+from fmpy.validation import validate_fmu
+
+from ..registry import UNITS
 from .ports import UnitSpec
 
 BUILD_FORMAT = "valvesim-fmu-3"  # 3: the build record lists its sources
@@ -48,18 +53,14 @@ class BuildError(Exception):
 
 def builtin_units() -> list[str]:
     """Names of the built-in units, from :mod:`models.registry`."""
-    from ..registry import UNITS
     return list(UNITS)
 
 
 def unit_spec(name: str):
     """The UnitSpec of the built-in unit ``name`` (its package's UNIT)."""
-    import importlib
     return importlib.import_module(f"models.{name}").UNIT
 
 
-# files of a unit package that are tools, not part of the unit: never packaged into its FMU
-TOOL_FILES = ("bench.py",)
 # data files in a unit's own folder travel with it (hashed and packaged): a shipped skill, say
 DATA_SUFFIXES = (".json", ".png")
 FILE_TYPE = "valvesim.File"  # the declared type of a String parameter that names a file
@@ -129,10 +130,10 @@ def _imports(f: Path, data: bytes) -> tuple:
 
 
 def _own_files(unit: str, root: Path) -> list[Path]:
-    """The unit package's own files: its modules (tools aside) and its data files."""
+    """The unit package's own files: its modules and its data files."""
     unit_dir = root / unit
     return sorted(f for f in unit_dir.iterdir() if f.is_file() and (
-        (f.suffix == ".py" and f.name not in TOOL_FILES) or f.suffix in DATA_SUFFIXES))
+        f.suffix == ".py" or f.suffix in DATA_SUFFIXES))
 
 
 def unit_sources(unit: str, root: Path = MODELS_ROOT) -> list[Path]:
@@ -165,7 +166,6 @@ def unit_sources(unit: str, root: Path = MODELS_ROOT) -> list[Path]:
 
 
 def _digest(unit: str, root: Path, files: list[Path]) -> str:
-    import pythonfmu
     h = hashlib.sha256()
     h.update(f"{BUILD_FORMAT}\0{unit}\0pythonfmu {pythonfmu.__version__}\0".encode())
     h.update(Path(__file__).read_bytes())  # the builder itself: entry template, XML writer
@@ -239,7 +239,6 @@ def _fmt(v, typ):
 
 def model_description(spec: UnitSpec, model_identifier: str, guid: str) -> bytes:
     """modelDescription.xml for ``spec`` (FMI 2.0, co-simulation)."""
-    import pythonfmu
     root = Element("fmiModelDescription", {
         "fmiVersion": "2.0", "modelName": spec.name, "guid": guid,
         "description": spec.description, "author": spec.author,
@@ -379,7 +378,6 @@ def build_fmu(unit: str, dest_dir: Path | None = None, root: Path = MODELS_ROOT,
 
     Returns the FMU's path. Raises :class:`BuildError` with the reason on failure.
     """
-    import pythonfmu
     dest_dir = Path(dest_dir) if dest_dir is not None else default_fmu_dir()
     target = dest_dir / f"{unit}.fmu"
     if not force and is_fresh(target, unit, root):
@@ -455,7 +453,6 @@ def build_fmu(unit: str, dest_dir: Path | None = None, root: Path = MODELS_ROOT,
 
 def validate(fmu: Path) -> list[str]:
     """fmpy's own model-description validation of an FMU: the list of problems found."""
-    from fmpy.validation import validate_fmu
     return list(validate_fmu(str(fmu)))
 
 

@@ -23,6 +23,7 @@ returning from main (``tests/cmaster.c`` does). This file imports nothing of val
 from __future__ import annotations
 
 import atexit
+import ctypes
 import os
 import sys
 
@@ -36,7 +37,6 @@ def release_pythonfmu_state() -> int:
     libraries it reset."""
     if not sys.platform.startswith("linux"):
         return 0
-    import ctypes
 
     class _PhdrInfo(ctypes.Structure):  # the head of struct dl_phdr_info
         _fields_ = [("dlpi_addr", ctypes.c_void_p), ("dlpi_name", ctypes.c_char_p)]

@@ -26,6 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .dmp import DMP
+
 COLUMNS = ("t", "x", "y", "z", "roll", "pitch", "yaw")
 UNITS = ("s", "m", "m", "m", "rad", "rad", "rad")
 FRAME = "valve"
@@ -185,7 +187,6 @@ def learn(folder: Path, n_states: int = 25, **settings):
 
 def learn_from(files, demos, n_states: int = 25, **settings):
     """:func:`learn` on demonstrations already read (``demos``, from ``files``)."""
-    from .dmp import DMP
     demos = align_rolls(demos)
     settings.setdefault("blocks", BLOCKS)
     skill = DMP(n_states=n_states, **settings).fit(demos)

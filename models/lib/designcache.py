@@ -25,6 +25,8 @@ from typing import Callable
 
 import numpy as np
 
+from .ckernel import kernel_dir
+
 FORMAT = "valvesim-design-1"
 SHIPPED = "designs.json"
 _SHIPPED_MEMO: dict = {}  # shipped file -> its entries, per process
@@ -41,7 +43,6 @@ def key(kind: str, arrays) -> str:
 
 
 def cache_dir() -> Path:
-    from .ckernel import kernel_dir
     return kernel_dir() / "designs"
 
 

@@ -6,11 +6,14 @@ Frames: C, the camera frame, is OpenCV's optical frame (z forward, x right, y do
 T_BC (:mod:`models.lib.camera`); P the panel frame (:mod:`models.lib.task`). ``panel_in_camera``
 is T_CP as (x, y, z, roll, pitch, yaw), ZYX angles of R_CP.
 """
+import os
 from pathlib import Path
 
 from ..framework.ports import INT32, Input, Output, Param, UnitSpec
 from ..lib.camera import Camera
-from .core import VisionCore
+from ..lib.vision import PRESETS
+from .core import MODES, VisionCore, load_template
+from .noise import NoiseModel
 
 _POSE = ("m",) * 3 + ("rad",) * 3
 UDG = "udg_pandora udg_pandora_sim/config/visual_detector.yaml (DESIGN 4.3)"
@@ -75,9 +78,6 @@ PORTS = (
 def check(params) -> list:
     """The parameters the port table cannot check: the mode and preset's choices, the noise
     model's and the template's files, frames only where there are images."""
-    from ..lib.vision import PRESETS
-    from .core import MODES, load_template
-    from .noise import NoiseModel
     out = []
     if params["mode"] not in MODES:
         out.append(("mode", f"{params['mode']!r} is not a mode", ", ".join(MODES)))
@@ -102,7 +102,6 @@ def check(params) -> list:
 
 def _unwritable(folder: Path) -> str:
     """Why frames cannot be saved in ``folder`` (made if missing), or ""."""
-    import os
     if folder.exists():
         if not folder.is_dir():
             return "is a file, not a folder"

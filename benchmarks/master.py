@@ -12,9 +12,6 @@
    (fmus/c/ball3.c) against the same ball as an FMI 2.0 FMU (ball.c), each passing its phase
    (an Enumeration) to the next; budget: at most 1.2 times the FMI 2.0 one.
 
-The benchmarks of the units live beside them (``models/<unit>/bench.py``, see
-:mod:`models.registry`); ``valvesim bench NAME`` finds every one (:func:`find`).
-
 Figures are medians over repeats; these machines are noisy, so every figure is measured beside
 its baseline, interleaved. This benchmark measures the master itself: the lowpass unit it drives
 is the framework's test unit, no AUV.
@@ -22,14 +19,21 @@ is the framework's test unit, no AUV.
 from __future__ import annotations
 
 import statistics
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
 
+from models.framework.build import build_fmu
 from models.framework.timing import Report
+from models.lowpass.core import LowpassCore
+from orchestrator.api import load
+from orchestrator.cfmu import build_c_fmu
+from orchestrator.fmi import Buffer, Instance
+from orchestrator.master import Master
 
 MASTER_BUDGET_RATIO = 1.5
 MASTER_BUDGET_US = 12.0
@@ -52,8 +56,6 @@ def _ring_files(tmp: Path, fmu: Path, n_units: int, steps: int, base_step: float
 def bench_ball_ring(fmu: Path, n_units: int, steps: int) -> float:
     """us per unit-step of the master's loop on a ring of C balls (FMI 2.0 or 3.0), each
     passing its phase to the next as an Enumeration."""
-    from .api import load
-    from .master import Master
     with tempfile.TemporaryDirectory(prefix="valvesim_bench_") as tmp:
         units = "\n".join(f'[units.b{i}]\nfmu = "{fmu}"\nparameters = {{ end_at_rest = false }}'
                           for i in range(n_units))
@@ -71,8 +73,6 @@ def bench_ball_ring(fmu: Path, n_units: int, steps: int) -> float:
 
 def bench_fmpy_baseline(fmu: Path, n: int) -> float:
     """us per set+doStep+get through fmpy's FMU2Slave wrappers (the baseline)."""
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave
     md = read_model_description(str(fmu))
     d = extract(str(fmu))
     s = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier,
@@ -98,8 +98,6 @@ def bench_fmpy_baseline(fmu: Path, n: int) -> float:
 
 def bench_master(fmu: Path, n_units: int, steps: int) -> float:
     """us per unit-step of the master's loop on a ring of C FMUs."""
-    from .api import load
-    from .master import Master
     with tempfile.TemporaryDirectory(prefix="valvesim_bench_") as tmp:
         scen = _ring_files(Path(tmp), fmu, n_units, steps, 1e-3)
         plan = load(scen)
@@ -112,10 +110,6 @@ def bench_master(fmu: Path, n_units: int, steps: int) -> float:
 
 def bench_python_unit(n: int) -> tuple[float, float]:
     """(us per FMU step, us per direct core step) of the lowpass unit (6 in, 6 out)."""
-    from fmpy import read_model_description
-    from models.framework.build import build_fmu
-    from models.lowpass.core import LowpassCore
-    from .fmi import Buffer, Instance
     path = build_fmu("lowpass")
     md = read_model_description(str(path))
     vr = {v.name: v.valueReference for v in md.modelVariables}
@@ -147,7 +141,6 @@ def bench_python_unit(n: int) -> tuple[float, float]:
 
 
 def run_master_bench(quick: bool = False, out=None) -> dict:
-    from .cfmu import build_c_fmu
     repeats = 3 if quick else 7
     n = 5000 if quick else 20000
     with tempfile.TemporaryDirectory(prefix="valvesim_cfmu_") as tmp:
@@ -185,61 +178,3 @@ def run_master_bench(quick: bool = False, out=None) -> dict:
 
 
 BENCHMARKS = {"master": run_master_bench}
-
-
-def _sweep_bench(quick: bool = False, out=None) -> dict:
-    from .sweep_bench import run_sweep_bench
-    return run_sweep_bench(quick, out)
-
-
-BENCHMARKS["sweep"] = _sweep_bench
-
-
-def _task_bench(quick: bool = False, out=None) -> dict:
-    from .task_bench import run_task_bench
-    return run_task_bench(quick, out)
-
-
-BENCHMARKS["task"] = _task_bench
-
-
-def find() -> dict:
-    """Every registered benchmark: name -> function(quick=False, out=None). The master's own
-    (here), each registered unit's ``bench.py`` and the analysis package's, if they have one."""
-    import importlib
-    import importlib.util
-    from models.registry import UNITS
-    found = dict(BENCHMARKS)
-    for module in [f"models.{u}.bench" for u in UNITS] + ["analysis.bench"]:
-        try:
-            spec = importlib.util.find_spec(module)
-        except ModuleNotFoundError:
-            spec = None
-        if spec is not None:
-            found.update(importlib.import_module(module).BENCHMARKS)
-    return found
-
-
-EXIT_OVER_BUDGET = 3  # valvesim bench --strict, a figure over its budget
-
-
-def main(name: str, quick: bool = False, strict: bool = False) -> int:
-    """Run one benchmark. Its last line says whether every figure is within its budget; the
-    exit code is 0 either way (these machines are noisy: a figure is for people to read), or
-    with ``strict`` 3 when one is over."""
-    found = find()
-    if name not in found:
-        shown = name if len(name) <= 60 else name[:57] + "..."
-        print(f"valvesim: bench: no benchmark {shown!r}; allowed: {', '.join(sorted(found))}",
-              file=sys.stderr)
-        return 2
-    res = found[name](quick=quick)
-    ok = res.get("within_budget") if isinstance(res, dict) else None
-    if ok is None:
-        print(f"{name}: no budget to hold its figures to")
-    elif ok:
-        print(f"{name}: every figure within its budget")
-    else:
-        print(f"{name}: OVER BUDGET: a figure above is outside its budget"
-              + ("" if strict else " (exit 0; --strict exits 3)"))
-    return EXIT_OVER_BUDGET if strict and ok is False else 0

@@ -11,6 +11,11 @@ import numpy as np
 
 from models.lib import demos, task
 from models.lib.arm5e import pose_matrix
+from models.panel import UNIT
+from orchestrator.api import run
+from orchestrator.config import parse_set_option
+from orchestrator.errors import Problems
+from orchestrator.results_reader import load_trace
 
 SCENARIO = "demonstrate"
 COLUMNS = [f"controller.measured[{i}]" for i in range(1, 7)]
@@ -24,9 +29,6 @@ class RecordError(RuntimeError):
 def valve_transform(sets) -> np.ndarray:
     """T_WV of the valve the pilot grasps, from the panel's defaults and any ``panel.*`` and
     ``controller.valve`` values in ``sets`` ("unit.variable=value" strings, as ``--set``)."""
-    from models.panel import UNIT
-    from .config import parse_set_option
-    from .errors import Problems
     sets = [kv for kv in (parse_set_option(t, Problems()) for t in sets) if kv is not None]
     params = {k.split(".", 1)[1]: np.asarray(v) for k, v in sets if k.startswith("panel.")}
     valve = int(dict(sets).get("controller.valve", 2))
@@ -45,8 +47,6 @@ def record(count: int, seed: int, out: Path, sets=(), progress=None,
     ``progress(i, count, metrics)`` is called after each. Raises RecordError when a pilot did
     not end holding the handle (the files written before it stay; the failed run's results
     folder is kept in ``keep_failed``, default ``out``, as failed_run_NN)."""
-    from .api import run
-    from analysis.traces import load_trace
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     T_WV = valve_transform(sets)

@@ -17,7 +17,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from ..framework.timing import Report
+from models.framework import build
+from models.framework.build import build_fmu
+from models.framework.timing import Report
+from models.registry import UNITS
 
 STARTUP_BUDGET_S = 0.5
 BASELINE = "import numpy, fmpy"
@@ -40,7 +43,6 @@ def _run(tmp: Path, i: int) -> tuple[float, float, float]:
 
 def _check_builds(units: list, by_record: bool) -> float:
     """Seconds to find each unit's FMU up to date, with nothing memoised (a new process)."""
-    from ..framework import build
     d = build.default_fmu_dir()
     build._IMPORTS.clear()
     build._RECORDS.clear()
@@ -75,8 +77,6 @@ def run_startup_bench(quick: bool = False, out=None) -> dict:
     r.note(f"(baseline: a process running python -c '{BASELINE}', start to end)")
     r.row("  of which initialising the FMUs (master, to the loop) [s]", master, digits=3)
     r.row("the loop: 3000 steps of 0.01 s [s]", loop, digits=3)
-    from ..framework.build import build_fmu
-    from ..registry import UNITS
     units = list(UNITS)
     for u in units:
         build_fmu(u)

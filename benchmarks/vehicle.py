@@ -9,13 +9,13 @@ import time
 
 import numpy as np
 
-from ..framework.timing import Report
+from models.framework.timing import Report
+from models.vehicle import UNIT
 
 VEHICLE_BUDGET_US = 60.0
 
 
 def _vehicle_core(use_kernel: bool):
-    from . import UNIT
     # the Gauss-Markov draw is part of the step
     core, _ = UNIT.make_core({"current_on": True}, use_kernel=use_kernel)
     if use_kernel and core.kernel is None:

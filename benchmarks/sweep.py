@@ -11,11 +11,14 @@
 """
 from __future__ import annotations
 
+import multiprocessing as mp
 import tempfile
 import time
 from pathlib import Path
 
 from models.framework.timing import Report
+from orchestrator.api import run
+from orchestrator.sweep import load_sweep, run_sweep, runs
 
 
 def _sweep_file(folder: Path, scenario: str, duration: float, replicates: int) -> Path:
@@ -36,7 +39,6 @@ def machine_ceiling(n: int = 4_000_000, tasks: int = 8) -> float:
     """The speed-up two spawned processes get over one on this machine for pure CPU work (a
     Python loop, no memory traffic): the most a sweep on 2 workers can get here (on a 2-vCPU
     virtual machine it is below 2)."""
-    import multiprocessing as mp
     with mp.get_context("spawn").Pool(2) as pool:
         pool.map(_spin, [1000, 1000])  # both started
         t0 = time.perf_counter()
@@ -50,8 +52,6 @@ def machine_ceiling(n: int = 4_000_000, tasks: int = 8) -> float:
 
 
 def run_sweep_bench(quick: bool = False, out=None) -> dict:
-    from .api import run
-    from .sweep import load_sweep, run_sweep, runs
     n, n_mem = (40, 200) if quick else (200, 1000)
     r = Report(f"valvesim bench sweep  ({n} short runs; speed-up on 1 s runs; memory over "
                f"{n_mem} runs)", out)

@@ -18,10 +18,11 @@ import statistics
 
 import numpy as np
 
-from ..framework.timing import Report, per_call as _each
-from ..lib import demos as _demos
-from ..lib.dmp import DMP
-from .core import DEFAULT_SKILL
+from models.controller.core import DEFAULT_SKILL
+from models.framework.timing import Report
+from models.framework.timing import per_call as _each
+from models.lib import demos as _demos
+from models.lib.dmp import DMP
 
 LEARN_BUDGET_MS = 5.0
 STEP_BUDGET_US = 20.0

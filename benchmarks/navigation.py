@@ -12,10 +12,11 @@ import statistics
 
 import numpy as np
 
-from ..framework.timing import Report, per_call as _timed
-from ..lib.arm5e import pose_matrix
-from ..lib.camera import Camera, inverse
-from ..lib.ekf import EKFSLAM
+from models.framework.timing import Report
+from models.framework.timing import per_call as _timed
+from models.lib.arm5e import pose_matrix
+from models.lib.camera import Camera, inverse
+from models.lib.ekf import EKFSLAM
 
 BUDGET_US = 50.0
 T_WP = pose_matrix([3.5, 0.0, 1.0, -math.pi / 2, 0.0, math.pi / 2])

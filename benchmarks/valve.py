@@ -13,9 +13,10 @@ import statistics
 
 import numpy as np
 
-from ..framework.timing import Report, per_call
-from ..lib import arm5e, task
-from . import UNIT
+from benchmarks.task import measure, table
+from models.framework.timing import Report, per_call
+from models.lib import arm5e, task
+from models.valve import UNIT
 
 STEP_BUDGET_US = 300.0
 LOOP_BUDGET = 8.0
@@ -48,7 +49,6 @@ def turning_core():
 
 
 def run_valve_bench(quick: bool = False, out=None) -> dict:
-    from orchestrator.task_bench import measure, table
     repeats, n = (5, 200) if quick else (9, 600)
     r = Report(f"valvesim bench valve  (median of {repeats} interleaved repeats; the loop on "
                "one core)", out)

@@ -20,11 +20,12 @@ import statistics
 import cv2
 import numpy as np
 
-from ..framework.timing import Report, per_call as _timed
-from ..lib import vision
-from ..lib.arm5e import pose_matrix
-from ..lib.camera import Camera, inverse
-from .core import load_template
+from models.framework.timing import Report
+from models.framework.timing import per_call as _timed
+from models.lib import vision
+from models.lib.arm5e import pose_matrix
+from models.lib.camera import Camera, inverse
+from models.vision.core import load_template
 
 BUDGETS = {"render": 1.0, "scratch": 2.5, "prior": 1.0}
 

@@ -17,8 +17,8 @@ import statistics
 
 import numpy as np
 
-from ..framework.timing import Report, median_call
-from ..lib import arm5e
+from models.framework.timing import Report, median_call
+from models.lib import arm5e
 
 FK_BUDGET_US = 5.0
 IK_BUDGET_US = 20.0

@@ -11,11 +11,15 @@ faster than real time, in the geometric mode at least 30 times.
 from __future__ import annotations
 
 import json
+import multiprocessing as mp
 import os
 import tempfile
 from pathlib import Path
 
 from models.framework.timing import Report
+from orchestrator.api import load
+from orchestrator.master import Master
+from orchestrator.sweep import one_blas_thread
 
 BUDGETS = {"image": 8.0, "geometric": 30.0}
 
@@ -26,8 +30,6 @@ def _child(mode: str, folder: str, q, scenario: str = "valve_grasp_perturbed") -
             os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
         prof = Path(folder) / "profile.jsonl"
         os.environ["VALVESIM_PROFILE"] = str(prof)
-        from .api import load
-        from .master import Master
         plan = load(scenario, [f'vision.mode="{mode}"', "record.frames=false"])
         r = Master(plan, Path(folder) / "run", progress=False, profile=True).run()
         cores = {}
@@ -43,8 +45,6 @@ def _child(mode: str, folder: str, q, scenario: str = "valve_grasp_perturbed") -
 def measure(mode: str, scenario: str = "valve_grasp_perturbed") -> tuple[str, dict, dict]:
     """(status, metrics with "profile", core seconds per unit) of one run of ``scenario`` in a
     pinned child."""
-    import multiprocessing as mp
-    from .sweep import one_blas_thread
     ctx = mp.get_context("spawn")
     with tempfile.TemporaryDirectory(prefix="valvesim_task_bench_") as tmp:
         q = ctx.Queue()

@@ -18,21 +18,22 @@ from __future__ import annotations
 
 import json
 import math
+import tempfile
+import tomllib
 import zipfile
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
-from .physical_units import BASE as _BASE, unit_definition
+import numpy as np
 
-SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
-SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
-SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
-OSP = "http://opensimulationplatform.com/SSP/OSPAnnotations"
-OSP_TYPE = "com.opensimulationplatform"
-# valvesim's own annotation: what SSP cannot say and valvesim needs to run the system as it
-# was (the algorithm, a declared order, the labels); other tools skip it
-VS = "https://github.com/valvesim/ssp"
-VS_TYPE = "org.valvesim"
+from .api import load
+from .config import SCENARIOS_DIR, find_scenario, find_system
+from .errors import ConfigError, Problem, Problems, truncated
+from .physical_units import BASE as _BASE
+from .physical_units import unit_definition
+from .ssp_format import OSP, OSP_TYPE, SSC, SSD, SSV, VS, VS_TYPE
+from .ssp_import import load_ssp_system
+
 
 def _real(x: float) -> str:
     return repr(float(x))
@@ -179,7 +180,6 @@ def write_ssp(plan, out: Path, ssd: str, ssvs: dict) -> Path:
 def _write_atomically(out: Path, write, option: str) -> Path:
     """``write(tmp)`` then rename onto ``out``: a failed export leaves no half file under the
     name, and no temporary one; a folder in the way is refused, naming the option."""
-    from .errors import ConfigError, Problem
     if out.is_dir():
         raise ConfigError([Problem("command line", f"{option} {cut_text(out)}", "is a folder",
                                    "a file to write (.ssp for --ssp, .json for "
@@ -195,34 +195,12 @@ def _write_atomically(out: Path, write, option: str) -> Path:
 
 
 def cut_text(p) -> str:
-    from .errors import cut
-    return cut(str(p), 200)
-
-
-def validate_ssd(text: str) -> list[str]:
-    """The SSD's problems against the SSP 1.0 schemas FMPy ships (empty: valid)."""
-    from lxml import etree
-    return schema_problems(etree.fromstring(text.encode()))
-
-
-def schema_problems(doc) -> list[str]:
-    """The problems of a parsed SSD (an lxml element) against the SSP 1.0 schemas."""
-    from lxml import etree
-    import fmpy
-    schema_dir = Path(fmpy.__file__).parent / "ssp" / "schema"
-    schema = etree.XMLSchema(etree.parse(str(schema_dir / "SystemStructureDescription.xsd")))
-    if schema.validate(doc):
-        return []
-    return [f"line {e.line}: {e.message}" for e in schema.error_log]
+    return truncated(str(p), 200)
 
 
 def plan_for(name: str, sets=()):
     """The plan of a scenario (built-in name or path: its system with the scenario's values),
     or of a system alone (built-in name or path: its own values, a 10 s default experiment)."""
-    import tempfile
-    from .api import load
-    from .config import SCENARIOS_DIR, find_scenario, find_system
-    from .errors import ConfigError, Problems
     path = find_scenario(name)
     if path.is_file() and path.suffix == ".toml" and \
             not (path.parent != SCENARIOS_DIR and _is_system(path)):
@@ -243,7 +221,6 @@ def plan_for(name: str, sets=()):
 
 def _is_system(path: Path) -> bool:
     """A .toml file that is a system (it has units), not a scenario (it names a system)."""
-    import tomllib
     try:
         doc = tomllib.loads(path.read_text())
     except (OSError, ValueError):
@@ -265,13 +242,10 @@ def libcosim_run(archive: Path, n_steps: int, signals: list[str], every: int = 1
     (its SSV files or inline parameter sets, as valvesim imports it) and given to libcosim as
     initial values (``real_initial_value`` and kin), which it sets before initialisation as
     valvesim's master does."""
-    import numpy as np
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimManipulator import CosimManipulator
     from libcosimpy.CosimObserver import CosimObserver
-    from .errors import Problems
-    from .ssp_import import load_ssp_system
     problems = Problems()
     system = load_ssp_system(Path(archive), problems)  # its values, as valvesim reads them
     problems.raise_if_any()
@@ -327,7 +301,6 @@ def cosim_scenario(plan) -> tuple[dict, list[str]]:
     ``duration`` becomes the scheduled reset the plan already holds; each time is the step
     start at which valvesim fires it. Refused, naming the event (ConfigError): what libcosim
     would do at another step."""
-    from .errors import Problems
     h, path = plan.base_step, plan.scenario.path
     problems, notes, events = Problems(), [], []
     step_ns = _ns(h)

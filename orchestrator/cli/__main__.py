@@ -1,0 +1,4 @@
+"""``python -m orchestrator.cli ...``: the ``valvesim`` command."""
+from . import entry
+
+entry()
