@@ -32,7 +32,7 @@ from orchestrator.errors import ConfigError
 from orchestrator.results import finished
 from orchestrator.sweep import load_sweep, run_sweep
 
-from .responses import _figures
+from .response_figures import make_response_figures
 from .valve import plot_turn
 
 NOTEBOOKS = Path(__file__).resolve().parent / "notebooks"
@@ -102,7 +102,7 @@ def make(out: Path, quick: bool = False, workers=None, say=print) -> list:
     """Everything above into ``out``; returns the PNGs written."""
     out.mkdir(parents=True, exist_ok=True)
     if not quick:
-        _figures(out)
+        make_response_figures(out)
     runs = {n: _run(n, out / "runs" / n, say) for n in ("valve_grasp", "valve_grasp_perturbed")}
     sweeps = {n: _sweep(n, out, quick, workers, say) for n in SWEEPS}
     execute_notebooks(notebook_parameters(out, runs, sweeps), out, say)

@@ -1,24 +1,14 @@
-"""Step and perturbation responses: their figures of merit and plots.
-
-``python -m analysis.responses OUT`` runs the built-in ``surge_step``, ``station_keeping`` (also
-in still water) and ``reach_beyond`` scenarios into ``OUT/runs`` and draws
-``OUT/surge_step.png``, ``OUT/station_keeping.png`` and ``OUT/reach_beyond.png`` with their
-figures of merit marked.
+"""Step and perturbation responses: their figures of merit and plots (the runs behind them:
+:mod:`analysis.response_figures`).
 """
 from __future__ import annotations
 
-import sys
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
-from orchestrator.api import run_or_reuse
-from orchestrator.errors import ConfigError
 from orchestrator.results import recovery_time
-from orchestrator.results_reader import load_trace
 
-from .grasp import default_demonstrations, plot_reproduction
 from .plotting import pyplot
 
 
@@ -135,65 +125,3 @@ def plot_reach(tr: dict):
         a.grid(True, alpha=0.3)
     fig.tight_layout()
     return fig
-
-
-def main(argv=None) -> int:
-    """Regenerate the figures into OUT; their runs go to OUT/runs (this command's own results
-    folders): a run there that finished with the same run key is reused, any other replaced."""
-    argv = sys.argv[1:] if argv is None else argv
-    if len(argv) != 1:
-        print("usage: python -m analysis.responses OUT_FOLDER", file=sys.stderr)
-        return 2
-    out = Path(argv[0])
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        _figures(out)
-    except ConfigError as e:
-        print(f"analysis.responses: {e}", file=sys.stderr)
-        return 2
-    except OSError as e:
-        print(f"analysis.responses: OUT {out}: {e.strerror or e}"
-              + (f": {e.filename}" if e.filename else ""), file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("analysis.responses: interrupted", file=sys.stderr)
-        return 130
-    return 0
-
-
-def _figures(out: Path):
-    runs = out / "runs"
-
-    def run_into(name, folder, sets=(), stopped=False):  # a finished run there is reused
-        r, _ = run_or_reuse(name, folder, sets)
-        if r.status != ("stopped" if stopped else "completed"):
-            raise RuntimeError(f"{name} did not complete: {r.status}")
-        return load_trace(folder)
-
-    fig, f = plot_surge_step(run_into("surge_step", runs / "surge_step"))
-    fig.savefig(out / "surge_step.png", dpi=90)
-    print(f"{out / 'surge_step.png'}: overshoot {100 * f.overshoot:.2f} %, settling "
-          f"{f.settling_time:.2f} s")
-    sk = {}
-    for label, sets in (("current 0.2 m/s", []), ("still water", ["vehicle.current_on=false"])):
-        sk[label] = run_into("station_keeping", runs / ("station_keeping_" + label.split()[0]),
-                             sets)
-    plot_station_keeping(sk).savefig(out / "station_keeping.png", dpi=90)
-    print(out / "station_keeping.png")
-    plot_reach(run_into("reach_beyond", runs / "reach_beyond")).savefig(
-        out / "reach_beyond.png", dpi=90)
-    print(out / "reach_beyond.png")
-    shown = default_demonstrations()
-    for name, push in (("grasp_oracle", None), ("grasp_oracle_pushed", (20.0, 21.0))):
-        tr = run_into(name, runs / name, stopped=True)
-        e = 1000 * float(np.linalg.norm([tr[f"controller.measured[{i}]"][-1]
-                                         for i in (1, 2, 3)]))
-        title = (f"{name}: default skill, a start no demonstration used"
-                 + (", pushed 250 N for 1 s at 20 s" if push else "")
-                 + f"; ends {e:.1f} mm from the handle (oracle)")
-        plot_reproduction(shown, tr, title, push).savefig(out / f"{name}.png", dpi=80)
-        print(out / f"{name}.png")
-
-
-if __name__ == "__main__":
-    sys.exit(main())

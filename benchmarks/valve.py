@@ -15,7 +15,7 @@ import numpy as np
 
 from benchmarks.task import measure, table
 from models.framework.timing import Report, per_call
-from models.lib import arm5e, task
+from models.lib import arm5e, valve_task
 from models.valve import UNIT
 
 STEP_BUDGET_US = 300.0
@@ -28,8 +28,8 @@ def turning_core():
     point), and a function that steps it on, the wrist turning at 0.2 rad/s (back and forth
     within the quarter turn, so that it never rests on a stop)."""
     eta = np.array([0.0, 0.0, 0.5, 0.0, 0.0, 0.0])
-    x_be = np.array(arm5e.grasp_pose(arm5e.ARM5E(), task.CARRY_Q))
-    panel = task.panel_at_grasp(eta, x_be, (0.0, -0.125, 0.11))
+    x_be = np.array(arm5e.grasp_pose(arm5e.ARM5E(), valve_task.CARRY_Q))
+    panel = valve_task.panel_at_grasp(eta, x_be, (0.0, -0.125, 0.11))
     inputs = dict(UNIT.defaults("input"), eta=eta, x_be=x_be.copy(), gripper=OPEN,
                   panel_pose=panel, handle_angle_start=np.zeros(4))
     core, _ = UNIT.make_core({}, inputs)

@@ -86,7 +86,7 @@ def _is_value(v):
     return _is_number(v) or isinstance(v, (bool, str))  # a string: for a String parameter
 
 
-_KINDS = {
+KINDS = {
     "number": (_is_number, "a number"),
     "positive": (lambda v: _is_number(v) and math.isfinite(v) and v > 0, "a number > 0"),
     "nonneg": (lambda v: _is_number(v) and math.isfinite(v) and v >= 0, "a number >= 0"),
@@ -111,7 +111,7 @@ _KINDS = {
 }
 
 
-def _check_table(problems: Problems, file, prefix: str, table: dict, schema: dict,
+def check_table(problems: Problems, file, prefix: str, table: dict, schema: dict,
                  required=()):
     """Check keys and types of ``table`` against ``schema`` (key -> kind); returns a dict of
     the keys that passed."""
@@ -121,7 +121,7 @@ def _check_table(problems: Problems, file, prefix: str, table: dict, schema: dic
         if key not in schema:
             problems.add(file, where, "unknown key", ", ".join(schema))
             continue
-        test, text = _KINDS[schema[key]]
+        test, text = KINDS[schema[key]]
         if not test(value):
             problems.add(file, where, f"{value!r} is not {text}", text)
             continue
@@ -129,7 +129,7 @@ def _check_table(problems: Problems, file, prefix: str, table: dict, schema: dic
     for key in required:
         if key not in table:
             problems.add(file, f"{prefix}{key}", "missing (required)",
-                         _KINDS[schema[key]][1])
+                         KINDS[schema[key]][1])
     return ok
 
 
@@ -137,7 +137,7 @@ def _check_values(problems, file, prefix, table):
     out = {}
     for k, v in table.items():
         if not _is_value(v):
-            problems.add(file, f"{prefix}{k}", f"{v!r} is not a value", _KINDS["value"][1])
+            problems.add(file, f"{prefix}{k}", f"{v!r} is not a value", KINDS["value"][1])
         else:
             out[k] = v
     return out
@@ -182,8 +182,8 @@ def load_system(path: Path, problems: Problems) -> SystemConfig | None:
     data = read_toml(path, problems)
     if data is None:
         return None
-    top = _check_table(problems, path, "", data, SYSTEM_SCHEMA, required=("master", "units"))
-    master = _check_table(problems, path, "master.", top.get("master", {}), MASTER_SCHEMA,
+    top = check_table(problems, path, "", data, SYSTEM_SCHEMA, required=("master", "units"))
+    master = check_table(problems, path, "master.", top.get("master", {}), MASTER_SCHEMA,
                           required=("base_step",) if "master" in top else ())
     algorithm = master.get("algorithm", "gauss-seidel")
     if algorithm not in ALGORITHMS:
@@ -210,7 +210,7 @@ def load_system(path: Path, problems: Problems) -> SystemConfig | None:
         if not name.replace("_", "a").isalnum() or not name[0].isalpha():
             problems.add(path, key, f"unit name {name!r} is not an identifier",
                          "letters, digits and _, starting with a letter")
-        uc = _check_table(problems, path, key + ".", u, UNIT_SCHEMA, required=("fmu",))
+        uc = check_table(problems, path, key + ".", u, UNIT_SCHEMA, required=("fmu",))
         sys_cfg.units[name] = UnitConfig(
             name=name, fmu=uc.get("fmu", ""), step=uc.get("step"),
             parameters=_check_values(problems, path, key + ".parameters.",
@@ -219,7 +219,7 @@ def load_system(path: Path, problems: Problems) -> SystemConfig | None:
             description=uc.get("description", ""))
     for i, c in enumerate(top.get("connections", [])):
         key = f"connections[{i}]"
-        cc = _check_table(problems, path, key + ".", c, CONNECTION_SCHEMA,
+        cc = check_table(problems, path, key + ".", c, CONNECTION_SCHEMA,
                           required=("from", "to"))
         if "from" in cc and "to" in cc:
             sys_cfg.connections.append((cc["from"], cc["to"], key))
@@ -246,7 +246,7 @@ def load_scenario(path: Path, problems: Problems) -> ScenarioConfig | None:
     data = read_toml(path, problems)
     if data is None:
         return None
-    top = _check_table(problems, path, "", data, SCENARIO_SCHEMA,
+    top = check_table(problems, path, "", data, SCENARIO_SCHEMA,
                        required=("system", "duration"))
     sc = ScenarioConfig(path=path, system=top.get("system", ""),
                         duration=top.get("duration", 1.0),
@@ -256,7 +256,7 @@ def load_scenario(path: Path, problems: Problems) -> ScenarioConfig | None:
     sc.set_origin = {k: str(path) for k in sc.set}
     for i, e in enumerate(top.get("events", [])):
         key = f"events[{i}]"
-        ec = _check_table(problems, path, key + ".", e, EVENT_SCHEMA,
+        ec = check_table(problems, path, key + ".", e, EVENT_SCHEMA,
                           required=("time", "variable", "action"))
         action = ec.get("action")
         if action is not None and action not in ACTIONS:
@@ -264,7 +264,7 @@ def load_scenario(path: Path, problems: Problems) -> ScenarioConfig | None:
             continue
         if action in ("override", "bias") and "value" not in e:
             problems.add(path, key + ".value", f"missing: action {action!r} needs a value",
-                         _KINDS["event_value"][1])
+                         KINDS["event_value"][1])
             continue
         if action == "reset" and ("value" in ec or "duration" in ec):
             problems.add(path, key, "a reset takes neither value nor duration",
@@ -283,7 +283,7 @@ def load_scenario(path: Path, problems: Problems) -> ScenarioConfig | None:
             sc.events.append(Event(time=float(ec["time"]), variable=ec["variable"],
                                    action=action, value=ec.get("value"),
                                    duration=ec.get("duration"), key=key, name=name))
-    rec = _check_table(problems, path, "record.", top.get("record", {}), RECORD_SCHEMA)
+    rec = check_table(problems, path, "record.", top.get("record", {}), RECORD_SCHEMA)
     if "signals" in rec:
         sc.record_signals = rec["signals"]
     sc.record_every = rec.get("every", 1)
@@ -325,7 +325,7 @@ def apply_sets(sc: ScenarioConfig, sets: list[tuple[str, object]], problems: Pro
         if key in SCENARIO_TOP_KEYS:
             kind = {"seed": "seed", "duration": "positive", "stop_when": "str",
                     "description": "str"}[key]
-            test, text = _KINDS[kind]
+            test, text = KINDS[kind]
             if not test(value):
                 problems.add("command line (--set)", where, f"{value!r} is not {text}", text)
             else:
@@ -343,7 +343,7 @@ def apply_sets(sc: ScenarioConfig, sets: list[tuple[str, object]], problems: Pro
         elif "." in key:
             if not _is_value(value):
                 problems.add("command line (--set)", where, f"{value!r} is not a value",
-                             _KINDS["value"][1])
+                             KINDS["value"][1])
             else:
                 sc.set[key] = value
                 sc.set_origin[key] = "command line (--set)"
@@ -370,7 +370,7 @@ def _set_event(sc: ScenarioConfig, key: str, value, problems: Problems) -> None:
         return
     e = named[name]
     kind = {"time": "nonneg", "value": "event_value", "duration": "positive"}[field_]
-    test, text = _KINDS[kind]
+    test, text = KINDS[kind]
     if not test(value) or (field_ == "value" and e.action == "bias" and isinstance(value, bool)):
         problems.add("command line (--set)", where, f"{value!r} is not {text}", text)
         return

@@ -50,7 +50,7 @@ from tqdm import tqdm
 
 from .api import load
 from .api import run as run_scenario
-from .config import _KINDS, _check_table, find_scenario, find_system, read_toml
+from .config import KINDS, check_table, find_scenario, find_system, read_toml
 from .errors import ConfigError, Problem, Problems, truncated
 from .results import finished
 
@@ -121,7 +121,7 @@ def load_sweep(name_or_path: str) -> Sweep:
         problems.raise_if_any()
     top = read_toml(path, problems)
     problems.raise_if_any()
-    t = _check_table(problems, path, "", top, SWEEP_SCHEMA, required=("scenario",))
+    t = check_table(problems, path, "", top, SWEEP_SCHEMA, required=("scenario",))
     sw = Sweep(path=path, scenario=Path(), description=t.get("description", ""),
                seed=t.get("seed", 0), replicates=t.get("replicates", 1))
     if "scenario" in t:
@@ -143,7 +143,7 @@ def load_sweep(name_or_path: str) -> Sweep:
     rnd = dict(t.get("random", {}))
     if rnd:
         draws = rnd.pop("draws", None)
-        test, text = _KINDS["int>=1"]
+        test, text = KINDS["int>=1"]
         if draws is None or not test(draws):
             problems.add(path, "random.draws", "missing or not an integer >= 1",
                          "the number of random points, an integer >= 1")

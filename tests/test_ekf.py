@@ -217,13 +217,13 @@ def test_grasp_vision_grasps_from_ten_new_starts_within_2_cm_judged_on_the_truth
     used them), each with its own camera and sensor noise seeds: >= 9 grasps within 2 cm and
     5 deg of the true handle. The DVL is the scenario's (Stonefish's 0.0015 m/s); with the
     unit's default 0.01 m/s the figure is printed (the blind final approach's random walk)."""
-    from models.lib import task
+    from models.lib import valve_task
     from valvetask.recording import valve_transform
     from orchestrator.sweep import run_batch
     T_WV = valve_transform([])
     jobs = []
     for s in range(100, 110):
-        eta = task.start_pose(s, T_WV)
+        eta = valve_task.start_pose(s, T_WV)
         jobs.append(("grasp_vision", ["vehicle.eta=[" + ", ".join(repr(float(v)) for v in eta)
                                       + "]", f"navigation.seed={s}", f"vision.seed={s}"],
                      tmp_path / str(s)))

@@ -9,7 +9,7 @@ import pytest
 
 from analysis.experiments import CLASSES, classify, monte_carlo, report
 from orchestrator.results_reader import load_trace
-from models.lib import task
+from models.lib import valve_task
 from orchestrator.api import run
 from valvetask.recording import valve_transform
 from orchestrator.sweep import load_sweep
@@ -94,13 +94,13 @@ def test_failures_are_classified_by_their_rules_on_real_runs(tmp_path):
 
 
 def test_the_monte_carlo_start_box_is_the_start_region_and_its_runs_differ(tmp_path):
-    """valve_grasp_monte_carlo's uniform draws span exactly models.lib.task.StartRegion for
+    """valve_grasp_monte_carlo's uniform draws span exactly models.lib.valve_task.StartRegion for
     valve 2 (the panel faces the world's -x: the region is a box of world coordinates), each
     of its 200 runs has a start and a seed of its own."""
     sw = load_sweep("valve_grasp_monte_carlo")
     T = valve_transform([])
     np.testing.assert_allclose(T[:3, :3], np.eye(3), atol=1e-12)
-    reg = task.StartRegion()
+    reg = valve_task.StartRegion()
     c = T[:3, 3]
     box = {"vehicle.eta[1]": (c[0] - reg.back[1], c[0] - reg.back[0]),
            "vehicle.eta[2]": reg.lateral,

@@ -6,6 +6,7 @@ points; what needs a checkout (the C test FMUs' sources) is refused in one parag
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -21,8 +22,17 @@ PACKAGES = ("models", "orchestrator", "analysis", "valvetask", "benchmarks")
 def installed(tmp_path_factory):
     """(the wheel, the folder it is installed in without dependencies)."""
     tmp = tmp_path_factory.mktemp("installed")
+    files = subprocess.run(["git", "ls-files", "-co", "--exclude-standard"], cwd=REPO,
+                           capture_output=True, text=True)
+    if files.returncode != 0:
+        pytest.skip("not a git checkout")
+    src = tmp / "src"  # the checkout's files as a clean clone has them (no build/, no FMUs)
+    for f in files.stdout.splitlines():
+        if (REPO / f).is_file():
+            (src / f).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(REPO / f, src / f)
     r = subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w",
-                        str(tmp / "wheel"), str(REPO)], capture_output=True, text=True,
+                        str(tmp / "wheel"), str(src)], capture_output=True, text=True,
                        timeout=600)
     if r.returncode != 0:
         pytest.skip(f"pip wheel cannot build here: {r.stderr[-500:]}")

@@ -6,7 +6,7 @@ import pytest
 
 from models.lib.gnc import Rzyx
 from models.panel import UNIT
-from models.lib.task import panel_rotation
+from models.lib.valve_task import panel_rotation
 from orchestrator.api import run
 from conftest import read_trace
 

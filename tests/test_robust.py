@@ -619,7 +619,7 @@ def test_plot_tells_folders_apart_and_says_what_it_could_not_draw(files, tmp_pat
 
 
 def test_the_figures_command_reruns_and_refuses_a_bad_out(tmp_path, capsys):
-    from analysis.responses import main as figures
+    from analysis.response_figures import main as figures
     assert figures([str(tmp_path / "figs")]) == 0
     runs = tmp_path / "figs" / "runs"
     made = {f: f.stat().st_mtime_ns for f in runs.glob("*/trace.csv")}

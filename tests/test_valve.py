@@ -12,7 +12,7 @@ import pytest
 
 from analysis.sweeps import read_sweep
 from orchestrator.results_reader import load_trace
-from models.lib import arm5e, task
+from models.lib import arm5e, valve_task
 from models.autopilot import UNIT as AUTOPILOT
 from models.lib.girona500 import G500, restoring
 from models.lib.valve import Valve, ValvePhysics, half_gap
@@ -21,7 +21,7 @@ from models.vehicle import UNIT as VEHICLE
 from orchestrator.api import run
 from orchestrator.sweep import load_sweep, run_sweep
 
-JAWS = task.Jaws()
+JAWS = valve_task.Jaws()
 FREE = dict(end_stops=0.0)
 OPEN, CLOSED = 1.337696, -0.05816
 
@@ -125,14 +125,14 @@ def test_the_jaws_turn_the_handle_and_the_gripper_feels_the_torque_it_takes():
 
 def _valve_core(params, eta0, x_be):
     inputs = {"eta": eta0, "x_be": x_be, "gripper": OPEN,
-              "panel_pose": task.panel_at_grasp(eta0, x_be, (0.0, -0.125, 0.11)),
+              "panel_pose": valve_task.panel_at_grasp(eta0, x_be, (0.0, -0.125, 0.11)),
               "handle_angle_start": np.zeros(4)}
     core, _ = VALVE.make_core(params, inputs)
     return core, dict(VALVE.defaults("input"), **inputs)
 
 
 def _grasped_roll(roll):
-    x = np.array(arm5e.grasp_pose(arm5e.ARM5E(), task.CARRY_Q))
+    x = np.array(arm5e.grasp_pose(arm5e.ARM5E(), valve_task.CARRY_Q))
     x[3] += roll
     return x
 
@@ -227,7 +227,7 @@ def test_the_grip_is_lost_when_the_approach_axis_tilts_past_its_limit():
     assert out["grip"]
     # the vehicle pitches about the grasp point (the arm held): the approach axis tilts
     x_be0 = _grasped_roll(0.0)
-    T_WG = task.grasp_in_world(eta0, x_be0)
+    T_WG = valve_task.grasp_in_world(eta0, x_be0)
     for k in range(1, 200):
         pitch = math.radians(0.25 * k)
         eta = eta0.copy()

@@ -13,7 +13,7 @@ import pytest
 from orchestrator.results_reader import load_trace
 from models.controller import UNIT as CONTROLLER
 from models.controller.core import DMP_STATES, ControllerCore, GraspState, load_skill
-from models.lib import arm5e, demos, task
+from models.lib import arm5e, demos, valve_task
 from models.lib.arm5e import pose_matrix, pose_vector
 from models.panel import UNIT as PANEL
 from models.pilot import UNIT as PILOT
@@ -41,9 +41,9 @@ def _T(x, y, z, roll=0.0, pitch=0.0, yaw=0.0):
 
 
 def test_the_jaws_hold_the_bar_only_across_it_within_their_play():
-    jaws = task.Jaws()
+    jaws = valve_task.Jaws()
     play = jaws.jaw_half_opening - jaws.bar_radius  # 28.7 mm
-    holds = lambda T: task.holds(jaws, task.grasp_geometry(T))  # noqa: E731
+    holds = lambda T: valve_task.holds(jaws, valve_task.grasp_geometry(T))  # noqa: E731
     assert holds(_T(0, 0, 0))
     assert holds(_T(0, 0, play - 1e-4)) and not holds(_T(0, 0, play + 1e-4))  # across the jaws
     assert holds(_T(0.019, 0, 0)) and not holds(_T(0.021, 0, 0))  # the jaws' depth: 4 cm
@@ -57,14 +57,14 @@ def test_the_jaws_hold_the_bar_only_across_it_within_their_play():
     assert not holds(_T(0, 0, 0, yaw=-1.47, pitch=-0.63))  # sideways, along the bar
     # along the bar the offset does not count as "across the jaws": a rolled gripper at a
     # point off the bar's axis measures its offset along its own z
-    g = task.grasp_geometry(_T(0, 0.02, 0.01, roll=0.1))
+    g = valve_task.grasp_geometry(_T(0, 0.02, 0.01, roll=0.1))
     assert g["lateral"] == pytest.approx(0.01 * math.cos(0.1), abs=1e-12)
     assert g["along_bar"] == pytest.approx(0.02) and g["roll"] == pytest.approx(0.1)
 
 
 def test_the_panel_judges_the_grasp_when_the_jaws_close_and_holds_it_while_closed():
     core, out = PANEL.make_core({})
-    T_WG = task.valve_transform(out["panel_pose"], (0.0, -0.125, 0.11), 0.0) @ _T(0.003, 0, 0)
+    T_WG = valve_task.valve_transform(out["panel_pose"], (0.0, -0.125, 0.11), 0.0) @ _T(0.003, 0, 0)
     eta = np.array([2.5, 0.0, 0.2, 0.0, 0.0, 0.0])
     x_be = arm5e.pose_vector(np.linalg.inv(pose_matrix(eta)) @ T_WG)
     inp = {"eta": eta, "x_be": x_be, "gripper": 1.3, "task_valve": 2,
@@ -84,18 +84,18 @@ def test_the_panel_judges_the_grasp_when_the_jaws_close_and_holds_it_while_close
 
 def test_start_poses_are_at_least_2_5_m_back_and_face_the_panel():
     for s in range(200):
-        eta = task.start_pose(s, T_WV)
+        eta = valve_task.start_pose(s, T_WV)
         back = (T_WV[:3, 3] - eta[:3]) @ T_WV[:3, 0]
         assert 3.0 <= back <= 3.6 and abs(eta[5]) <= 0.15
         assert 0.85 <= T_WV[2, 3] - eta[2] <= 1.05
-    assert not np.array_equal(task.start_pose(100, T_WV), task.start_pose(101, T_WV))
-    np.testing.assert_array_equal(task.start_pose(7, T_WV), task.start_pose(7, T_WV))
+    assert not np.array_equal(valve_task.start_pose(100, T_WV), valve_task.start_pose(101, T_WV))
+    np.testing.assert_array_equal(valve_task.start_pose(7, T_WV), valve_task.start_pose(7, T_WV))
 
 
 # ------------------------------------------------------------------------ the controller core
 def _controller(mode, **params):
     inp = {"joystick": np.zeros(4), "grip": 0.0, "eta": np.array([0.2, 0.1, 0.2, 0, 0, 0.3]),
-           "x_be": np.array(arm5e.grasp_pose(arm5e.ARM5E(), task.CARRY_Q)),
+           "x_be": np.array(arm5e.grasp_pose(arm5e.ARM5E(), valve_task.CARRY_Q)),
            "panel_pose": np.array([3.5, 0.0, 1.0, -math.pi / 2, 0.0, math.pi / 2]),
            "handle_angle": np.zeros(4), "panel_known": True}
     core, out = CONTROLLER.make_core({"mode": mode, **params}, inp)
@@ -113,7 +113,7 @@ def test_teleoperation_moves_the_target_at_the_joystick_rate_on_a_leash():
     np.testing.assert_allclose(o["ee_velocity"], R @ j[:3], atol=1e-15)
     G0 = pose_matrix(out["ee_target"])[:3, :3]
     G = pose_matrix(o["ee_target"])[:3, :3]
-    assert task.relative_pose(np.eye(4), _R(G0.T @ G))[3] == pytest.approx(0.2, abs=1e-12)
+    assert valve_task.relative_pose(np.eye(4), _R(G0.T @ G))[3] == pytest.approx(0.2, abs=1e-12)
     for k in range(100):  # the grasp point does not follow (held inputs): the leash holds
         o = core.step(2.0 + 0.1 * k, 0.1, {**inp, "joystick": j})
     assert np.linalg.norm(o["ee_target"][:3] - start) == pytest.approx(0.1, abs=1e-12)
@@ -152,7 +152,7 @@ def test_the_pilot_flies_its_legs_in_turn_and_outputs_their_integers():
     each in turn; the leg output is the leg's plain integer, numbered as the port's
     description says."""
     eta = np.array([0.2, 0.1, 0.2, 0.0, 0.0, 0.05])
-    x_be = np.array(arm5e.grasp_pose(arm5e.ARM5E(), task.CARRY_Q))
+    x_be = np.array(arm5e.grasp_pose(arm5e.ARM5E(), valve_task.CARRY_Q))
     T_WV = pose_matrix(eta) @ pose_matrix(x_be) @ pose_matrix([0.8, 0.2, -0.1, 0.3, 0.0, 0.0])
     inp = dict(PILOT.defaults("input"), eta=eta, x_be=x_be,
                valve_pose=np.tile(pose_vector(T_WV), 4))
@@ -280,7 +280,7 @@ def test_the_default_demonstrations_end_at_rest_on_the_handle_from_2_5_m_back():
         t, x = demos.read_demo(f)
         np.testing.assert_allclose(np.diff(t), 0.1, atol=1e-9)  # 10 Hz
         assert 30.0 < t[-1] < 80.0
-        assert np.linalg.norm(x[-1, :3]) < 0.005 and abs(task.bar_angle(x[-1, 3])) < 0.02
+        assert np.linalg.norm(x[-1, :3]) < 0.005 and abs(valve_task.bar_angle(x[-1, 3])) < 0.02
         assert np.linalg.norm(x[-1, :3] - x[-11, :3]) < 0.002  # at rest for the last second
         assert -x[0, 0] > 2.5 - 0.8  # the grasp point 0.8 m ahead of a vehicle >= 2.5 m back
     assert len({demos.read_demo(f)[0][-1] for f in demos.demo_files(SHIPPED / "demos")}) == 5
@@ -307,10 +307,10 @@ def test_the_open_loop_rollout_stays_with_the_demonstrations():
 @pytest.mark.slow
 def test_ten_grasps_from_start_poses_no_demonstration_used(tmp_path):
     from orchestrator.sweep import run_batch
-    demo_starts = [task.start_pose(s, T_WV) for s in range(5)]
+    demo_starts = [valve_task.start_pose(s, T_WV) for s in range(5)]
     jobs = []
     for s in REPRODUCTION_SEEDS:
-        eta = task.start_pose(s, T_WV)
+        eta = valve_task.start_pose(s, T_WV)
         assert min(np.linalg.norm(eta[:3] - d[:3]) for d in demo_starts) > 0.01
         jobs.append(("grasp_oracle", [_eta_set(eta)], tmp_path / str(s)))
     results = []
@@ -446,7 +446,7 @@ def test_another_batch_valve_panel_start_and_push_still_grasp_along_the_valve_s_
     assert main(["demos", "record", "--count", "3", "--seed", "3", "--out",
                  str(tmp_path / "demos"), *args]) == 0
     assert main(["learn", str(tmp_path / "demos"), "--out", str(tmp_path / "s.json")]) == 0
-    eta = task.start_pose(500, valve_transform(scene)) + [0, 0, 0, 0, 0, 0.3]
+    eta = valve_task.start_pose(500, valve_transform(scene)) + [0, 0, 0, 0, 0, 0.3]
     sc = tmp_path / "pushed.toml"
     text = (REPO / "orchestrator" / "scenarios" / "grasp_oracle_pushed.toml").read_text()
     text, n = re.subn(r"(?m)^time = [0-9.]+", "time = 30.0", text)

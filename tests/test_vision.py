@@ -183,7 +183,7 @@ def test_handle_angles_from_the_detected_pose_within_3_deg_at_1_to_2_m():
     the detected pose), 50 moderate frames: median error at most 3 deg at 1 to 2 m (printed per
     range bin beyond), modulo 180 deg."""
     import cv2
-    from models.lib.task import bar_angle
+    from models.lib.valve_task import bar_angle
     from models.lib.vision import handle_angle
     tpl = make_template(0)
     r, det = Renderer(CAM, tpl), Detector(CAM, tpl)
@@ -228,7 +228,7 @@ def test_the_vision_fmu_gives_its_core_s_numbers(unit_alone):
     err = np.linalg.norm(outs[-1]["panel_in_camera"][:3] - T[:3, 3])
     assert err < 0.01
     truth = inp["true_handle_angle"]
-    from models.lib.task import bar_angle
+    from models.lib.valve_task import bar_angle
     assert max(abs(bar_angle(a - b)) for a, b in zip(outs[-1]["handle_angle"], truth)) < \
         math.radians(5)  # one frame; the median is issue 13's figure
 
@@ -440,7 +440,7 @@ def test_a_handle_s_angle_is_the_mean_of_its_last_readings_until_it_turns():
     core, _ = UNIT.make_core({}, inp)
     for a in (math.pi / 2 - 0.01, -math.pi / 2 + 0.03, math.pi / 2 - 0.01):  # across +-pi/2
         core._reading(0, a)
-    from models.lib.task import bar_angle
+    from models.lib.valve_task import bar_angle
     assert bar_angle(core.angles[0] - (math.pi / 2 + 0.01 / 3)) == pytest.approx(0.0, abs=1e-4)
     for k in range(12):
         core._reading(0, 0.1)

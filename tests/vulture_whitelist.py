@@ -3,7 +3,6 @@ here is used, by whom is said beside it. A line is added only with its user name
 # ruff: noqa
 from models.framework import slave
 from models.lib import valve, vision
-from models.pilot import core as pilot_core
 from orchestrator import fmi, master
 from analysis import dmp2d, experiments, outside_view
 from valvetask import vision_commands
@@ -40,8 +39,6 @@ valve.pymunk.Shape.elasticity
 valve.pymunk.Shape.sensor
 # a detection's diagnostics: set when it came by tracking (models/lib/vision.py)
 vision.Detection.tracked
-# the pilot's legs as named constants (TO_PREGRASP is leg 1: the README's and the tests' word)
-pilot_core.TO_PREGRASP
 # the notebooks in analysis/notebooks call these (vulture does not read notebooks)
 dmp2d.plot_fig3
 dmp2d.plot_fig4

@@ -1,5 +1,5 @@
 """Recording demonstrations: the `demonstrate` scenario run once per demonstration, each with
-its own pilot seed and start pose (models.lib.task.StartRegion), written as demonstration CSVs
+its own pilot seed and start pose (models.lib.valve_task.StartRegion), written as demonstration CSVs
 (models.lib.demos) of the grasp frame in the valve frame at the trace's rate."""
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from models.lib import demos, task
+from models.lib import demos, valve_task
 from models.lib.arm5e import pose_matrix
 from models.panel import UNIT
 from orchestrator.api import run
@@ -54,7 +54,7 @@ def record(count: int, seed: int, out: Path, sets=(), progress=None,
     with tempfile.TemporaryDirectory(prefix="valvesim_demos_") as tmp:
         for i in range(count):
             s = demo_seed(seed, i)
-            eta = task.start_pose(s, T_WV)
+            eta = valve_task.start_pose(s, T_WV)
             run_sets = [f"pilot.seed={s}",
                         "vehicle.eta=[" + ", ".join(repr(float(v)) for v in eta) + "]", *sets]
             folder = Path(tmp) / f"run_{i + 1:02d}"

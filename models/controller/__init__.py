@@ -2,7 +2,7 @@
 reproduction of the grasp approach with the grasp itself (paper II and IV).
 
 Notation: V the frame of the valve to grasp (x along the approach, z down, roll the handle's
-angle; :mod:`models.lib.task`), G the arm's grasp frame; x = (x, y, z, roll, pitch, yaw) of G
+angle; :mod:`models.lib.valve_task`), G the arm's grasp frame; x = (x, y, z, roll, pitch, yaw) of G
 in V is the skill's state. The valve frame comes from the panel pose and the valve's centre in
 the panel (``valve_centres``, as the panel's) with the handle's angle: from the panel unit's
 truth here (oracle), from the navigation's landmark later.

@@ -3,21 +3,43 @@ reproduction of the grasp approach with the grasp itself. Plain numpy, no FMI.""
 from __future__ import annotations
 
 import math
+from enum import IntEnum
 from pathlib import Path
 
 import numpy as np
 
-from ..lib import task
+from ..lib import valve_task
 from ..lib.arm5e import pose_matrix, pose_vector
 from ..lib.dmp import DMP
 from ..framework.shipped import shipped
 
 TELEOP, AUTONOMOUS = 0, 1
-APPROACH, CLOSING, HOLDING, FAILED = 0, 1, 2, 3
-# the turn task's states after the grasp (turn_angle != 0)
-TURNING, RELEASING, BACKING, VIEWING, COMPLETE, ABORTING, SETTLING = 4, 5, 6, 7, 8, 9, 10
+
+
+class GraspState(IntEnum):
+    """The controller's state: its ``grasp_state`` output is the integer (the traces record
+    it; the port's description lists them). The grasp's states, then the turn task's after
+    the grasp (turn_angle != 0)."""
+    APPROACH = 0   # the DMP (teleoperation: the joystick) moves the grasp point to the handle
+    CLOSING = 1    # the jaws told to close: holding close_time later
+    HOLDING = 2    # the jaws closed (the grasp alone: done)
+    FAILED = 3     # no grasp by the skill's end plus timeout, or the turn task's retries spent
+    TURNING = 4    # the wrist turns the handle by the turn still to go, then holds turn_hold
+    RELEASING = 5  # the jaws open, for close_time
+    BACKING = 6    # the target backs off along the valve's axis to the viewing pose
+    VIEWING = 7    # at rest at the viewing pose, the camera looking at the handle
+    COMPLETE = 8   # turned, released, looked (done a step later)
+    ABORTING = 9   # the safety watch tripped (or a grasp missed): the jaws open, back off
+    SETTLING = 10  # at rest after the retreat; then approach again, or failed
+
+
 SEEN_ANEW = math.radians(2.0)  # rad: the camera's angle moved this much: it saw the handle anew
-TOUCHING = (APPROACH, CLOSING, HOLDING, TURNING, RELEASING)  # the jaws may be on the bar
+# the jaws may be on the bar
+TOUCHING = (GraspState.APPROACH, GraspState.CLOSING, GraspState.HOLDING, GraspState.TURNING,
+            GraspState.RELEASING)
+# the states in which the DMP's tick (step) moves the target in the turn task too; the turn
+# task's handlers (ControllerCore.TASK_HANDLERS) take every other
+DMP_STATES = (GraspState.APPROACH, GraspState.CLOSING)
 DEFAULT_SKILL = Path(__file__).resolve().parent / "skill.json"
 PACE_DT = 0.1  # s: the step of the open-loop path that gives the feed-forward's pace
 
@@ -113,8 +135,8 @@ class ControllerCore:
         if self.believed is None:
             return seen
         if self.seen_at_release is not None and \
-                abs(task.bar_angle(seen - self.seen_at_release)) > SEEN_ANEW:
-            self.believed += task.bar_angle(seen - self.believed)
+                abs(valve_task.bar_angle(seen - self.seen_at_release)) > SEEN_ANEW:
+            self.believed += valve_task.bar_angle(seen - self.believed)
             self.seen_at_release = None
         return self.believed
 
@@ -122,16 +144,16 @@ class ControllerCore:
         """T_WV0: the valve's frame at handle angle 0, whatever the handle's angle (the
         stem's axis and the panel's horizontal: the frame the approach is learned in; the
         handle's angle enters the roll alone, see :meth:`_measure`)."""
-        return task.valve_transform(inputs["panel_pose"], self.centre, 0.0)
+        return valve_task.valve_transform(inputs["panel_pose"], self.centre, 0.0)
 
     def _measure(self, inputs, T_WV0, angle: float):
         """The grasp frame in the valve frame T_WV0, its roll taken from the bar's (at
         ``angle``) and brought modulo pi near it. The position, pitch and yaw stay those of
         the unrolled frame: a handle at another angle is approached the same way, only the
         wrist rolls (in the handle's own frame they would mix with its roll)."""
-        T_WG = task.grasp_in_world(inputs["eta"], inputs["x_be"])
-        x = task.relative_pose(T_WV0, T_WG)
-        x[3] = task.bar_angle(x[3] - angle)
+        T_WG = valve_task.grasp_in_world(inputs["eta"], inputs["x_be"])
+        x = valve_task.relative_pose(T_WV0, T_WG)
+        x[3] = valve_task.bar_angle(x[3] - angle)
         return x, T_WG
 
     @staticmethod
@@ -169,7 +191,7 @@ class ControllerCore:
             self._start(x)
         else:
             self.t_phase, self.x_prev, self.xd = 0.0, x, np.zeros(6)
-        self.state = APPROACH
+        self.state = GraspState.APPROACH
         self.closed_at = None
         self.close_output = 0.0
         self.desired = x.copy()
@@ -206,10 +228,10 @@ class ControllerCore:
             self._start(x)
         if self.mode == TELEOP:
             self._teleop(dt, inputs, T_WG)
-            self.desired = task.relative_pose(T_WV, self.target)
+            self.desired = valve_task.relative_pose(T_WV, self.target)
             self.desired[3] -= angle
             self.x_prev = x
-        elif self.turning_task and self.state not in (APPROACH, CLOSING):
+        elif self.turning_task and self.state not in DMP_STATES:
             self._task(t, dt, inputs, x, T_WG)
             self.x_prev = x
         else:
@@ -253,106 +275,160 @@ class ControllerCore:
         return True
 
     def _abort(self, t_end, T_WG, inputs):
-        if self.state == TURNING:
+        """Open the jaws and back off from the gripper's pose T_WG (aborting), the handle's
+        angle as turned so far believed."""
+        if self.state == GraspState.TURNING:
             self.believed = self.a_grasp + self.turn_sign * self.delta
         self.seen_at_release = float(inputs["handle_angle"][self.valve - 1])
-        self.state, self.gripper = ABORTING, self.jaw_open
+        self.state, self.gripper = GraspState.ABORTING, self.jaw_open
         self.abort_at, self.timer = t_end, 0.0
         self.closed_at = None
         self.from_pose, self.back = T_WG.copy(), 0.0
         self.velocity_w = np.zeros(3)
 
     def _task(self, t, dt, inputs, x, T_WG):
-        """The turn task after the jaws closed: turn, release, back off to the viewing pose
-        and look; or, on the watch's trip, open, back off, settle and approach again."""
+        """The turn task after the jaws closed, one step of dt (s) from t: the safety watch,
+        then the handler of the state (:attr:`TASK_HANDLERS`): turn, release, back off to
+        the viewing pose and look; or, on the watch's trip, open, back off, settle and
+        approach again. x is the measured grasp pose (valve frame), T_WG the grasp frame."""
         t_end = t + dt
-        if self.state == HOLDING:  # the angle this grasp turns from
+        # the angle this grasp turns from, on every step holding (the one on which the watch
+        # trips included): the first grasp's is the task's start angle
+        if self.state == GraspState.HOLDING:
             self.a_grasp = self.believed if self.believed is not None \
                 else float(inputs["handle_angle"][self.valve - 1])
-            if self.start_angle is None:  # the first grasp: the task's start angle
+            if self.start_angle is None:
                 self.start_angle = self.a_grasp
         V0 = self._valve(inputs)
-        if self._watch(t_end, inputs, T_WG):
-            pass
-        elif self.state == HOLDING:  # the jaws closed: on the bar, or missed
-            if bool(inputs["gripping"]):
-                self.state, self.delta, self.timer = TURNING, 0.0, 0.0
-                self.lost_for = 0.0
-                self.q4_grasp = float(np.asarray(inputs["q"], float)[3])
-                self.turn_to = self._remaining()
-                self.hold_pose = self.desired.copy()
-                self.velocity_w = np.zeros(3)  # the target turns in place
-            else:
-                self._abort(t_end, T_WG, inputs)
-        elif self.state == TURNING and self._lost(dt, inputs):
-            self._abort(t_end, T_WG, inputs)  # the bar slipped out: open, approach again
-        elif self.state == TURNING:
-            if self.delta < self.turn_to:
-                self.delta = min(self.turn_to, self.delta + self.turn_rate * dt)
-            else:
-                self.timer += dt
-                if self.timer >= self.turn_hold - 1e-9:
-                    self.believed = self.a_grasp + self.turn_sign * self.delta
-                    self.state, self.gripper, self.timer = RELEASING, self.jaw_open, 0.0
-            s = self.turn_sign * self.delta
-            d = self.hold_pose
-            self.target = self._target(V0, self.a_grasp + s, [*d[:4], x[4], d[5]])
-            self.roll_ref = self.q4_grasp + s
-        elif self.state == RELEASING:
+        if not self._watch(t_end, inputs, T_WG):
+            self.TASK_HANDLERS[self.state](self, t_end, dt, inputs, x, T_WG, V0)
+
+    # The turn task's state handlers, each called as (self, t_end, dt, inputs, x, T_WG, V0)
+    # on a step in its state the watch did not trip: t_end the step's end (s), V0 the valve's
+    # frame at handle angle 0 (:meth:`_valve`).
+    def _holding(self, t_end, dt, inputs, x, T_WG, V0):
+        """The jaws closed: on the bar (the valve unit's grip), the turn begins, its target
+        held where the grasp left it; missed, the jaws open and back off as on a trip."""
+        if bool(inputs["gripping"]):
+            self.state, self.delta, self.timer = GraspState.TURNING, 0.0, 0.0
+            self.lost_for = 0.0
+            self.q4_grasp = float(np.asarray(inputs["q"], float)[3])
+            self.turn_to = self._remaining()
+            self.hold_pose = self.desired.copy()
+            self.velocity_w = np.zeros(3)  # the target turns in place
+        else:
+            self._abort(t_end, T_WG, inputs)
+
+    def _turning(self, t_end, dt, inputs, x, T_WG, V0):
+        """The wrist's turn delta (rad) grows at turn_rate to the turn still to go, then holds
+        for turn_hold and the jaws open (releasing); the target turns about the valve's axis
+        with it, the roll reference from the wrist's roll at the grasp. The grip lost for
+        grip_loss_time: the bar slipped out, open and approach again."""
+        if self._lost(dt, inputs):
+            self._abort(t_end, T_WG, inputs)
+            return
+        if self.delta < self.turn_to:
+            self.delta = min(self.turn_to, self.delta + self.turn_rate * dt)
+        else:
             self.timer += dt
-            if self.timer >= self.close_time - 1e-9:
-                self.state, self.back, self.from_pose = BACKING, 0.0, self.target.copy()
-        elif self.state == ABORTING and self.timer < self.release_delay - 1e-9:
+            if self.timer >= self.turn_hold - 1e-9:
+                self.believed = self.a_grasp + self.turn_sign * self.delta
+                self.state, self.gripper, self.timer = GraspState.RELEASING, self.jaw_open, 0.0
+        s = self.turn_sign * self.delta
+        d = self.hold_pose
+        self.target = self._target(V0, self.a_grasp + s, [*d[:4], x[4], d[5]])
+        self.roll_ref = self.q4_grasp + s
+
+    def _releasing(self, t_end, dt, inputs, x, T_WG, V0):
+        """The jaws open for close_time, the target still; then backing off from it."""
+        self.timer += dt
+        if self.timer >= self.close_time - 1e-9:
+            self.state, self.back, self.from_pose = GraspState.BACKING, 0.0, self.target.copy()
+
+    def _backing(self, t_end, dt, inputs, x, T_WG, V0):
+        """The target backs off at back_speed to the viewing pose: the target where, with the
+        arm at its centre, the vehicle is view_distance behind the valve (the reach unit's
+        centring brings it there); there, viewing."""
+        far = self.back >= self.view_distance - self.view_reach
+        self._back_off(dt, V0, self.back_speed, math.inf, hold=far)
+        if far:
+            self.state, self.timer, self.waited = GraspState.VIEWING, 0.0, 0.0
+
+    def _aborting(self, t_end, dt, inputs, x, T_WG, V0):
+        """The jaws open for release_delay, the target still; then the target backs off at
+        retreat_speed to retreat (m), and settling once there and close_time after the
+        trip."""
+        if self.timer < self.release_delay - 1e-9:
             self.timer += dt  # the jaws open: back off once they have let go of the bar
-        elif self.state in (BACKING, ABORTING):
-            limit = self.retreat if self.state == ABORTING else math.inf
-            # the viewing pose: the target where, with the arm at its centre, the vehicle is
-            # view_distance behind the valve (the reach unit's centring brings it there)
-            far = self.back >= self.view_distance - self.view_reach
-            speed = self.retreat_speed if self.state == ABORTING else self.back_speed
-            if self.back < limit and not (self.state == BACKING and far):
-                self.back = min(limit, self.back + speed * dt)
-                self.velocity_w = -V0[:3, 0] * speed
-            else:
-                self.velocity_w = np.zeros(3)
-            self.target = self.from_pose.copy()
-            self.target[:3, 3] -= V0[:3, 0] * self.back
-            self.timer += dt
-            if self.state == BACKING and far:
-                self.state, self.timer, self.waited = VIEWING, 0.0, 0.0
-            elif self.state == ABORTING and self.back >= limit and \
-                    self.timer >= self.close_time - 1e-9:
-                self.state, self.timer, self.waited = SETTLING, 0.0, 0.0
-        elif self.state in (VIEWING, SETTLING):
+            return
+        self._back_off(dt, V0, self.retreat_speed, self.retreat)
+        if self.back >= self.retreat and self.timer >= self.close_time - 1e-9:
+            self.state, self.timer, self.waited = GraspState.SETTLING, 0.0, 0.0
+
+    def _viewing(self, t_end, dt, inputs, x, T_WG, V0):
+        """At rest for view_time: complete, the handle as seen the mean, modulo pi, over the
+        look, verified within verify_tolerance of the start angle plus turn_angle."""
+        if self._rest_and_look(dt, inputs, self.view_time):
+            self.state = GraspState.COMPLETE
+            self.handle_seen = 0.5 * math.atan2(self.look[1], self.look[0])
+            goal = self.start_angle + self.turn_angle
+            self.verified = abs(valve_task.bar_angle(self.handle_seen - goal)) <= \
+                self.verify_tolerance
+
+    def _settling(self, t_end, dt, inputs, x, T_WG, V0):
+        """At rest for settle_time: approach again with the DMP from where the grasp point
+        is (a retry), or failed once max_retries are spent."""
+        if not self._rest_and_look(dt, inputs, self.settle_time):
+            return
+        if self.retries >= self.max_retries:
+            self.state = GraspState.FAILED
+        else:
+            self.retries += 1
+            self.state = GraspState.APPROACH
+            self.dmp_clock = 0.0
+            x_now, _ = self._measure(inputs, V0, self._angle(inputs))
+            self._start(x_now)
+            self.desired = x_now.copy()
+
+    def _over(self, t_end, dt, inputs, x, T_WG, V0):
+        """Complete, or failed: nothing moves (the target, its velocity and the jaws stay)."""
+
+    TASK_HANDLERS = {GraspState.HOLDING: _holding, GraspState.TURNING: _turning,
+                     GraspState.RELEASING: _releasing, GraspState.BACKING: _backing,
+                     GraspState.ABORTING: _aborting, GraspState.VIEWING: _viewing,
+                     GraspState.SETTLING: _settling, GraspState.COMPLETE: _over,
+                     GraspState.FAILED: _over}
+
+    def _back_off(self, dt, V0, speed: float, limit: float, hold: bool = False):
+        """Backing off (backing, aborting): the distance ``back`` (m) grows at ``speed``
+        (m/s) up to ``limit`` unless ``hold``, the target that far behind ``from_pose`` along
+        the valve's axis (V0's x), moving at that velocity (world frame); the state's timer
+        runs."""
+        if self.back < limit and not hold:
+            self.back = min(limit, self.back + speed * dt)
+            self.velocity_w = -V0[:3, 0] * speed
+        else:
             self.velocity_w = np.zeros(3)
-            # at rest: the vehicle within rest_radius of where the wait began (the estimate's
-            # steps at the navigation's rate make a speed by difference noisy)
-            here = np.asarray(inputs["eta"], float)[:3]
-            if self.timer == 0.0 or np.linalg.norm(here - self.rest_from) > self.rest_radius:
-                self.rest_from, self.timer = here.copy(), 0.0
-                self.look = np.zeros(2)
-            self.timer += dt
-            self.waited += dt
-            a = 2.0 * float(inputs["handle_angle"][self.valve - 1])  # the bar: modulo pi
-            self.look += (math.cos(a), math.sin(a))
-            wait = self.view_time if self.state == VIEWING else self.settle_time
-            # at rest for the wait, or waited rest_timeout (a vehicle that never settles)
-            if self.timer >= wait - 1e-9 or self.waited >= self.rest_timeout - 1e-9:
-                if self.state == VIEWING:  # the mean, modulo pi, over the look
-                    self.state = COMPLETE
-                    self.handle_seen = 0.5 * math.atan2(self.look[1], self.look[0])
-                    goal = self.start_angle + self.turn_angle
-                    self.verified = abs(task.bar_angle(self.handle_seen - goal)) <= \
-                        self.verify_tolerance
-                elif self.retries >= self.max_retries:
-                    self.state = FAILED
-                else:  # approach again with the DMP, from where it is
-                    self.retries += 1
-                    self.state = APPROACH
-                    self.dmp_clock = 0.0
-                    x_now, _ = self._measure(inputs, V0, self._angle(inputs))
-                    self._start(x_now)
-                    self.desired = x_now.copy()
+        self.target = self.from_pose.copy()
+        self.target[:3, 3] -= V0[:3, 0] * self.back
+        self.timer += dt
+
+    def _rest_and_look(self, dt, inputs, wait: float) -> bool:
+        """A wait at rest (viewing, settling), the target still: the vehicle at rest within
+        rest_radius of where the wait began, else it begins anew (the estimate's steps at the
+        navigation's rate make a speed by difference noisy); the handle's angle summed into
+        ``look`` as the unit vector at twice it (the bar: modulo pi). True once at rest for
+        ``wait`` (s), or after rest_timeout in all (a vehicle that never settles)."""
+        self.velocity_w = np.zeros(3)
+        here = np.asarray(inputs["eta"], float)[:3]
+        if self.timer == 0.0 or np.linalg.norm(here - self.rest_from) > self.rest_radius:
+            self.rest_from, self.timer = here.copy(), 0.0
+            self.look = np.zeros(2)
+        self.timer += dt
+        self.waited += dt
+        a = 2.0 * float(inputs["handle_angle"][self.valve - 1])
+        self.look += (math.cos(a), math.sin(a))
+        return self.timer >= wait - 1e-9 or self.waited >= self.rest_timeout - 1e-9
 
     def _lost(self, dt, inputs) -> bool:
         """The grip lost for grip_loss_time in a row."""
@@ -397,8 +473,8 @@ class ControllerCore:
         c, s = math.cos(a), math.sin(a)
         T[:3, :3] = T[:3, :3] @ np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
         self.target = T
-        if float(inputs["grip"]) > 0.5 and self.state == APPROACH:
-            self.state, self.gripper = CLOSING, self.jaw_closed
+        if float(inputs["grip"]) > 0.5 and self.state == GraspState.APPROACH:
+            self.state, self.gripper = GraspState.CLOSING, self.jaw_closed
 
     def _reproduce(self, t, dt, x, T_WV, angle: float):
         dmp = self.dmp
@@ -408,7 +484,8 @@ class ControllerCore:
             xd = d / dt
         else:  # the skill's own velocity, from its last step
             xd = self.xd
-        if self.state != FAILED:  # the skill goes on pulling toward its goal while closing
+        # the skill goes on pulling toward its goal while closing
+        if self.state != GraspState.FAILED:
             rate = 1.0
             if self.phase_stop > 0:  # Ijspeert et al. 2013: the phase waits for the pose
                 err = float(np.sum((x[:3] - self.desired[:3]) ** 2))
@@ -419,14 +496,14 @@ class ControllerCore:
             self.velocity_w = T_WV[:3, :3] @ self._pace(self.t_phase)
         else:
             self.velocity_w = np.zeros(3)
-        if self.state == APPROACH:
-            g = task.grasp_geometry(pose_matrix(x))
+        if self.state == GraspState.APPROACH:
+            g = valve_task.grasp_geometry(pose_matrix(x))
             if g["distance"] < self.tol and g["roll"] < self.roll_tol and \
                     g["approach"] < self.approach_tol and \
                     float(np.linalg.norm(self._measured_speed(x, dt))) < self.speed_tol:
-                self.state, self.gripper = CLOSING, self.jaw_closed
+                self.state, self.gripper = GraspState.CLOSING, self.jaw_closed
             elif self.t_phase > dmp.duration_ + self.timeout:
-                self.state = FAILED
+                self.state = GraspState.FAILED
         # the arm is underactuated: the position fixes the approach axis, the wrist only the
         # roll; so the target keeps the measured pitch, asks for the desired roll, and for the
         # desired yaw, which only the vehicle's heading can give (the reach unit turns it)
@@ -444,13 +521,13 @@ class ControllerCore:
         return np.array([np.interp(t, self.nominal_t, self.nominal_v[:, j]) for j in range(3)])
 
     def _outputs(self, x, T_WV, t):
-        self.complete_for = self.complete_for + 1 if self.state == COMPLETE else 0
-        if self.state == CLOSING:
+        self.complete_for = self.complete_for + 1 if self.state == GraspState.COMPLETE else 0
+        if self.state == GraspState.CLOSING:
             if self.closed_at is None:
                 self.closed_at = t
                 self.close_output = t
             elif t - self.closed_at >= self.close_time - 1e-9:
-                self.state = HOLDING
+                self.state = GraspState.HOLDING
         dur = self.dmp.duration_ if self.dmp is not None else 0.0
         # the skill's clock: it starts once the panel is known (and waits with phase stopping)
         mean = self.dmp.mean_at(self.t_phase) if self.dmp is not None and self.started \
@@ -461,13 +538,13 @@ class ControllerCore:
                 "phase": math.exp(-self.dmp.alpha * self.t_phase) if self.dmp else 1.0,
                 "phase_time": self.t_phase, "skill_duration": dur,
                 "desired": self.desired.copy(), "measured": x.copy(),
-                "grasp_state": self.state,
+                "grasp_state": int(self.state),
                 # the turn task is done one step after complete: handle_seen reaches the
                 # units that judge it before a run stopped on done ends
-                "done": self.state == FAILED or self.complete_for > 1 if self.turning_task
-                else self.state in (HOLDING, FAILED),
-                "complete": self.state == COMPLETE,
-                "not_complete": self.state != COMPLETE,
+                "done": self.state == GraspState.FAILED or self.complete_for > 1
+                if self.turning_task else self.state in (GraspState.HOLDING, GraspState.FAILED),
+                "complete": self.state == GraspState.COMPLETE,
+                "not_complete": self.state != GraspState.COMPLETE,
                 "valve_index": self.valve, "closed_at": self.close_output,
                 "mean_demo_error": ref, "roll_ref": self.roll_ref,
                 "roll_ref_on": self.roll_ref_on, "retries": self.retries,

@@ -1,7 +1,7 @@
 """The valve's physics: the T-bar handle turning about its stem, and the two jaws of the gripper
 in contact with it, in the plane of the panel seen along the stem, on pymunk (Chipmunk2D).
 
-The plane's coordinates are the valve frame's at handle angle 0 (V0, :mod:`models.lib.task`):
+The plane's coordinates are the valve frame's at handle angle 0 (V0, :mod:`models.lib.valve_task`):
 X along V0's y (to the right, seen from the vehicle), Y along V0's z (down); an angle in the
 plane is a rotation about V0's x axis (into the panel), so the handle's angle in the plane is
 the handle angle of the panel unit, and positive turns are clockwise seen from the vehicle.
@@ -42,7 +42,7 @@ import pymunk
 
 from . import params as _params
 from .arm5e import ARM5E
-from .task import Jaws
+from .valve_task import Jaws
 
 _p = _params.sourced
 _ARM = ARM5E()
@@ -56,6 +56,7 @@ COLLISION_SLOP = 1e-4  # m: the overlap Chipmunk leaves uncorrected
 # too slowly for jaws closing on a bar at a few cm/s (2 mm stayed overlapped; tests)
 COLLISION_BIAS = 1e-9
 CONTACT_FORCE = 0.1  # N: a jaw touches the bar when it pushes it harder than this
+_SIDES = (1.0, -1.0)  # the jaws' sides of the grasp point along the gripper's z axis
 
 ROLL_BAND = "chosen: a few N m, because the reaction about the stem rolls the vehicle, and " \
     "roll is held only by the restoring moment W BG (about 385 N m/rad): 1.5 N m rolls it 0.2 deg"
@@ -184,7 +185,6 @@ class ValvePhysics:
             a, b = sorted((self.angle0, self.angle0 + v.direction * v.travel))
             space.add(pymunk.RotaryLimitJoint(space.static_body, bar, a, b))
         self.jaw_bodies, self.jaw_shapes = [], []
-        hl = v.jaw_length / 2
         for _ in range(2):
             body = pymunk.Body(v.jaw_mass, v.jaw_moment)
             # a box: Chipmunk's capsule-on-capsule contact left nearly parallel jaws 2 mm
@@ -202,6 +202,10 @@ class ValvePhysics:
         self.last = None  # the gripper's point and angle at the last step
         self.c_lin = 2 * v.jaw_damping_ratio * math.sqrt(v.jaw_stiffness * v.jaw_mass)
         self.c_rot = 2 * v.jaw_damping_ratio * math.sqrt(v.jaw_torsion * v.jaw_moment)
+        # the springs' constants (:meth:`_jaw_springs`): the jaws' stiffness, torsion and
+        # their damping, the arm's stiffness and damping, the largest force and torque
+        self.springs = (v.jaw_stiffness, v.jaw_torsion, self.c_lin, self.c_rot,
+                        v.arm_stiffness, self.c_arm, v.jaw_max_force, v.jaw_max_torque)
         self.solid = False
         self.angle = self.angle0
         self.rate = 0.0
@@ -231,101 +235,127 @@ class ValvePhysics:
         averages over the step of: the reaction force (2,) and torque on the gripper, each
         jaw's contact force on the bar (N), the jaws' torque on the bar about the stem, and
         whether both jaws pushed on the bar within the step (a stick-slip jump of the handle
-        can leave one jaw off it for a substep or two)."""
-        v = self.v
+        can leave one jaw off it for a substep or two).
+
+        Each step: whether the jaws take part in the contact (:meth:`_in_contact`); if they
+        do, each substep the jaws' and the palm's springs (:meth:`_jaw_springs`), the space's
+        substep, and the jaws' load on the handle (:meth:`_handle_load`)."""
         n, h = self._split(dt)
         p = (float(p[0]), float(p[1]))
         p0, phi0 = self.last if self.last is not None else (p, phi)
         self.last = (p, phi)
-        new = self._places(p, phi, gap)
+        if not self._in_contact(self._places(p, phi, gap), p, p0, phi - phi0, dt, in_plane):
+            return self._free_step(n, h)
+        fx = fy = torque = 0.0
+        contact, last = [0.0, 0.0], [0.0, 0.0]
+        on_bar = 0.0
+        off = gap + self.v.jaw_thickness / 2
+        vpx, vpy = (p[0] - p0[0]) / dt, (p[1] - p0[1]) / dt
+        dphi = _wrap(phi - phi0)
+        omega = dphi / dt
+        for i in range(n):
+            w = (i + 1) / n
+            tx, ty = p0[0] + w * (p[0] - p0[0]), p0[1] + w * (p[1] - p0[1])
+            ta = phi0 + w * dphi
+            fpx, fpy, (m0, m1, mp), before = self._jaw_springs(tx, ty, ta, vpx, vpy, omega,
+                                                               off, p)
+            fx -= fpx
+            fy -= fpy
+            torque = torque - m0 - m1 - mp  # the wrist's reaction: minus the jaws', the palm's
+            self._friction()
+            self.space.step(h)
+            for j, (c, moment) in enumerate(self._handle_load(before, h)):
+                contact[j] += c
+                last[j] = max(last[j], c)
+                on_bar -= moment  # the bar gets minus the moment of the jaw's contact impulse
+        self.angle, self.rate = self.bar.angle, self.bar.angular_velocity
+        both = all(c > CONTACT_FORCE for c in last)  # each jaw pushed the bar in the step
+        return {"force": (fx / n, fy / n), "torque": torque / n,
+                "contact": (contact[0] / n, contact[1] / n), "bar_torque": on_bar / n,
+                "both": both}
+
+    def _in_contact(self, places, p, p0, dphi, dt, in_plane: bool) -> bool:
+        """Whether the jaws take part in the contact this step (``solid``): jaws out of the
+        bar's plane leave it; jaws in the plane enter it once, placed at their ``places``,
+        they clear the bar (jaws entering the plane on the bar stay off it). Jaws not in the
+        contact follow the gripper: placed at p and their places, moving as the gripper moved
+        since the last step (from p0, turned by dphi, in dt)."""
         if not in_plane:  # the jaws off the bar's plane: they follow the gripper, no contact
             if self.solid:
                 for s in self.jaw_shapes:
                     s.sensor = True
                 self.solid = False
         elif not self.solid:
-            self._place_jaws(new, p, p0, phi - phi0, dt)
+            self._place_jaws(places, p, p0, dphi, dt)
             if not self._overlaps():  # they enter the plane clear of the bar
                 for s in self.jaw_shapes:
                     s.sensor = False
                 self.solid = True
         if not self.solid:
-            self._place_jaws(new, p, p0, phi - phi0, dt)
-            return self._free_step(n, h)
-        fx = fy = torque = 0.0
-        contact, last = [0.0, 0.0], [0.0, 0.0]
-        on_bar = 0.0
-        k, kt, cl, cr = v.jaw_stiffness, v.jaw_torsion, self.c_lin, self.c_rot
-        ka, ca = v.arm_stiffness, self.c_arm
-        fmax, tmax = v.jaw_max_force, v.jaw_max_torque
-        m, J = v.jaw_mass, v.jaw_moment
-        off = gap + v.jaw_thickness / 2
-        vpx, vpy = (p[0] - p0[0]) / dt, (p[1] - p0[1]) / dt
-        dphi = _wrap(phi - phi0)
-        palm, bodies = self.palm, self.jaw_bodies
-        before = [None, None]
-        for i in range(n):
-            w = (i + 1) / n
-            tx, ty = p0[0] + w * (p[0] - p0[0]), p0[1] + w * (p[1] - p0[1])
-            ta = phi0 + w * dphi
-            # the palm (the gripper's centre) on the arm's compliance
-            ax, ay = palm.position
-            avx, avy = palm.velocity
-            fpx = ka * (tx - ax) + ca * (vpx - avx)
-            fpy = ka * (ty - ay) + ca * (vpy - avy)
-            f = math.hypot(fpx, fpy)
+            self._place_jaws(places, p, p0, dphi, dt)
+        return self.solid
+
+    def _jaw_springs(self, tx, ty, ta, vpx, vpy, omega, off, p):
+        """The springs of one substep, applied to the bodies as forces: the palm (the
+        gripper's centre) pulled by the arm's compliance toward the gripper's point (tx, ty)
+        moving at (vpx, vpy) (m, m/s); each jaw by its linear spring toward its place, ``off``
+        (m) from the palm along the gripper's z axis at the gripper's angle ta (rad), moving
+        with the palm, and by its torsional spring toward ta turning at omega (rad/s); each
+        force (torque) capped at its largest. Returns the palm's spring force (N, N); the
+        moments (N m) the wrist feels, negated: each jaw's torsion with its spring's moment
+        about the palm (the palm is held at the gripper's angle by the wrist), then the
+        palm's spring force's about the gripper's point p; and each jaw's position, velocity,
+        angular velocity, spring force and torque before the substep (for
+        :meth:`_handle_load`)."""
+        k, kt, cl, cr, ka, ca, fmax, tmax = self.springs
+        palm = self.palm
+        ax, ay = palm.position
+        avx, avy = palm.velocity
+        fpx = ka * (tx - ax) + ca * (vpx - avx)
+        fpy = ka * (ty - ay) + ca * (vpy - avy)
+        f = math.hypot(fpx, fpy)
+        if f > fmax:
+            fpx, fpy = fpx * fmax / f, fpy * fmax / f
+        nx, ny = -math.sin(ta), math.cos(ta)  # the gripper's z axis in the plane
+        gsx = gsy = 0.0
+        moments, before = [], []
+        for sgn, body in zip(_SIDES, self.jaw_bodies):
+            jx, jy = ax + sgn * off * nx, ay + sgn * off * ny
+            px, py = body.position
+            vx, vy = body.velocity
+            om = body.angular_velocity
+            gx = k * (jx - px) + cl * (avx - vx)
+            gy = k * (jy - py) + cl * (avy - vy)
+            f = math.hypot(gx, gy)
             if f > fmax:
-                fpx, fpy = fpx * fmax / f, fpy * fmax / f
-            nx, ny = -math.sin(ta), math.cos(ta)  # the gripper's z axis in the plane
-            gsx = gsy = 0.0
-            for j, body in enumerate(bodies):
-                sgn = 1.0 if j == 0 else -1.0
-                jx, jy = ax + sgn * off * nx, ay + sgn * off * ny
-                px, py = body.position
-                vx, vy = body.velocity
-                om = body.angular_velocity
-                gx = k * (jx - px) + cl * (avx - vx)
-                gy = k * (jy - py) + cl * (avy - vy)
-                f = math.hypot(gx, gy)
-                if f > fmax:
-                    gx, gy = gx * fmax / f, gy * fmax / f
-                tq = kt * _wrap(ta - body.angle) + cr * (dphi / dt - om)
-                tq = max(-tmax, min(tmax, tq))
-                _SET_FORCE(body, (gx, gy))
-                _SET_TORQUE(body, tq)
-                before[j] = (px, py, vx, vy, om, gx, gy, tq)
-                gsx += gx
-                gsy += gy
-                # the wrist's reaction: the jaw's torsion, and its spring's moment about the
-                # palm (the palm is held at the gripper's angle by the wrist)
-                torque -= tq + (jx - ax) * gy - (jy - ay) * gx
-            _SET_FORCE(palm, (fpx - gsx, fpy - gsy))
-            fx -= fpx
-            fy -= fpy
-            torque -= (ax - p[0]) * fpy - (ay - p[1]) * fpx  # the palm's force about p
-            self._friction()
-            self.space.step(h)
-            for j, body in enumerate(bodies):
-                # the contact's impulse on the jaw from its momentum balance (its spring and
-                # the bar are the only forces on it; Chipmunk applies the impulses at the
-                # positions before the substep): what the jaw pushes the bar with, and its
-                # moment about the stem
-                px, py, vx, vy, om, gx, gy, tq = before[j]
-                ux, uy = body.velocity
-                jx, jy = m * (ux - vx) - gx * h, m * (uy - vy) - gy * h
-                jm = J * (body.angular_velocity - om) - tq * h
-                c = math.hypot(jx, jy) / h
-                contact[j] += c
-                last[j] = max(last[j], c)
-                # the bar gets minus the jaw's contact impulse and minus its moment about the
-                # stem (the moment of the jaw's contact impulse about the origin is
-                # jm + r x j, r the jaw's centre)
-                on_bar -= (jm + px * jy - py * jx) / h
-        self.angle, self.rate = self.bar.angle, self.bar.angular_velocity
-        both = all(c > CONTACT_FORCE for c in last)  # each jaw pushed the bar in the step
-        return {"force": (fx / n, fy / n), "torque": torque / n,
-                "contact": (contact[0] / n, contact[1] / n), "bar_torque": on_bar / n,
-                "both": both}
+                gx, gy = gx * fmax / f, gy * fmax / f
+            tq = kt * _wrap(ta - body.angle) + cr * (omega - om)
+            tq = max(-tmax, min(tmax, tq))
+            _SET_FORCE(body, (gx, gy))
+            _SET_TORQUE(body, tq)
+            before.append((px, py, vx, vy, om, gx, gy, tq))
+            gsx += gx
+            gsy += gy
+            moments.append(tq + (jx - ax) * gy - (jy - ay) * gx)
+        _SET_FORCE(palm, (fpx - gsx, fpy - gsy))
+        moments.append((ax - p[0]) * fpy - (ay - p[1]) * fpx)
+        return fpx, fpy, moments, before
+
+    def _handle_load(self, before, h: float) -> list:
+        """The jaws' load on the handle over the substep just stepped (h, s), each jaw's
+        contact impulse from its momentum balance (its springs, as ``before`` the substep,
+        and the bar are the only forces on it; Chipmunk applies the impulses at the positions
+        before the substep): per jaw, the force it pushed the bar with (N), and the moment of
+        its contact impulse about the stem over h (N m: jm + r x j, r the jaw's centre; the
+        handle gets minus it)."""
+        m, J = self.v.jaw_mass, self.v.jaw_moment
+        load = []
+        for body, (px, py, vx, vy, om, gx, gy, tq) in zip(self.jaw_bodies, before):
+            ux, uy = body.velocity
+            jx, jy = m * (ux - vx) - gx * h, m * (uy - vy) - gy * h
+            jm = J * (body.angular_velocity - om) - tq * h
+            load.append((math.hypot(jx, jy) / h, (jm + px * jy - py * jx) / h))
+        return load
 
     def _place_jaws(self, places, p, p0, dphi, dt):
         """The palm at p and the jaws at their places, moving as the gripper moved since the

@@ -12,7 +12,7 @@ the panel in it (paper III-C; DESIGN 4.3). OpenCV for the image work, plain nump
   (IPPE, refined by Levenberg-Marquardt) on the inliers, its two-fold ambiguity resolved by the
   reprojection error of all inliers and, where close, the panel facing the camera.
 
-Frames as :mod:`models.lib.camera` (C: OpenCV's optical frame) and :mod:`models.lib.task` (P:
+Frames as :mod:`models.lib.camera` (C: OpenCV's optical frame) and :mod:`models.lib.valve_task` (P:
 the panel frame). Template pixels (u, v) map to the panel's face: x = (u + 0.5) / W * 0.8 - 0.4,
 y = 0.25 - (v + 0.5) / H * 0.5, z = 0.
 """

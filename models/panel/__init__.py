@@ -15,7 +15,7 @@ of the vehicle, its face toward the south. Handle angles are the tunable paramet
 ``handle_angle_0`` here, plus the ``handle_turn`` input, which the valve unit drives (the
 handle it simulates turns; the camera sees it).
 
-The panel also judges grasps on the truth (:mod:`models.lib.task`): from the vehicle's true
+The panel also judges grasps on the truth (:mod:`models.lib.valve_task`): from the vehicle's true
 pose and the arm's grasp frame it gives the grasp frame's pose in the nearest valve's frame,
 and when the closing jaws pass ``jaw_grip_angle`` it decides whether they hold that valve's bar:
 the grasp point's offset from the bar's axis across the jaws under the half-opening minus the
@@ -23,7 +23,7 @@ bar's radius, within half the jaws' depth along the approach and half the bar's 
 it, the roll within its tolerance (modulo pi).
 """
 from ..framework.ports import Input, Output, Param, UnitSpec
-from ..lib.task import Jaws
+from ..lib.valve_task import Jaws
 from .core import PanelCore
 
 _JUDGE = ("eta", "x_be", "gripper", "handle_turn")

@@ -2,13 +2,26 @@
 from __future__ import annotations
 
 import math
+from enum import IntEnum
 
 import numpy as np
 
-from ..lib import task
+from ..lib import valve_task
 from ..lib.arm5e import pose_matrix
 
-TO_VIA, TO_PREGRASP, TO_HANDLE, CLOSING, DONE = 0, 1, 2, 3, 4
+
+class Leg(IntEnum):
+    """The pilot's leg: its ``leg`` output is the integer (the traces record it)."""
+    TO_VIA = 0       # to the via point, at the cruise speed
+    TO_PREGRASP = 1  # to the pre-grasp point in front of the handle, at the cruise speed
+    TO_HANDLE = 2    # onto the handle, at most final_speed, the wrist rolling to the bar
+    CLOSING = 3      # at rest on the handle, the jaws closing for close_time
+    DONE = 4         # the jaws closed
+
+
+FLYING = (Leg.TO_VIA, Leg.TO_PREGRASP, Leg.TO_HANDLE)  # the legs toward a point
+# a leg at the cruise speed ends within switch_distance of its point: the leg after it
+NEXT_LEG = {Leg.TO_VIA: Leg.TO_PREGRASP, Leg.TO_PREGRASP: Leg.TO_HANDLE}
 
 
 class PilotCore:
@@ -44,8 +57,8 @@ class PilotCore:
     def _pose(self, inputs):
         k = min(max(int(inputs["valve"]), 1), 4) - 1
         T_WV = pose_matrix(np.asarray(inputs["valve_pose"])[6 * k:6 * k + 6])
-        T_WG = task.grasp_in_world(inputs["eta"], inputs["x_be"])
-        return T_WV, task.relative(T_WV, T_WG)
+        T_WG = valve_task.grasp_in_world(inputs["eta"], inputs["x_be"])
+        return T_WV, valve_task.relative(T_WV, T_WG)
 
     def reset(self, start, inputs):
         rng = np.random.default_rng([int(self.seed), 31])
@@ -56,7 +69,7 @@ class PilotCore:
         u = rng.uniform(0.35, 0.65)
         r, a = self.detour * math.sqrt(rng.uniform()), rng.uniform(0, 2 * math.pi)
         via = p0 + u * (pre - p0) + np.array([0.0, r * math.cos(a), r * math.sin(a)])
-        self.legs = [via, pre, np.zeros(3)]
+        self.points = {Leg.TO_VIA: via, Leg.TO_PREGRASP: pre, Leg.TO_HANDLE: np.zeros(3)}
         length = np.linalg.norm(via - p0) + np.linalg.norm(pre - via) + np.linalg.norm(pre)
         n = int(rng.integers(0, self.hesitations + 1))
         self.pauses = sorted((rng.uniform(0.1, 0.8) * length / self.v, rng.uniform(*self.pause))
@@ -65,10 +78,10 @@ class PilotCore:
         self.phi = rng.uniform(0, 2 * math.pi)
         d = rng.normal(size=3)
         self.tremor_dir = d / np.linalg.norm(d)
-        self.leg = TO_VIA
+        self.leg = Leg.TO_VIA
         self.closed_at = None
         self.p_prev = p0
-        return {"joystick": np.zeros(4), "grip": 0.0, "leg": self.leg, "done": False}
+        return {"joystick": np.zeros(4), "grip": 0.0, "leg": int(self.leg), "done": False}
 
     def _tremor(self, t):
         return self.tremor_a * math.sin(2 * math.pi * self.f * t + self.phi) * self.tremor_dir
@@ -78,29 +91,31 @@ class PilotCore:
         p = T_VG[:3, 3]
         speed = float(np.linalg.norm(p - self.p_prev)) / dt
         self.p_prev = p
-        roll = task.bar_angle(math.atan2(T_VG[2, 1], T_VG[1, 1]))  # G's y axis about V's x
+        roll = valve_task.bar_angle(math.atan2(T_VG[2, 1], T_VG[1, 1]))  # G's y axis about V's x
         v = np.zeros(3)
-        if self.leg <= TO_HANDLE:
-            goal = self.legs[self.leg]
+        # toward the leg's point; on the step a leg ends, at the speed of the next
+        if self.leg in FLYING:
+            goal = self.points[self.leg]
             e = goal - p
             dist = float(np.linalg.norm(e))
-            if self.leg < TO_HANDLE and dist < self.switch:
-                self.leg += 1
-            elif self.leg == TO_HANDLE and dist < self.close_distance and \
+            if self.leg in NEXT_LEG and dist < self.switch:
+                self.leg = NEXT_LEG[self.leg]
+            elif self.leg == Leg.TO_HANDLE and dist < self.close_distance and \
                     abs(roll) < self.close_roll and speed < 0.5 * self.final_speed:
-                self.leg, self.closed_at = CLOSING, t
-            limit = self.v if self.leg < TO_HANDLE else self.final_speed
-            if self.leg <= TO_HANDLE and dist > 0:
+                self.leg, self.closed_at = Leg.CLOSING, t
+            limit = self.v if self.leg in NEXT_LEG else self.final_speed  # cruise, or final
+            if self.leg in FLYING and dist > 0:
                 v = e / dist * min(limit, self.gain * dist)
-        elif self.leg == CLOSING and t - self.closed_at >= self.close_time - 1e-9:
-            self.leg = DONE
+        elif self.leg == Leg.CLOSING and t - self.closed_at >= self.close_time - 1e-9:
+            self.leg = Leg.DONE
         if any(t0 <= t < t0 + d for t0, d in self.pauses):
             v = np.zeros(3)  # the pilot hesitates: lets go of the stick
         R_BV = pose_matrix(inputs["eta"])[:3, :3].T @ T_WV[:3, :3]
         stick = R_BV @ v
         w = -math.copysign(min(self.roll_rate, self.gain * abs(roll)), roll) \
-            if self.leg <= TO_HANDLE else 0.0
-        if self.leg <= TO_HANDLE:  # the hand trembles until it lets go at the end
+            if self.leg in FLYING else 0.0
+        if self.leg in FLYING:  # the hand trembles until it lets go at the end
             stick = stick + (self._tremor(t + dt) - self._tremor(t)) / dt
-        return {"joystick": np.array([*stick, w]), "grip": float(self.leg >= CLOSING),
-                "leg": self.leg, "done": self.leg == DONE}
+        return {"joystick": np.array([*stick, w]),
+                "grip": float(self.leg in (Leg.CLOSING, Leg.DONE)),
+                "leg": int(self.leg), "done": self.leg == Leg.DONE}

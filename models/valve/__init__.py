@@ -29,7 +29,7 @@ All outputs are the unit's state at the step's end (no direct feedthrough): the 
 the gripper's pose as it was at the step's start, ramped over the step from the one before.
 """
 from ..framework.ports import Input, Output, Param, UnitSpec
-from ..lib.task import Jaws
+from ..lib.valve_task import Jaws
 from ..lib.valve import Valve
 from .core import ValveCore
 

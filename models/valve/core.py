@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from ..lib import task
+from ..lib import valve_task
 from ..lib.valve import Valve, ValvePhysics, half_gap
 
 
@@ -17,7 +17,7 @@ class ValveCore:
     def __init__(self, params):
         self.centres = np.asarray(params["valve_centres"], dtype=float).reshape(4, 3)
         self.v = Valve.from_params(params)
-        self.jaws = task.Jaws.from_params(params)
+        self.jaws = valve_task.Jaws.from_params(params)
         self.slip_angle = float(params["slip_angle"])
         self.turned_tol = float(params["turned_tolerance"])
 
@@ -26,8 +26,8 @@ class ValveCore:
         it is off the bar's plane along the stem, the tilt of its approach axis from the
         stem's, and its point in the world (3,)."""
         T_WV0 = self.T_WV0
-        T_WG = task.grasp_in_world(inputs["eta"], inputs["x_be"])
-        T = task.relative(T_WV0, T_WG)
+        T_WG = valve_task.grasp_in_world(inputs["eta"], inputs["x_be"])
+        T = valve_task.relative(T_WV0, T_WG)
         p = T[:3, 3]
         phi = math.atan2(float(T[2, 1]), float(T[1, 1]))
         tilt = math.acos(max(-1.0, min(1.0, float(T[0, 0]))))
@@ -40,7 +40,7 @@ class ValveCore:
         self.valve = min(4, max(1, int(inputs["task_valve"])))
         self.centre = self.centres[self.valve - 1]
         self.panel_pose = np.array(inputs["panel_pose"], dtype=float)
-        self.T_WV0 = task.valve_transform(self.panel_pose, self.centre, 0.0)
+        self.T_WV0 = valve_task.valve_transform(self.panel_pose, self.centre, 0.0)
         self.start = float(np.asarray(inputs["handle_angle_start"], float)[self.valve - 1])
         self.physics = ValvePhysics(self.v, self.jaws, self.start)
 
@@ -71,7 +71,7 @@ class ValveCore:
                 self._scene(inputs)
         if not np.array_equal(inputs["panel_pose"], self.panel_pose):  # the panel moved
             self.panel_pose = np.array(inputs["panel_pose"], dtype=float)
-            self.T_WV0 = task.valve_transform(self.panel_pose, self.centre, 0.0)
+            self.T_WV0 = valve_task.valve_transform(self.panel_pose, self.centre, 0.0)
         p, phi, depth, tilt, p_w = self._plane(inputs)
         self.depth, self.tilt = depth, tilt
         in_plane = self._in_plane()
@@ -90,12 +90,12 @@ class ValveCore:
                                   rx * f[1] - ry * f[0]]) + tau
         closed = opening < self.jaws.jaw_grip_angle
         grip = bool(r["both"]) and closed and in_plane
-        rel = task.bar_angle(phi - self.physics.angle)
+        rel = valve_task.bar_angle(phi - self.physics.angle)
         slip = False
         if grip and not self.grip:
             self.rel0 = rel
         elif grip:
-            slip = abs(task.bar_angle(rel - self.rel0)) > self.slip_angle
+            slip = abs(valve_task.bar_angle(rel - self.rel0)) > self.slip_angle
         elif self.grip and closed:  # the bar out of the closed jaws
             slip = True
         if slip and not self.slip:
@@ -109,7 +109,7 @@ class ValveCore:
         turn[self.valve - 1] = ph.angle - self.start
         seen = float(inputs["seen_angle"])
         goal = self.v.direction * self.v.travel
-        return {"seen_error_deg": math.degrees(abs(task.bar_angle(seen - ph.angle))),
+        return {"seen_error_deg": math.degrees(abs(valve_task.bar_angle(seen - ph.angle))),
                 "turned": abs(turn[self.valve - 1] - goal) <= self.turned_tol,
                 "handle_angle": ph.angle, "handle_rate": ph.rate, "handle_turn": turn,
                 "turned_deg": math.degrees(ph.angle - self.start),

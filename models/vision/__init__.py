@@ -3,7 +3,7 @@ it by ORB, a RANSAC homography and PnP, and the handles' angles by a Hough vote 
 handle's own plane (paper III-C; DESIGN 4.3; :mod:`models.lib.vision`).
 
 Frames: C, the camera frame, is OpenCV's optical frame (z forward, x right, y down), mounted at
-T_BC (:mod:`models.lib.camera`); P the panel frame (:mod:`models.lib.task`). ``panel_in_camera``
+T_BC (:mod:`models.lib.camera`); P the panel frame (:mod:`models.lib.valve_task`). ``panel_in_camera``
 is T_CP as (x, y, z, roll, pitch, yaw), ZYX angles of R_CP.
 """
 import os

@@ -18,6 +18,7 @@ import numpy as np
 
 from . import params as _params
 from .arm5e import pose_matrix, pose_vector
+from .gnc import euler_zyx
 
 UDG = "udg_pandora udg_pandora_sim/config/visual_detector.yaml and valve meshes (DESIGN 4.3)"
 _p = _params.sourced
@@ -52,7 +53,6 @@ def panel_at_grasp(eta, x_be, centre) -> np.ndarray:
     """The panel pose (6,) that puts the valve at ``centre`` (panel frame), its handle at
     angle 0, exactly on the grasp frame of the vehicle at ``eta`` with the arm at ``x_be``: a
     grasp held from the start (the valve unit's tests and benchmark)."""
-    from .gnc import euler_zyx
     T_WG = grasp_in_world(eta, x_be)
     R_WP = T_WG[:3, :3] @ R_PV.T
     return np.concatenate([T_WG[:3, 3] - R_WP @ np.asarray(centre, dtype=float),
