@@ -7,6 +7,7 @@ figures (:mod:`analysis.responses`, :mod:`analysis.grasp`) into ``OUT``.
 """
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
 
@@ -23,11 +24,10 @@ from .responses import plot_reach, plot_station_keeping, plot_surge_step
 def main(argv=None) -> int:
     """Regenerate the figures into OUT; their runs go to OUT/runs (this command's own results
     folders): a run there that finished with the same run key is reused, any other replaced."""
-    argv = sys.argv[1:] if argv is None else argv
-    if len(argv) != 1:
-        print("usage: python -m analysis.response_figures OUT_FOLDER", file=sys.stderr)
-        return 2
-    out = Path(argv[0])
+    ap = argparse.ArgumentParser(prog="python -m analysis.response_figures",
+                                 description=__doc__.splitlines()[0])
+    ap.add_argument("out", help="the folder for the figures (their runs in OUT/runs)")
+    out = Path(ap.parse_args(argv).out)
     try:
         out.mkdir(parents=True, exist_ok=True)
         make_response_figures(out)

@@ -3,7 +3,8 @@
 - ``analysis/figures/*.png`` become ``figures/NAME.png`` in the site (the committed figures
   that the experiment pages show);
 - ``analysis/notebooks/*.ipynb`` become ``notebooks/NAME.ipynb`` (rendered by mkdocs-jupyter,
-  not executed: ``valvesim figures OUT`` executes them);
+  not executed); with ``VALVESIM_DOCS_NOTEBOOKS=OUT/notebooks`` the executed copies that
+  ``valvesim figures OUT`` wrote are rendered instead, their figures in the pages;
 - ``CHANGELOG.md`` becomes the page ``CHANGELOG.md`` (the site's Changelog).
 
 The files are added in ``on_files`` before any plugin sees the list (mkdocs-jupyter wraps the
@@ -11,6 +12,7 @@ notebooks there), so links to them are checked like links to any page or image i
 """
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 from mkdocs.plugins import event_priority
@@ -25,11 +27,25 @@ OUTSIDE = [
     (ROOT / "analysis", "notebooks/*.ipynb"),
     (ROOT, "CHANGELOG.md"),
 ]
+EXECUTED = "VALVESIM_DOCS_NOTEBOOKS"  # a folder of executed notebooks (valvesim figures OUT)
+
+
+def outside() -> list:
+    """OUTSIDE, the notebooks from $VALVESIM_DOCS_NOTEBOOKS's folder when it is set."""
+    executed = os.environ.get(EXECUTED)
+    if not executed:
+        return OUTSIDE
+    folder = Path(executed).resolve()
+    if folder.name != "notebooks" or not sorted(folder.glob("*.ipynb")):
+        raise SystemExit(f"{EXECUTED}={executed}: not a folder of notebooks named notebooks; "
+                         "allowed: the folder that valvesim figures OUT writes (OUT/notebooks)")
+    # as notebooks/NAME.ipynb: the folder's parent is the source folder
+    return [OUTSIDE[0], (folder.parent, f"{folder.name}/*.ipynb"), OUTSIDE[2]]
 
 
 @event_priority(100)  # before mkdocs-jupyter's on_files, which turns notebooks into pages
 def on_files(files: Files, config) -> Files:
-    for src_dir, pattern in OUTSIDE:
+    for src_dir, pattern in outside():
         for path in sorted(src_dir.glob(pattern)):
             files.append(File(path.relative_to(src_dir).as_posix(), src_dir=str(src_dir),
                               dest_dir=config.site_dir,

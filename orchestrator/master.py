@@ -635,11 +635,11 @@ class Master:
     def _gauss_seidel(self, order: list):
         """step(k, t) of Gauss-Seidel: each unit due sees what its predecessors produced this
         step (inputs set, doStep, outputs got, in the step order)."""
-        due_at = _schedule(order, 0)
+        table, period = _schedule(order, 0)
         write, read = self._write_inputs, self._read_outputs
 
         def step(k: int, t: float) -> None:
-            for u in due_at(k):
+            for u in (table[k % period] if table else _due(order, k, 0)):
                 write(u)
                 u.inst.do_step(t, u.h)
                 read(u, t)
@@ -648,7 +648,7 @@ class Master:
     def _gauss_seidel_profiled(self, order: list):
         """step(k, t) of Gauss-Seidel with each call timed into the profile (inputs set,
         doStep, outputs got per unit)."""
-        due_at = _schedule(order, 0)
+        table, period = _schedule(order, 0)
         write, read = self._write_inputs, self._read_outputs
         prof = self.profile
         for u in order:
@@ -657,7 +657,7 @@ class Master:
         clock = time.perf_counter
 
         def step(k: int, t: float) -> None:
-            for u in due_at(k):
+            for u in (table[k % period] if table else _due(order, k, 0)):
                 c = prof[u.name]
                 t0 = clock()
                 write(u)
@@ -681,17 +681,17 @@ class Master:
         """step(k, t) of Jacobi: every due unit's inputs from the previous step's outputs,
         then each steps; a unit's step from t to t + H gives its outputs at t + H, read
         (handed on, recorded) when its step ends in time, as libcosim does."""
-        due_at, ending_at = _schedule(order, 0), _schedule(order, 1)
+        (table, period), (ending, _) = _schedule(order, 0), _schedule(order, 1)
         write, read = self._write_inputs_jacobi, self._read_outputs
         h = self.plan.base_step
 
         def step(k: int, t: float) -> None:
-            due = due_at(k)
+            due = table[k % period] if table else _due(order, k, 0)
             for u in due:
                 write(u, k)
             for u in due:
                 u.inst.do_step(t, u.h)
-            for u in ending_at(k):
+            for u in (ending[k % period] if ending else _due(order, k, 1)):
                 read(u, t - (u.mult - 1) * h)
                 for started, seen in u.seen.values():
                     seen[:] = started
@@ -705,15 +705,20 @@ RECORDING = "(master: recording)"  # the profile's row of the master's own recor
 MAX_PERIOD = 10000
 
 
-def _schedule(order: list, offset: int):
-    """due_at(k): the units (in the step order) whose step boundary is at base step
-    k + ``offset`` (0: the units that start a step at k; 1: those whose step ends at k + 1);
-    a table over the units' common period when it is at most MAX_PERIOD steps long."""
+def _schedule(order: list, offset: int) -> tuple[list | None, int]:
+    """(table, period): table[k % period] is the units (in the step order) whose step
+    boundary is at base step k + ``offset`` (0: the units that start a step at k; 1: those
+    whose step ends at k + 1), over the units' common period; (None, period) when the period
+    is longer than MAX_PERIOD steps (then :func:`_due` finds them at each step)."""
     period = math.lcm(*[u.mult for u in order]) if order else 1
     if period > MAX_PERIOD:
-        return lambda k: [u for u in order if (k + offset) % u.mult == 0]
-    table = [[u for u in order if (j + offset) % u.mult == 0] for j in range(period)]
-    return lambda k: table[k % period]
+        return None, period
+    return [_due(order, j, offset) for j in range(period)], period
+
+
+def _due(order: list, k: int, offset: int) -> list:
+    """The units whose step boundary is at base step k + ``offset``."""
+    return [u for u in order if (k + offset) % u.mult == 0]
 
 
 class _Stop(KeyboardInterrupt):

@@ -195,3 +195,40 @@ def test_info_on_a_system_lists_every_problem_validate_lists(tmp_path, capsys):
     validate = capsys.readouterr().err
     assert info.startswith("valvesim: 5 problems found before the run:"), info
     assert sorted(info.splitlines()[1:]) == sorted(validate.splitlines()[1:])
+
+
+def test_a_package_above_adds_its_commands_and_after_run_hooks_by_entry_points(
+        tmp_path, monkeypatch, capsys):
+    """orchestrator.plugins: a user's module named by a ``valvesim.commands`` entry point adds
+    its subcommand (listed in --help, run by main) and its ``listing`` row; one named by
+    ``valvesim.after_run`` is called after every run, its line in the run's summary. The
+    built-in plugins (the valve task's, plot, bench) stay."""
+    from importlib.metadata import EntryPoint
+    from orchestrator import plugins
+    (tmp_path / "my_plugin.py").write_text(
+        "def add_commands(sub):\n"
+        "    p = sub.add_parser('hello', help='say hello')\n"
+        "    p.add_argument('--name', default='world')\n"
+        "    p.set_defaults(func=lambda args: print(f'hello {args.name}') or 0)\n"
+        "def listing():\n"
+        "    return [('greetings', ['hello'])]\n"
+        "def after(plan, out):\n"
+        "    return f'after-run: {plan.system.path.stem} into {out.name}'\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    real = plugins.entry_points
+
+    def with_mine(group):
+        mine = {plugins.COMMANDS: [EntryPoint("zz_mine", "my_plugin", group)],
+                plugins.AFTER_RUN: [EntryPoint("zz_mine", "my_plugin:after", group)]}
+        return list(real(group=group)) + mine.get(group, [])
+    monkeypatch.setattr(plugins, "entry_points", with_mine)
+    assert main(["hello", "--name", "diver"]) == 0
+    assert capsys.readouterr().out == "hello diver\n"
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    shown = capsys.readouterr().out
+    assert "say hello" in shown and "learn" in shown and "bench" in shown and "plot" in shown
+    assert main(["list"]) == 0
+    assert "greetings:  hello\n" in capsys.readouterr().out
+    assert main(["run", "two_mass", "--out", str(tmp_path / "r"), "--set", "duration=0.1"]) == 0
+    assert "after-run: two_mass into r\n" in capsys.readouterr().out

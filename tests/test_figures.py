@@ -4,6 +4,10 @@ made; the 2-D example of Fig. 3 and 4 does what the paper says of it."""
 from __future__ import annotations
 
 import json
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,6 +15,7 @@ import pytest
 from analysis import dmp2d
 from analysis.figures import NOTEBOOKS, make
 
+REPO = Path(__file__).resolve().parent.parent
 FIGURES = ("fig3_dmp_2d.png", "fig4_dmp_weights.png", "fig9_12_valve_grasp.png",
            "fig13_valve_grasp_perturbed_outside.png", "fig14_valve_grasp_perturbed.png",
            "monte_carlo.png", "success_vs_push.png", "ablations.png", "phase_stop_at_break.png",
@@ -52,6 +57,17 @@ def test_valvesim_figures_quick_executes_every_notebook_and_makes_every_figure(t
         nb = json.loads(p.read_text())
         assert all(c.get("execution_count") for c in nb["cells"] if c["cell_type"] == "code")
     assert (tmp_path / "runs" / "valve_grasp_perturbed" / "frames").is_dir()
+    # the documentation rendered from these executed copies shows their figures
+    site = tmp_path / "site"
+    env = dict(os.environ, VALVESIM_DOCS_NOTEBOOKS=str(tmp_path / "notebooks"),
+               NO_MKDOCS_2_WARNING="1")
+    proc = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "-f",
+                           str(REPO / "mkdocs.yml"), "-d", str(site)], cwd=REPO, env=env,
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    for p in executed:
+        page = (site / "notebooks" / p.stem / "index.html").read_text(encoding="utf-8")
+        assert "data:image/png;base64" in page, p.name
     # run again: the sweeps resume (nothing runs) and the figures are made again
     again = make(tmp_path, quick=True, workers=2, say=said.append)
     assert {p.name for p in again} == names

@@ -298,6 +298,47 @@ def test_jacobi_hands_a_slower_units_outputs_on_when_its_step_ends(write, tmp_pa
     np.testing.assert_allclose(u[7:], b[1], rtol=1e-15)
 
 
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+def test_a_schedule_too_long_for_a_table_steps_the_same_units(write, tmp_path, monkeypatch,
+                                                                algorithm):
+    """Units of 0.02 s and 0.03 s steps under a 0.01 s base step: their schedule repeats every
+    6 base steps and is kept as a table; with tables allowed no longer than 1 step (as for
+    co-prime steps whose period passes MAX_PERIOD) the master finds the due units at each step,
+    and the trace is the same to the bit."""
+    from orchestrator import master
+    system = f"""
+        [master]
+        base_step = 0.01
+        algorithm = "{algorithm}"
+        [units.a]
+        fmu = "lowpass"
+        step = 0.02
+        [units.b]
+        fmu = "lowpass"
+        step = 0.03
+        [[connections]]
+        from = "b.y[1]"
+        to = "a.u[1]"
+    """
+    scenario = """
+        system = "system.toml"
+        duration = 0.3
+        [set]
+        "b.u[1]" = 1.0
+        "a.u[2]" = 1.0
+        [record]
+        signals = ["a.y[1]", "a.y[2]", "b.y[1]"]
+    """
+    assert master._schedule([type("U", (), {"mult": m})() for m in (101, 103)], 0)[0] is None
+    _, table = run_files(write, tmp_path, system, scenario, out="table")
+    monkeypatch.setattr(master, "MAX_PERIOD", 1)
+    _, stepwise = run_files(write, tmp_path, system, scenario, out="stepwise")
+    assert table.keys() == stepwise.keys()
+    for name in table:
+        np.testing.assert_array_equal(table[name], stepwise[name])
+    assert len(set(table["b.y[1]"])) > 5  # the units stepped
+
+
 def test_derived_order_respects_feedthrough_and_initial_outputs_are_consistent(write, tmp_path):
     system = """
         [master]
