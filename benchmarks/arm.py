@@ -91,6 +91,3 @@ def run_arm_bench(quick: bool = False, out=None) -> dict:
             "feasibility_beyond_before_cold_ms": fbc_ms,
             "iterations": it, "within_budget": ok_fk and ok_ik and ok_fr and ok_fb,
             "repeats": repeats}
-
-
-BENCHMARKS = {"arm": run_arm_bench}

@@ -8,10 +8,10 @@ from orchestrator.cli.common import fail
 
 def cmd_bench(args) -> int:
     if args.list or not args.name:
-        for name, fn in sorted(bench.find().items()):
-            print(f"{name:<10} {fn.__module__}")
+        for name, where in sorted(bench.BENCHMARKS.items()):
+            print(f"{name:<10} {where}")
         return 0 if args.list else fail("bench: name a benchmark; allowed: "
-                                         + ", ".join(sorted(bench.find())))
+                                         + ", ".join(sorted(bench.BENCHMARKS)))
     try:
         return bench.main(args.name, quick=args.quick, strict=args.strict)
     except RuntimeError as e:  # CasADi wraps a Ctrl-C inside its solvers
@@ -34,4 +34,4 @@ def add_commands(sub) -> None:
 
 def listing() -> list[tuple[str, list[str]]]:
     """``valvesim list``'s row of benchmarks."""
-    return [("benchmarks", sorted(bench.find()))]
+    return [("benchmarks", sorted(bench.BENCHMARKS))]

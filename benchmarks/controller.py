@@ -110,6 +110,3 @@ def run_dmp_bench(quick: bool = False, out=None) -> dict:
     return {"fit_ms": fit_ms, "step_us": step_us, "step_fresh_us": fresh_us,
             "step_expm_us": expm_us, "mp_fit_mean_ms": mp_mean_ms, "mp_fit_all_ms": mp_all_ms,
             "mp_step_us": mp_step_us, "within_budget": ok_fit and ok_step, "repeats": repeats}
-
-
-BENCHMARKS = {"dmp": run_dmp_bench}

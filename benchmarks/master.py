@@ -175,6 +175,3 @@ def run_master_bench(quick: bool = False, out=None) -> dict:
     r.note("(baseline: the same ball as an FMI 2.0 FMU, the same ring)")
     res["within_budget"] = ok1 and ok2 and ok3
     return res
-
-
-BENCHMARKS = {"master": run_master_bench}

@@ -86,6 +86,3 @@ def run_navigation_bench(quick: bool = False, out=None) -> dict:
     r.row("predict plus a camera update [us]", total, ref_total, f"<= {BUDGET_US:g} us",
           total <= BUDGET_US, ratio_digits=2)
     return us
-
-
-BENCHMARKS = {"navigation": run_navigation_bench}

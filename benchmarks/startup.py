@@ -92,6 +92,3 @@ def run_startup_bench(quick: bool = False, out=None) -> dict:
     return {"startup_s": su, "master_startup_s": master, "loop_s": loop, "baseline_s": b,
             "within_budget": ok, "runs": n, "builds_checked_s": rec_s,
             "builds_parsed_s": parse_s}
-
-
-BENCHMARKS = {"startup": run_startup_bench}

@@ -114,6 +114,3 @@ def run_sweep_bench(quick: bool = False, out=None) -> dict:
         r.note(f"baseline: its memory after 50 runs ({rss[49]:.1f} MB); {c['failed']} failed")
         figures["memory_mb"] = grow
     return figures
-
-
-BENCHMARKS = {"sweep": run_sweep_bench}

@@ -99,6 +99,3 @@ def run_task_bench(quick: bool = False, out=None) -> dict:
               "within 10 %", abs(1.0 - share) <= 0.10, digits=3, ratio_digits=3)
         figures[mode] = {"speed": speed, "share": share, "rows": rows}
     return figures
-
-
-BENCHMARKS = {"task": run_task_bench}

@@ -90,6 +90,3 @@ def run_valve_bench(quick: bool = False, out=None) -> dict:
                (f", core {1e3 * c:.2f}" if c is not None else ""))
     figures["speed"] = speed
     return figures
-
-
-BENCHMARKS = {"valve": run_valve_bench}

@@ -54,6 +54,3 @@ def run_vehicle_bench(quick: bool = False, out=None) -> dict:
     r.note("kernel library: " + fast[0].kernel.path.name)
     return {"vehicle_step_us": o, "numpy_reference_us": b, "ratio": o / b,
             "within_budget": ok, "repeats": repeats}
-
-
-BENCHMARKS = {"vehicle": run_vehicle_bench}

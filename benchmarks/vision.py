@@ -79,6 +79,3 @@ def run_vision_bench(quick: bool = False, out=None) -> dict:
                   ms[key] / ms["orb"] <= BUDGETS[key])
         figures[back] = ms
     return figures
-
-
-BENCHMARKS = {"vision": run_vision_bench}

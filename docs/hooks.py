@@ -5,7 +5,9 @@
 - ``analysis/notebooks/*.ipynb`` become ``notebooks/NAME.ipynb`` (rendered by mkdocs-jupyter,
   not executed); with ``VALVESIM_DOCS_NOTEBOOKS=OUT/notebooks`` the executed copies that
   ``valvesim figures OUT`` wrote are rendered instead, their figures in the pages;
-- ``CHANGELOG.md`` becomes the page ``CHANGELOG.md`` (the site's Changelog).
+- ``CHANGELOG.md`` becomes the page ``CHANGELOG.md`` (the site's Changelog);
+- the docstrings' Sphinx roles (``:class:`X```, ``:func:`f```, ...), which mkdocstrings shows
+  as written, become plain code in the API pages.
 
 The files are added in ``on_files`` before any plugin sees the list (mkdocs-jupyter wraps the
 notebooks there), so links to them are checked like links to any page or image in docs/.
@@ -13,6 +15,7 @@ notebooks there), so links to them are checked like links to any page or image i
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 
 from mkdocs.plugins import event_priority
@@ -51,3 +54,11 @@ def on_files(files: Files, config) -> Files:
                               dest_dir=config.site_dir,
                               use_directory_urls=config.use_directory_urls))
     return files
+
+
+# a Sphinx role before inline code, as markdown renders ":func:`f`"
+SPHINX_ROLE = re.compile(r":(?:py:)?(?:class|func|meth|mod|attr|data|exc|obj|const):(?=<code>)")
+
+
+def on_page_content(html: str, page, config, files) -> str:
+    return SPHINX_ROLE.sub("", html)

@@ -74,6 +74,8 @@ def close_matches(word: str, choices, n: int = 8) -> str:
     best = difflib.get_close_matches(word, choices, n=3, cutoff=0.5)
     rest = [c for c in choices if c not in best]
     shown = best + rest[: max(0, n - len(best))]
+    if len(choices) - len(shown) <= 3:  # "(and 2 more)" would say less than their names
+        shown = best + rest
     more = len(choices) - len(shown)
     return ", ".join(shown) + (f" (and {more} more)" if more > 0 else "")
 

@@ -9,35 +9,80 @@ points, so that the orchestrator imports none of them.
   (``valvesim run`` and :func:`orchestrator.api.run`); a text is a line for the run's summary
   (the valve task's contact sheet of the frames a run saved).
 
-A user's package adds its own the same way, in its own ``pyproject.toml``.
+A user's package adds its own the same way, in its own ``pyproject.toml``. A plugin that
+cannot be loaded, or whose commands or hook fail, is left out with a one-line warning naming
+its entry point: the other commands keep working.
 """
 from __future__ import annotations
 
+import sys
 from importlib.metadata import entry_points
 
 COMMANDS = "valvesim.commands"
 AFTER_RUN = "valvesim.after_run"
 
 
+_WARNED = set()  # (group, name, what): each warning once per process
+
+
+def warn(ep, what: str, e: BaseException) -> None:
+    """The one-line warning of a plugin left out (once per process)."""
+    if (ep.group, ep.name, what) in _WARNED:
+        return
+    _WARNED.add((ep.group, ep.name, what))
+    print(f"valvesim: warning: the plugin {ep.name} = {ep.value!r} (entry point group "
+          f"{ep.group}) {what}: {type(e).__name__}: {e}; left out", file=sys.stderr)
+
+
 def _loaded(group: str) -> list:
-    """What the entry points of ``group`` name, loaded, in the order of their names."""
-    return [ep.load() for ep in sorted(entry_points(group=group), key=lambda ep: ep.name)]
+    """(entry point, what it names, loaded) for each entry point of ``group``, in the order of
+    their names; one that cannot be loaded is left out with a warning."""
+    out = []
+    for ep in sorted(entry_points(group=group), key=lambda ep: ep.name):
+        try:
+            out.append((ep, ep.load()))
+        except Exception as e:
+            warn(ep, "cannot be loaded", e)
+    return out
 
 
 def command_groups() -> list:
-    """The modules that add subcommands (``add_commands``)."""
+    """(entry point, module) of each plugin that adds subcommands (``add_commands``)."""
     return _loaded(COMMANDS)
+
+
+def add_plugin_commands(sub) -> None:
+    """Each plugin's subcommands added to ``sub``; a plugin whose ``add_commands`` fails (a
+    name already taken, say) is left out with a warning (what it added before stays)."""
+    for ep, group in command_groups():
+        try:
+            group.add_commands(sub)
+        except Exception as e:  # argparse.ArgumentError among them
+            warn(ep, "cannot add its commands", e)
 
 
 def listings() -> list[tuple[str, list[str]]]:
     """(label, names) rows that plugins add to ``valvesim list``."""
     rows = []
-    for group in command_groups():
+    for ep, group in command_groups():
         if hasattr(group, "listing"):
-            rows += group.listing()
+            try:
+                rows += group.listing()
+            except Exception as e:
+                warn(ep, "cannot list its names", e)
     return rows
 
 
 def after_run(plan, out) -> list[str]:
-    """Every after-run hook called on the finished run in ``out``; their lines."""
-    return [line for hook in _loaded(AFTER_RUN) if (line := hook(plan, out))]
+    """Every after-run hook called on the finished run in ``out``; their lines. A hook that
+    fails is said in a warning (the run's results are written already)."""
+    lines = []
+    for ep, hook in _loaded(AFTER_RUN):
+        try:
+            line = hook(plan, out)
+        except Exception as e:
+            warn(ep, f"failed after the run into {out}", e)
+            continue
+        if line:
+            lines.append(line)
+    return lines

@@ -159,7 +159,7 @@ def goldens(names=None, folder: Path = GOLDEN_DIR) -> list[Golden]:
     missing = [n for n in names if n not in have]
     if missing:
         known = ", ".join(have) or "(none)"
-        raise ConfigError([Problem("valvesim regress", "SCENARIO", f"no golden for "
+        raise ConfigError([Problem("valvesim regress", "", f"no golden for "
                                    f"{', '.join(missing)} in {folder}",
                                    f"{known} (or write NAME.toml there, then --update)")])
     return [read_golden(have[n]) for n in names]

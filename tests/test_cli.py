@@ -169,9 +169,9 @@ def test_version_list_a_bom_and_metrics_printed_for_people(capsys, tmp_path):
 def test_a_benchmark_over_its_budget_says_so_and_exits_3_with_strict(capsys, monkeypatch):
     import benchmarks as bench
     verdicts = {"fine": True, "slow": False, "free": None}
-    monkeypatch.setattr(bench, "find", lambda: {
-        n: (lambda quick=False, out=None, v=v: {"within_budget": v}) for n, v in
-        verdicts.items()})
+    monkeypatch.setattr(bench, "BENCHMARKS", {n: f"fake:{n}" for n in verdicts})
+    monkeypatch.setattr(bench, "load", lambda name: (
+        lambda quick=False, out=None, v=verdicts[name]: {"within_budget": v}))
     assert main(["bench", "slow"]) == 0
     assert "slow: OVER BUDGET: a figure above is outside its budget (exit 0; --strict exits 3)" \
         in capsys.readouterr().out
@@ -232,3 +232,46 @@ def test_a_package_above_adds_its_commands_and_after_run_hooks_by_entry_points(
     assert "greetings:  hello\n" in capsys.readouterr().out
     assert main(["run", "two_mass", "--out", str(tmp_path / "r"), "--set", "duration=0.1"]) == 0
     assert "after-run: two_mass into r\n" in capsys.readouterr().out
+
+
+def test_a_broken_plugin_is_left_out_with_a_warning_naming_it(tmp_path, monkeypatch, capsys):
+    """A plugin that cannot be imported, one whose command name is taken (``run``) and an
+    after-run hook that raises: each is one warning line naming its entry point; every other
+    command still works, and the run's results are written."""
+    from importlib.metadata import EntryPoint
+    from orchestrator import plugins
+    (tmp_path / "clashing_plugin.py").write_text(
+        "def add_commands(sub):\n    sub.add_parser('run')\n"
+        "def hook(plan, out):\n    raise RuntimeError('no disk')\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    real = plugins.entry_points
+
+    def with_broken(group):
+        mine = {plugins.COMMANDS: [EntryPoint("zz_missing", "no_such_module_x", group),
+                                   EntryPoint("zz_clash", "clashing_plugin", group)],
+                plugins.AFTER_RUN: [EntryPoint("zz_hook", "clashing_plugin:hook", group)]}
+        return list(real(group=group)) + mine.get(group, [])
+    monkeypatch.setattr(plugins, "entry_points", with_broken)
+    assert main(["list"]) == 0
+    out, err = capsys.readouterr()
+    assert "benchmarks: " in out and "Traceback" not in err
+    lines = sorted(err.strip().splitlines())
+    assert len(lines) == 2, lines
+    assert lines[0].startswith("valvesim: warning: the plugin zz_clash = 'clashing_plugin' "
+                               "(entry point group valvesim.commands) cannot add its commands")
+    assert "zz_missing = 'no_such_module_x'" in lines[1] and "cannot be loaded" in lines[1]
+    assert all(ln.endswith("left out") for ln in lines)
+    assert main(["run", "two_mass", "--out", str(tmp_path / "r"), "--set", "duration=0.1"]) == 0
+    err = capsys.readouterr().err
+    assert "the plugin zz_hook = 'clashing_plugin:hook' (entry point group valvesim.after_run) " \
+        f"failed after the run into {tmp_path / 'r'}: RuntimeError: no disk; left out" in err
+    assert (tmp_path / "r" / "metrics.json").is_file()
+
+
+def test_every_registered_benchmark_names_a_function_and_bench_list_shows_it(capsys):
+    import benchmarks as bench
+    found = bench.find()
+    assert sorted(found) == sorted(bench.BENCHMARKS) and len(found) == 10
+    assert all(callable(f) and f.__module__.startswith("benchmarks.") for f in found.values())
+    assert main(["bench", "--list"]) == 0
+    assert "dmp        benchmarks.controller:run_dmp_bench\n" in capsys.readouterr().out

@@ -92,7 +92,7 @@ def test_learn_writes_a_skill_that_reproduces_the_demonstrations(tmp_path, capsy
 
 def test_learn_refuses_bad_folders_and_files_in_one_line(tmp_path, capsys):
     assert main(["learn", str(tmp_path / "none"), "--out", str(tmp_path / "s.json")]) == 2
-    assert "not a folder of demonstrations" in capsys.readouterr().err
+    assert "not a folder; allowed: a folder of demonstration CSVs" in capsys.readouterr().err
     (tmp_path / "empty").mkdir()
     assert main(["learn", str(tmp_path / "empty"), "--out", str(tmp_path / "s.json")]) == 2
     assert "holds no .csv demonstrations" in capsys.readouterr().err

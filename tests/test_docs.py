@@ -170,6 +170,9 @@ def test_the_site_builds_strictly_with_the_notebooks_the_figures_and_the_api(sit
     assert figures == sorted(p.name for p in (site / "figures").glob("*.png"))
     api = (site / "api" / "lib" / "index.html").read_text(encoding="utf-8")
     assert 'id="models.lib.dmp.DMP"' in api  # mkdocstrings rendered the docstrings
+    for page in sorted((site / "api").glob("*/index.html")):  # the docstrings' Sphinx roles
+        assert not re.search(r":(class|func|meth|mod|attr|exc):<code>",
+                             page.read_text(encoding="utf-8")), page
 
 
 @pytest.mark.xdist_group("docs_site")

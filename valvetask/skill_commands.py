@@ -20,7 +20,8 @@ def cmd_learn(args) -> int:
     """Learn a 6-D skill from a folder of demonstrations (models.lib.demos) into a JSON file."""
     out = Path(args.out)
     if out.suffix != ".json":
-        return fail(f"--out {truncated(str(out), 300)}: not a .json file name")
+        return fail(f"--out {truncated(str(out), 300)}: not a .json file name; allowed: a new "
+                    "file name ending in .json (or an existing one with --force)")
     if overwrite_problem(out, args.force):
         return fail(overwrite_problem(out, args.force))
     if args.states < 1:
@@ -104,7 +105,8 @@ def cmd_skill(args) -> int:
         text = path.read_text()
     except (OSError, UnicodeDecodeError) as e:
         return fail(f"{truncated(str(path), 300)}: cannot be read: "
-                     f"{os_error_text(e) if isinstance(e, OSError) else 'not UTF-8 text'}")
+                    f"{(e.strerror or e) if isinstance(e, OSError) else 'not UTF-8 text'}; "
+                    "allowed: a skill file written by valvesim learn")
     try:
         skill = DMP.loads(text)
         recorded = skill.demonstrations_
@@ -141,7 +143,7 @@ def add_commands(sub) -> None:
     p.add_argument("--demos", help="folder of the demonstrations to check")
     p.set_defaults(func=cmd_skill)
     p = sub.add_parser("demos", help="demonstrations: record them with the synthetic pilot")
-    dsub = p.add_subparsers(dest="demos_command", required=True)
+    dsub = p.add_subparsers(dest="demos_command", required=True, metavar="{record}")
     p = dsub.add_parser("record", help="run the demonstrate scenario once per demonstration "
                         "(pilot seed and start pose from --seed) and write one CSV each")
     p.add_argument("--count", type=int, default=5, help="how many (default 5)")

@@ -1,4 +1,4 @@
-"""Small helpers for benchmarks (``bench.py`` beside each unit, ``orchestrator/bench.py``).
+"""Small helpers for benchmarks (the ``benchmarks`` package).
 
 A benchmark prints each figure beside a baseline measured in the same run, and their ratio:
 these machines are noisy, so figures are medians of interleaved repeats. Not packaged into FMUs.

@@ -129,7 +129,8 @@ def demo_files(folder: Path) -> list[Path]:
     """The demonstrations of a folder: its ``*.csv`` files, sorted by name."""
     folder = Path(folder)
     if not folder.is_dir():
-        raise DemoError(folder, "not a folder of demonstrations")
+        raise DemoError(folder, "not a folder; allowed: a folder of demonstration CSVs (as "
+                        "valvesim demos record --out writes)")
     files = sorted(folder.glob("*.csv"))
     if not files:
         raise DemoError(folder, "holds no .csv demonstrations")

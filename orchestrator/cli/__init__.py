@@ -39,7 +39,7 @@ from models.framework.build import BuildError
 from ..cfmu import CompileError
 from ..errors import ConfigError, truncated
 from ..interrupts import catch_early_interrupts, interrupt_pending, release
-from ..plugins import command_groups
+from ..plugins import add_plugin_commands
 from . import exporting, fmus, running
 from .common import EXIT_BAD_INPUT, EXIT_INTERNAL, fail
 
@@ -61,8 +61,9 @@ def build_parser() -> argparse.ArgumentParser:
                                  "co-simulation of an AUV learning valve turning by demonstration")
     ap.add_argument("--version", action="version", version=f"valvesim {_version()}")
     sub = ap.add_subparsers(dest="command", required=True)
-    for group in (*GROUPS, *command_groups()):
+    for group in GROUPS:
         group.add_commands(sub)
+    add_plugin_commands(sub)
     return ap
 
 

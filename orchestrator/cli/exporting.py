@@ -63,5 +63,7 @@ def add_commands(sub) -> None:
     p.add_argument("--force", action="store_true", help="replace files that exist")
     p.add_argument("--cosim-scenario", metavar="OUT.json", help="the scenario's events in "
                    "libcosim's scenario format (load_scenario), to run beside the archive")
-    p.add_argument("--set", action="append", default=[], metavar="UNIT.VAR=VALUE")
+    p.add_argument("--set", action="append", default=[], metavar="UNIT.VAR=VALUE",
+                   help="override a parameter or start value (TOML value) in what is "
+                   "exported, as run takes it; repeatable")
     p.set_defaults(func=cmd_export)

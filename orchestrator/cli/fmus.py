@@ -156,7 +156,8 @@ def add_commands(sub) -> None:
     p = sub.add_parser("build", help="build the built-in units' FMUs (cached by source hash)")
     p.add_argument("units", nargs="*", help="units to build (default: all)")
     p.add_argument("--force", action="store_true", help="rebuild even if up to date")
-    p.add_argument("--dest", help="folder for the FMUs (default fmus/ or $VALVESIM_FMU_DIR)")
+    p.add_argument("--dest", help="folder for the FMUs (default: $VALVESIM_FMU_DIR, else fmus/ of a "
+                   "source checkout, else ~/.cache/valvesim/fmus)")
     p.set_defaults(func=cmd_build)
     p = sub.add_parser("info", help="table of an FMU's, unit's or system's ports with units")
     p.add_argument("target", help="a .fmu file, a built-in unit, or a system file or name")

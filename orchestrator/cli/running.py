@@ -136,8 +136,10 @@ def add_commands(sub) -> None:
                    "still goes to stderr); everything is in the results folder")
     p.set_defaults(func=cmd_run)
     p = sub.add_parser("validate", help="check a scenario and its system without running")
-    p.add_argument("scenario")
-    p.add_argument("--set", action="append", default=[], metavar="UNIT.VAR=VALUE")
+    p.add_argument("scenario", help="a scenario .toml file or a built-in scenario name")
+    p.add_argument("--set", action="append", default=[], metavar="UNIT.VAR=VALUE",
+                   help="override a parameter or start value (TOML value), as run takes it; "
+                   "repeatable")
     p.set_defaults(func=cmd_validate)
     p = sub.add_parser("sweep", help="run a sweep file's runs on worker processes into one "
                        "table (sweep.csv); the same folder again resumes it")
