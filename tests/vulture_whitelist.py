@@ -6,6 +6,8 @@ from models.lib import valve, vision
 from orchestrator import fmi, master
 from analysis import dmp2d, experiments, outside_view
 from valvetask import vision_commands
+from benchmarks import (arm, controller, master as bench_master, navigation, startup, sweep,
+                        task, valve as bench_valve, vehicle, vision as bench_vision)
 
 # pythonfmu calls these on the slave, by name, from its C++ wrapper
 slave.UnitSlave
@@ -55,3 +57,16 @@ conftest._close_figures
 # an entry point in pyproject.toml ("valvesim.after_run"): orchestrator.plugins calls it after
 # every run
 vision_commands.contact_sheet_after_run
+
+# benchmarks.BENCHMARKS names them as "module:function" strings, imported when one runs
+# (tests/test_cli.py checks that every name resolves)
+arm.run_arm_bench
+controller.run_dmp_bench
+bench_master.run_master_bench
+navigation.run_navigation_bench
+startup.run_startup_bench
+sweep.run_sweep_bench
+task.run_task_bench
+bench_valve.run_valve_bench
+vehicle.run_vehicle_bench
+bench_vision.run_vision_bench
