@@ -28,7 +28,9 @@ RESULTS_FILES = ("scenario.toml", "system.toml", "trace.csv", "metrics.json", "l
                  "signals.json", ".metrics.json.tmp", CLAIM, "frames",
                  # and the figures valvesim's own tools write into a results folder by
                  # default (valvesim plot, valvesim frames, python -m analysis.valve)
-                 "trace.png", "contact_sheet.png", "valve_turn.png")
+                 "trace.png", "contact_sheet.png", "valve_turn.png",
+                 # and valvesim replay's recording (analysis.replay)
+                 "replay.rrd", ".replay.rrd.part")
 FRAMES_DIR = "frames"  # [record] frames = true: the units' frames, and contact_sheet.png
 RESULTS_MARKERS = ("metrics.json", "scenario.toml", "trace.csv")
 # bytes per recorded value in trace.csv (a shortest round-trip double and its comma, at most

@@ -44,6 +44,9 @@ class SystemConfig:
     connections: list = field(default_factory=list)  # (from, to, key)
     description: str = ""
     labels: dict = field(default_factory=dict)  # name -> str, copied into every metrics.json
+    # what a viewer draws of the system (analysis.replay reads it); the master passes it on to
+    # the results folder's system.toml and reads nothing of it
+    replay: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -170,7 +173,7 @@ def read_toml(path: Path, problems: Problems) -> dict | None:
 
 # ---------------------------------------------------------------------------- system
 SYSTEM_SCHEMA = {"description": "str", "master": "table", "units": "table",
-                 "connections": "tables", "labels": "table"}
+                 "connections": "tables", "labels": "table", "replay": "table"}
 MASTER_SCHEMA = {"base_step": "positive", "algorithm": "str", "order": "strlist"}
 UNIT_SCHEMA = {"fmu": "str", "step": "positive", "parameters": "table", "start": "table",
                "description": "str"}
@@ -199,6 +202,7 @@ def load_system(path: Path, problems: Problems) -> SystemConfig | None:
                          'name = "text" (a string; the name a letter, digits and _)')
         else:
             sys_cfg.labels[name] = value
+    sys_cfg.replay = dict(top.get("replay", {}))
     units = top.get("units", {})
     if "units" in top and not units:
         problems.add(path, "units", "no units declared", "[units.NAME] tables")

@@ -5,9 +5,12 @@ points, so that the orchestrator imports none of them.
   ``set_defaults(func=...)``) and optionally ``listing() -> list[(label, names)]`` for
   ``valvesim list``. The valve task (``valvetask``), ``analysis`` (plot) and ``benchmarks``
   register theirs in ``pyproject.toml``.
-- ``valvesim.after_run``: a function ``(plan, out) -> str | None`` called after every run
-  (``valvesim run`` and :func:`orchestrator.api.run`); a text is a line for the run's summary
-  (the valve task's contact sheet of the frames a run saved).
+- ``valvesim.run_options``: a function ``(parser)`` that adds options to ``valvesim run``
+  (analysis's ``--replay``);
+- ``valvesim.after_run``: a function ``(plan, out, options) -> str | None`` called after every
+  run (``valvesim run``, with its parsed options, and :func:`orchestrator.api.run`, with
+  None); a text is a line for the run's summary (the valve task's contact sheet of the frames
+  a run saved; the replay a ``--replay`` asked for).
 
 A user's package adds its own the same way, in its own ``pyproject.toml``. A plugin that
 cannot be loaded, or whose commands or hook fail, is left out with a one-line warning naming
@@ -19,6 +22,7 @@ import sys
 from importlib.metadata import entry_points
 
 COMMANDS = "valvesim.commands"
+RUN_OPTIONS = "valvesim.run_options"
 AFTER_RUN = "valvesim.after_run"
 
 
@@ -61,6 +65,15 @@ def add_plugin_commands(sub) -> None:
             warn(ep, "cannot add its commands", e)
 
 
+def add_run_options(parser) -> None:
+    """Each plugin's options added to ``valvesim run``'s parser."""
+    for ep, add in _loaded(RUN_OPTIONS):
+        try:
+            add(parser)
+        except Exception as e:  # argparse.ArgumentError among them
+            warn(ep, "cannot add its run options", e)
+
+
 def listings() -> list[tuple[str, list[str]]]:
     """(label, names) rows that plugins add to ``valvesim list``."""
     rows = []
@@ -73,13 +86,14 @@ def listings() -> list[tuple[str, list[str]]]:
     return rows
 
 
-def after_run(plan, out) -> list[str]:
-    """Every after-run hook called on the finished run in ``out``; their lines. A hook that
-    fails is said in a warning (the run's results are written already)."""
+def after_run(plan, out, options=None) -> list[str]:
+    """Every after-run hook called on the finished run in ``out`` (``options``: the run
+    command's parsed options, None from the API); their lines. A hook that fails is said in a
+    warning (the run's results are written already)."""
     lines = []
     for ep, hook in _loaded(AFTER_RUN):
         try:
-            line = hook(plan, out)
+            line = hook(plan, out, options)
         except Exception as e:
             warn(ep, f"failed after the run into {out}", e)
             continue

@@ -82,6 +82,8 @@ def resolved_documents(plan) -> tuple[dict, dict]:
     system["units"] = units
     if sy.connections:
         system["connections"] = [{"from": a, "to": b} for a, b, _ in sy.connections]
+    if sy.replay:
+        system["replay"] = sy.replay
     scenario = {"system": "system.toml"}
     if sc.description:
         scenario["description"] = sc.description

@@ -212,7 +212,7 @@ def test_a_package_above_adds_its_commands_and_after_run_hooks_by_entry_points(
         "    p.set_defaults(func=lambda args: print(f'hello {args.name}') or 0)\n"
         "def listing():\n"
         "    return [('greetings', ['hello'])]\n"
-        "def after(plan, out):\n"
+        "def after(plan, out, options):\n"
         "    return f'after-run: {plan.system.path.stem} into {out.name}'\n")
     monkeypatch.syspath_prepend(str(tmp_path))
     real = plugins.entry_points
@@ -242,7 +242,7 @@ def test_a_broken_plugin_is_left_out_with_a_warning_naming_it(tmp_path, monkeypa
     from orchestrator import plugins
     (tmp_path / "clashing_plugin.py").write_text(
         "def add_commands(sub):\n    sub.add_parser('run')\n"
-        "def hook(plan, out):\n    raise RuntimeError('no disk')\n")
+        "def hook(plan, out, options):\n    raise RuntimeError('no disk')\n")
     monkeypatch.syspath_prepend(str(tmp_path))
     real = plugins.entry_points
 

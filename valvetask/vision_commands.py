@@ -99,8 +99,10 @@ def cmd_noise_model(args) -> int:
 
 
 
-def contact_sheet_after_run(plan, out: Path, every: int = 8, columns: int = 6) -> str | None:
-    """After a run with [record] frames (the ``valvesim.after_run`` hook): out/contact_sheet.png
+def contact_sheet_after_run(plan, out: Path, options=None, every: int = 8,
+                            columns: int = 6) -> str | None:
+    """After a run with [record] frames (the ``valvesim.after_run`` hook; ``options`` unused:
+    every run that saved frames gets its sheet): out/contact_sheet.png
     of every ``every``-th frame saved under out/frames (the first unit's folder when there are
     several); the summary's line, or None when the run saved no frames."""
     if not plan.frames:

@@ -8,7 +8,7 @@ from pathlib import Path
 from ..api import check_sizes, claim_out, load
 from ..interrupts import interrupt_pending
 from ..master import Master
-from ..plugins import after_run
+from ..plugins import add_run_options, after_run
 from ..regress import GOLDEN_DIR, regress
 from ..sweep import load_sweep, run_sweep
 from .common import count_of, fail
@@ -30,7 +30,7 @@ def cmd_run(args) -> int:
         print(f"running {plan.scenario.path.name}: {count_of(len(plan.units), 'unit')}, "
               f"{count_of(plan.n_steps, 'step')} of {plan.base_step} s -> {out}", file=sys.stderr)
     result = Master(plan, out, progress=not args.quiet).run()
-    notes = after_run(plan, out)
+    notes = after_run(plan, out, args)
     if args.quiet:
         if result.exit_code not in (0, 130, 143):
             print(f"valvesim: {result.status} (results in {out})", file=sys.stderr)
@@ -134,6 +134,7 @@ def add_commands(sub) -> None:
                    "--out whole (a run never overwrites results otherwise)")
     p.add_argument("--quiet", action="store_true", help="print nothing (a failure's status "
                    "still goes to stderr); everything is in the results folder")
+    add_run_options(p)
     p.set_defaults(func=cmd_run)
     p = sub.add_parser("validate", help="check a scenario and its system without running")
     p.add_argument("scenario", help="a scenario .toml file or a built-in scenario name")

@@ -1,0 +1,466 @@
+"""A results folder as a Rerun recording: the run in 3-D beside its camera and its signals, on
+the simulation's timeline.
+
+What is drawn in 3-D comes from the system's ``[replay]`` table (the system file, copied into
+the results folder's ``system.toml``): one entry per thing to draw, each of a ``kind``:
+
+- ``body``: a rigid body from a NED pose signal (x, y, z, roll, pitch, yaw), drawn as a box of
+  ``size`` (m); ``ghost = true`` for a believed or desired pose beside the true one;
+- ``arm5e``: the ARM5E's links and jaws on a ``body``, from its joint angles (``joints``) and
+  its jaws' opening (``gripper``), by the forward kinematics of the arm unit's parameters;
+- ``panel``: the panel and each valve's T-bar at its angle (``handles``), from the panel
+  unit's parameters;
+- ``frame``: a pose drawn as its axes, in the world or on a ``body`` (the grasp frame, the
+  desired grasp pose);
+- ``landmark``: a position with its standard deviations, drawn as the 2-sigma ellipsoid;
+- ``arrow``: a vector signal (a push, a contact force), drawn from a ``body`` or a ``frame``
+  at ``scale`` m per unit;
+- ``camera``: the vision unit's camera on a ``body``: its frustum, and the frames it saved
+  (the results folder's ``frames/``) in it.
+
+An entry whose signals the scenario did not record is left out, and said. Every recorded signal
+is also a time series (``signals/UNIT/VARIABLE``), whatever the system: a unit the mapping does
+not name shows as its signals. Times are the simulation's (the ``sim`` timeline).
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import time
+import tomllib
+import urllib.request
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from models.lib import arm5e
+from models.lib.arm5e import ARM5E
+from models.lib.camera import Camera
+from models.lib.gnc import Rzyx, euler_zyx
+from models.lib.valve_task import Jaws, panel_rotation, valve_transform
+from models.lib.vision import PANEL_SIZE
+from orchestrator.api import load
+from orchestrator.cli.common import count_of
+from orchestrator.errors import ConfigError
+from orchestrator.results_reader import TraceError, load_signals, load_trace
+
+TIMELINE = "sim"
+AXES = [(255, 0, 0), (0, 200, 0), (0, 80, 255)]  # a frame's x, y, z
+KINDS = ("body", "arm5e", "panel", "frame", "landmark", "arrow", "camera")
+COLOURS = {"body": (235, 200, 60), "ghost": (80, 170, 255), "arm": (230, 230, 230),
+           "panel": (150, 150, 150), "handle": (230, 60, 40), "landmark": (80, 220, 120),
+           "arrow": (255, 80, 200)}
+
+
+class ReplayError(ValueError):
+    """A results folder or a mapping that cannot be replayed; the message says which and why."""
+
+
+@dataclass
+class Replay:
+    """What a recording holds: its file, the entities drawn in 3-D (entity path -> the entry
+    they came from), the signals as time series, the entries left out (and why), the frames."""
+    path: Path
+    entities: dict = field(default_factory=dict)
+    signals: list = field(default_factory=list)
+    left_out: dict = field(default_factory=dict)
+    frames_shown: int = 0  # camera frames in the recording
+
+
+def quaternions(eta: np.ndarray) -> np.ndarray:
+    """(n, 4) quaternions (x, y, z, w) of the ZYX Euler angles in eta[:, 3:6]."""
+    hr, hp, hy = eta[:, 3] / 2, eta[:, 4] / 2, eta[:, 5] / 2
+    cr, sr, cp, sp, cy, sy = np.cos(hr), np.sin(hr), np.cos(hp), np.sin(hp), np.cos(hy), \
+        np.sin(hy)
+    return np.column_stack([sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
+                            cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy])
+
+
+def arm_points(arm: ARM5E, q) -> np.ndarray:
+    """The arm's polyline in the vehicle frame (6, 3): its base, the four DH frames' origins,
+    and the grasp point (the jaws' centre)."""
+    frames = arm5e.chain(arm, [float(x) for x in q])
+    pts = [np.array(arm5e.mount(arm))[:3, 3]] + [np.array(T)[:3, 3] for T in frames]
+    pts.append(arm5e.grasp_pose(arm, q)[:3])
+    return np.array(pts)
+
+
+class _Scene:
+    """One results folder read for drawing: its trace, its signals' descriptions, its plan
+    (for parameters), its mapping."""
+
+    def __init__(self, folder: Path):
+        self.folder = Path(folder)
+        for name in ("trace.csv", "signals.json", "scenario.toml", "system.toml"):
+            if not (self.folder / name).is_file():
+                raise ReplayError(f"{self.folder}: not a results folder (no {name}); allowed: a "
+                                  "folder that valvesim run wrote")
+        try:
+            self.trace = load_trace(self.folder)
+            self.described = load_signals(self.folder)
+        except (TraceError, OSError, ValueError) as e:
+            raise ReplayError(str(e)) from None
+        self.t = np.asarray(self.trace["time"], dtype=float)
+        if len(self.t) == 0:
+            raise ReplayError(f"{self.folder / 'trace.csv'}: no rows to replay")
+        try:
+            self.plan = load(str(self.folder / "scenario.toml"))
+        except ConfigError as e:
+            raise ReplayError(f"{self.folder}: its scenario cannot be loaded again: "
+                              f"{str(e).splitlines()[0]}") from None
+        self.mapping = self._mapping()
+        self.world = {}  # entry -> (n, 3) world positions of what it draws (arrows start there)
+        self.frames_shown = 0
+
+    def _mapping(self) -> dict:
+        doc = tomllib.loads((self.folder / "system.toml").read_text())
+        mapping = doc.get("replay", {})
+        for name, spec in mapping.items():
+            kind = spec.get("kind") if isinstance(spec, dict) else None
+            if kind not in KINDS:
+                raise ReplayError(f"{self.folder / 'system.toml'}: replay.{name}.kind: "
+                                  f"{kind!r} is not a kind; allowed: {', '.join(KINDS)}")
+        return mapping
+
+    def signal(self, name: str) -> np.ndarray | None:
+        """(n, size) of the recorded vector or scalar ``name`` (unit.variable), or None."""
+        if name in self.trace:
+            return np.asarray(self.trace[name], dtype=float).reshape(-1, 1)
+        cols = []
+        while f"{name}[{len(cols) + 1}]" in self.trace:
+            cols.append(np.asarray(self.trace[f"{name}[{len(cols) + 1}]"], dtype=float))
+        return np.column_stack(cols) if cols else None
+
+    def parameters(self, unit: str) -> dict:
+        """A unit's parameters and start values as the run had them: {base name: value}, a
+        vector as a tuple."""
+        ru = self.plan.units[unit]
+        values = {v.name: v.start for v in ru.vars.scalars.values()}
+        for v, x in self.plan.start_values.get(unit, []):
+            values[v.name] = x
+        out = {}
+        for base, elems in ru.vars.vectors.items():
+            if all(values.get(e) is not None for e in elems):
+                out[base] = tuple(float(values[e]) for e in elems)
+        for name, x in values.items():
+            if "[" not in name and x is not None:
+                out[name] = x
+        return out
+
+
+def _time(scene: _Scene, rr):
+    return [rr.TimeColumn(TIMELINE, duration=scene.t)]
+
+
+def _body(rec, rr, scene, name, spec, drawn) -> str | None:
+    eta = scene.signal(spec["pose"])
+    if eta is None:
+        return f"{spec['pose']} is not recorded"
+    path = f"world/{name}"
+    rec.send_columns(path, indexes=_time(scene, rr), columns=rr.Transform3D.columns(
+        translation=eta[:, :3], quaternion=quaternions(eta)))
+    scene.world[name] = eta[:, :3]
+    size = spec.get("size", (1.0, 1.0, 1.0))
+    if isinstance(size, str):  # a parameter, "unit.name"
+        unit, param = size.split(".", 1)
+        size = scene.parameters(unit)[param]
+    half = [0.5 * float(x) for x in size]
+    ghost = bool(spec.get("ghost", False))
+    rec.log(f"{path}/hull", rr.Boxes3D(half_sizes=[half], colors=[
+        COLOURS["ghost" if ghost else "body"]], fill_mode=rr.components.FillMode.MajorWireframe
+        if ghost else rr.components.FillMode.Solid), static=True)
+    drawn[path] = name
+    return None
+
+
+def _arm(rec, rr, scene, name, spec, drawn) -> str | None:
+    q = scene.signal(spec["joints"])
+    if q is None:
+        return f"{spec['joints']} is not recorded"
+    arm = ARM5E.from_params(scene.parameters(spec.get("unit", "arm")))
+    pts = [arm_points(arm, qk) for qk in q]
+    path = f"world/{spec['body']}/{name}"
+    rec.send_columns(path, indexes=_time(scene, rr), columns=rr.LineStrips3D.columns(
+        strips=pts, colors=[COLOURS["arm"]] * len(pts), radii=[0.02] * len(pts)
+    ).partition([1] * len(pts)))
+    grip = scene.signal(spec["gripper"]) if spec.get("gripper") else None
+    jaws = Jaws.from_params(scene.parameters(spec["panel"])) if spec.get("panel") else Jaws()
+    tips = []
+    for k, qk in enumerate(q):  # the jaws' tips, apart along G's z as the jaws open
+        G = arm5e.pose_matrix(arm5e.grasp_pose(arm, qk))
+        opening = float(grip[k, 0]) if grip is not None else arm.jaw_max
+        half = jaws.jaw_half_opening * min(1.0, max(0.0, opening / arm.jaw_max))
+        tips += [G[:3, 3] + half * G[:3, 2], G[:3, 3] - half * G[:3, 2]]
+    rec.send_columns(f"{path}/jaws", indexes=_time(scene, rr), columns=rr.Points3D.columns(
+        positions=np.array(tips), radii=[0.01] * len(tips)).partition([2] * len(q)))
+    x_be = np.array([arm5e.grasp_pose(arm, qk) for qk in q])  # the grasp frame G, vehicle frame
+    rec.send_columns(f"{path}/grasp", indexes=_time(scene, rr), columns=rr.Transform3D.columns(
+        translation=x_be[:, :3], quaternion=quaternions(x_be)))
+    rec.log(f"{path}/grasp/axes", rr.Arrows3D(vectors=np.eye(3) * 0.1, colors=AXES), static=True)
+    body = scene.signal(scene.mapping[spec["body"]]["pose"])
+    if body is not None:
+        scene.world[name] = np.array([Rzyx(*b[3:6]) @ x[:3] + b[:3] for b, x in zip(body, x_be)])
+    for p in (path, f"{path}/jaws", f"{path}/grasp"):
+        drawn[p] = name
+    return None
+
+
+def _panel(rec, rr, scene, name, spec, drawn) -> str | None:
+    unit = spec.get("unit", "panel")
+    if unit not in scene.plan.units:
+        return f"no unit {unit!r} in the system"
+    p = scene.parameters(unit)
+    pose = np.concatenate([p["panel_position"],
+                           euler_zyx(panel_rotation(float(p["panel_heading"])))])
+    path = f"world/{name}"
+    rec.log(path, rr.Transform3D(translation=pose[:3], quaternion=quaternions(pose[None])[0]),
+            static=True)
+    rec.log(f"{path}/face", rr.Boxes3D(half_sizes=[[PANEL_SIZE[0] / 2, PANEL_SIZE[1] / 2, 0.01]],
+                                        colors=[COLOURS["panel"]]), static=True)
+    centres = np.asarray(p["valve_centres"], dtype=float).reshape(-1, 3)
+    angles = scene.signal(spec["handles"]) if spec.get("handles") else None
+    if angles is None:
+        angles = np.tile(np.asarray(p["handle_angle_0"], dtype=float), (len(scene.t), 1))
+    half = 0.5 * Jaws.from_params(p).bar_length
+    bars = []  # each T-bar along its valve frame's y axis, about the handle's centre
+    for k in range(len(scene.t)):
+        for j, c in enumerate(centres):
+            T = valve_transform(pose, c, float(angles[k, j]))
+            bars.append(np.array([T[:3, 3] - half * T[:3, 1], T[:3, 3] + half * T[:3, 1]]))
+    rec.send_columns(f"world/{name}_handles", indexes=_time(scene, rr),
+                     columns=rr.LineStrips3D.columns(strips=bars, colors=[COLOURS["handle"]] *
+                                                     len(bars), radii=[0.0063] * len(bars)
+                                                     ).partition([len(centres)] * len(scene.t)))
+    drawn[path] = name
+    drawn[f"world/{name}_handles"] = name
+    return None
+
+
+def _frame(rec, rr, scene, name, spec, drawn) -> str | None:
+    x = scene.signal(spec["pose"])
+    if x is None:
+        return f"{spec['pose']} is not recorded"
+    path = f"world/{spec['body']}/{name}" if spec.get("body") else f"world/{name}"
+    rec.send_columns(path, indexes=_time(scene, rr), columns=rr.Transform3D.columns(
+        translation=x[:, :3], quaternion=quaternions(x)))
+    length = float(spec.get("axes", 0.15))
+    rec.log(f"{path}/axes", rr.Arrows3D(vectors=np.eye(3) * length, colors=AXES), static=True)
+    if spec.get("body"):
+        body = scene.signal(scene.mapping[spec["body"]]["pose"])
+        if body is not None:
+            scene.world[name] = np.array([Rzyx(*b[3:6]) @ xi[:3] + b[:3]
+                                          for b, xi in zip(body, x)])
+    else:
+        scene.world[name] = x[:, :3]
+    drawn[path] = name
+    return None
+
+
+def _landmark(rec, rr, scene, name, spec, drawn) -> str | None:
+    x = scene.signal(spec["pose"])
+    if x is None:
+        return f"{spec['pose']} is not recorded"
+    sigma = scene.signal(spec["sigma"]) if spec.get("sigma") else None
+    half = 2.0 * (sigma if sigma is not None else np.full((len(x), 3), 0.01))
+    known = np.any(x != 0.0, axis=1)  # a landmark's pose is 0 until it is seen: nothing drawn
+    path = f"world/{name}"
+    rec.send_columns(path, indexes=_time(scene, rr), columns=rr.Ellipsoids3D.columns(
+        centers=x[known, :3], half_sizes=half[known],
+        colors=[COLOURS["landmark"]] * int(known.sum())).partition(known.astype(int)))
+    drawn[path] = name
+    return None
+
+
+def _arrow(rec, rr, scene, name, spec, drawn) -> str | None:
+    v = scene.signal(spec["vector"])
+    if v is None:
+        return f"{spec['vector']} is not recorded"
+    at = spec["at"]
+    path = f"world/{name}"
+    origin = scene.world.get(at)  # an entry drawn before this one
+    if origin is None:
+        return f"its origin {at!r} is not drawn"
+    rec.send_columns(path, indexes=_time(scene, rr), columns=rr.Arrows3D.columns(
+        origins=origin, vectors=v * float(spec.get("scale", 0.005)),
+        colors=[COLOURS["arrow"]] * len(v)))
+    drawn[path] = name
+    return None
+
+
+def _camera(rec, rr, scene, name, spec, drawn) -> str | None:
+    unit = spec.get("unit", "vision")
+    if unit not in scene.plan.units:
+        return f"no unit {unit!r} in the system"
+    cam = Camera.from_params(scene.parameters(unit))
+    path = f"world/{spec['body']}/{name}"
+    T = cam.T_BC()
+    rec.log(path, rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]), static=True)
+    rec.log(path, rr.Pinhole(image_from_camera=cam.K(), resolution=[cam.width, cam.height],
+                             camera_xyz=rr.ViewCoordinates.RDF, image_plane_distance=0.5),
+            static=True)
+    drawn[path] = name
+    folder = scene.folder / "frames"
+    files = sorted(folder.glob("frame_*.jpg")) if folder.is_dir() else []
+    if files:
+        step = float(scene.plan.units[unit].step_mult * scene.plan.base_step)
+        times = np.array([int(f.stem.split("_")[1]) * step for f in files])
+        rec.send_columns(f"{path}/image", indexes=[rr.TimeColumn(TIMELINE, duration=times)],
+                         columns=rr.EncodedImage.columns(blob=[f.read_bytes() for f in files],
+                                                         media_type=["image/jpeg"] * len(files)))
+        drawn[f"{path}/image"] = name
+        scene.frames_shown += len(files)
+    return None
+
+
+def blueprint(replay: Replay, units: list):
+    """The viewer's layout: the 3-D scene large, the camera's frames beside it (when there are
+    any), and one plot per unit of its recorded signals."""
+    import rerun.blueprint as rrb
+    side = [rrb.Spatial2DView(origin=p, name="camera") for p in replay.entities
+            if p.endswith("/image")]
+    plots = [rrb.TimeSeriesView(origin=f"signals/{u}", name=u) for u in units]
+    main = rrb.Spatial3DView(origin="world", name="3-D (world, NED)")
+    right = rrb.Vertical(*side, rrb.Tabs(*plots) if plots else rrb.TextLogView(), row_shares=(
+        [1, 1] if side else None))
+    return rrb.Blueprint(rrb.Horizontal(main, right, column_shares=[3, 2]),
+                         rrb.TimePanel(state="expanded"), collapse_panels=True)
+
+
+DRAW = {"body": _body, "arm5e": _arm, "panel": _panel, "frame": _frame,
+        "landmark": _landmark, "arrow": _arrow, "camera": _camera}
+
+
+def record(folder: str | Path, out: str | Path | None = None) -> Replay:
+    """Write the recording of the results folder ``folder`` to ``out`` (default
+    FOLDER/replay.rrd). Raises :class:`ReplayError` for a folder that is not a results folder,
+    a trace cut short, or a run with nothing to draw in 3-D."""
+    import rerun as rr
+    scene = _Scene(Path(folder))
+    out = Path(out) if out is not None else scene.folder / "replay.rrd"
+    if not scene.mapping:
+        raise ReplayError(f"{scene.folder / 'system.toml'}: nothing to draw in 3-D (no [replay] "
+                          "table in the system); allowed: a system with a [replay] table "
+                          "(docs: the results folder's replay)")
+    rec = rr.RecordingStream("valvesim", recording_id=f"valvesim:{scene.folder.name}")
+    tmp = out.with_name(f".{out.name}.part")
+    rec.save(str(tmp))
+    replay = Replay(out)
+    rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_DOWN, static=True)
+    for name, spec in scene.mapping.items():
+        try:
+            why = DRAW[spec["kind"]](rec, rr, scene, name, spec, replay.entities)
+        except KeyError as e:
+            raise ReplayError(f"{scene.folder / 'system.toml'}: replay.{name}: no {e.args[0]!r}; "
+                              f"allowed: the keys of a {spec['kind']} (docs)") from None
+        if why:
+            replay.left_out[name] = why
+    if not replay.entities:
+        raise ReplayError(f"{scene.folder}: nothing to draw in 3-D: "
+                          + "; ".join(f"{n}: {w}" for n, w in replay.left_out.items()))
+    for col in scene.trace:
+        if col == "time" or scene.trace[col].dtype == object:
+            continue
+        entity = "signals/" + col.replace(".", "/", 1).replace("[", "/").replace("]", "")
+        rec.send_columns(entity, indexes=_time(scene, rr), columns=rr.Scalars.columns(
+            scalars=np.asarray(scene.trace[col], dtype=float)))
+        replay.signals.append(col)
+    replay.frames_shown = scene.frames_shown
+    units = list(dict.fromkeys(c.split(".", 1)[0] for c in replay.signals))
+    rec.send_blueprint(blueprint(replay, units))
+    rec.flush()
+    del rec
+    tmp.replace(out)
+    return replay
+
+
+def describe(replay: Replay) -> str:
+    """The summary line of a recording."""
+    size = replay.path.stat().st_size
+    left = "; left out: " + ", ".join(f"{n} ({w})" for n, w in replay.left_out.items()) \
+        if replay.left_out else ""
+    return (f"{replay.path}: {count_of(len(set(replay.entities.values())), 'thing')} in 3-D, "
+            f"{count_of(len(replay.signals), 'signal')}, {count_of(replay.frames_shown, 'frame')}"
+            f", {size / 1e6:.3g} MB{left}")
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def viewer_command() -> str:
+    """The Rerun viewer's executable (shipped in the rerun-sdk wheel, beside this Python)."""
+    here = Path(sys.executable).parent / "rerun"
+    found = str(here) if here.is_file() else shutil.which("rerun")
+    if not found:
+        raise ReplayError("the Rerun viewer is not installed; allowed: pip install "
+                          "'valvesim[replay]' (rerun-sdk)")
+    return found
+
+
+def serve(rrd: Path, port: int = 9090, grpc_port: int | None = None):
+    """Start the web viewer on localhost with ``rrd`` loaded: (its process, its URL). The
+    process serves until it is ended."""
+    grpc_port = grpc_port or _free_port()
+    proc = subprocess.Popen([viewer_command(), "--serve-web", str(rrd), "--bind", "127.0.0.1",
+                             "--web-viewer-port", str(port), "--port", str(grpc_port)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            env=dict(os.environ, RERUN_ANALYTICS="false"))
+    url = f"http://127.0.0.1:{port}/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{grpc_port}%2Fproxy"
+    deadline = time.monotonic() + 30.0
+    while time.monotonic() < deadline:  # until it answers
+        if proc.poll() is not None:
+            raise ReplayError(f"the Rerun web viewer ended at once: {proc.stderr.read()[-500:]}")
+        try:
+            with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=1.0) as r:
+                if r.status == 200:
+                    return proc, url
+        except OSError:
+            time.sleep(0.2)
+    proc.kill()
+    raise ReplayError(f"the Rerun web viewer did not answer on 127.0.0.1:{port} within 30 s")
+
+
+CHROMIUM_FLAGS = ("--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
+                  "--use-angle=swiftshader", "--disable-quic", "--no-first-run",
+                  "--disable-background-networking", "--disable-component-update",
+                  "--disable-sync")
+
+
+def screenshot(rrd: Path, png: Path, wait_s: float = 25.0, size=(1280, 800)) -> Path:
+    """A PNG of the web viewer showing ``rrd``, taken by a headless Chromium (Playwright on
+    the system's Chromium: $VALVESIM_CHROMIUM, else chromium on the PATH) after ``wait_s``
+    seconds for the viewer to load and draw."""
+    try:
+        from playwright.sync_api import Error as PlaywrightError, sync_playwright
+    except ImportError:
+        raise ReplayError("--screenshot needs Playwright; allowed: pip install playwright "
+                          "(and a Chromium: apt-get install chromium)") from None
+    chromium = os.environ.get("VALVESIM_CHROMIUM") or shutil.which("chromium") or \
+        shutil.which("chromium-browser")
+    if not chromium:
+        raise ReplayError("--screenshot needs a Chromium; allowed: apt-get install chromium, "
+                          "or VALVESIM_CHROMIUM=/path/to/chromium")
+    proc, url = serve(rrd, port=_free_port())
+    try:
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=chromium, headless=True,
+                                        args=list(CHROMIUM_FLAGS))
+            try:
+                page = browser.new_page(viewport={"width": size[0], "height": size[1]})
+                page.goto(url)
+                page.wait_for_timeout(1000 * wait_s)
+                page.screenshot(path=str(png))
+            finally:
+                browser.close()
+    except PlaywrightError as e:
+        raise ReplayError(f"the headless Chromium failed: {str(e).splitlines()[0]}") from None
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+    return Path(png)
