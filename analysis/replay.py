@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -152,8 +153,14 @@ class _Scene:
         return out
 
 
+def durations(t) -> np.ndarray:
+    """Times in seconds as the timeline's nanoseconds, rounded (4.1 s is 4100000000 ns, not
+    the 4099999999 that truncating 4.1e9 gives)."""
+    return np.round(np.asarray(t, dtype=float) * 1e9).astype(np.int64).astype("timedelta64[ns]")
+
+
 def _time(scene: _Scene, rr):
-    return [rr.TimeColumn(TIMELINE, duration=scene.t)]
+    return [rr.TimeColumn(TIMELINE, duration=durations(scene.t))]
 
 
 def _body(rec, rr, scene, name, spec, drawn) -> str | None:
@@ -308,7 +315,8 @@ def _camera(rec, rr, scene, name, spec, drawn) -> str | None:
     if files:
         step = float(scene.plan.units[unit].step_mult * scene.plan.base_step)
         times = np.array([int(f.stem.split("_")[1]) * step for f in files])
-        rec.send_columns(f"{path}/image", indexes=[rr.TimeColumn(TIMELINE, duration=times)],
+        rec.send_columns(f"{path}/image", indexes=[rr.TimeColumn(TIMELINE,
+                                                                 duration=durations(times))],
                          columns=rr.EncodedImage.columns(blob=[f.read_bytes() for f in files],
                                                          media_type=["image/jpeg"] * len(files)))
         drawn[f"{path}/image"] = name
@@ -407,10 +415,13 @@ def serve(rrd: Path, port: int = 9090, grpc_port: int | None = None):
     """Start the web viewer on localhost with ``rrd`` loaded: (its process, its URL). The
     process serves until it is ended."""
     grpc_port = grpc_port or _free_port()
+    # a process group of its own: the rerun script starts the viewer's binary as its child,
+    # and stop() ends them both
     proc = subprocess.Popen([viewer_command(), "--serve-web", str(rrd), "--bind", "127.0.0.1",
                              "--web-viewer-port", str(port), "--port", str(grpc_port)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                            env=dict(os.environ, RERUN_ANALYTICS="false"))
+                            env=dict(os.environ, RERUN_ANALYTICS="false"),
+                            start_new_session=True)
     url = f"http://127.0.0.1:{port}/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{grpc_port}%2Fproxy"
     deadline = time.monotonic() + 30.0
     while time.monotonic() < deadline:  # until it answers
@@ -422,8 +433,28 @@ def serve(rrd: Path, port: int = 9090, grpc_port: int | None = None):
                     return proc, url
         except OSError:
             time.sleep(0.2)
-    proc.kill()
+    stop(proc)
     raise ReplayError(f"the Rerun web viewer did not answer on 127.0.0.1:{port} within 30 s")
+
+
+def stop(proc) -> None:
+    """End a viewer that :func:`serve` started, and the processes it started."""
+    for sig, patience in ((signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0)):
+        try:
+            os.killpg(proc.pid, sig)
+        except ProcessLookupError:
+            break
+        deadline = time.monotonic() + patience
+        while time.monotonic() < deadline:  # the whole group, not only its leader
+            try:
+                proc.wait(timeout=0.05)
+            except subprocess.TimeoutExpired:
+                continue
+            try:
+                os.killpg(proc.pid, 0)
+            except ProcessLookupError:
+                return
+            time.sleep(0.05)
 
 
 CHROMIUM_FLAGS = ("--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
@@ -461,6 +492,5 @@ def screenshot(rrd: Path, png: Path, wait_s: float = 25.0, size=(1280, 800)) -> 
     except PlaywrightError as e:
         raise ReplayError(f"the headless Chromium failed: {str(e).splitlines()[0]}") from None
     finally:
-        proc.terminate()
-        proc.wait(timeout=10)
+        stop(proc)
     return Path(png)

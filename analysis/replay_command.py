@@ -13,7 +13,7 @@ from pathlib import Path
 from orchestrator.cli.common import fail
 from orchestrator.errors import overwrite_problem, truncated
 
-from .replay import ReplayError, describe, record, screenshot, serve, viewer_command
+from .replay import ReplayError, describe, record, screenshot, serve, stop, viewer_command
 
 
 def _out_problem(out: Path, suffix: str, force: bool, option: str) -> str | None:
@@ -48,9 +48,9 @@ def cmd_replay(args) -> int:
             try:
                 proc.wait()
             except KeyboardInterrupt:
-                proc.terminate()
-                proc.wait(timeout=10)
                 return 130
+            finally:
+                stop(proc)
         elif not args.screenshot and not args.no_open:
             _open(replay.path)
     except ReplayError as e:
