@@ -70,6 +70,7 @@ nav:
       - Learning by demonstration: commands/learning.md
       - Vision tools: commands/vision.md
       - Plots, figures, regression: commands/analysis.md
+      - Replaying a run in 3-D: commands/replay.md
       - Export: commands/export.md
       - Benchmarks: commands/bench.md
   - File formats:
@@ -81,6 +82,7 @@ nav:
       - Demonstrations and skills: formats/demonstrations.md
       - Noise model: formats/noise-model.md
       - SSP archives: formats/ssp.md
+      - The replay mapping: formats/replay.md
   - The model:
       - model/index.md
       - Vehicle and autopilot: model/vehicle.md

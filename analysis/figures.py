@@ -11,7 +11,9 @@
 4. the notebooks in ``analysis/notebooks/`` executed by papermill with those folders as
    parameters, each executed copy in ``OUT/notebooks/``, their PNGs in ``OUT``;
 5. the valve turn: ``valve_turn`` and ``valve_turn_pushed`` into ``OUT/runs/``, each drawn by
-   analysis.valve (``OUT/valve_turn.png``, ``OUT/valve_turn_pushed.png``).
+   analysis.valve (``OUT/valve_turn.png``, ``OUT/valve_turn_pushed.png``);
+6. each of these four runs as a Rerun recording, ``OUT/runs/NAME/replay.rrd`` (analysis.replay:
+   ``valvesim replay OUT/runs/NAME`` opens it).
 
 A run already in ``OUT/runs/NAME`` that finished with the same run key (the same resolved
 scenario, FMUs, files and master: ``orchestrator.results.run_key``) is reused, not made again;
@@ -32,6 +34,7 @@ from orchestrator.errors import ConfigError
 from orchestrator.results import finished
 from orchestrator.sweep import load_sweep, run_sweep
 
+from .replay import describe, record
 from .response_figures import make_response_figures
 from .valve import plot_turn
 
@@ -52,6 +55,9 @@ def _sweep(name: str, out: Path, quick: bool, workers, say) -> Path:
     say(f"{folder}: {c['runs']} runs ({c['skipped']} done before), {c['failed']} failed")
     return folder
 
+
+# the paper's experiments and the valve turn, each replayed (OUT/runs/NAME/replay.rrd)
+EXPERIMENTS = ("valve_grasp", "valve_grasp_perturbed", "valve_turn", "valve_turn_pushed")
 
 def _run(name: str, folder: Path, say) -> Path:
     """The run of ``name`` in ``folder``: the one there if it finished with the same run key
@@ -109,6 +115,8 @@ def make(out: Path, quick: bool = False, workers=None, say=print) -> list:
     for name in ("valve_turn", "valve_turn_pushed"):
         fig = plot_turn(_run(name, out / "runs" / name, say), title=f"{name}: the valve turn")
         fig.savefig(out / f"{name}.png", dpi=110)
+    for name in EXPERIMENTS:  # each experiment's run as a Rerun recording (valvesim replay)
+        say("replay: " + describe(record(out / "runs" / name)))
     pngs = sorted(out.glob("*.png"))
     for p in pngs:
         say(f"figure: {p}")

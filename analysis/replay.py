@@ -52,7 +52,7 @@ from orchestrator.results_reader import TraceError, load_signals, load_trace
 TIMELINE = "sim"
 AXES = [(255, 0, 0), (0, 200, 0), (0, 80, 255)]  # a frame's x, y, z
 KINDS = ("body", "arm5e", "panel", "frame", "landmark", "arrow", "camera")
-COLOURS = {"body": (235, 200, 60), "ghost": (80, 170, 255), "arm": (230, 230, 230),
+COLOURS = {"body": (235, 200, 60, 140), "ghost": (80, 170, 255), "arm": (70, 70, 80),
            "panel": (150, 150, 150), "handle": (230, 60, 40), "landmark": (80, 220, 120),
            "arrow": (255, 80, 200)}
 
@@ -192,7 +192,7 @@ def _arm(rec, rr, scene, name, spec, drawn) -> str | None:
     pts = [arm_points(arm, qk) for qk in q]
     path = f"world/{spec['body']}/{name}"
     rec.send_columns(path, indexes=_time(scene, rr), columns=rr.LineStrips3D.columns(
-        strips=pts, colors=[COLOURS["arm"]] * len(pts), radii=[0.02] * len(pts)
+        strips=pts, colors=[COLOURS["arm"]] * len(pts), radii=[0.03] * len(pts)
     ).partition([1] * len(pts)))
     grip = scene.signal(spec["gripper"]) if spec.get("gripper") else None
     jaws = Jaws.from_params(scene.parameters(spec["panel"])) if spec.get("panel") else Jaws()
@@ -226,6 +226,7 @@ def _panel(rec, rr, scene, name, spec, drawn) -> str | None:
     path = f"world/{name}"
     rec.log(path, rr.Transform3D(translation=pose[:3], quaternion=quaternions(pose[None])[0]),
             static=True)
+    scene.world[name] = np.tile(pose[:3], (len(scene.t), 1))
     rec.log(f"{path}/face", rr.Boxes3D(half_sizes=[[PANEL_SIZE[0] / 2, PANEL_SIZE[1] / 2, 0.01]],
                                         colors=[COLOURS["panel"]]), static=True)
     centres = np.asarray(p["valve_centres"], dtype=float).reshape(-1, 3)
@@ -307,7 +308,7 @@ def _camera(rec, rr, scene, name, spec, drawn) -> str | None:
     T = cam.T_BC()
     rec.log(path, rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]), static=True)
     rec.log(path, rr.Pinhole(image_from_camera=cam.K(), resolution=[cam.width, cam.height],
-                             camera_xyz=rr.ViewCoordinates.RDF, image_plane_distance=0.5),
+                             camera_xyz=rr.ViewCoordinates.RDF, image_plane_distance=0.3),
             static=True)
     drawn[path] = name
     folder = scene.folder / "frames"
@@ -324,14 +325,18 @@ def _camera(rec, rr, scene, name, spec, drawn) -> str | None:
     return None
 
 
-def blueprint(replay: Replay, units: list):
-    """The viewer's layout: the 3-D scene large, the camera's frames beside it (when there are
+def blueprint(replay: Replay, units: list, look_at, extent: float):
+    """The viewer's layout: the 3-D scene large, looked at from starboard and above toward
+    ``look_at`` (NED, m) from about ``extent`` m, the camera's frames beside it (when there are
     any), and one plot per unit of its recorded signals."""
     import rerun.blueprint as rrb
     side = [rrb.Spatial2DView(origin=p, name="camera") for p in replay.entities
             if p.endswith("/image")]
     plots = [rrb.TimeSeriesView(origin=f"signals/{u}", name=u) for u in units]
-    main = rrb.Spatial3DView(origin="world", name="3-D (world, NED)")
+    eye = rrb.archetypes.EyeControls3D(
+        kind=rrb.components.Eye3DKind.Orbital, look_target=list(look_at), eye_up=[0.0, 0.0, -1.0],
+        position=list(np.asarray(look_at) + extent * np.array([-0.3, 0.85, -0.45])))
+    main = rrb.Spatial3DView(origin="world", name="3-D (world, NED)", eye_controls=eye)
     right = rrb.Vertical(*side, rrb.Tabs(*plots) if plots else rrb.TextLogView(), row_shares=(
         [1, 1] if side else None))
     return rrb.Blueprint(rrb.Horizontal(main, right, column_shares=[3, 2]),
@@ -378,7 +383,11 @@ def record(folder: str | Path, out: str | Path | None = None) -> Replay:
         replay.signals.append(col)
     replay.frames_shown = scene.frames_shown
     units = list(dict.fromkeys(c.split(".", 1)[0] for c in replay.signals))
-    rec.send_blueprint(blueprint(replay, units))
+    ends = np.array([w[-1] for w in scene.world.values()])  # where each thing is at the end
+    look_at = ends.mean(axis=0) if len(ends) else np.zeros(3)
+    extent = max(5.0, 3.0 * float(np.max(np.linalg.norm(ends - look_at, axis=1))) if len(ends)
+                 else 5.0)
+    rec.send_blueprint(blueprint(replay, units, look_at, extent))
     rec.flush()
     del rec
     tmp.replace(out)

@@ -57,6 +57,8 @@ def test_valvesim_figures_quick_executes_every_notebook_and_makes_every_figure(t
         nb = json.loads(p.read_text())
         assert all(c.get("execution_count") for c in nb["cells"] if c["cell_type"] == "code")
     assert (tmp_path / "runs" / "valve_grasp_perturbed" / "frames").is_dir()
+    for name in ("valve_grasp", "valve_grasp_perturbed", "valve_turn", "valve_turn_pushed"):
+        assert (tmp_path / "runs" / name / "replay.rrd").stat().st_size > 100_000, name
     # the documentation rendered from these executed copies shows their figures
     site = tmp_path / "site"
     env = dict(os.environ, VALVESIM_DOCS_NOTEBOOKS=str(tmp_path / "notebooks"),

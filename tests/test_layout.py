@@ -16,10 +16,11 @@ PACKAGES = ("models", "orchestrator", "analysis", "valvetask", "benchmarks")
 # third-party modules that cost a tenth of a second or more to import (python-control 1.5 s,
 # matplotlib 0.25 s, CasADi, OpenCV and SciPy about 0.15 s each on the AMD EPYC of these
 # sessions; `python -X importtime`), or that are optional (Dask, papermill, libcosimpy,
-# movement_primitives, pythonfmu3): imported where they are needed, so that `valvesim list`
-# or a unit's FMU does not pay for them
+# movement_primitives, pythonfmu3; the Rerun SDK, 0.4 s, and Playwright, of the replay
+# extra): imported where they are needed, so that `valvesim list` or a unit's FMU does not
+# pay for them
 HEAVY = {"matplotlib", "casadi", "control", "dask", "distributed", "papermill", "cv2", "scipy",
-         "pymunk", "libcosimpy", "movement_primitives", "pythonfmu3"}
+         "pymunk", "libcosimpy", "movement_primitives", "pythonfmu3", "rerun", "playwright"}
 
 
 def test_no_dead_code():

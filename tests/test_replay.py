@@ -20,7 +20,6 @@ from orchestrator.results_reader import load_trace
 rerun = pytest.importorskip("rerun")
 from rerun.chunk import RrdReader  # noqa: E402
 
-pytestmark = pytest.mark.xdist_group("replay")
 
 
 def read_back(rrd) -> dict:
@@ -60,6 +59,7 @@ def perturbed(shared_run, tmp_path_factory):
     return run, read_back(rrd), replay
 
 
+@pytest.mark.xdist_group("replay")
 def test_every_entity_and_signal_is_in_the_recording_on_the_sim_timeline(perturbed):
     run, got, replay = perturbed
     tr = load_trace(run.out)
@@ -77,6 +77,7 @@ def test_every_entity_and_signal_is_in_the_recording_on_the_sim_timeline(perturb
         assert got[path]["Scalars:scalars"] == [[float(x)] for x in tr[col]], col
 
 
+@pytest.mark.xdist_group("replay")
 def test_the_poses_are_the_traces_to_the_float(perturbed):
     run, got, _ = perturbed
     tr = load_trace(run.out)
@@ -98,6 +99,7 @@ def test_the_poses_are_the_traces_to_the_float(perturbed):
         np.testing.assert_allclose(R, arm5e.pose_matrix(eta[k])[:3, :3], atol=1e-6)
 
 
+@pytest.mark.xdist_group("replay")
 def test_the_jaws_are_where_the_forward_kinematics_of_the_recorded_joints_puts_them(perturbed):
     run, got, _ = perturbed
     tr = load_trace(run.out)
@@ -118,6 +120,7 @@ def test_the_jaws_are_where_the_forward_kinematics_of_the_recorded_joints_puts_t
                                arm5e.grasp_pose(arm, q[-1])[:3], atol=1e-6)
 
 
+@pytest.mark.xdist_group("replay")
 def test_the_camera_s_frames_are_in_its_frustum_at_their_times(perturbed):
     run, got, replay = perturbed
     files = sorted((run.out / "frames").glob("frame_*.jpg"))
@@ -132,6 +135,7 @@ def test_the_camera_s_frames_are_in_its_frustum_at_their_times(perturbed):
     assert cam["static:Pinhole:resolution"][0] == [[640.0, 480.0]]
 
 
+@pytest.mark.xdist_group("replay")
 def test_the_landmark_is_drawn_once_seen_with_its_two_sigma_ellipsoid(perturbed):
     run, got, _ = perturbed
     tr = load_trace(run.out)
@@ -146,6 +150,7 @@ def test_the_landmark_is_drawn_once_seen_with_its_two_sigma_ellipsoid(perturbed)
                                rtol=1e-6)
 
 
+@pytest.mark.xdist_group("replay")
 def test_a_push_is_an_arrow_at_the_vehicle_in_newtons_times_its_scale(perturbed):
     run, got, _ = perturbed
     tr = load_trace(run.out)
@@ -158,6 +163,7 @@ def test_a_push_is_an_arrow_at_the_vehicle_in_newtons_times_its_scale(perturbed)
                                [tr[f"vehicle.eta[{i}]"][k] for i in (1, 2, 3)], rtol=1e-6)
 
 
+@pytest.mark.xdist_group("replay")
 def test_the_web_viewer_answers_on_localhost(perturbed, tmp_path):
     _, _, replay = perturbed
     proc, url = serve(replay.path, port=0 or _port())
@@ -186,6 +192,7 @@ def _port() -> int:
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("replay")
 def test_a_headless_chromium_sees_the_scene_in_the_web_viewer(perturbed, tmp_path):
     """The screenshot (kept as the test's artefact, printed) shows the 3-D scene: the hull's
     yellow and the camera's frame, not an empty canvas or a loading page."""
@@ -200,7 +207,7 @@ def test_a_headless_chromium_sees_the_scene_in_the_web_viewer(perturbed, tmp_pat
     im = np.asarray(Image.open(png).convert("RGB")).astype(int)
     scene = im[60:580, :760]  # the 3-D view
     r, g, b = scene[..., 0], scene[..., 1], scene[..., 2]
-    yellow = (r > 150) & (g > 110) & (b < 100) & (r - b > 90) & (g - b > 60)  # the lit hull
+    yellow = (r > 140) & (g > 110) & (r - b > 60) & (g - b > 40) & (r > g)  # the lit hull
     assert yellow.sum() > 2000, yellow.sum()
     assert len(np.unique(scene.reshape(-1, 3), axis=0)) > 500
 

@@ -6,6 +6,7 @@ from models.lib import valve, vision
 from orchestrator import fmi, master
 from analysis import dmp2d, experiments, outside_view
 from valvetask import vision_commands
+from analysis import replay_command
 from benchmarks import (arm, controller, master as bench_master, navigation, startup, sweep,
                         task, valve as bench_valve, vehicle, vision as bench_vision)
 
@@ -57,6 +58,7 @@ conftest._close_figures
 # an entry point in pyproject.toml ("valvesim.after_run"): orchestrator.plugins calls it after
 # every run
 vision_commands.contact_sheet_after_run
+replay_command.replay_after_run  # and replay_command's after-run hook (--replay)
 
 # benchmarks.BENCHMARKS names them as "module:function" strings, imported when one runs
 # (tests/test_cli.py checks that every name resolves)
