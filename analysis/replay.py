@@ -24,6 +24,7 @@ not name shows as its signals. Times are the simulation's (the ``sim`` timeline)
 """
 from __future__ import annotations
 
+import math
 import os
 import shutil
 import signal
@@ -79,6 +80,35 @@ def quaternions(eta: np.ndarray) -> np.ndarray:
         np.sin(hy)
     return np.column_stack([sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
                             cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy])
+
+
+def covariance_ellipsoids(cov: np.ndarray, k: float = 2.0) -> tuple[np.ndarray, np.ndarray]:
+    """The k-sigma ellipsoids of covariances given as rows (xx, yy, zz, xy, xz, yz): (half
+    sizes (n, 3), quaternions (n, 4) x, y, z, w of the rotation whose columns are the axes)."""
+    half, quats = [], []
+    for c in cov:
+        P = np.array([[c[0], c[3], c[4]], [c[3], c[1], c[5]], [c[4], c[5], c[2]]])
+        w, V = np.linalg.eigh(P)
+        if np.linalg.det(V) < 0:  # a rotation, not a reflection
+            V[:, 0] = -V[:, 0]
+        half.append(k * np.sqrt(np.clip(w, 0.0, None)))
+        quats.append(_quaternion_of(V))
+    return np.array(half), np.array(quats)
+
+
+def _quaternion_of(R: np.ndarray) -> np.ndarray:
+    """(x, y, z, w) of a rotation matrix (Shepperd's method: the largest of the four first)."""
+    tr = np.trace(R)
+    if tr > 0:
+        s = 2.0 * math.sqrt(1.0 + tr)
+        q = [(R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s, s / 4]
+    else:
+        i = int(np.argmax(np.diag(R)))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        s = 2.0 * math.sqrt(1.0 + R[i, i] - R[j, j] - R[k, k])
+        q = [0.0, 0.0, 0.0, (R[k, j] - R[j, k]) / s]
+        q[i], q[j], q[k] = s / 4, (R[j, i] + R[i, j]) / s, (R[k, i] + R[i, k]) / s
+    return np.array(q)
 
 
 def arm_points(arm: ARM5E, q) -> np.ndarray:
@@ -272,12 +302,18 @@ def _landmark(rec, rr, scene, name, spec, drawn) -> str | None:
     x = scene.signal(spec["pose"])
     if x is None:
         return f"{spec['pose']} is not recorded"
-    sigma = scene.signal(spec["sigma"]) if spec.get("sigma") else None
-    half = 2.0 * (sigma if sigma is not None else np.full((len(x), 3), 0.01))
     known = np.any(x != 0.0, axis=1)  # a landmark's pose is 0 until it is seen: nothing drawn
+    cov = scene.signal(spec["covariance"]) if spec.get("covariance") else None
+    if cov is not None:  # the ellipsoid of the covariance, its axes the eigenvectors
+        half, quat = covariance_ellipsoids(cov[known])
+    else:
+        sigma = scene.signal(spec["sigma"]) if spec.get("sigma") else None
+        if sigma is None:
+            return f"neither {spec.get('covariance')} nor {spec.get('sigma')} is recorded"
+        half, quat = 2.0 * sigma[known], np.tile([0.0, 0.0, 0.0, 1.0], (int(known.sum()), 1))
     path = f"world/{name}"
     rec.send_columns(path, indexes=_time(scene, rr), columns=rr.Ellipsoids3D.columns(
-        centers=x[known, :3], half_sizes=half[known],
+        centers=x[known, :3], half_sizes=half, quaternions=quat,
         colors=[COLOURS["landmark"]] * int(known.sum())).partition(known.astype(int)))
     drawn[path] = name
     return None

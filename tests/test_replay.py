@@ -136,7 +136,15 @@ def test_the_camera_s_frames_are_in_its_frustum_at_their_times(perturbed):
 
 
 @pytest.mark.xdist_group("replay")
-def test_the_landmark_is_drawn_once_seen_with_its_two_sigma_ellipsoid(perturbed):
+def _rotation(q) -> np.ndarray:
+    x, y, z, w = q
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def test_the_landmark_is_drawn_once_seen_with_the_two_sigma_ellipsoid_of_its_covariance(
+        perturbed):
     run, got, _ = perturbed
     tr = load_trace(run.out)
     seen = np.column_stack([tr[f"navigation.panel_pose[{i}]"] for i in range(1, 7)]).any(axis=1)
@@ -144,10 +152,28 @@ def test_the_landmark_is_drawn_once_seen_with_its_two_sigma_ellipsoid(perturbed)
     lm = got["world/landmark"]
     sizes = [len(c) for c in lm["Ellipsoids3D:centers"]]
     assert sizes == [int(s) for s in seen]
-    k = int(np.argmax(seen)) + 5
-    sigma = [tr[f"navigation.landmark_sigma[{i}]"][k] for i in (1, 2, 3)]
-    np.testing.assert_allclose(lm["Ellipsoids3D:half_sizes"][k][0], 2 * np.array(sigma),
-                               rtol=1e-6)
+    for k in (int(np.argmax(seen)) + 5, len(seen) - 1):
+        c = [tr[f"navigation.landmark_covariance[{i}]"][k] for i in range(1, 7)]
+        P = np.array([[c[0], c[3], c[4]], [c[3], c[1], c[5]], [c[4], c[5], c[2]]])
+        h = np.array(lm["Ellipsoids3D:half_sizes"][k][0]) / 2.0  # 2-sigma half sizes
+        R = _rotation(lm["Ellipsoids3D:quaternions"][k][0])
+        # float32 in the recording: to 1e-5 of the largest variance
+        np.testing.assert_allclose(R @ np.diag(h ** 2) @ R.T, P, atol=1e-5 * np.abs(P).max())
+        sigma = [tr[f"navigation.landmark_sigma[{i}]"][k] for i in (1, 2, 3)]
+        np.testing.assert_allclose(np.sqrt(np.diag(P)), sigma, rtol=1e-12)
+
+
+def test_a_covariance_s_ellipsoid_has_its_eigen_axes():
+    from analysis.replay import covariance_ellipsoids
+    rng = np.random.default_rng(1)
+    for _ in range(200):
+        A = rng.normal(size=(3, 3))
+        P = A @ A.T
+        c = np.array([[P[0, 0], P[1, 1], P[2, 2], P[0, 1], P[0, 2], P[1, 2]]])
+        h, q = covariance_ellipsoids(c, k=1.0)
+        R = _rotation(q[0])
+        np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-12)
+        np.testing.assert_allclose(R @ np.diag(h[0] ** 2) @ R.T, P, atol=1e-9)
 
 
 @pytest.mark.xdist_group("replay")

@@ -30,6 +30,8 @@ PORTS = (
     Output("landmark", 1, "1", "the panel landmark is in the state", type="Boolean"),
     Output("position_sigma", 3, "m", "the vehicle position's standard deviations"),
     Output("landmark_sigma", 3, "m", "the landmark position's standard deviations"),
+    Output("landmark_covariance", 6, "m2", "the landmark position's covariance, world frame: "
+           "xx, yy, zz, xy, xz, yz (0 until it is seen)"),
     Output("nis", 3, "1", "the last NIS of the DVL, depth and camera updates (-1: gated out)"),
     Output("nees", 2, "1", "NEES of the vehicle's position and of the landmark's position "
            "against the truth (3 dof each; -1 before the landmark)"),

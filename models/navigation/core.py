@@ -117,9 +117,11 @@ class NavigationCore:
         nu_hat = np.concatenate([R_WB.T @ f.x[3:6], rates])
         lm = f.x[6:12] if f.has_landmark else np.zeros(6)
         lsig = np.sqrt(np.diag(f.P)[6:9]) if f.has_landmark else np.zeros(3)
+        P = f.P[6:9, 6:9] if f.has_landmark else np.zeros((3, 3))
+        lcov = np.array([P[0, 0], P[1, 1], P[2, 2], P[0, 1], P[0, 2], P[1, 2]])
         out = {"eta": eta_hat, "nu": nu_hat, "panel_pose": lm.copy(),
                "landmark": f.has_landmark, "position_sigma": np.sqrt(np.diag(f.P)[:3]),
-               "landmark_sigma": lsig, "nis": self.nis.copy(), "dvl_resets": f.dvl_resets,
+               "landmark_sigma": lsig, "landmark_covariance": lcov, "nis": self.nis.copy(), "dvl_resets": f.dvl_resets,
                "camera_updates": self.accepted, "camera_gated": self.gated,
                "since_camera": self.t - self.last_accepted}
         out.update(self._consistency(inputs))
