@@ -297,3 +297,36 @@ def test_quaternions_are_unit_and_match_the_zyx_angles():
                       [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
                       [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
         np.testing.assert_allclose(R, arm5e.pose_matrix(eta[k])[:3, :3], atol=1e-12)
+
+
+@pytest.mark.xdist_group("replay")
+def test_replay_web_serves_the_viewer_on_localhost_until_ctrl_c(perturbed, tmp_path):
+    """`valvesim replay RESULTS --web --port P` as a user runs it: the URL it prints answers on
+    localhost; Ctrl-C ends it (exit 130) and its viewer with it."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    run, _, _ = perturbed
+    port = _port()
+    proc = subprocess.Popen([sys.executable, "-c", "from orchestrator.cli import entry; entry()",
+                             "replay", str(run.out), "--out", str(tmp_path / "w.rrd"), "--web",
+                             "--port", str(port)], stdout=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    try:
+        lines = []
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and not any("web viewer:" in ln for ln in lines):
+            lines.append(proc.stdout.readline())
+        url = next(ln for ln in lines if "web viewer:" in ln).split()[3]
+        assert url.startswith(f"http://127.0.0.1:{port}/?url=")
+        with urllib.request.urlopen(url, timeout=10) as r:
+            assert r.status == 200
+        os.kill(proc.pid, signal.SIGINT)
+        assert proc.wait(timeout=30) == 130
+        with pytest.raises(OSError):
+            urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=2)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
