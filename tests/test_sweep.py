@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import contextlib
 import json
-import multiprocessing
 import os
 import signal
 import subprocess
@@ -153,31 +152,26 @@ def test_a_sweep_interrupted_halfway_resumes_to_the_same_table(tmp_path):
     assert (cut / "runs" / read_sweep(cut)[0]["run_id"] / "metrics.json").is_file()
 
 
-def _killing(count: int, after: float, sweep):
-    """sweep() while a thread SIGKILLs ``count`` worker processes, each ``after`` seconds after
-    it appears (mid-run); returns (its result, the pids killed)."""
+def _killing(count: int, out: Path, sweep):
+    """sweep() while ``count`` worker processes are SIGKILLed mid-run: each once a run of
+    ``out`` is under way (its trace past its header; progress decides, not a delay after the
+    worker appears, which on a loaded machine could fall while it is still starting); returns
+    (its result, the pids killed)."""
+    stop = threading.Event()
     killed = []
-
-    def killer():
-        for _ in range(600):
-            kids = [k for k in multiprocessing.active_children() if k.pid not in killed]
-            if kids:
-                time.sleep(after)
-                os.kill(kids[0].pid, signal.SIGKILL)
-                killed.append(kids[0].pid)
-                if len(killed) == count:
-                    return
-            time.sleep(0.05)
-    t = threading.Thread(target=killer)
+    t = threading.Thread(target=lambda: killed.extend(_kill_runners_of_growing_runs(
+        out / "runs", count, stop)))
     t.start()
-    result = sweep()
-    t.join()
-    return result, killed
+    try:
+        return sweep(), killed
+    finally:
+        stop.set()
+        t.join()
 
 
 def test_a_worker_killed_mid_run_costs_that_run_one_retry(tmp_path):
     sw = _sweep(tmp_path, duration=20.0)
-    c, killed = _killing(1, 1.5, lambda: run_sweep(sw, tmp_path / "out", workers=2))
+    c, killed = _killing(1, tmp_path / "out", lambda: run_sweep(sw, tmp_path / "out", workers=2))
     rows = read_sweep(tmp_path / "out")
     bad = [(r["status"], r["failure"]) for r in rows if r["status"] != "completed"]
     assert killed and c["retried"] >= 1 and c["failed"] == 0 and c["done"] == 12, bad
@@ -258,7 +252,7 @@ def test_a_run_that_kills_its_worker_twice_is_a_failed_row_and_the_sweep_ends(tm
     p = tmp_path / "one.toml"
     p.write_text('scenario = "two_mass"\n[grid]\n"duration" = [30.0]\n')
     sw = load_sweep(str(p))
-    c, killed = _killing(2, 0.8, lambda: run_sweep(sw, tmp_path / "out", workers=1))
+    c, killed = _killing(2, tmp_path / "out", lambda: run_sweep(sw, tmp_path / "out", workers=1))
     rows = read_sweep(tmp_path / "out")
     assert len(killed) == 2 and c["failed"] == 1 and c["retried"] == 1
     assert len(rows) == 1 and rows[0]["status"] == "failed" and rows[0]["attempts"] == 2.0
