@@ -71,6 +71,7 @@ class Replay:
     signals: list = field(default_factory=list)
     left_out: dict = field(default_factory=dict)
     frames_shown: int = 0  # camera frames in the recording
+    notes: list = field(default_factory=list)  # entries drawn without an optional signal
 
 
 def quaternions(eta: np.ndarray) -> np.ndarray:
@@ -146,25 +147,59 @@ class _Scene:
         self.mapping = self._mapping()
         self.world = {}  # entry -> (n, 3) world positions of what it draws (arrows start there)
         self.frames_shown = 0
-
+        self.notes = []  # what was drawn without an optional signal
     def _mapping(self) -> dict:
         doc = tomllib.loads((self.folder / "system.toml").read_text())
         mapping = doc.get("replay", {})
         for name, spec in mapping.items():
             kind = spec.get("kind") if isinstance(spec, dict) else None
             if kind not in KINDS:
-                raise ReplayError(f"{self.folder / 'system.toml'}: replay.{name}.kind: "
-                                  f"{kind!r} is not a kind; allowed: {', '.join(KINDS)}")
+                what = "no kind" if kind is None else f"{kind!r} is not a kind"
+                raise ReplayError(f"{self.folder / 'system.toml'}: replay.{name}.kind: {what}; "
+                                  f"allowed: {', '.join(KINDS)}")
         return mapping
 
     def signal(self, name: str) -> np.ndarray | None:
-        """(n, size) of the recorded vector or scalar ``name`` (unit.variable), or None."""
+        """(n, size) of the recorded vector or scalar ``name`` (unit.variable), or None when it
+        is not recorded whole (:meth:`missing` says why)."""
         if name in self.trace:
             return np.asarray(self.trace[name], dtype=float).reshape(-1, 1)
         cols = []
         while f"{name}[{len(cols) + 1}]" in self.trace:
             cols.append(np.asarray(self.trace[f"{name}[{len(cols) + 1}]"], dtype=float))
-        return np.column_stack(cols) if cols else None
+        if not cols or self._elements(name) != len(cols):
+            return None
+        return np.column_stack(cols)
+
+    def _elements(self, name: str) -> int:
+        return sum(1 for c in self.trace if c.startswith(name + "["))
+
+    def missing(self, name: str) -> str:
+        """Why the signal ``name`` is not drawn: not recorded, or only some of its elements."""
+        some = sorted(c for c in self.trace if c.startswith(name + "["))
+        if some:
+            return f"only {', '.join(some)} of {name} is recorded"
+        return f"{name} is not recorded"
+
+    def vector(self, entry: str, spec: dict, key: str, size: int) -> np.ndarray | None:
+        """The signal that ``spec[key]`` names, of ``size`` elements, or None when it is not
+        recorded; a recorded one of another size is refused (ReplayError)."""
+        x = self.signal(spec[key])
+        if x is not None and x.shape[1] != size:
+            raise ReplayError(f"{self.folder / 'system.toml'}: replay.{entry}.{key}: "
+                              f"{spec[key]} has {x.shape[1]} elements; allowed: a signal of "
+                              f"{size}")
+        return x
+
+    def body_pose(self, entry: str, spec: dict) -> np.ndarray | None:
+        """The pose of the body ``spec["body"]`` names (an entry of kind body above)."""
+        body = spec["body"]
+        if self.mapping.get(body, {}).get("kind") != "body":
+            bodies = [n for n, e in self.mapping.items() if e.get("kind") == "body"]
+            raise ReplayError(f"{self.folder / 'system.toml'}: replay.{entry}.body: {body!r} is "
+                              "not an entry of kind body; allowed: "
+                              + (", ".join(bodies) or "none here: add a body entry"))
+        return self.vector(body, self.mapping[body], "pose", 6)
 
     def parameters(self, unit: str) -> dict:
         """A unit's parameters and start values as the run had them: {base name: value}, a
@@ -194,9 +229,9 @@ def _time(scene: _Scene, rr):
 
 
 def _body(rec, rr, scene, name, spec, drawn) -> str | None:
-    eta = scene.signal(spec["pose"])
+    eta = scene.vector(name, spec, "pose", 6)
     if eta is None:
-        return f"{spec['pose']} is not recorded"
+        return scene.missing(spec["pose"])
     path = f"world/{name}"
     rec.send_columns(path, indexes=_time(scene, rr), columns=rr.Transform3D.columns(
         translation=eta[:, :3], quaternion=quaternions(eta)))
@@ -215,16 +250,20 @@ def _body(rec, rr, scene, name, spec, drawn) -> str | None:
 
 
 def _arm(rec, rr, scene, name, spec, drawn) -> str | None:
-    q = scene.signal(spec["joints"])
+    q = scene.vector(name, spec, "joints", 4)
     if q is None:
-        return f"{spec['joints']} is not recorded"
+        return scene.missing(spec["joints"])
+    body = scene.body_pose(name, spec)
     arm = ARM5E.from_params(scene.parameters(spec.get("unit", "arm")))
     pts = [arm_points(arm, qk) for qk in q]
     path = f"world/{spec['body']}/{name}"
     rec.send_columns(path, indexes=_time(scene, rr), columns=rr.LineStrips3D.columns(
         strips=pts, colors=[COLOURS["arm"]] * len(pts), radii=[0.03] * len(pts)
     ).partition([1] * len(pts)))
-    grip = scene.signal(spec["gripper"]) if spec.get("gripper") else None
+    grip = scene.vector(name, spec, "gripper", 1) if spec.get("gripper") else None
+    if spec.get("gripper") and grip is None:
+        scene.notes.append(f"{name} without {spec['gripper']} ({scene.missing(spec['gripper'])}:"
+                           " the jaws drawn open)")
     jaws = Jaws.from_params(scene.parameters(spec["panel"])) if spec.get("panel") else Jaws()
     tips = []
     for k, qk in enumerate(q):  # the jaws' tips, apart along G's z as the jaws open
@@ -238,7 +277,6 @@ def _arm(rec, rr, scene, name, spec, drawn) -> str | None:
     rec.send_columns(f"{path}/grasp", indexes=_time(scene, rr), columns=rr.Transform3D.columns(
         translation=x_be[:, :3], quaternion=quaternions(x_be)))
     rec.log(f"{path}/grasp/axes", rr.Arrows3D(vectors=np.eye(3) * 0.1, colors=AXES), static=True)
-    body = scene.signal(scene.mapping[spec["body"]]["pose"])
     if body is not None:
         scene.world[name] = np.array([Rzyx(*b[3:6]) @ x[:3] + b[:3] for b, x in zip(body, x_be)])
     for p in (path, f"{path}/jaws", f"{path}/grasp"):
@@ -260,7 +298,10 @@ def _panel(rec, rr, scene, name, spec, drawn) -> str | None:
     rec.log(f"{path}/face", rr.Boxes3D(half_sizes=[[PANEL_SIZE[0] / 2, PANEL_SIZE[1] / 2, 0.01]],
                                         colors=[COLOURS["panel"]]), static=True)
     centres = np.asarray(p["valve_centres"], dtype=float).reshape(-1, 3)
-    angles = scene.signal(spec["handles"]) if spec.get("handles") else None
+    angles = scene.vector(name, spec, "handles", len(centres)) if spec.get("handles") else None
+    if spec.get("handles") and angles is None:
+        scene.notes.append(f"{name} without {spec['handles']} ({scene.missing(spec['handles'])}:"
+                           " the handles drawn at their start angles)")
     if angles is None:
         angles = np.tile(np.asarray(p["handle_angle_0"], dtype=float), (len(scene.t), 1))
     half = 0.5 * Jaws.from_params(p).bar_length
@@ -279,20 +320,18 @@ def _panel(rec, rr, scene, name, spec, drawn) -> str | None:
 
 
 def _frame(rec, rr, scene, name, spec, drawn) -> str | None:
-    x = scene.signal(spec["pose"])
+    x = scene.vector(name, spec, "pose", 6)
     if x is None:
-        return f"{spec['pose']} is not recorded"
+        return scene.missing(spec["pose"])
+    body = scene.body_pose(name, spec) if spec.get("body") else None
     path = f"world/{spec['body']}/{name}" if spec.get("body") else f"world/{name}"
     rec.send_columns(path, indexes=_time(scene, rr), columns=rr.Transform3D.columns(
         translation=x[:, :3], quaternion=quaternions(x)))
     length = float(spec.get("axes", 0.15))
     rec.log(f"{path}/axes", rr.Arrows3D(vectors=np.eye(3) * length, colors=AXES), static=True)
-    if spec.get("body"):
-        body = scene.signal(scene.mapping[spec["body"]]["pose"])
-        if body is not None:
-            scene.world[name] = np.array([Rzyx(*b[3:6]) @ xi[:3] + b[:3]
-                                          for b, xi in zip(body, x)])
-    else:
+    if body is not None:
+        scene.world[name] = np.array([Rzyx(*b[3:6]) @ xi[:3] + b[:3] for b, xi in zip(body, x)])
+    elif not spec.get("body"):
         scene.world[name] = x[:, :3]
     drawn[path] = name
     return None
@@ -301,13 +340,16 @@ def _frame(rec, rr, scene, name, spec, drawn) -> str | None:
 def _landmark(rec, rr, scene, name, spec, drawn) -> str | None:
     x = scene.signal(spec["pose"])
     if x is None:
-        return f"{spec['pose']} is not recorded"
+        return scene.missing(spec["pose"])
+    if x.shape[1] < 3:
+        raise ReplayError(f"{scene.folder / 'system.toml'}: replay.{name}.pose: {spec['pose']} "
+                          f"has {x.shape[1]} elements; allowed: a position or a pose (3 or more)")
     known = np.any(x != 0.0, axis=1)  # a landmark's pose is 0 until it is seen: nothing drawn
-    cov = scene.signal(spec["covariance"]) if spec.get("covariance") else None
+    cov = scene.vector(name, spec, "covariance", 6) if spec.get("covariance") else None
     if cov is not None:  # the ellipsoid of the covariance, its axes the eigenvectors
         half, quat = covariance_ellipsoids(cov[known])
     else:
-        sigma = scene.signal(spec["sigma"]) if spec.get("sigma") else None
+        sigma = scene.vector(name, spec, "sigma", 3) if spec.get("sigma") else None
         if sigma is None:
             return f"neither {spec.get('covariance')} nor {spec.get('sigma')} is recorded"
         half, quat = 2.0 * sigma[known], np.tile([0.0, 0.0, 0.0, 1.0], (int(known.sum()), 1))
@@ -320,9 +362,9 @@ def _landmark(rec, rr, scene, name, spec, drawn) -> str | None:
 
 
 def _arrow(rec, rr, scene, name, spec, drawn) -> str | None:
-    v = scene.signal(spec["vector"])
+    v = scene.vector(name, spec, "vector", 3)
     if v is None:
-        return f"{spec['vector']} is not recorded"
+        return scene.missing(spec["vector"])
     at = spec["at"]
     path = f"world/{name}"
     origin = scene.world.get(at)  # an entry drawn before this one
@@ -340,6 +382,7 @@ def _camera(rec, rr, scene, name, spec, drawn) -> str | None:
     if unit not in scene.plan.units:
         return f"no unit {unit!r} in the system"
     cam = Camera.from_params(scene.parameters(unit))
+    scene.body_pose(name, spec)
     path = f"world/{spec['body']}/{name}"
     T = cam.T_BC()
     rec.log(path, rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]), static=True)
@@ -393,18 +436,36 @@ def record(folder: str | Path, out: str | Path | None = None) -> Replay:
     if not scene.mapping:
         raise ReplayError(f"{scene.folder / 'system.toml'}: nothing to draw in 3-D (no [replay] "
                           "table in the system); allowed: a system with a [replay] table "
-                          "(docs: the results folder's replay)")
-    rec = rr.RecordingStream("valvesim", recording_id=f"valvesim:{scene.folder.name}")
+                          "(docs/formats/replay.md)")
+    if not out.parent.is_dir():
+        raise ReplayError(f"{out}: its folder {out.parent} does not exist; allowed: a file in "
+                          "an existing folder")
     tmp = out.with_name(f".{out.name}.part")
-    rec.save(str(tmp))
+    rec = rr.RecordingStream("valvesim", recording_id=f"valvesim:{scene.folder.name}")
+    try:  # whole or not at all: a refused mapping or a failure leaves no partial file
+        rec.save(str(tmp))
+        replay = _draw(rec, rr, scene, out)
+        rec.flush()
+        del rec
+        tmp.replace(out)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return replay
+
+
+def _draw(rec, rr, scene: _Scene, out: Path) -> Replay:
+    """Everything of the recording, into ``rec``: the mapping's entries, the signals, the
+    layout."""
     replay = Replay(out)
     rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_DOWN, static=True)
     for name, spec in scene.mapping.items():
         try:
             why = DRAW[spec["kind"]](rec, rr, scene, name, spec, replay.entities)
         except KeyError as e:
-            raise ReplayError(f"{scene.folder / 'system.toml'}: replay.{name}: no {e.args[0]!r}; "
-                              f"allowed: the keys of a {spec['kind']} (docs)") from None
+            raise ReplayError(f"{scene.folder / 'system.toml'}: replay.{name}: no key "
+                              f"{e.args[0]!r}; allowed: the keys of a {spec['kind']} "
+                              "(docs/formats/replay.md)") from None
         if why:
             replay.left_out[name] = why
     if not replay.entities:
@@ -418,15 +479,13 @@ def record(folder: str | Path, out: str | Path | None = None) -> Replay:
             scalars=np.asarray(scene.trace[col], dtype=float)))
         replay.signals.append(col)
     replay.frames_shown = scene.frames_shown
+    replay.notes = list(scene.notes)
     units = list(dict.fromkeys(c.split(".", 1)[0] for c in replay.signals))
     ends = np.array([w[-1] for w in scene.world.values()])  # where each thing is at the end
     look_at = ends.mean(axis=0) if len(ends) else np.zeros(3)
     extent = max(5.0, 3.0 * float(np.max(np.linalg.norm(ends - look_at, axis=1))) if len(ends)
                  else 5.0)
     rec.send_blueprint(blueprint(replay, units, look_at, extent))
-    rec.flush()
-    del rec
-    tmp.replace(out)
     return replay
 
 
@@ -435,6 +494,7 @@ def describe(replay: Replay) -> str:
     size = replay.path.stat().st_size
     left = "; left out: " + ", ".join(f"{n} ({w})" for n, w in replay.left_out.items()) \
         if replay.left_out else ""
+    left += "".join(f"; {n}" for n in replay.notes)
     return (f"{replay.path}: {count_of(len(set(replay.entities.values())), 'thing')} in 3-D, "
             f"{count_of(len(replay.signals), 'signal')}, {count_of(replay.frames_shown, 'frame')}"
             f", {size / 1e6:.3g} MB{left}")
@@ -459,6 +519,12 @@ def viewer_command() -> str:
 def serve(rrd: Path, port: int = 9090, grpc_port: int | None = None):
     """Start the web viewer on localhost with ``rrd`` loaded: (its process, its URL). The
     process serves until it is ended."""
+    with socket.socket() as probe:  # a port another server holds would answer for the viewer
+        try:
+            probe.bind(("127.0.0.1", port))
+        except OSError as e:
+            raise ReplayError(f"--port {port}: 127.0.0.1:{port} is in use ({e.strerror}); "
+                              "allowed: a free port (--port)") from None
     grpc_port = grpc_port or _free_port()
     # a process group of its own: the rerun script starts the viewer's binary as its child,
     # and stop() ends them both
@@ -474,7 +540,7 @@ def serve(rrd: Path, port: int = 9090, grpc_port: int | None = None):
             raise ReplayError(f"the Rerun web viewer ended at once: {proc.stderr.read()[-500:]}")
         try:
             with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=1.0) as r:
-                if r.status == 200:
+                if r.status == 200 and proc.poll() is None:
                     return proc, url
         except OSError:
             time.sleep(0.2)

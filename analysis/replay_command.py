@@ -46,11 +46,14 @@ def cmd_replay(args) -> int:
             proc, url = serve(replay.path, port=args.port)
             print(f"the web viewer: {url} (Ctrl-C ends it)", flush=True)
             try:
-                proc.wait()
+                code = proc.wait()
             except KeyboardInterrupt:
                 return 130
             finally:
                 stop(proc)
+            if code != 0:  # the viewer's own end, not Ctrl-C's
+                return fail(f"the Rerun web viewer ended with code {code}: "
+                            f"{truncated(proc.stderr.read().strip(), 500)}")
         elif not args.screenshot and not args.no_open:
             _open(replay.path)
     except ReplayError as e:
@@ -73,15 +76,19 @@ def add_commands(sub) -> None:
     p = sub.add_parser("replay", help="a results folder as a Rerun recording: the run in 3-D "
                        "beside its camera frames and its signals, on one timeline")
     p.add_argument("results", help="a results folder written by valvesim run")
-    p.add_argument("--out", help="the recording (.rrd; default RESULTS/replay.rrd, replaced)")
+    p.add_argument("--out", metavar="FILE.rrd", help="the recording (default "
+                   "RESULTS/replay.rrd, replaced each time; another name: a new file, or "
+                   "--force)")
     p.add_argument("--force", action="store_true", help="replace an --out or --screenshot "
                    "file that exists")
     p.add_argument("--web", action="store_true", help="serve the web viewer on localhost "
-                   "with the recording (until Ctrl-C); without it the desktop viewer opens")
+                   "with the recording (until Ctrl-C); without it, --screenshot or --no-open, "
+                   "the desktop viewer opens when there is a screen")
     p.add_argument("--port", type=int, default=9090, help="the web viewer's HTTP port "
                    "(default 9090)")
     p.add_argument("--screenshot", metavar="FILE.png", help="a PNG of the web viewer showing "
-                   "the recording, taken by a headless Chromium (needs playwright and chromium)")
+                   "the recording, taken by a headless Chromium 25 s after it loads (about 30 s "
+                   "in all; needs playwright and chromium)")
     p.add_argument("--no-open", action="store_true", help="write the recording only")
     p.set_defaults(func=cmd_replay)
 
@@ -89,7 +96,8 @@ def add_commands(sub) -> None:
 def add_run_options(parser) -> None:
     """``valvesim run ... --replay``."""
     parser.add_argument("--replay", action="store_true", help="write the run's Rerun recording "
-                        "beside its trace (RESULTS/replay.rrd; valvesim replay)")
+                        "beside its trace (RESULTS/replay.rrd; valvesim replay); a system with "
+                        "nothing to draw is said in the summary, and the run's exit code stays")
 
 
 def replay_after_run(plan, out, options) -> str | None:

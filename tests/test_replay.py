@@ -281,7 +281,7 @@ def test_a_mapping_s_bad_kind_and_missing_key_are_named(tmp_path, shared_run):
     with pytest.raises(ReplayError, match=r"replay\.ghost\.kind: 'spaceship' is not a kind"):
         record(bad, tmp_path / "a.rrd")
     (bad / "system.toml").write_text(system + '\n[replay.ghost]\nkind = "body"\n')
-    with pytest.raises(ReplayError, match=r"replay\.ghost: no 'pose'"):
+    with pytest.raises(ReplayError, match=r"replay\.ghost: no key 'pose'"):
         record(bad, tmp_path / "b.rrd")
 
 
@@ -330,3 +330,57 @@ def test_replay_web_serves_the_viewer_on_localhost_until_ctrl_c(perturbed, tmp_p
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
+
+
+def _copy(run, folder):
+    shutil.copytree(run.out, folder, ignore=shutil.ignore_patterns(".shared-run-*"))
+    return folder
+
+
+def test_a_mapping_s_wrong_sizes_and_bodies_are_refused_and_leave_no_partial_file(
+        tmp_path, shared_run, capsys):
+    """From a new user's trial: an arrow of a 6-element vector (once dropped silently with a
+    warning), a frame on a body that is no entry, an --out in a missing folder: each one line,
+    exit 2, and no .replay.rrd.part left behind."""
+    folder = _copy(shared_run("station_keeping"), tmp_path / "sk")
+    system = (folder / "system.toml").read_text()
+    cases = {'[replay.speed]\nkind = "arrow"\nat = "vehicle"\nvector = "vehicle.nu"\n':
+             r"replay\.speed\.vector: vehicle\.nu has 6 elements; allowed: a signal of 3",
+             '[replay.f]\nkind = "frame"\npose = "vehicle.eta"\nbody = "nosuch"\n':
+             r"replay\.f\.body: 'nosuch' is not an entry of kind body; allowed: vehicle"}
+    for extra, message in cases.items():
+        (folder / "system.toml").write_text(system + "\n" + extra)
+        with pytest.raises(ReplayError, match=message):
+            record(folder, tmp_path / "x.rrd")
+        assert not list(tmp_path.glob(".*.part")) and not (tmp_path / "x.rrd").exists()
+    (folder / "system.toml").write_text(system)
+    assert main(["replay", str(folder), "--out", str(tmp_path / "nodir" / "x.rrd"),
+                 "--no-open"]) == 2
+    err = capsys.readouterr().err
+    assert "does not exist" in err and len(err.strip().splitlines()) == 1
+
+
+def test_what_is_recorded_only_in_part_or_drawn_without_an_optional_signal_is_said(
+        tmp_path, shared_run):
+    sk = record(shared_run("station_keeping").out, tmp_path / "sk.rrd")
+    assert sk.left_out == {"push": "only vehicle.force_ext[2] of vehicle.force_ext is "
+                                   "recorded"}
+    folder = _copy(shared_run("grasp_oracle"), tmp_path / "go")
+    trace = load_trace(folder)
+    assert "panel.handle_angle[1]" not in trace
+    go = record(folder, tmp_path / "go.rrd")
+    assert any(n.startswith("panel without panel.handle_angle (panel.handle_angle is not "
+                            "recorded: the handles drawn at their start angles)")
+               for n in go.notes), go.notes
+
+
+@pytest.mark.xdist_group("replay")
+def test_a_port_in_use_is_refused_before_the_viewer_starts(perturbed, tmp_path, capsys):
+    import socket
+    _, _, replay = perturbed
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        with pytest.raises(ReplayError, match=rf"--port {port}: 127\.0\.0\.1:{port} is in use"):
+            serve(replay.path, port=port)
