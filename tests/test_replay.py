@@ -219,16 +219,18 @@ def _port() -> int:
 
 @pytest.mark.slow
 @pytest.mark.xdist_group("replay")
-def test_a_headless_chromium_sees_the_scene_in_the_web_viewer(perturbed, tmp_path):
-    """The screenshot (kept as the test's artefact, printed) shows the 3-D scene: the hull's
-    yellow and the camera's frame, not an empty canvas or a loading page."""
+def test_a_headless_chromium_sees_the_scene_in_the_web_viewer(perturbed, request):
+    """The screenshot shows the 3-D scene: the hull's yellow, not an empty canvas or a loading
+    page. It is the test's artefact, kept after the session in pytest's cache
+    (.pytest_cache/d/valvesim-artifacts/web_viewer.png; its path printed)."""
     pytest.importorskip("playwright")
     if not shutil.which("chromium"):
         pytest.fail("chromium is not installed (apt-get install chromium; .ci/run does)")
     from PIL import Image
     from analysis.replay import screenshot
     _, _, replay = perturbed
-    png = screenshot(replay.path, tmp_path / "web_viewer.png", wait_s=25.0)
+    png = screenshot(replay.path, request.config.cache.mkdir("valvesim-artifacts") /
+                     "web_viewer.png", wait_s=25.0)
     print(f"artefact: {png}")
     im = np.asarray(Image.open(png).convert("RGB")).astype(int)
     scene = im[60:580, :760]  # the 3-D view
