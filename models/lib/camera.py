@@ -7,9 +7,11 @@ B's y axis. Pixels: u to the right, v down, from the top-left corner.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from . import params as _params
@@ -74,3 +76,58 @@ def inverse(T) -> np.ndarray:
     Ti[:3, :3] = T[:3, :3].T
     Ti[:3, 3] = -T[:3, :3].T @ T[:3, 3]
     return Ti
+
+
+# A lens's distortion is OpenCV's model: radial k1, k2, tangential p1, p2, radial k3 (the
+# order cv2 takes); all 0 is a pinhole.
+
+
+def with_intrinsics(cam: Camera, fx: float, fy: float, cx: float, cy: float) -> Camera:
+    """``cam`` with other intrinsics (its size and mount kept)."""
+    return dataclasses.replace(cam, fx=float(fx), fy=float(fy), cx=float(cx), cy=float(cy))
+
+
+def calibration_draw(cam: Camera, distortion, sigma, rng) -> tuple[Camera, tuple]:
+    """(the true camera, the calibrated distortion) of a camera whose calibration is
+    ``cam`` and the lens ``distortion``, for a calibration of uncertainty ``sigma`` = (the focal
+    lengths' relative standard deviation, the principal point's in px, the distortion
+    coefficients' relative one): the true intrinsics differ from the calibrated ones by a
+    draw of ``rng`` (the detector believes ``cam``), the calibrated distortion from the true
+    lens's by another. All sigmas 0: (cam, distortion) themselves."""
+    s_f, s_c, s_d = (float(x) for x in sigma)
+    n = rng.standard_normal(9)
+    true = with_intrinsics(cam, cam.fx * (1.0 + s_f * n[0]), cam.fy * (1.0 + s_f * n[1]),
+                           cam.cx + s_c * n[2], cam.cy + s_c * n[3])
+    calibrated = tuple(float(k) * (1.0 + s_d * e) for k, e in zip(distortion, n[4:]))
+    return true, calibrated
+
+
+def distortion_maps(cam: Camera, distortion) -> tuple[np.ndarray, np.ndarray]:
+    """(map_x, map_y) for ``cv2.remap``: for each pixel of the lens's (distorted) image, where
+    it is in the ideal pinhole image of ``cam``. Remapping a pinhole rendering with them gives
+    what the lens sees."""
+    W, H = int(cam.width), int(cam.height)
+    u, v = np.meshgrid(np.arange(W, dtype=np.float64), np.arange(H, dtype=np.float64))
+    pts = np.stack([u.ravel(), v.ravel()], axis=-1).reshape(-1, 1, 2)
+    und = cv2.undistortPoints(pts, cam.K(), np.asarray(distortion, float), None, cam.K(),
+                              criteria=(cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 40,
+                                        1e-9))
+    und = und.reshape(H, W, 2).astype(np.float32)
+    return und[..., 0].copy(), und[..., 1].copy()
+
+
+def undistortion_maps(cam: Camera, distortion) -> tuple[np.ndarray, np.ndarray]:
+    """(map_x, map_y) for ``cv2.remap``: for each pixel of the pinhole image of ``cam``, where
+    it is in the lens's (distorted) image: the detector's undistortion with its calibration."""
+    W, H = int(cam.width), int(cam.height)
+    return cv2.initUndistortRectifyMap(cam.K(), np.asarray(distortion, float), None, cam.K(),
+                                       (W, H), cv2.CV_32FC1)
+
+
+def distort_points(cam: Camera, distortion, uv) -> np.ndarray:
+    """Pinhole pixels (N, 2) of ``cam`` as the lens ``distortion`` images them."""
+    K = cam.K()
+    xy = (np.asarray(uv, float) - K[:2, 2]) / np.array([cam.fx, cam.fy])
+    obj = np.column_stack([xy, np.ones(len(xy))])
+    out, _ = cv2.projectPoints(obj, np.zeros(3), np.zeros(3), K, np.asarray(distortion, float))
+    return out.reshape(-1, 2)

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from .camera import Camera
+from .camera import Camera, distortion_maps
 
 PANEL_SIZE = (0.8, 0.5)          # m (DESIGN 4.3)
 TEMPLATE_SIZE = (512, 320)       # px: 640 px/m; the panel spans 410 to 140 px at 1 to 3 m
@@ -154,8 +154,12 @@ class Renderer:
     noise (OpenCV's generator) from which each frame takes its own crop, so that a frame costs
     about what ORB's detect-and-compute on it does (``valvesim bench vision``)."""
 
-    def __init__(self, cam: Camera, template: np.ndarray, seed: int = 0):
+    def __init__(self, cam: Camera, template: np.ndarray, seed: int = 0, distortion=None):
         self.cam = cam
+        # a lens that is no pinhole: each frame rendered as the pinhole ``cam`` sees it, then
+        # through the lens (models.lib.camera.distortion_maps)
+        self.lens = distortion_maps(cam, distortion) if distortion is not None and \
+            any(distortion) else None
         self.template = template
         self.W, self.H = int(cam.width), int(cam.height)
         u, v = np.meshgrid(np.arange(self.W, dtype=np.float32),
@@ -222,6 +226,9 @@ class Renderer:
                     cv2.GaussianBlur(sub, (0, 0), p["blur"], dst=sub)
         if scene.arm is not None:
             self._arm(img, scene, p)
+        if self.lens is not None:
+            img = cv2.remap(img, self.lens[0], self.lens[1], cv2.INTER_LINEAR,
+                            borderMode=cv2.BORDER_REPLICATE)
         return self._noise(img, seed, p)
 
     def _arm(self, img, scene, p):

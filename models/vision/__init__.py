@@ -70,6 +70,17 @@ PORTS = (
           source="chosen: CSIP Micro ARM 5E, links about 90 mm across (DESIGN 4.2)", min=0.0),
     Param("seed", 1, "1", "the frames' noise", default=0, type="Integer",
           source="scenario seed", min=0, max=INT32[1]),
+    Param("lens_distortion", 5, "1", "the true lens's distortion, OpenCV's k1, k2, p1, p2, k3 "
+          "(image mode): the frames are rendered through it and the detector undistorts them "
+          "with its calibration of it; 0: a pinhole", default=(0.0,) * 5,
+          source="chosen: 0, the ideal world's pinhole (the realistic world's value is stated "
+          "where it is set)"),
+    Param("calibration_sigma", 3, ("1", "px", "1"), "the camera calibration's uncertainty "
+          "(image mode): the focal lengths' relative standard deviation, the principal "
+          "point's, the distortion coefficients' relative one; the true camera is drawn from "
+          "it with the seed, the detector believes the calibrated one (the intrinsics above)",
+          default=(0.0, 0.0, 0.0), min=0.0,
+          source="chosen: 0, a perfectly calibrated camera (the ideal world)"),
     Param("frames_dir", 1, "", "a folder to save every frame in, the detection drawn on it "
           "(frame_NNNNN.jpg; made if missing); empty: none saved", default="", type="String",
           source="chosen"),

@@ -10,7 +10,7 @@ import numpy as np
 
 from ..lib import arm5e, vision
 from ..lib.arm5e import pose_matrix, pose_vector
-from ..lib.camera import Camera, inverse
+from ..lib.camera import Camera, calibration_draw, inverse, undistortion_maps
 from ..framework.shipped import shipped
 from .noise import NoiseModel, visible_fraction
 
@@ -61,7 +61,16 @@ class VisionCore:
             raise ValueError(f"vision: mode {self.mode!r}; allowed: {', '.join(MODES)}")
         self.noise = NoiseModel.load(str(params["noise_model"]))
         self.scale = np.sqrt(np.outer(self.noise.image_scale, self.noise.image_scale))
-        self.renderer = vision.Renderer(self.cam, self.template, seed=self.seed)
+        # the camera the frames are taken with: the calibrated one (self.cam, which the detector
+        # believes) off by a draw of the calibration's uncertainty, through the true lens
+        lens = tuple(float(x) for x in np.ravel(params["lens_distortion"]))
+        self.true_cam, calibrated = calibration_draw(
+            self.cam, lens, np.ravel(params["calibration_sigma"]),
+            np.random.default_rng([47, self.seed]))
+        self.renderer = vision.Renderer(self.true_cam, self.template, seed=self.seed,
+                                        distortion=lens)
+        # the detector's undistortion, with its calibration of the lens (None: a pinhole)
+        self.undistort = undistortion_maps(self.cam, calibrated) if any(calibrated) else None
         self.detector = vision.Detector(self.cam, self.template)
         self.T_BC = self.cam.T_BC()
         self.T_CB = inverse(self.T_BC)
@@ -143,16 +152,16 @@ class VisionCore:
         image."""
         links = self.links = self.arm_links(inputs)
         T_CP, _ = self.true_view(inputs)
-        seen = self.in_view = visible_fraction(self.cam, T_CP)
+        seen = self.in_view = visible_fraction(self.true_cam, T_CP)
         if links is None:
             return 0.0, 0
         face = 0.0 if seen == 0.0 else \
-            1.0 - visible_fraction(self.cam, T_CP, links, self.arm_radius) / seen
+            1.0 - visible_fraction(self.true_cam, T_CP, links, self.arm_radius) / seen
         c = self.centres.copy()
         c[:, 2] = vision.HANDLE_OFFSET
-        uv, z = self.cam.project(T_CP, c)
-        inside = self.cam.sees(uv, z)
-        hidden = vision.occluded(self.cam, uv[inside], links, self.arm_radius)
+        uv, z = self.true_cam.project(T_CP, c)
+        inside = self.true_cam.sees(uv, z)
+        hidden = vision.occluded(self.true_cam, uv[inside], links, self.arm_radius)
         return face, int(hidden.sum())
 
     def _see(self, inputs):
@@ -160,6 +169,9 @@ class VisionCore:
         if self.mode == "geometric":
             return self._geometric(inputs)
         img, up = self.frame(inputs, self.links)
+        if self.undistort is not None:  # the detector sees the frame through its calibration
+            img = cv2.remap(img, self.undistort[0], self.undistort[1], cv2.INTER_LINEAR,
+                            borderMode=cv2.BORDER_CONSTANT)
         d = self.detector.detect(img, up=up, prior=self.last if self.found_last else None)
         seen = 0
         if d is not None:
