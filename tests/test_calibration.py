@@ -97,3 +97,26 @@ def test_a_lens_the_detector_knows_costs_nothing_a_focal_length_it_does_not_cost
     long = with_intrinsics(CAM, 1.02 * CAM.fx, 1.02 * CAM.fy, CAM.cx, CAM.cy)
     ratio = _range_found(det, Renderer(long, tpl).render(scene, "mild", seed=1), up) / pinhole
     assert 1 / 1.02 - 0.006 < ratio < 1 / 1.02 + 0.006, ratio
+
+
+def test_the_mount_is_drawn_from_its_uncertainty_and_the_frames_are_taken_from_there():
+    from models.lib.camera import inverse, mount_draw
+    T = CAM.T_BC()
+    assert mount_draw(T, (0.0, 0.0), np.random.default_rng(0)) is T  # off: the mount itself
+    sigma = (0.005, 0.01)
+    rel = [inverse(T) @ mount_draw(T, sigma, np.random.default_rng([48, s])) for s in range(1000)]
+    dp = np.array([D[:3, 3] for D in rel])
+    dr = np.array([cv2.Rodrigues(D[:3, :3])[0].ravel() for D in rel])
+    for x, s in ((dp, 0.005), (dr, 0.01)):
+        assert np.all(np.abs(x.std(axis=0) / s - 1) < 0.1) and np.all(np.abs(x.mean(axis=0)) <
+                                                                        4 * s / np.sqrt(1000))
+    ideal, _ = UNIT.make_core()
+    off, _ = UNIT.make_core({"mount_sigma": np.array(sigma), "seed": 5})
+    assert np.array_equal(off.mount, ideal.mount)  # the unit still says the calibrated mount
+    inputs = {"eta": np.array([0.5, 0.0, 0.3, 0.0, 0.0, 0.0]),
+              "panel_pose": np.array([3.5, 0.0, 1.0, -np.pi / 2, 0.0, np.pi / 2])}
+    T_true, _ = off.true_view(inputs)
+    T_ideal, _ = ideal.true_view(inputs)
+    D = T_ideal @ inverse(T_true)  # T_CP = inv(D) T_CP_ideal
+    drawn = inverse(T) @ mount_draw(T, sigma, np.random.default_rng([48, 5]))
+    np.testing.assert_allclose(D, drawn, atol=1e-12)

@@ -102,6 +102,21 @@ def calibration_draw(cam: Camera, distortion, sigma, rng) -> tuple[Camera, tuple
     return true, calibrated
 
 
+def mount_draw(T_BC: np.ndarray, sigma, rng) -> np.ndarray:
+    """The camera's true mount (4, 4) in the vehicle frame, for a calibrated mount ``T_BC`` of
+    uncertainty ``sigma`` = (position's standard deviation per axis, m; rotation's per axis,
+    rad), as a draw of ``rng``: T_BC times a small rigid motion in the camera's frame (the
+    rotation a rotation vector). Both sigmas 0: ``T_BC`` itself."""
+    s_p, s_r = (float(x) for x in sigma)
+    if s_p == 0.0 and s_r == 0.0:
+        return T_BC
+    n = rng.standard_normal(6)
+    D = np.eye(4)
+    D[:3, :3] = cv2.Rodrigues(s_r * n[3:])[0]
+    D[:3, 3] = s_p * n[:3]
+    return T_BC @ D
+
+
 def distortion_maps(cam: Camera, distortion) -> tuple[np.ndarray, np.ndarray]:
     """(map_x, map_y) for ``cv2.remap``: for each pixel of the lens's (distorted) image, where
     it is in the ideal pinhole image of ``cam``. Remapping a pinhole rendering with them gives

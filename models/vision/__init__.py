@@ -81,6 +81,11 @@ PORTS = (
           "it with the seed, the detector believes the calibrated one (the intrinsics above)",
           default=(0.0, 0.0, 0.0), min=0.0,
           source="chosen: 0, a perfectly calibrated camera (the ideal world)"),
+    Param("mount_sigma", 2, ("m", "rad"), "the camera mount's calibration uncertainty: its "
+          "position's standard deviation per axis, its rotation's; the true mount is drawn "
+          "from it with the seed (the frames are taken from there), the unit outputs the "
+          "calibrated one (camera_mount)", default=(0.0, 0.0), min=0.0,
+          source="chosen: 0, a perfectly calibrated mount (the ideal world)"),
     Param("frames_dir", 1, "", "a folder to save every frame in, the detection drawn on it "
           "(frame_NNNNN.jpg; made if missing); empty: none saved", default="", type="String",
           source="chosen"),

@@ -10,7 +10,7 @@ import numpy as np
 
 from ..lib import arm5e, vision
 from ..lib.arm5e import pose_matrix, pose_vector
-from ..lib.camera import Camera, calibration_draw, inverse, undistortion_maps
+from ..lib.camera import Camera, calibration_draw, inverse, mount_draw, undistortion_maps
 from ..framework.shipped import shipped
 from .noise import NoiseModel, visible_fraction
 
@@ -72,9 +72,13 @@ class VisionCore:
         # the detector's undistortion, with its calibration of the lens (None: a pinhole)
         self.undistort = undistortion_maps(self.cam, calibrated) if any(calibrated) else None
         self.detector = vision.Detector(self.cam, self.template)
-        self.T_BC = self.cam.T_BC()
-        self.T_CB = inverse(self.T_BC)
+        self.T_BC = self.cam.T_BC()  # the calibrated mount, which the unit outputs
         self.mount = pose_vector(self.T_BC)
+        # where the camera is: the calibrated mount off by a draw of its uncertainty; the
+        # frames, the arm in them and the truth's diagnostics are taken from there
+        self.true_T_BC = mount_draw(self.T_BC, np.ravel(params["mount_sigma"]),
+                                    np.random.default_rng([48, self.seed]))
+        self.T_CB = inverse(self.true_T_BC)
         self.draw_arm = bool(params["draw_arm"])
         self.arm = arm5e.ARM5E()
         self.arm_radius = np.asarray(params["arm_radius"], dtype=float)
@@ -108,7 +112,7 @@ class VisionCore:
 
     def true_view(self, inputs):
         """(T_CP, the world's up in the camera frame) at the true poses."""
-        T_WC = pose_matrix(inputs["eta"]) @ self.T_BC
+        T_WC = pose_matrix(inputs["eta"]) @ self.true_T_BC
         T_CP = inverse(T_WC) @ pose_matrix(inputs["panel_pose"])
         return T_CP, T_WC[:3, :3].T @ np.array([0.0, 0.0, -1.0])
 
