@@ -37,6 +37,7 @@ import urllib.request
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from models.lib import arm5e
@@ -110,6 +111,12 @@ def _quaternion_of(R: np.ndarray) -> np.ndarray:
         q = [0.0, 0.0, 0.0, (R[k, j] - R[j, k]) / s]
         q[i], q[j], q[k] = s / 4, (R[j, i] + R[i, j]) / s, (R[k, i] + R[i, k]) / s
     return np.array(q)
+
+
+def in_world(body: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """World positions (n, 3) of the positions x[:, :3] given in the frame of the body at the
+    NED poses ``body`` (n, 6), row by row."""
+    return np.array([Rzyx(*b[3:6]) @ xi[:3] + b[:3] for b, xi in zip(body, x)])
 
 
 def arm_points(arm: ARM5E, q) -> np.ndarray:
@@ -278,7 +285,7 @@ def _arm(rec, rr, scene, name, spec, drawn) -> str | None:
         translation=x_be[:, :3], quaternion=quaternions(x_be)))
     rec.log(f"{path}/grasp/axes", rr.Arrows3D(vectors=np.eye(3) * 0.1, colors=AXES), static=True)
     if body is not None:
-        scene.world[name] = np.array([Rzyx(*b[3:6]) @ x[:3] + b[:3] for b, x in zip(body, x_be)])
+        scene.world[name] = in_world(body, x_be)
     for p in (path, f"{path}/jaws", f"{path}/grasp"):
         drawn[p] = name
     return None
@@ -330,7 +337,7 @@ def _frame(rec, rr, scene, name, spec, drawn) -> str | None:
     length = float(spec.get("axes", 0.15))
     rec.log(f"{path}/axes", rr.Arrows3D(vectors=np.eye(3) * length, colors=AXES), static=True)
     if body is not None:
-        scene.world[name] = np.array([Rzyx(*b[3:6]) @ xi[:3] + b[:3] for b, xi in zip(body, x)])
+        scene.world[name] = in_world(body, x)
     elif not spec.get("body"):
         scene.world[name] = x[:, :3]
     drawn[path] = name
@@ -605,3 +612,43 @@ def screenshot(rrd: Path, png: Path, wait_s: float = 25.0, size=(1280, 800)) -> 
     finally:
         stop(proc)
     return Path(png)
+
+
+def hull_pixels(png: Path) -> int:
+    """Pixels of the lit hull's yellow in the 3-D view of a viewer screenshot (1280 x 800,
+    the layout of :func:`blueprint`): how much of the scene is drawn."""
+    im = cv2.imread(str(png))[60:580, :760].astype(int)  # BGR
+    b, g, r = im[..., 0], im[..., 1], im[..., 2]
+    return int(((r > 140) & (g > 110) & (r - b > 60) & (g - b > 40) & (r > g)).sum())
+
+
+def time_to_scene(rrd: Path, timeout_s: float = 30.0, step_s: float = 0.25) -> float:
+    """Seconds from the web viewer's page load to its 3-D view showing the recording's scene
+    (the hull drawn: :func:`hull_pixels` over 2000), in a headless Chromium; raises
+    ReplayError when it does not within ``timeout_s``."""
+    from playwright.sync_api import sync_playwright
+    chromium = os.environ.get("VALVESIM_CHROMIUM") or shutil.which("chromium")
+    if not chromium:
+        raise ReplayError("no Chromium (apt-get install chromium, or VALVESIM_CHROMIUM)")
+    proc, url = serve(rrd, port=_free_port())
+    try:
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=chromium, headless=True,
+                                        args=list(CHROMIUM_FLAGS))
+            try:
+                page = browser.new_page(viewport={"width": 1280, "height": 800})
+                page.goto(url)
+                t0 = time.perf_counter()
+                shot = Path(rrd).with_name(f".{Path(rrd).stem}.probe.png")
+                while time.perf_counter() - t0 < timeout_s:
+                    page.screenshot(path=str(shot))
+                    if hull_pixels(shot) > 2000:
+                        shot.unlink(missing_ok=True)
+                        return time.perf_counter() - t0
+                    page.wait_for_timeout(1000 * step_s)
+                shot.unlink(missing_ok=True)
+            finally:
+                browser.close()
+    finally:
+        stop(proc)
+    raise ReplayError(f"{rrd}: the web viewer showed no scene within {timeout_s:g} s")

@@ -24,6 +24,7 @@ BENCHMARKS = {
     "valve": "benchmarks.valve:run_valve_bench",
     "vehicle": "benchmarks.vehicle:run_vehicle_bench",
     "vision": "benchmarks.vision:run_vision_bench",
+    "replay": "benchmarks.replay:run_replay_bench",
 }
 
 EXIT_OVER_BUDGET = 3  # valvesim bench --strict, a figure over its budget

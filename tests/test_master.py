@@ -257,25 +257,29 @@ def test_multirate_unit_steps_every_kth_base_step(write, tmp_path):
 
 
 
+# two low-pass units of 0.02 s and 0.03 s steps under a 0.01 s base step, b feeding a
+TWO_RATES = """
+    [master]
+    base_step = 0.01
+    algorithm = "{algorithm}"
+    [units.a]
+    fmu = "lowpass"
+    step = 0.02
+    [units.b]
+    fmu = "lowpass"
+    step = 0.03
+    [[connections]]
+    from = "b.y[1]"
+    to = "a.u[1]"
+"""
+
+
 def test_jacobi_hands_a_slower_units_outputs_on_when_its_step_ends(write, tmp_path):
     """libcosim's fixed-step rule: a unit's step from t to t + H gives its outputs at t + H
     (read, recorded and handed on then), and a connection carries a value every lcm of its
     two ends' steps. Steps 0.02 s and 0.03 s: the slow unit's first step ends at 0.03 s, and
     what it hands the 0.02 s unit arrives at the steps at 0.06 s, 0.12 s (not 0.04 s)."""
-    system = """
-        [master]
-        base_step = 0.01
-        algorithm = "jacobi"
-        [units.a]
-        fmu = "lowpass"
-        step = 0.02
-        [units.b]
-        fmu = "lowpass"
-        step = 0.03
-        [[connections]]
-        from = "b.y[1]"
-        to = "a.u[1]"
-    """
+    system = TWO_RATES.format(algorithm="jacobi")
     scenario = """
         system = "system.toml"
         duration = 0.12
@@ -306,20 +310,7 @@ def test_a_schedule_too_long_for_a_table_steps_the_same_units(write, tmp_path, m
     co-prime steps whose period passes MAX_PERIOD) the master finds the due units at each step,
     and the trace is the same to the bit."""
     from orchestrator import master
-    system = f"""
-        [master]
-        base_step = 0.01
-        algorithm = "{algorithm}"
-        [units.a]
-        fmu = "lowpass"
-        step = 0.02
-        [units.b]
-        fmu = "lowpass"
-        step = 0.03
-        [[connections]]
-        from = "b.y[1]"
-        to = "a.u[1]"
-    """
+    system = TWO_RATES.format(algorithm=algorithm)
     scenario = """
         system = "system.toml"
         duration = 0.3

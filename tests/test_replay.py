@@ -92,11 +92,7 @@ def test_the_poses_are_the_traces_to_the_float(perturbed):
         np.testing.assert_allclose(q, quaternions(eta), atol=2e-7)
         # the quaternion turns the body's x axis where Rzyx does
         k = len(eta) // 2
-        x, y, z, w = q[k]
-        R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                      [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
-        np.testing.assert_allclose(R, arm5e.pose_matrix(eta[k])[:3, :3], atol=1e-6)
+        np.testing.assert_allclose(_rotation(q[k]), arm5e.pose_matrix(eta[k])[:3, :3], atol=1e-6)
 
 
 @pytest.mark.xdist_group("replay")
@@ -226,17 +222,14 @@ def test_a_headless_chromium_sees_the_scene_in_the_web_viewer(perturbed, request
     pytest.importorskip("playwright")
     if not shutil.which("chromium"):
         pytest.fail("chromium is not installed (apt-get install chromium; .ci/run does)")
-    from PIL import Image
-    from analysis.replay import screenshot
+    import cv2
+    from analysis.replay import hull_pixels, screenshot
     _, _, replay = perturbed
     png = screenshot(replay.path, request.config.cache.mkdir("valvesim-artifacts") /
                      "web_viewer.png", wait_s=25.0)
     print(f"artefact: {png}")
-    im = np.asarray(Image.open(png).convert("RGB")).astype(int)
-    scene = im[60:580, :760]  # the 3-D view
-    r, g, b = scene[..., 0], scene[..., 1], scene[..., 2]
-    yellow = (r > 140) & (g > 110) & (r - b > 60) & (g - b > 40) & (r > g)  # the lit hull
-    assert yellow.sum() > 2000, yellow.sum()
+    assert hull_pixels(png) > 2000, hull_pixels(png)
+    scene = cv2.imread(str(png))[60:580, :760]  # the 3-D view
     assert len(np.unique(scene.reshape(-1, 3), axis=0)) > 500
 
 
@@ -294,11 +287,7 @@ def test_quaternions_are_unit_and_match_the_zyx_angles():
     q = quaternions(eta)
     np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-12)
     for k in range(50):
-        x, y, z, w = q[k]
-        R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                      [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
-        np.testing.assert_allclose(R, arm5e.pose_matrix(eta[k])[:3, :3], atol=1e-12)
+        np.testing.assert_allclose(_rotation(q[k]), arm5e.pose_matrix(eta[k])[:3, :3], atol=1e-12)
 
 
 @pytest.mark.xdist_group("replay")
