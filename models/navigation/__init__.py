@@ -7,6 +7,7 @@ from ..framework.ports import INT32, Input, Output, Param, UnitSpec
 from ..lib.arm5e import pose_vector
 from ..lib.camera import Camera
 from ..lib.params import POSITIVE
+from ..lib.sensors import NO_SEABED
 from .core import NavigationCore
 
 _POSE = ("m",) * 3 + ("rad",) * 3
@@ -23,7 +24,10 @@ PORTS = (
           "vision unit's camera_mount: one mount for both)",
           default=tuple(float(v) for v in pose_vector(Camera().T_BC()))),
     Input("true_panel_pose", 6, _POSE, "the panel's true pose: for the consistency outputs "
-          "only (nees, relative_error), never for the estimate"),
+          "(nees, relative_error) and the DVL's beams on the panel's wall (the sensor's "
+          "physics), never for the estimate"),
+    Input("stamp", 1, "s", "the time the vision unit's frame was taken (its stamp; -1: when "
+          "it arrives)", default=-1.0),
     Output("eta", 6, _POSE, "estimated pose: the EKF's position, the IMU's attitude"),
     Output("nu", 6, ("m/s",) * 3 + ("rad/s",) * 3, "estimated body velocity, the IMU's rates"),
     Output("panel_pose", 6, _POSE, "the panel landmark's pose (0 until it is seen)"),
@@ -44,6 +48,10 @@ PORTS = (
            "(the landmark's first among them)", type="Integer"),
     Output("camera_gated", 1, "1", "the camera's detections the innovation gate refused so far",
            type="Integer"),
+    Output("dvl_lost", 1, "1", "the DVL's pings without bottom lock so far (the seabed too "
+           "near or too far, the beams on the panel's wall, a random dropout)", type="Integer"),
+    Output("camera_delay", 1, "s", "the age of the last detection fused, from its image to "
+           "the filter (0 without a latency)"),
     Output("since_camera", 1, "s", "the time since the last detection taken into the filter "
            "(since the start before any)"),
     Param("attitude_sigma", 3, "rad", "IMU attitude noise (roll, pitch, heading)",
@@ -85,6 +93,51 @@ PORTS = (
           source="chosen: 0.6 s at 5 Hz", min=1, max=1000),
     Param("camera_noise_scale", 1, "1", "the detector's covariance (for 1 px) times this",
           default=1.0, source="chosen", min=POSITIVE),
+    # the realistic world's sensor errors (issue 29; docs/model/realistic.md); the defaults
+    # are the ideal world's: none
+    Param("dvl_scale_sigma", 1, "1", "the DVL's scale factor error, drawn once per run (a "
+          "relative standard deviation)", default=0.0, min=0.0,
+          source="chosen: 0, the ideal world (realistic: 0.0035, half of the Teledyne RDI "
+          "Explorer's +-0.7 % long-term accuracy taken as 2 sigma)"),
+    Param("dvl_bias_sigma", 1, "m/s", "the DVL's velocity bias per axis, drawn once per run",
+          default=0.0, min=0.0, source="chosen: 0 (realistic: 0.0035, half of the Explorer's "
+          "+-0.7 cm/s offset)"),
+    Param("seabed_depth", 1, "m", "the seabed's world z (NED) under the vehicle; 1e4 or "
+          "more: no seabed modelled, the DVL always has bottom lock", default=NO_SEABED,
+          source="chosen: none (realistic: 3 m below the panel's centre, a test tank's floor)"),
+    Param("dvl_min_altitude", 1, "m", "the DVL's minimum altitude for bottom lock",
+          default=0.0, min=0.0, source="Teledyne RDI Explorer 600 kHz: 0.7 m (realistic)"),
+    Param("dvl_max_altitude", 1, "m", "the beams' maximum slant range", default=NO_SEABED,
+          min=0.0, source="Teledyne RDI Explorer 600 kHz: 80 m altitude (realistic)"),
+    Param("dvl_beam_angle", 1, "rad", "the Janus beams' angle from the vertical",
+          default=30.0 * _DEG, min=0.0, max=1.5,
+          source="Teledyne RDI Explorer: 30 deg Janus beams"),
+    Param("dvl_position", 3, "m", "the DVL head in the vehicle frame", default=(0.0, 0.0, 0.3),
+          source="chosen: under the hull's centre (Girona500's lower hulls, DESIGN 4.1)"),
+    Param("panel_wall", 1, "1", "the panel stands on a wall down to the seabed (its plane): "
+          "beams meeting it are bad; lock needs three good beams", default=False,
+          type="Boolean", source="chosen: off (realistic: on, a panel on a structure's face)"),
+    Param("dvl_dropout", 1, "1", "the probability that a ping is lost at random",
+          default=0.0, min=0.0, max=1.0, source="chosen: 0 (realistic: 0.02)"),
+    Param("dvl_latency", 1, "s", "the DVL's latency: a ping reports the velocity of this long "
+          "ago", default=0.0, min=0.0, source="chosen: 0 (realistic: 0.1, the ping's "
+          "averaging and the serial link at 5 Hz)"),
+    Param("camera_latency", 1, "s", "the image processing's latency: a detection reaches the "
+          "filter this long after its image was taken (stamp), fused as if it were taken now",
+          default=0.0, min=0.0, source="chosen: 0 (realistic: 0.1, the detector measured on "
+          "these machines plus the image's transfer; docs/model/realistic.md)"),
+    Param("gyro_bias_sigma", 1, "rad/s", "the AHRS's z gyro bias at turn-on (the heading "
+          "drifts on it)", default=0.0, min=0.0, source="chosen: 0 (realistic: 10 deg/h, an "
+          "Xsens MTi-300 class MEMS gyro's in-run bias stability)"),
+    Param("gyro_bias_walk", 1, "rad/s/sqrt(s)", "the gyro bias's random walk", default=0.0,
+          min=0.0, source="chosen: 0 (realistic: 1e-5, the bias stability reached in about "
+          "20 s)"),
+    Param("accel_bias_sigma", 1, "m/s2", "the accelerometers' bias per axis (into the "
+          "delta-velocity; roll and pitch lean by it over g)", default=0.0, min=0.0,
+          source="chosen: 0 (realistic: 0.01, 1 mg, a MEMS accelerometer's residual bias)"),
+    Param("depth_bias_sigma", 1, "m", "the depth sensor's bias, drawn once per run",
+          default=0.0, min=0.0, source="chosen: 0 (realistic: 0.05, +-0.05 % of a 100 m range, "
+          "a Keller 33X class sensor's total error band)"),
     Param("seed", 1, "1", "the sensors' noise and the initial estimate", default=0,
           type="Integer", source="scenario seed", min=0, max=INT32[1]),
 )

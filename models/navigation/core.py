@@ -7,8 +7,12 @@ import numpy as np
 from ..lib.arm5e import pose_matrix
 from ..lib.ekf import EKFSLAM
 from ..lib.gnc import Rzyx, ssa
+from ..lib.sensors import AHRS, DVL, Delay
 
 GRAVITY = 9.81  # m/s^2
+SENSOR_ERRORS = ("dvl_scale_sigma", "dvl_bias_sigma", "seabed_depth", "dvl_min_altitude",
+                 "dvl_max_altitude", "dvl_dropout", "panel_wall", "dvl_position",
+                 "dvl_beam_angle", "gyro_bias_sigma", "gyro_bias_walk", "accel_bias_sigma")
 
 
 class NavigationCore:
@@ -30,6 +34,11 @@ class NavigationCore:
         self.confirm, self.dvl_lockout = int(params["confirm"]), int(params["dvl_lockout"])
         self.use_dv = bool(params["delta_velocity"])
         self.dv_sigma = float(params["delta_velocity_sigma"])
+        # the realistic world's sensor errors (all 0: the ideal world, bit for bit)
+        self.errors = {k: params[k] for k in SENSOR_ERRORS}
+        self.depth_bias_sigma = float(params["depth_bias_sigma"])
+        self.dvl_latency = float(params["dvl_latency"])
+        self.cam_latency = float(params["camera_latency"])
 
     def reset(self, start, inputs):
         self.T_BC = pose_matrix(np.asarray(inputs["camera_mount"], float))  # the camera's
@@ -46,29 +55,51 @@ class NavigationCore:
         self.nis = np.zeros(3)
         self.accepted = self.gated = 0
         self.t = self.last_accepted = 0.0  # the start: t = 0
+        self.dvl = DVL(self.errors, np.random.default_rng([50, self.seed]))
+        self.ahrs = AHRS(self.errors, np.random.default_rng([51, self.seed]))
+        rb = np.random.default_rng([52, self.seed])
+        self.depth_bias = rb.normal(0.0, self.depth_bias_sigma) if self.depth_bias_sigma else 0.0
+        self.nu_seen = Delay(self.dvl_latency)
+        self.dvl_lost, self.pending, self.camera_delay = 0, [], 0.0
         self._camera(inputs, Rzyx(*self._imu_attitude(inputs)))  # a detection at the start
         return self._outputs(inputs)
 
     def _camera(self, inputs, R_WB):
-        """The camera update, once per new frame with a detection."""
+        """The camera update, once per new frame with a detection: at once, or held until the
+        image processing's latency has passed since the image was taken (``stamp``), then
+        fused as if it were taken now (the paper's filter)."""
         frame = int(inputs["frame"])
-        if frame == self.frame:
-            return
-        self.frame = frame
-        if bool(inputs["detected"]):
-            cov = np.diag(np.asarray(inputs["camera_covariance"], float)) * self.cam_scale
-            r = self.ekf.update_camera(pose_matrix(inputs["panel_in_camera"]), cov, R_WB,
-                                       float(np.max(self.att_sigma)))
-            self.nis[2] = -1.0 if r is None else r
-            if r is None:
-                self.gated += 1
-            elif self.ekf.has_landmark:  # into the filter (not a sighting still to confirm)
-                self.accepted += 1
-                self.last_accepted = self.t
+        if frame != self.frame:
+            self.frame = frame
+            if bool(inputs["detected"]):
+                d = (np.asarray(inputs["panel_in_camera"], float).copy(),
+                     np.asarray(inputs["camera_covariance"], float).copy())
+                if self.cam_latency <= 0:
+                    self._fuse(d, R_WB)
+                else:
+                    stamp = float(inputs["stamp"])
+                    self.pending.append((self.t if stamp < 0 else stamp, d))
+        while self.pending and self.pending[0][0] + self.cam_latency <= self.t + 1e-9:
+            stamp, d = self.pending.pop(0)
+            self.camera_delay = self.t - stamp
+            self._fuse(d, R_WB)
+
+    def _fuse(self, detection, R_WB):
+        pose, var = detection
+        cov = np.diag(var) * self.cam_scale
+        r = self.ekf.update_camera(pose_matrix(pose), cov, R_WB, float(np.max(self.att_sigma)))
+        self.nis[2] = -1.0 if r is None else r
+        if r is None:
+            self.gated += 1
+        elif self.ekf.has_landmark:  # into the filter (not a sighting still to confirm)
+            self.accepted += 1
+            self.last_accepted = self.t
 
     def step(self, t, dt, inputs):
         f = self.ekf
         self.t = t + dt
+        if self.ahrs.on:
+            self.ahrs.advance(dt)
         att = self._imu_attitude(inputs)
         R_WB = Rzyx(*att)
         sig = float(np.max(self.att_sigma))
@@ -77,15 +108,26 @@ class NavigationCore:
         else:
             f.predict(dt)
         self.since_dvl += dt
+        nu = np.asarray(inputs["true_nu"], float)
+        if self.dvl_latency > 0:  # the ping reports the velocity of dvl_latency ago
+            nu = self.nu_seen(self.t, nu)
         if self.since_dvl >= self.dvl_period - 1e-9:
             self.since_dvl = 0.0
-            eta, nu = np.asarray(inputs["true_eta"], float), np.asarray(inputs["true_nu"], float)
-            z = nu[:3] + self.rng.normal(0.0, self.dvl_sigma, 3)
-            self.nis[0] = f.update_dvl(z, self.dvl_sigma, R_WB, sig) or -1.0
-            d = eta[2] + self.rng.normal(0.0, self.depth_sigma)
+            eta = np.asarray(inputs["true_eta"], float)
+            if self.dvl.on and not self._lock(eta, inputs):
+                self.dvl_lost += 1  # no ping: no update
+            else:
+                z = self.dvl.velocity(nu[:3]) + self.rng.normal(0.0, self.dvl_sigma, 3)
+                self.nis[0] = f.update_dvl(z, self.dvl_sigma, R_WB, sig) or -1.0
+            d = eta[2] + self.depth_bias + self.rng.normal(0.0, self.depth_sigma)
             self.nis[1] = f.update_depth(d, self.depth_sigma) or -1.0
         self._camera(inputs, R_WB)
         return self._outputs(inputs, att)
+
+    def _lock(self, eta, inputs) -> bool:
+        """Bottom lock for this ping, from the true pose and the panel's wall."""
+        T_WP = pose_matrix(np.asarray(inputs["true_panel_pose"], float))
+        return self.dvl.lock(Rzyx(*eta[3:]), eta[:3], T_WP[:3, 3], T_WP[:3, 2])
 
     def _delta_velocity(self, inputs, R_WB, dt, sigma_att):
         """The IMU's delta-velocity over the step, body frame, white noise of
@@ -97,12 +139,16 @@ class NavigationCore:
         dv_true, self.v_prev = v - self.v_prev, v
         R_true = Rzyx(*eta[3:])
         dv_body = R_true.T @ dv_true + self.rng.normal(0.0, self.dv_sigma, 3)
+        if self.ahrs.accel is not None:  # the accelerometers' bias over the step
+            dv_body = dv_body + self.ahrs.accel * dt
         var = self.dv_sigma ** 2 + (GRAVITY * sigma_att * dt) ** 2
         return R_WB @ dv_body, var * np.eye(3)
 
     def _imu_attitude(self, inputs) -> np.ndarray:
         eta = np.asarray(inputs["true_eta"], float)
         att = eta[3:] + self.rng.normal(0.0, 1.0, 3) * self.att_sigma
+        if self.ahrs.on:
+            att = att + self.ahrs.error()
         att[2] = ssa(att[2] + self.heading_bias)
         return att
 
@@ -123,7 +169,8 @@ class NavigationCore:
                "landmark": f.has_landmark, "position_sigma": np.sqrt(np.diag(f.P)[:3]),
                "landmark_sigma": lsig, "landmark_covariance": lcov, "nis": self.nis.copy(), "dvl_resets": f.dvl_resets,
                "camera_updates": self.accepted, "camera_gated": self.gated,
-               "since_camera": self.t - self.last_accepted}
+               "since_camera": self.t - self.last_accepted, "dvl_lost": self.dvl_lost,
+               "camera_delay": self.camera_delay}
         out.update(self._consistency(inputs))
         return out
 

@@ -24,6 +24,7 @@ PORTS = (
     Input("true_handle_angle", 4, "rad", "the handles' true angles (the panel's)"),
     Input("q", 4, "rad", "the arm's joint angles (drawn in front of the camera; see draw_arm)"),
     Output("detected", 1, "1", "the panel was found in this frame", type="Boolean"),
+    Output("stamp", 1, "s", "the time this frame was taken"),
     Output("panel_in_camera", 6, _POSE, "T_CP, the panel's pose in the camera frame (the last "
            "found while none is)"),
     Output("covariance", 6, ("m2",) * 3 + ("rad2",) * 3, "the diagonal of its covariance "

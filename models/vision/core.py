@@ -88,6 +88,7 @@ class VisionCore:
 
     def reset(self, start, inputs):
         self.k = 0
+        self.t = 0.0
         self.angles = np.zeros(4)
         self.last = None
         self.found_last = False
@@ -97,6 +98,7 @@ class VisionCore:
 
     def step(self, t, dt, inputs):
         self.k += 1
+        self.t = t  # the frame is taken from the inputs at the step's start
         return self._see(inputs)
 
     def arm_links(self, inputs):
@@ -215,7 +217,7 @@ class VisionCore:
         return self._outputs(d, seen)
 
     def _outputs(self, d, seen):
-        out = {"detected": d is not None, "handles_seen": seen, "frame": self.k,
+        out = {"detected": d is not None, "handles_seen": seen, "frame": self.k, "stamp": self.t,
                "camera_mount": self.mount,
                "occluded": self.occlusion, "handles_occluded": self.handles_hidden,
                "in_view": self.in_view, "out_of_view": self.in_view < OUT_OF_VIEW,
