@@ -23,7 +23,8 @@ def _vehicle_core(use_kernel: bool):
                            "missing): nothing to benchmark")
     inputs = {"thrust_cmd": np.array([0.6, 0.5, -0.3, 0.4, 0.2]),
               "force_ext": np.array([0.0, 20.0, 0.0]), "torque_ext": np.zeros(3),
-              "contact_force": np.zeros(3), "contact_torque": np.zeros(3)}
+              "contact_force": np.zeros(3), "contact_torque": np.zeros(3),
+              "arm_wrench": np.zeros(6)}
     return core, inputs
 
 

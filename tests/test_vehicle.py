@@ -27,7 +27,7 @@ def core(params=None, use_kernel=True, eta=None, nu=None):
 def inputs(u=(0, 0, 0, 0, 0), force=(0, 0, 0), torque=(0, 0, 0)):
     return {"thrust_cmd": np.array(u, dtype=float), "force_ext": np.array(force, dtype=float),
             "torque_ext": np.array(torque, dtype=float), "contact_force": np.zeros(3),
-            "contact_torque": np.zeros(3)}
+            "contact_torque": np.zeros(3), "arm_wrench": np.zeros(6)}
 
 
 def run(c, seconds, inp, dt=0.01, every=1, keys=("eta", "nu")):

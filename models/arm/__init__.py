@@ -8,7 +8,7 @@ straight ahead G is oriented as the vehicle and its roll is the wrist roll. The
 kinematics and every parameter with its source are in :mod:`models.lib.arm5e`.
 """
 from ..lib.arm5e import ARM5E
-from ..framework.ports import Input, Output, UnitSpec
+from ..framework.ports import Input, Output, Param, UnitSpec
 from .core import ArmCore
 
 PORTS = (
@@ -20,7 +20,34 @@ PORTS = (
     Output("gripper", 1, "rad", "jaw opening; the start value is the initial one", state=True),
     Output("x_be", 6, ("m",) * 3 + ("rad",) * 3, "grasp frame in the vehicle frame: position "
            "and ZYX Euler angles of X_BE"),
+    Input("eta", 6, ("m",) * 3 + ("rad",) * 3, "the vehicle's true pose (its attitude turns "
+          "the links' weight into the vehicle's frame; with loads on)"),
+    Output("base_wrench", 6, ("N",) * 3 + ("N.m",) * 3, "the arm's load on the vehicle: "
+           "force and moment about the body origin, world frame (0 with loads off)"),
+    Output("joint_torque", 4, "N.m", "the joints' static torques holding the links' net "
+           "weight, level vehicle (0 with loads off)"),
     *ARM5E.param_ports(),
+    # the realistic world (issue 29; docs/model/realistic.md); off: the ideal weightless arm
+    Param("loads", 1, "1", "the links' weight, buoyancy, drag and inertia as a wrench on the "
+          "vehicle (base_wrench), and the joints' torque limits", default=False,
+          type="Boolean", source="chosen: off, the ideal world's weightless arm"),
+    Param("link_mass", 5, "kg", "the links' masses in air: base to shoulder, upper arm, elbow, "
+          "forearm, jaws", default=(4.0, 6.0, 5.0, 6.0, 4.0), min=0.0,
+          source="estimated: 25 kg in air for the CSIP Micro ARM 5E class of electric "
+          "aluminium arm (no datasheet figure at hand); the motors in the base, elbow and "
+          "wrist housings"),
+    Param("link_radius", 5, "m", "the links' cylinder radii (their volumes, with the "
+          "kinematics' lengths: 6.0 l, 18.8 kg net in water with the masses above)",
+          default=(0.05, 0.045, 0.045, 0.04, 0.02), min=0.0,
+          source="the vision unit's arm_radius (links about 90 mm across, DESIGN 4.2)"),
+    Param("trim_q", 4, "rad", "the configuration the vehicle is trimmed for (its foam and "
+          "ballast cancel the arm's net weight there)", default=(0.0, 1.0723, 1.5269, 0.0),
+          source="chosen: the valve task's carrying start (systems/valve_task*.toml)"),
+    Param("joint_torque_max", 4, "N.m", "the joints' torque limits: a joint whose static "
+          "torque is over its limit stalls (geared drives are not back-driven)",
+          default=(1.0e3, 1.0e3, 1.0e3, 1.0e3), min=0.0,
+          source="chosen: none in the ideal world (realistic: 60, 120, 60, 8; estimated for a "
+          "small electric arm, no datasheet figure at hand)"),
 )
 
 UNIT = UnitSpec(name="arm", description="ARM5E arm: joint servos with rate limits, gripper, "

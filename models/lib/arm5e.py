@@ -123,6 +123,20 @@ def chain(p: ARM5E, q, cos=math.cos, sin=math.sin):
     return frames
 
 
+JAW_LENGTH = 0.12  # m: the jaws, the last part of d_4 before the grasp point (chosen)
+
+
+def link_points(p: ARM5E, q) -> np.ndarray:
+    """The ends of the arm's five links in the vehicle frame (6, 3): the base, the shoulder,
+    the elbow, the wrist, the jaws' root (JAW_LENGTH before the grasp point), the grasp point;
+    the links run base to shoulder, the upper arm, the elbow, the forearm, the jaws."""
+    frames = chain(p, [float(x) for x in q])
+    pts = [np.array(mount(p))[:3, 3]] + [np.array(T)[:3, 3] for T in frames]
+    wrist = np.array(frames[3])
+    pts.insert(4, wrist[:3, 3] - JAW_LENGTH * wrist[:3, 2])
+    return np.array(pts)
+
+
 def fk_chain(p: ARM5E, q) -> np.ndarray:
     """X_BE by the generic :func:`chain` on floats, (4, 4): the reference of :func:`fk`."""
     return np.array(chain(p, [float(x) for x in q])[-1], dtype=float)

@@ -27,6 +27,9 @@ PORTS = (
           "of force_ext cannot erase it)"),
     Input("contact_torque", 3, "N.m", "contact moment about the body origin, world frame "
           "(added to torque_ext)"),
+    Input("arm_wrench", 6, ("N",) * 3 + ("N.m",) * 3, "the arm's load on the vehicle: force "
+          "and moment about the body origin, world frame (the arm unit's base_wrench; 0 while "
+          "its loads are off)"),
     Output("eta", 6, _ETA_UNITS, "pose: NED position, ZYX Euler angles (yaw in [-pi, pi)); "
            "the start value is the initial pose", state=True),
     Output("nu", 6, _NU_UNITS, "body velocity over ground; the start value is the initial one",
@@ -46,6 +49,18 @@ PORTS = (
           default=(0.002, 0.001, 0.001), source="UWSim dynamics_g500.yaml", min=0.0),
     Param("current_time_constant", 1, "s", "correlation time of the Gauss-Markov part",
           default=60.0, source="chosen (slow tidal fluctuation)", min=POSITIVE),
+    Param("plant_spread", 1, "1", "the truth's added mass, damping and thrust coefficient "
+          "each off the design values (which the autopilot knows) by a factor uniform in "
+          "[1 - spread, 1 + spread], drawn from the seed", default=0.0, min=0.0, max=0.99,
+          source="chosen: 0, the ideal world (realistic: 0.2, the issue's stated spread; "
+          "strip-theory added mass and tank-fitted damping are rarely better known)"),
+    Param("reverse_thrust_ratio", 1, "1", "astern thrust over ahead thrust at the same "
+          "setpoint", default=1.0, min=0.01, max=1.0,
+          source="chosen: 1, symmetric (realistic: 0.7; a ducted thruster's propeller is "
+          "pitched for ahead thrust: astern bollard thrust 60 to 80 % of ahead)"),
+    Param("dead_band", 1, "1", "setpoints below this (normalised) give no thrust",
+          default=0.0, min=0.0, max=0.99,
+          source="chosen: 0 (realistic: 0.05, the motor controller's start-up)"),
     Param("substeps", 1, "1", "RK4 substeps per unit step", default=2, type="Integer",
           source="chosen: error below 1e-9 m at a 0.01 s unit step (tests)", min=1, max=1000),
     Param("seed", 1, "1", "seed of the current's random process", default=0, type="Integer",

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from dataclasses import replace
 from functools import partial
 
 import numpy as np
@@ -33,6 +34,37 @@ def kernel_artifacts() -> dict:
         return {}
 
 
+MISMATCHED = ("added_mass", "damping_linear", "damping_quadratic", "thrust_coefficient")
+
+
+def plant_draw(spread: float, rng) -> dict:
+    """Factors on the plant's added mass, damping (linear, quadratic; per axis) and thrust
+    coefficient, each uniform in [1 - spread, 1 + spread]."""
+    return {"added_mass": rng.uniform(1 - spread, 1 + spread, 6),
+            "damping_linear": rng.uniform(1 - spread, 1 + spread, 6),
+            "damping_quadratic": rng.uniform(1 - spread, 1 + spread, 6),
+            "thrust_coefficient": float(rng.uniform(1 - spread, 1 + spread))}
+
+
+def mismatched(p: g500.G500, factors: dict) -> g500.G500:
+    """The parameters ``p`` with the factors applied."""
+    kw = {k: tuple(float(a * b) for a, b in zip(getattr(p, k), factors[k]))
+          for k in MISMATCHED[:3]}
+    kw["thrust_coefficient"] = p.thrust_coefficient * factors["thrust_coefficient"]
+    return replace(p, **kw)
+
+
+def thruster_response(u, reverse: float, dead_band: float) -> np.ndarray:
+    """The setpoints a symmetric thruster would need for the thrust the real ones give at
+    ``u``: none within the dead band, ``reverse`` of the forward thrust astern (thrust goes
+    as the square of the setpoint, so the setpoint scales by its square root)."""
+    u = np.clip(np.asarray(u, dtype=float), -1.0, 1.0)
+    out = np.where(u < 0, math.sqrt(reverse) * u, u) if reverse != 1.0 else u.copy()
+    if dead_band > 0:
+        out[np.abs(u) < dead_band] = 0.0
+    return out
+
+
 class VehicleCore:
     """Girona500 truth model; one :meth:`step` integrates one unit step.
 
@@ -50,6 +82,18 @@ class VehicleCore:
         if np.any(self.sigma_c < 0) or self.T_c <= 0:
             raise ValueError("current_sigma must be >= 0 and current_time_constant > 0")
         self.rng = np.random.default_rng(int(params.get("seed", 0)))
+        # the realistic world: the truth off the autopilot's design values by a seeded draw,
+        # the thrusters weaker in reverse and dead about zero (all off: the ideal world)
+        self.spread = float(params.get("plant_spread", 0.0))
+        self.factors = plant_draw(self.spread, np.random.default_rng(
+            [49, int(params.get("seed", 0))])) if self.spread > 0 else None
+        if self.factors is not None:
+            self.p = mismatched(self.p, self.factors)
+        self.reverse = float(params.get("reverse_thrust_ratio", 1.0))
+        self.dead_band = float(params.get("dead_band", 0.0))
+        if not 0 < self.reverse <= 1 or not 0 <= self.dead_band < 1 or not 0 <= self.spread < 1:
+            raise ValueError("reverse_thrust_ratio must be in (0, 1], dead_band and "
+                             "plant_spread in [0, 1)")
         self.tune(params)
         self.kernel = None
         if use_kernel:
@@ -106,12 +150,12 @@ class VehicleCore:
             self._T0[:] = self.T
         return out
 
-    @staticmethod
-    def _wrench(inputs) -> np.ndarray:
+    def _wrench(self, inputs) -> np.ndarray:
         """The external wrench (6,, world frame, about the body origin): the scenario's
-        force_ext and torque_ext plus the contact's."""
+        force_ext and torque_ext plus the contact's and the arm's."""
         return np.concatenate([inputs["force_ext"] + inputs["contact_force"],
-                               inputs["torque_ext"] + inputs["contact_torque"]])
+                               inputs["torque_ext"] + inputs["contact_torque"]]) \
+            + inputs["arm_wrench"]
 
     def step(self, t, dt, inputs):
         v_c = self._water(dt)
@@ -119,12 +163,13 @@ class VehicleCore:
         if k is None:
             return self._step_reference(dt, inputs, v_c)
         self._vc[:] = v_c
-        self._u[:] = inputs["thrust_cmd"]
+        self._u[:] = self._command(inputs)
         w = self._w
         w[:3] = inputs["force_ext"]
         w[:3] += inputs["contact_force"]
         w[3:] = inputs["torque_ext"]
         w[3:] += inputs["contact_torque"]
+        w += inputs["arm_wrench"]
         self._dt[0] = dt
         k()
         self._x0[:] = self._x1
@@ -133,9 +178,15 @@ class VehicleCore:
         out["energy"] = self._energy.item()
         return out
 
+    def _command(self, inputs):
+        u = inputs["thrust_cmd"]
+        if self.reverse == 1.0 and self.dead_band == 0.0:
+            return u
+        return thruster_response(u, self.reverse, self.dead_band)
+
     def _step_reference(self, dt, inputs, v_c):
         w = self._wrench(inputs)
         self.eta, self.nu, self.T, nu_dot = g500.rk4_step(
-            self.p, self.eta, self.nu, self.T, inputs["thrust_cmd"], v_c, w, dt, self.substeps)
+            self.p, self.eta, self.nu, self.T, self._command(inputs), v_c, w, dt, self.substeps)
         return {"eta": self.eta, "nu": self.nu, "thrust": self.T, "nu_dot": nu_dot,
                 "current": v_c, "energy": g500.energy(self.p, self.eta, self.nu)}

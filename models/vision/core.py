@@ -106,11 +106,7 @@ class VisionCore:
         the elbow, the forearm to the wrist, the jaws to the grasp point; None if not drawn."""
         if not self.draw_arm:
             return None
-        frames = arm5e.chain(self.arm, [float(x) for x in np.asarray(inputs["q"], float)])
-        pts = [np.array(arm5e.mount(self.arm))[:3, 3]] + [np.array(T)[:3, 3] for T in frames]
-        wrist = np.array(frames[3])  # the jaws: the last 0.12 m before the grasp point
-        pts.insert(4, wrist[:3, 3] - 0.12 * wrist[:3, 2])
-        return vision.arm_segments(self.T_CB, np.array(pts))
+        return vision.arm_segments(self.T_CB, arm5e.link_points(self.arm, inputs["q"]))
 
     def true_view(self, inputs):
         """(T_CP, the world's up in the camera frame) at the true poses."""
