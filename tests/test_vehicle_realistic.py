@@ -143,3 +143,36 @@ def test_the_joints_torques_hold_the_links_weight_and_a_joint_over_its_limit_sta
     assert out["q"][0] != 0.0 and out["q"][3] != 0.0  # the others move
     off, o = ARM.make_core()
     assert off.loads is None and not np.any(o["base_wrench"])
+
+
+def test_random_pushes_come_at_their_rate_with_their_force_and_follow_the_seed():
+    """A Poisson process of pushes: over 2000 s at 1/30 per second about 65 of them (within
+    four standard deviations), each 150 N horizontal for 1 s; the same seed the same pushes;
+    the vehicle moves off by the push's impulse."""
+    c, _ = UNIT.make_core({"push_rate": 1 / 30, "push_force": 150.0, "seed": 5},
+                          use_kernel=False)
+    starts, pushes = 0, []
+    was = False
+    for k in range(20000):
+        f = c.pushes.at(0.1 * k)
+        on = bool(np.any(f))
+        if on:
+            np.testing.assert_allclose(np.linalg.norm(f), 150.0)
+            assert f[2] == 0.0
+        if on and not was:
+            starts += 1
+            pushes.append(f.copy())
+        was = on
+    expected = 2000 / 31  # a push of 1 s then an exponential wait of 30 s on average
+    assert abs(starts - expected) < 4 * math.sqrt(expected)
+    again, _ = UNIT.make_core({"push_rate": 1 / 30, "push_force": 150.0, "seed": 5})
+    first = next(again.pushes.at(0.1 * k).copy() for k in range(20000)
+                 if np.any(again.pushes.at(0.1 * k)))
+    np.testing.assert_array_equal(first, pushes[0])
+    # in the vehicle: a push of 150 N for 1 s from rest gives about its impulse in momentum
+    c, out = UNIT.make_core({"push_rate": 10.0, "push_force": 150.0, "push_duration": 0.5,
+                             "volume": P.mass / P.rho, "seed": 1})
+    t0 = c.pushes.next
+    for k in range(int(t0 / 0.01) + 60):
+        out = c.step(0.01 * k, 0.01, _inputs())
+    assert np.linalg.norm(out["nu"][:2]) > 0.1

@@ -86,8 +86,31 @@ PORTS = (
           default=0.1745, source="chosen: 10 deg", min=0.0),
     Param("turned_tolerance", 1, "rad", "the turn counts as done within this of the travel",
           default=0.0873, source="chosen: 5 deg, the turn's acceptance tolerance", min=0.0),
+    Output("sensed_force", 1, "N", "contact_force as the gripper measures it (its jaws' "
+           "motor current): with the sensor's bias and noise; the truth with them off"),
+    Output("sensed_torque", 1, "N.m", "contact_torque as the wrist's force-torque sensor "
+           "measures it: with its bias and noise"),
+    Output("sensed_grip", 1, "1", "the grip as the arm infers it (grip_sensing on): the jaws "
+           "commanded closed and both jaws' measured forces above grip_threshold; off: grip "
+           "(the truth)", type="Boolean"),
     *Valve.param_ports(),
     *Jaws.param_ports(exclude=("roll_tolerance",)),
+    # the realistic world's sensing (issue 29; docs/model/realistic.md); off: the truth
+    Param("force_sigma", 2, ("N", "N.m"), "the measured jaw force's and the wrist torque's "
+          "white noise per sample", default=(0.0, 0.0), min=0.0,
+          source="chosen: 0 (realistic: 1 N from the jaw motor's current, 0.05 N m of a "
+          "compact strain-gauge force-torque sensor at 100 Hz)"),
+    Param("force_bias_sigma", 2, ("N", "N.m"), "their biases, drawn once per run",
+          default=(0.0, 0.0), min=0.0,
+          source="chosen: 0 (realistic: 2 N, 0.2 N m: an underwater sensor's zero drifts "
+          "with depth and temperature, about 1 % of a 20 N m range)"),
+    Param("grip_sensing", 1, "1", "infer the grip from the measured jaw forces (no "
+          "perfect grip bit)", default=False, type="Boolean",
+          source="chosen: off, the ideal world's grip bit"),
+    Param("grip_threshold", 1, "N", "each jaw's measured force above which it holds the bar",
+          default=10.0, min=0.0, source="chosen: half the closed jaws' 20 N squeeze"),
+    Param("seed", 1, "1", "the sensors' noise and biases", default=0, type="Integer",
+          source="scenario seed", min=0, max=2147483646),
 )
 
 UNIT = UnitSpec(name="valve", description="a T-bar valve turned by the gripper's jaws: handle "

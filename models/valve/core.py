@@ -20,6 +20,12 @@ class ValveCore:
         self.jaws = valve_task.Jaws.from_params(params)
         self.slip_angle = float(params["slip_angle"])
         self.turned_tol = float(params["turned_tolerance"])
+        self.noise = np.asarray(params["force_sigma"], dtype=float)
+        self.bias_sigma = np.asarray(params["force_bias_sigma"], dtype=float)
+        self.sensing = bool(params["grip_sensing"])
+        self.threshold = float(params["grip_threshold"])
+        self.seed = int(params["seed"])
+        self.sensors = bool(np.any(self.noise > 0) or np.any(self.bias_sigma > 0))
 
     def _plane(self, inputs):
         """The gripper in the valve's plane: its point (2,), the angle of its y axis, how far
@@ -52,6 +58,11 @@ class ValveCore:
 
     def reset(self, start, inputs):
         self._scene(inputs)
+        self.rng = np.random.default_rng([53, self.seed])
+        # the force sensing's biases: the jaw force's (one per jaw) and the wrist torque's
+        self.bias = self.rng.normal(0.0, 1.0, 3) * self.bias_sigma[[0, 0, 1]] \
+            if self.sensors else np.zeros(3)
+        self.closed = False
         self.fresh = True
         self.grip = self.slip = False
         self.slips = 0
@@ -88,7 +99,7 @@ class ValveCore:
         rx, ry, rz = p_w[0] - e[0], p_w[1] - e[1], p_w[2] - e[2]  # r x f, by hand (3-vectors)
         self.torque_w = np.array([ry * f[2] - rz * f[1], rz * f[0] - rx * f[2],
                                   rx * f[1] - ry * f[0]]) + tau
-        closed = opening < self.jaws.jaw_grip_angle
+        closed = self.closed = opening < self.jaws.jaw_grip_angle
         grip = bool(r["both"]) and closed and in_plane
         rel = valve_task.bar_angle(phi - self.physics.angle)
         slip = False
@@ -119,4 +130,20 @@ class ValveCore:
                 "grip": self.grip, "slip": self.slip, "slips": self.slips,
                 "in_plane": self._in_plane(),
                 "depth": self.depth, "tilt": self.tilt,
-                "reaction_force": self.force, "reaction_torque": self.torque_w}
+                "reaction_force": self.force, "reaction_torque": self.torque_w,
+                **self._sensed(r)}
+
+    def _sensed(self, r) -> dict:
+        """What the arm measures: the jaws' forces and the wrist's torque with their biases
+        and noise, and the grip inferred from them (or the truth's, all of it off)."""
+        if not self.sensors and not self.sensing:
+            return {"sensed_force": max(r["contact"]), "sensed_torque": r["bar_torque"],
+                    "sensed_grip": self.grip}
+        n = self.rng.normal(0.0, 1.0, 3) * self.noise[[0, 0, 1]] if self.sensors \
+            else np.zeros(3)
+        jaws = np.asarray(r["contact"], float) + self.bias[:2] + n[:2]
+        grip = bool(self.closed and np.all(jaws > self.threshold)) if self.sensing \
+            else self.grip
+        return {"sensed_force": float(jaws.max()),
+                "sensed_torque": float(r["bar_torque"] + self.bias[2] + n[2]),
+                "sensed_grip": grip}

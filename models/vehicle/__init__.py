@@ -38,6 +38,7 @@ PORTS = (
            "value is the initial thrust", state=True),
     Output("nu_dot", 6, ("m/s2",) * 3 + ("rad/s2",) * 3, "body acceleration at the step's end"),
     Output("current", 3, "m/s", "water velocity, world frame (mean plus Gauss-Markov part)"),
+    Output("push", 3, "N", "the random push acting now, world frame (push_rate; 0 between)"),
     Output("energy", 1, "J", "mechanical energy 1/2 nu^T M nu + U(eta); with no thrust and no "
            "current it never increases"),
     *G500.param_ports(),
@@ -61,6 +62,15 @@ PORTS = (
     Param("dead_band", 1, "1", "setpoints below this (normalised) give no thrust",
           default=0.0, min=0.0, max=0.99,
           source="chosen: 0 (realistic: 0.05, the motor controller's start-up)"),
+    Param("push_rate", 1, "1/s", "pushes at random: their mean rate (a Poisson process; "
+          "0: none)", default=0.0, min=0.0,
+          source="chosen: 0 (realistic: 1/30, one push in a 30 s approach on average)"),
+    Param("push_force", 1, "N", "each push's force, horizontal, in a random direction (the "
+          "panel's too)", default=0.0, min=0.0,
+          source="chosen: 0 (realistic: 150 N, the paper's pushes as valve_grasp_perturbed "
+          "makes them, 150 and 240 N)"),
+    Param("push_duration", 1, "s", "each push's duration", default=1.0, min=POSITIVE,
+          source="chosen: 1 s, as the scenarios' pushes"),
     Param("substeps", 1, "1", "RK4 substeps per unit step", default=2, type="Integer",
           source="chosen: error below 1e-9 m at a 0.01 s unit step (tests)", min=1, max=1000),
     Param("seed", 1, "1", "seed of the current's random process", default=0, type="Integer",

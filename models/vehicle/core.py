@@ -65,6 +65,34 @@ def thruster_response(u, reverse: float, dead_band: float) -> np.ndarray:
     return out
 
 
+class RandomPushes:
+    """Pushes at random: a Poisson process of ``rate`` per second; each a world-frame force of
+    ``force`` newtons, horizontal, in a direction uniform in azimuth, held for ``duration``
+    seconds (off at rate 0). Drawn from its own generator ([54, seed])."""
+
+    def __init__(self, rate: float, force: float, duration: float, seed: int):
+        if rate < 0 or force < 0 or duration <= 0:
+            raise ValueError("push_rate and push_force must be >= 0, push_duration > 0")
+        self.rate, self.force, self.duration = rate, force, duration
+        self.on = rate > 0 and force > 0
+        self.rng = np.random.default_rng([54, seed])
+        self.t = 0.0
+        self.next = self.rng.exponential(1.0 / rate) if self.on else math.inf
+        self.until = -1.0
+        self.now = np.zeros(3)
+
+    def at(self, t: float) -> np.ndarray:
+        """The push acting over the step from t (zeros between pushes)."""
+        if t >= self.next - 1e-9:
+            a = self.rng.uniform(-math.pi, math.pi)
+            self.now = self.force * np.array([math.cos(a), math.sin(a), 0.0])
+            self.until = self.next + self.duration
+            self.next += self.duration + self.rng.exponential(1.0 / self.rate)
+        if t >= self.until - 1e-9:
+            self.now = np.zeros(3)
+        return self.now
+
+
 class VehicleCore:
     """Girona500 truth model; one :meth:`step` integrates one unit step.
 
@@ -89,6 +117,9 @@ class VehicleCore:
             [49, int(params.get("seed", 0))])) if self.spread > 0 else None
         if self.factors is not None:
             self.p = mismatched(self.p, self.factors)
+        self._pushes = (float(params.get("push_rate", 0.0)), float(params.get("push_force", 0.0)),
+                        float(params.get("push_duration", 1.0)), int(params.get("seed", 0)))
+        self.pushes = RandomPushes(*self._pushes)  # checked here, drawn afresh at each reset
         self.reverse = float(params.get("reverse_thrust_ratio", 1.0))
         self.dead_band = float(params.get("dead_band", 0.0))
         if not 0 < self.reverse <= 1 or not 0 <= self.dead_band < 1 or not 0 <= self.spread < 1:
@@ -112,7 +143,7 @@ class VehicleCore:
             x1, T1, nu_dot, energy = k.outputs
             self._x1, self._T1 = x1, T1
             self._out = {"eta": x1[:6], "nu": x1[6:], "thrust": T1, "nu_dot": nu_dot,
-                         "current": self._vc, "energy": 0.0}
+                         "current": self._vc, "energy": 0.0, "push": np.zeros(3)}
             self._energy = energy
 
     def tune(self, params):
@@ -132,6 +163,7 @@ class VehicleCore:
         return self.mean_c + self.n_c
 
     def reset(self, start, inputs):
+        self.pushes = RandomPushes(*self._pushes)
         self.eta = np.array(start["eta"], dtype=float)
         self.nu = np.array(start["nu"], dtype=float)
         self.T = np.array(start["thrust"], dtype=float)
@@ -143,7 +175,7 @@ class VehicleCore:
         _, nu_dot = g500.derivative(self.p, self.eta, self.nu, tau, v_c)
         out = {"eta": self.eta.copy(), "nu": self.nu.copy(), "thrust": self.T.copy(),
                "nu_dot": nu_dot, "current": v_c, "energy": g500.energy(self.p, self.eta, self.nu),
-               "kernel": int(self.kernel is not None)}
+               "kernel": int(self.kernel is not None), "push": self.pushes.now}
         if self.kernel is not None:
             self._x0[:6] = self.eta
             self._x0[6:] = self.nu
@@ -161,7 +193,7 @@ class VehicleCore:
         v_c = self._water(dt)
         k = self.kernel
         if k is None:
-            return self._step_reference(dt, inputs, v_c)
+            return self._step_reference(dt, inputs, v_c, t)
         self._vc[:] = v_c
         self._u[:] = self._command(inputs)
         w = self._w
@@ -170,12 +202,15 @@ class VehicleCore:
         w[3:] = inputs["torque_ext"]
         w[3:] += inputs["contact_torque"]
         w += inputs["arm_wrench"]
+        if self.pushes.on:
+            w[:3] += self.pushes.at(t)
         self._dt[0] = dt
         k()
         self._x0[:] = self._x1
         self._T0[:] = self._T1
         out = self._out
         out["energy"] = self._energy.item()
+        out["push"] = self.pushes.now
         return out
 
     def _command(self, inputs):
@@ -184,9 +219,12 @@ class VehicleCore:
             return u
         return thruster_response(u, self.reverse, self.dead_band)
 
-    def _step_reference(self, dt, inputs, v_c):
+    def _step_reference(self, dt, inputs, v_c, t):
         w = self._wrench(inputs)
+        if self.pushes.on:
+            w[:3] += self.pushes.at(t)
         self.eta, self.nu, self.T, nu_dot = g500.rk4_step(
             self.p, self.eta, self.nu, self.T, self._command(inputs), v_c, w, dt, self.substeps)
         return {"eta": self.eta, "nu": self.nu, "thrust": self.T, "nu_dot": nu_dot,
-                "current": v_c, "energy": g500.energy(self.p, self.eta, self.nu)}
+                "current": v_c, "energy": g500.energy(self.p, self.eta, self.nu),
+                "push": self.pushes.now}
