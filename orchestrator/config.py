@@ -18,7 +18,8 @@ SYSTEMS_DIR = HERE / "systems"
 SCENARIOS_DIR = HERE / "scenarios"
 ALGORITHMS = ("gauss-seidel", "jacobi")
 ACTIONS = ("override", "bias", "reset")
-SCENARIO_TOP_KEYS = ("seed", "duration", "stop_when", "description")
+COMMAND_LINE = "command line (--set)"  # the origin of a value set by --set
+SCENARIO_TOP_KEYS = ("seed", "duration", "stop_when", "description", "world")
 
 
 @dataclass
@@ -68,6 +69,7 @@ class ScenarioConfig:
     description: str = ""
     seed: int = 0
     stop_when: str | None = None
+    world: str = "ideal"  # a world's name (orchestrator.world): its effects' values over set
     set: dict = field(default_factory=dict)  # "unit.var" -> value
     set_origin: dict = field(default_factory=dict)  # "unit.var" -> file or "--set"
     events: list = field(default_factory=list)
@@ -136,7 +138,7 @@ def check_table(problems: Problems, file, prefix: str, table: dict, schema: dict
     return ok
 
 
-def _check_values(problems, file, prefix, table):
+def check_values(problems, file, prefix, table):
     out = {}
     for k, v in table.items():
         if not _is_value(v):
@@ -217,9 +219,9 @@ def load_system(path: Path, problems: Problems) -> SystemConfig | None:
         uc = check_table(problems, path, key + ".", u, UNIT_SCHEMA, required=("fmu",))
         sys_cfg.units[name] = UnitConfig(
             name=name, fmu=uc.get("fmu", ""), step=uc.get("step"),
-            parameters=_check_values(problems, path, key + ".parameters.",
+            parameters=check_values(problems, path, key + ".parameters.",
                                      uc.get("parameters", {})),
-            start=_check_values(problems, path, key + ".start.", uc.get("start", {})),
+            start=check_values(problems, path, key + ".start.", uc.get("start", {})),
             description=uc.get("description", ""))
     for i, c in enumerate(top.get("connections", [])):
         key = f"connections[{i}]"
@@ -231,13 +233,56 @@ def load_system(path: Path, problems: Problems) -> SystemConfig | None:
 
 
 # ---------------------------------------------------------------------------- scenario
-SCENARIO_SCHEMA = {"system": "str", "description": "str", "seed": "seed",
+SCENARIO_SCHEMA = {"system": "str", "description": "str", "seed": "seed", "world": "str",
                    "duration": "positive", "stop_when": "str", "set": "table",
                    "events": "tables", "record": "table", "metrics": "table"}
 EVENT_SCHEMA = {"time": "nonneg", "variable": "str", "action": "str", "value": "event_value",
                 "duration": "positive", "name": "name"}
 EVENT_FIELDS = ("time", "value", "duration")  # what events.NAME.FIELD may set
 RECORD_SCHEMA = {"signals": "strlist", "every": "int>=1", "frames": "bool"}
+
+
+MERGED_TABLES = ("set", "record", "metrics")  # what a scenario that extends another merges
+
+
+def _extended(path: Path, data: dict | None, problems: Problems, chain: list) -> dict | None:
+    """A scenario's table with the one it ``extends`` (a built-in name, or a path from its
+    folder) under it: its top keys over the base's, its set, record and metrics tables merged
+    over the base's key by key, its events after the base's."""
+    if data is None or "extends" not in data:
+        return data
+    name = data.pop("extends")
+    if not isinstance(name, str):
+        problems.add(path, "extends", f"{name!r} is not a string",
+                     "a built-in scenario's name or a path to a scenario .toml")
+        return None
+    base_path = find_scenario(name)
+    if not base_path.is_absolute() and not base_path.is_file() and base_path.parent != SCENARIOS_DIR:
+        base_path = path.parent / base_path
+    if not base_path.is_file():
+        problems.add(path, "extends", f"no scenario {truncated(name, 80)!r}",
+                     "a path to a scenario .toml file, or a built-in scenario: " +
+                     ", ".join(builtin_names(SCENARIOS_DIR)))
+        return None
+    if base_path.resolve() in chain:
+        problems.add(path, "extends", f"{truncated(name, 80)!r} extends this scenario again "
+                     "(a cycle)", "a chain of scenarios that ends")
+        return None
+    base = _extended(base_path, read_toml(base_path, problems), problems,
+                     chain + [base_path.resolve()])
+    if base is None:
+        return None
+    out = {**base, **{k: v for k, v in data.items() if k not in MERGED_TABLES + ("events",)}}
+    for key in MERGED_TABLES:
+        if isinstance(base.get(key), dict) and isinstance(data.get(key), dict):
+            out[key] = {**base[key], **data[key]}
+        elif key in data:
+            out[key] = data[key]
+    if isinstance(base.get("events"), list) and isinstance(data.get("events"), list):
+        out["events"] = base["events"] + data["events"]
+    elif "events" in data:
+        out["events"] = data["events"]
+    return out
 
 
 def load_scenario(path: Path, problems: Problems) -> ScenarioConfig | None:
@@ -247,7 +292,7 @@ def load_scenario(path: Path, problems: Problems) -> ScenarioConfig | None:
                      f'a scenario .toml that names it: system = "{truncated(path.name, 80)}" and a '
                      "duration (README, Scenario files)")
         return None
-    data = read_toml(path, problems)
+    data = _extended(path, read_toml(path, problems), problems, [path.resolve()])
     if data is None:
         return None
     top = check_table(problems, path, "", data, SCENARIO_SCHEMA,
@@ -255,8 +300,8 @@ def load_scenario(path: Path, problems: Problems) -> ScenarioConfig | None:
     sc = ScenarioConfig(path=path, system=top.get("system", ""),
                         duration=top.get("duration", 1.0),
                         description=top.get("description", ""), seed=top.get("seed", 0),
-                        stop_when=top.get("stop_when"))
-    sc.set = _check_values(problems, path, "set.", top.get("set", {}))
+                        stop_when=top.get("stop_when"), world=top.get("world", "ideal"))
+    sc.set = check_values(problems, path, "set.", top.get("set", {}))
     sc.set_origin = {k: str(path) for k in sc.set}
     for i, e in enumerate(top.get("events", [])):
         key = f"events[{i}]"
@@ -312,7 +357,7 @@ def parse_set_option(text: str, problems: Problems) -> tuple[str, object] | None
     try:
         value = tomllib.loads(f"v = {raw}")["v"]
     except (tomllib.TOMLDecodeError, RecursionError):
-        if key in ("stop_when", "description"):
+        if key in ("stop_when", "description", "world"):
             value = raw
         else:
             problems.add("command line (--set)", where, f"value {truncated(raw, 60)!r} is not a "
@@ -328,13 +373,13 @@ def apply_sets(sc: ScenarioConfig, sets: list[tuple[str, object]], problems: Pro
         where = f"--set {key}"
         if key in SCENARIO_TOP_KEYS:
             kind = {"seed": "seed", "duration": "positive", "stop_when": "str",
-                    "description": "str"}[key]
+                    "description": "str", "world": "str"}[key]
             test, text = KINDS[kind]
             if not test(value):
                 problems.add("command line (--set)", where, f"{value!r} is not {text}", text)
             else:
                 setattr(sc, key, value)
-                sc.set_origin[key] = "command line (--set)"
+                sc.set_origin[key] = COMMAND_LINE
         elif key.startswith("events."):
             _set_event(sc, key, value, problems)
         elif key == "record.frames":  # a sweep's runs without the frames, a run with them
@@ -343,14 +388,14 @@ def apply_sets(sc: ScenarioConfig, sets: list[tuple[str, object]], problems: Pro
                              "true or false")
             else:
                 sc.record_frames = value
-                sc.set_origin[key] = "command line (--set)"
+                sc.set_origin[key] = COMMAND_LINE
         elif "." in key:
             if not _is_value(value):
                 problems.add("command line (--set)", where, f"{value!r} is not a value",
                              KINDS["value"][1])
             else:
                 sc.set[key] = value
-                sc.set_origin[key] = "command line (--set)"
+                sc.set_origin[key] = COMMAND_LINE
         else:
             problems.add("command line (--set)", where, "not a unit.variable",
                          "unit.variable=value, events.NAME.FIELD=value, record.frames=true|"

@@ -11,8 +11,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..config import ScenarioConfig
+from ..config import COMMAND_LINE, ScenarioConfig
 from ..errors import Problems
+from ..world import parse_world, world_sets
 from .connections import connections_of
 from .events import events_of, n_steps_of, stop_condition
 from .fmus import resolve_system, resolve_units, unit_checks
@@ -22,6 +23,19 @@ from .recording import recording_of
 from .refs import Refs
 from .seeds import seeds_of
 from .starts import frames_of, labels_of, start_values_of
+
+
+def apply_world(sc: ScenarioConfig, sys_cfg, problems: Problems) -> None:
+    """The scenario's world's values over its [set] (``--set`` keeps the last word), for the
+    units the system has."""
+    where = sc.set_origin.get("world", str(sc.path))
+    world, effects = parse_world(sc.world, problems, where)
+    if world is None:
+        return
+    for key, value, origin in world_sets(world, effects, sys_cfg.units):
+        if sc.set_origin.get(key) != COMMAND_LINE:
+            sc.set[key] = value
+            sc.set_origin[key] = origin
 
 
 def make_plan(sc: ScenarioConfig, problems: Problems, build_dir: Path | None = None) -> Plan | None:
@@ -34,6 +48,7 @@ def make_plan(sc: ScenarioConfig, problems: Problems, build_dir: Path | None = N
     if sys_cfg is None:
         return None
     sc.system_config = sys_cfg
+    apply_world(sc, sys_cfg, problems)
     h = sys_cfg.base_step
     units = resolve_units(sys_cfg, problems, build_dir)
     refs = Refs(sys_cfg, units, problems)
@@ -50,6 +65,7 @@ def make_plan(sc: ScenarioConfig, problems: Problems, build_dir: Path | None = N
     frames = frames_of(sc, units, start_values, problems)
     unit_checks(sc, sys_cfg, units, start_values, frames, problems)
     labels = labels_of(sys_cfg, start_values, refs, problems)
+    labels["world"] = sc.world  # every result names the world it was measured in
     if problems:
         return None
     return Plan(scenario=sc, system=sys_cfg, base_step=h, n_steps=n_steps,
