@@ -91,6 +91,7 @@ nav:
       - DMP: model/dmp.md
       - Perception: model/perception.md
       - Valve and turn: model/valve.md
+      - The realistic world: model/realistic.md
       - Parameters and sources: model/sources.md
   - Experiments:
       - experiments/index.md

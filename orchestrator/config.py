@@ -72,6 +72,7 @@ class ScenarioConfig:
     world: str = "ideal"  # a world's name (orchestrator.world): its effects' values over set
     set: dict = field(default_factory=dict)  # "unit.var" -> value
     set_origin: dict = field(default_factory=dict)  # "unit.var" -> file or "--set"
+    set_prefix: dict = field(default_factory=dict)  # "unit.var" -> its key's prefix in a world
     events: list = field(default_factory=list)
     record_signals: list = field(default_factory=lambda: ["*"])
     record_every: int = 1
@@ -344,6 +345,17 @@ def load_scenario(path: Path, problems: Problems) -> ScenarioConfig | None:
         else:
             sc.metrics[name] = expr
     return sc
+
+
+def set_where(sc: ScenarioConfig, ref: str) -> tuple[str, str]:
+    """(the file, the key) a value of the scenario's set came from: the scenario's [set], a
+    world's effect or --set."""
+    origin = sc.set_origin.get(ref, str(sc.path))
+    if origin == str(sc.path):
+        return origin, f"set.{truncated(ref)}"
+    if ref in sc.set_prefix:
+        return origin, sc.set_prefix[ref] + truncated(ref)
+    return origin, f"--set {truncated(ref)}"
 
 
 def parse_set_option(text: str, problems: Problems) -> tuple[str, object] | None:

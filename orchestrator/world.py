@@ -98,10 +98,10 @@ def parse_world(text: str, problems: Problems, where: str = "world"):
 
 
 def world_sets(world: World, effects: list, units) -> list:
-    """The (key, value, origin) the chosen effects set, for the units the system has."""
+    """The (key, value, effect) the chosen effects set, for the units the system has."""
     out = []
     for name in effects:
         for key, value in world.effects[name].set.items():
             if key.partition(".")[0] in units:
-                out.append((key, value, f"{world.path} (effects.{name})"))
+                out.append((key, value, name))
     return out

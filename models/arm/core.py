@@ -40,7 +40,7 @@ class ArmCore:
     def _loaded(self, out, inputs, dt):
         """The outputs with the links' loads (the vehicle's true attitude from ``eta``)."""
         R = Rzyx(*np.asarray(inputs["eta"], float)[3:])
-        out["base_wrench"] = self.loads.wrench(self.q, R, dt)
+        out["base_wrench"], self.tau = self.loads.update(self.q, R, dt)
         out["joint_torque"] = self.tau
         return out
 
@@ -49,7 +49,6 @@ class ArmCore:
         self.jaw = min(max(float(start["gripper"]), self.p.jaw_min), self.p.jaw_max)
         if self.loads is None:
             return self._outputs(np.zeros(4))
-        self.tau = self.loads.joint_torques(self.q)
         return self._loaded(self._outputs(np.zeros(4)), inputs, None)
 
     def step(self, t, dt, inputs):
@@ -63,5 +62,4 @@ class ArmCore:
         self.jaw += max(-self.jaw_rate * dt, min(self.jaw_rate * dt, j_c - self.jaw))
         if self.loads is None:
             return self._outputs(dq / dt)
-        self.tau = self.loads.joint_torques(self.q)
         return self._loaded(self._outputs(dq / dt), inputs, dt)

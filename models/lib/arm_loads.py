@@ -12,10 +12,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .arm5e import ARM5E, chain, link_points, mount
+from .arm5e import ARM5E, JAW_LENGTH, mount
 
 GRAVITY = 9.81  # m/s^2
 RHO = 1025.0    # kg/m^3, sea water (DESIGN 4.1)
+
+
+def _cross(a, b) -> np.ndarray:
+    """Row-wise cross products of (n, 3) arrays (np.cross costs several times more here)."""
+    return np.column_stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1],
+                            a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
+                            a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]])
 
 
 @dataclass(frozen=True)
@@ -32,64 +39,88 @@ class ArmLoads:
     """The wrench the arm puts on the vehicle (world frame, about the body origin): gravity
     and buoyancy of each link at its centre, less the same at the trim configuration, plus the
     drag and the reaction of each link's motion relative to the vehicle (finite differences of
-    its centre over the unit's steps)."""
+    its centre over the unit's steps); and the joints' static torques."""
 
     def __init__(self, p: ARM5E, links: Links, trim_q):
         self.p, self.links = p, links
-        ends = link_points(p, trim_q)
+        self.T_B0 = np.array(mount(p))
+        self.dh = [(p.dh_a[i], math.cos(p.dh_alpha[i]), math.sin(p.dh_alpha[i]), p.dh_d[i],
+                    p.dh_theta[i]) for i in range(4)]
+        ends = self.ends(trim_q)[0]
         self.length = np.linalg.norm(np.diff(ends, axis=0), axis=1)
         r = np.asarray(links.radius, float)
         self.volume = math.pi * r ** 2 * self.length
         self.mass = np.asarray(links.mass, float)
         self.net = (self.mass - RHO * self.volume) * GRAVITY  # N, down, per link
         self.inertia = self.mass + links.added_mass_coefficient * RHO * self.volume
-        self.area = 2.0 * r * self.length  # m^2, projected across the link
+        self.drag = 0.5 * RHO * links.drag_coefficient * 2.0 * r * self.length  # per |v| v
         self.trim_centres = self.centres(trim_q)
         self.prev = None  # (centres, their velocity) at the last step, body frame
 
+    def ends(self, q):
+        """(the links' ends (6, 3) as :func:`models.lib.arm5e.link_points`, the joints' axes'
+        origins and directions (4, 3) each), vehicle frame."""
+        T = self.T_B0
+        origins, axes, pts = [T[:3, 3]], [T[:3, 2]], [T[:3, 3]]
+        for i, (a, ca, sa, d, th) in enumerate(self.dh):
+            ct, st = math.cos(q[i] + th), math.sin(q[i] + th)
+            T = T @ np.array([[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st],
+                              [0.0, sa, ca, d], [0.0, 0.0, 0.0, 1.0]])
+            pts.append(T[:3, 3])
+            if i < 3:
+                origins.append(T[:3, 3])
+                axes.append(T[:3, 2])
+        pts.insert(4, T[:3, 3] - JAW_LENGTH * T[:3, 2])
+        return np.array(pts), np.array(origins), np.array(axes)
+
     def centres(self, q) -> np.ndarray:
-        ends = link_points(self.p, q)
-        return 0.5 * (ends[1:] + ends[:-1])
+        e = self.ends(q)[0]
+        return 0.5 * (e[1:] + e[:-1])
 
     def wrench(self, q, R_WB, dt: float | None) -> np.ndarray:
         """(6,): force and moment on the vehicle, world frame, about its origin; ``dt`` None
         at the start (no motion yet)."""
-        c = self.centres(q)
-        down = np.array([0.0, 0.0, 1.0])
-        F = np.zeros(3)
-        M = np.zeros(3)
-        v = np.zeros_like(c)
-        a = np.zeros_like(c)
+        return self.update(q, R_WB, dt)[0]
+
+    def update(self, q, R_WB, dt: float | None):
+        """(the wrench (6,), the joints' static torques (4,)) at ``q``, from one pass of the
+        kinematics."""
+        ends, origins, axes = self.ends(q)
+        c = 0.5 * (ends[1:] + ends[:-1])
         if dt is not None and self.prev is not None:
             v = (c - self.prev[0]) / dt
             a = (v - self.prev[1]) / dt
+        else:
+            v = a = np.zeros_like(c)
         self.prev = (c, v)
-        for i in range(5):
-            # the foam cancels the net weight at the trim's centres (body-fixed points):
-            # what is left is each weight's lever moved from there, turning with the vehicle
-            w = R_WB @ (c[i] - self.trim_centres[i])
-            f_g = self.net[i] * down
-            # the drag of the link's motion, and the vehicle pushing its mass along
-            vw, aw = R_WB @ v[i], R_WB @ a[i]
-            f_m = -0.5 * RHO * self.links.drag_coefficient * self.area[i] * \
-                np.linalg.norm(vw) * vw - self.inertia[i] * aw
-            r = R_WB @ c[i]
-            F += f_m
-            M += np.cross(w, f_g) + np.cross(r, f_m)
-        return np.concatenate([F, M])
+        f_g = self.net                                     # (5,) N, down (world z)
+        # the foam cancels the net weight at the trim's centres (body-fixed points): what is
+        # left is each weight's lever moved from there, turning with the vehicle; r x (0, 0,
+        # f) = (r_y f, -r_x f, 0)
+        w = (c - self.trim_centres) @ R_WB.T
+        M = np.array([w[:, 1] @ f_g, -(w[:, 0] @ f_g), 0.0])
+        F = np.zeros(3)
+        if dt is not None:
+            # the drag of each link's motion, and the vehicle pushing its mass along
+            vw, aw = v @ R_WB.T, a @ R_WB.T
+            f_m = -(self.drag * np.sqrt((vw * vw).sum(axis=1)))[:, None] * vw \
+                - self.inertia[:, None] * aw
+            F = f_m.sum(axis=0)
+            M = M + _cross(c @ R_WB.T, f_m).sum(axis=0)
+        # joint j turns about the z axis of frame j - 1 and carries the links from j on (the
+        # wrist roll's: the forearm and the jaws, on its axis); level vehicle, body frame
+        mom = np.column_stack([c[:, 1] * f_g, -c[:, 0] * f_g, np.zeros(5)])
+        s_mom = np.cumsum(mom[::-1], axis=0)[::-1][:4]
+        s_f = np.cumsum(f_g[::-1])[::-1][:4]
+        lever = s_mom - np.column_stack([origins[:, 1] * s_f, -origins[:, 0] * s_f,
+                                         np.zeros(4)])
+        tau = (axes * lever).sum(axis=1)
+        return np.concatenate([F, M]), tau
 
     def joint_torques(self, q) -> np.ndarray:
         """The joints' static torques (4,) holding the links' net weight (a level vehicle):
         about each joint's axis, of the links beyond it."""
-        frames = [np.array(T) for T in chain(self.p, [float(x) for x in q])]
-        ends = link_points(self.p, q)
-        c = 0.5 * (ends[1:] + ends[:-1])
-        down = np.array([0.0, 0.0, 1.0])
-        # joint j turns about the z axis of frame j-1 (the mount for the slew)
-        from_mount = [np.array(mount(self.p))] + frames[:3]
-        out = np.zeros(4)
-        beyond = {0: range(0, 5), 1: range(1, 5), 2: range(2, 5), 3: range(3, 5)}
-        for j in range(4):
-            o, z = from_mount[j][:3, 3], from_mount[j][:3, 2]
-            out[j] = sum(float(z @ np.cross(c[i] - o, self.net[i] * down)) for i in beyond[j])
-        return out
+        prev = self.prev
+        tau = self.update(q, np.eye(3), None)[1]
+        self.prev = prev
+        return tau

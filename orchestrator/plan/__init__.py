@@ -32,10 +32,11 @@ def apply_world(sc: ScenarioConfig, sys_cfg, problems: Problems) -> None:
     world, effects = parse_world(sc.world, problems, where)
     if world is None:
         return
-    for key, value, origin in world_sets(world, effects, sys_cfg.units):
+    for key, value, effect in world_sets(world, effects, sys_cfg.units):
         if sc.set_origin.get(key) != COMMAND_LINE:
             sc.set[key] = value
-            sc.set_origin[key] = origin
+            sc.set_origin[key] = str(world.path)
+            sc.set_prefix[key] = f"effects.{effect}.set."
 
 
 def make_plan(sc: ScenarioConfig, problems: Problems, build_dir: Path | None = None) -> Plan | None:

@@ -11,6 +11,7 @@ import numpy as np
 from models.framework.build import BuildError, build_fmu, builtin_units, fmu_dir_origin, unit_spec
 
 from ..config import (
+    set_where,
     SYSTEMS_DIR,
     ScenarioConfig,
     SystemConfig,
@@ -89,9 +90,7 @@ def unit_checks(sc, sys_cfg, units, start_values, frames, problems) -> None:
                 file, key = (sc.set_origin["record.frames"], "--set record.frames") \
                     if "record.frames" in sc.set_origin else (sc.path, "record.frames")
             elif ref in sc.set:
-                origin = sc.set_origin.get(ref, str(sc.path))
-                file, key = (origin, f"set.{ref}") if origin == str(sc.path) else \
-                    (origin, f"--set {ref}")
+                file, key = set_where(sc, ref)
             else:
                 file, key = sys_cfg.path, f"units.{name}.parameters.{param}"
             problems.add(file, key, what, allowed)

@@ -7,6 +7,7 @@ import os
 import re
 from pathlib import Path
 
+from ..config import set_where
 from ..errors import close_matches, quoted, truncated
 from ..variables import SUPPORTED_TEXT, with_article
 from .values import dependency_text, settable_before_init, value_for
@@ -110,8 +111,7 @@ def start_values_of(sc, sys_cfg, units, fed, refs, problems) -> dict:
                     for v, x in zip(vs, vals):
                         start_values[name][v.name] = (v, x)
     for ref, value in sc.set.items():
-        origin = sc.set_origin.get(ref, str(sc.path))
-        key = f"set.{truncated(ref)}" if origin == str(sc.path) else f"--set {truncated(ref)}"
+        origin, key = set_where(sc, ref)
         u, vs = refs(origin, key, ref)
         if vs is None or _not_settable(problems, origin, key, ref, u, vs, fed):
             continue

@@ -1,0 +1,129 @@
+"""Worlds (orchestrator/world.py) and scenarios that extend others: a world's values go over
+the scenario's [set] and under --set, only for the units the system has, effect by effect; the
+realistic world's file names a source for every effect; a bad world, effect or value is
+refused naming the file and key; every result names its world."""
+from __future__ import annotations
+
+import pytest
+
+from orchestrator.api import load
+from orchestrator.errors import ConfigError
+from orchestrator.world import WORLDS_DIR, load_world
+from orchestrator.errors import Problems
+
+SYSTEM = """
+[master]
+base_step = 0.01
+
+[units.a]
+fmu = "lowpass"
+
+[units.m]
+fmu = "oscillator"
+"""
+WORLD = """
+description = "a test world"
+[effects.slow]
+description = "a slower filter"
+source = "chosen"
+[effects.slow.set]
+"a.tau" = [2.0, 2.0, 2.0, 2.0, 2.0, 2.0]
+[effects.stiff]
+description = "a stiffer spring, and a unit the system lacks"
+source = "chosen"
+[effects.stiff.set]
+"m.stiffness" = 9.0
+"vehicle.mass" = 1.0
+"""
+
+
+def _start(plan, unit, name):
+    """A start value by name; a vector's elements (name[1], ...) as a list."""
+    vals = [value for var, value in plan.start_values[unit]
+            if var.name == name or var.name.startswith(name + "[")]
+    return vals[0] if len(vals) == 1 else (vals or None)
+
+
+@pytest.fixture
+def files(write):
+    write("system.toml", SYSTEM)
+    world = write("test_world.toml", WORLD)
+    return write, world
+
+
+def test_a_world_goes_over_the_scenario_and_under_the_command_line(files):
+    write, world = files
+    sc = write("scenario.toml", f'system = "system.toml"\nduration = 1.0\nworld = "{world}"\n'
+                                '[set]\n"a.tau" = [0.5, 0.5, 0.5, 0.5, 0.5, 0.5]\n')
+    plan = load(sc)
+    assert _start(plan, "a", "tau")[0] == 2.0 and _start(plan, "m", "stiffness") == 9.0
+    assert plan.labels["world"] == str(world)
+    assert plan.scenario.set_prefix["a.tau"] == "effects.slow.set."
+    plan = load(sc, ["a.tau=[0.25, 0.25, 0.25, 0.25, 0.25, 0.25]"])  # the command line has the last word
+    assert _start(plan, "a", "tau")[0] == 0.25
+    plan = load(sc, [f"world={world}:stiff"])  # one effect alone
+    assert _start(plan, "a", "tau")[0] == 0.5 and _start(plan, "m", "stiffness") == 9.0
+    plan = load(sc, ["world=ideal"])
+    assert _start(plan, "a", "tau")[0] == 0.5 and plan.labels["world"] == "ideal"
+
+
+@pytest.mark.parametrize("world, what", [
+    ("nowhere", "no world 'nowhere'"),
+    ("{world}:fast", "no effect 'fast' in test_world.toml; allowed: slow, stiff"),
+])
+def test_a_bad_world_or_effect_is_refused_with_what_is_allowed(files, world, what):
+    write, path = files
+    sc = write("scenario.toml", 'system = "system.toml"\nduration = 1.0\n')
+    with pytest.raises(ConfigError) as e:
+        load(sc, [f"world={world.format(world=path)}"])
+    assert what in str(e.value), str(e.value)
+
+
+def test_a_bad_value_in_a_world_file_names_the_file_and_key(files):
+    write, _ = files
+    bad = write("bad.toml", WORLD.replace('"m.stiffness" = 9.0', '"m.stiffness" = "soft"'))
+    sc = write("scenario.toml", f'system = "system.toml"\nduration = 1.0\nworld = "{bad}"\n')
+    with pytest.raises(ConfigError) as e:
+        load(sc)
+    assert "bad.toml" in str(e.value) and "effects.stiff.set.m.stiffness" in str(e.value)
+
+
+def test_the_realistic_world_names_a_source_and_a_description_for_every_effect():
+    p = Problems()
+    w = load_world(str(WORLDS_DIR / "realistic.toml"), p)
+    assert not p and len(w.effects) >= 12
+    for name, e in w.effects.items():
+        assert len(e.source) > 20 and len(e.description) > 20 and e.set, name
+    # the built-in realistic scenarios run in it, their systems' units only
+    plan = load("valve_grasp_perturbed_realistic")
+    assert plan.labels["world"] == "realistic"
+    assert _start(plan, "navigation", "dvl_sigma") == 0.01  # over the base's 0.0015
+    assert "valve" not in plan.units  # its effects left out, no problem raised
+    assert load("valve_turn_realistic").scenario.set["valve.breakaway_torque"] == 5.0
+
+
+def test_a_scenario_extends_another_merging_its_tables(files):
+    write, _ = files
+    write("base.toml", 'system = "system.toml"\nduration = 2.0\nseed = 3\n'
+                       '[set]\n"a.tau[1]" = 0.5\n"m.stiffness" = 2.0\n'
+                       '[[events]]\ntime = 0.5\nvariable = "a.u[1]"\naction = "override"\n'
+                       'value = 1.0\n')
+    sc = write("child.toml", 'extends = "base.toml"\nduration = 1.0\n[set]\n"m.stiffness" = 4.0\n'
+                             '[[events]]\ntime = 0.7\nvariable = "a.u[1]"\naction = "reset"\n')
+    plan = load(sc)
+    assert plan.scenario.duration == 1.0 and plan.scenario.seed == 3
+    assert _start(plan, "a", "tau") == 0.5 and _start(plan, "m", "stiffness") == 4.0
+    assert [e.time for e in plan.scenario.events] == [0.5, 0.7]
+
+
+def test_an_extends_cycle_or_a_missing_base_is_refused(files):
+    write, _ = files
+    write("one.toml", 'extends = "two.toml"\nsystem = "system.toml"\nduration = 1.0\n')
+    two = write("two.toml", 'extends = "one.toml"\n')
+    with pytest.raises(ConfigError) as e:
+        load(two)
+    assert "a cycle" in str(e.value)
+    lost = write("lost.toml", 'extends = "nowhere_at_all"\n')
+    with pytest.raises(ConfigError) as e:
+        load(lost)
+    assert "extends" in str(e.value) and "no scenario 'nowhere_at_all'" in str(e.value)
