@@ -165,7 +165,7 @@ def test_a_unit_mismatch_is_refused_on_the_connector_and_on_the_connection(
                      r"allowed: unit 'm'", err), err
     assert "(vehicle.eta[2] -> autopilot.eta[4], line" in err
     assert f"{bad}: SystemStructure.ssd: Connection 7 (vehicle.eta[2] -> autopilot.eta[4], " \
-        "line 117): a unit mismatch: vehicle.eta[2] is in 'm', autopilot.eta[4] in 'rad'" in err
+        "line 126): a unit mismatch: vehicle.eta[2] is in 'm', autopilot.eta[4] in 'rad'" in err
 
 
 def test_every_problem_of_an_archive_is_said_at_once(g500_ssp, tmp_path, capsys):
@@ -381,7 +381,7 @@ AP = '<ssd:Component name="autopilot" source="resources/autopilot.fmu" ' \
      "http://opensimulationplatform.com/SSP/OSPAnnotations"),
     ("a connector of kind inout", lambda t: t.replace(
         '<ssd:Connector name="mode" kind="input">', '<ssd:Connector name="mode" kind="inout">'),
-     None, "Connector 'mode' (line 63): kind 'inout'; allowed: input, output, parameter"),
+     None, "Connector 'mode' (line 72): kind 'inout'; allowed: input, output, parameter"),
     ("model exchange", lambda t: t.replace(AP, AP[:-1] + ' implementation="ModelExchange">'),
      None, "implementation 'ModelExchange'; allowed: CoSimulation or Any"),
     ("parameters of the system itself", lambda t: t.replace(
@@ -419,7 +419,7 @@ def test_a_corrupt_archive_is_refused_naming_the_member(g500_ssp, tmp_path, caps
     data[at] ^= 0xFF
     stored.write_bytes(bytes(data))
     err = _refused(tmp_path, stored, capsys)
-    assert "Component 'autopilot' (line 61): its FMU 'resources/autopilot.fmu' cannot be " \
+    assert "Component 'autopilot' (line 70): its FMU 'resources/autopilot.fmu' cannot be " \
            "read: BadZipFile: Bad CRC-32" in err
 
 
