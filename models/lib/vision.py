@@ -25,6 +25,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from .appearance import (Lights, glint_strength, irradiance, light_field, marine_snow,
+                         panel_texture)
 from .camera import Camera, distortion_maps
 
 PANEL_SIZE = (0.8, 0.5)          # m (DESIGN 4.3)
@@ -154,8 +156,12 @@ class Renderer:
     noise (OpenCV's generator) from which each frame takes its own crop, so that a frame costs
     about what ORB's detect-and-compute on it does (``valvesim bench vision``)."""
 
-    def __init__(self, cam: Camera, template: np.ndarray, seed: int = 0, distortion=None):
+    def __init__(self, cam: Camera, template: np.ndarray, seed: int = 0, distortion=None,
+                 lights: Lights | None = None):
         self.cam = cam
+        # the realistic world's appearance: the panel from its own texture under the
+        # vehicle's lights (models.lib.appearance); None: the template warped, daylight
+        self.lights = lights
         # a lens that is no pinhole: each frame rendered as the pinhole ``cam`` sees it, then
         # through the lens (models.lib.camera.distortion_maps)
         self.lens = distortion_maps(cam, distortion) if distortion is not None and \
@@ -174,6 +180,10 @@ class Renderer:
         self.wall = cv2.resize(wall.astype(np.uint8), (self.W, self.H),
                                interpolation=cv2.INTER_CUBIC)
         self.S = template_to_panel(template.shape[1], template.shape[0])
+        if lights is not None:
+            self.texture = panel_texture(template, seed)
+            self.S_texture = template_to_panel(self.texture.shape[1], self.texture.shape[0])
+            self.beam = light_field(lights, self.rays, self.ray_norm)
         self._backgrounds = {}
         cv2.setRNGSeed(int(seed))
         self.noise = np.empty((2 * self.H, 2 * self.W * 3), np.int16)  # N(0, 1) x 16
@@ -194,10 +204,31 @@ class Renderer:
             out[..., ch] = (J * t + VEIL[ch] * (1.0 - t)) * vignette
         return cv2.convertScaleAbs(out, alpha=255.0)
 
+    def _degrade_lit(self, gray, rng, box, p, centre_range) -> np.ndarray:
+        """:meth:`_degrade` under the vehicle's lights: the surface lit by the ambient daylight
+        and the lamp (relative to the panel's centre, which the auto exposure holds), the
+        veil dimmer off the beam's axis and brighter on it (backscatter)."""
+        L = self.lights
+        x0, y0, x1, y1 = box
+        beam, vignette = self.beam[y0:y1, x0:x1], self.vignette[y0:y1, x0:x1]
+        J = gray.astype(np.float32) * (1.0 / 255.0)
+        veil = L.ambient + L.backscatter * beam
+        out = np.empty(gray.shape + (3,), np.float32)
+        for ch in range(3):
+            t = np.exp(-p["c"][ch] * rng)
+            E = L.ambient + (1.0 - L.ambient) * irradiance(L, beam, rng, centre_range,
+                                                           p["c"][ch])
+            out[..., ch] = (J * E * t + VEIL[ch] * veil * (1.0 - t)) * vignette
+        return cv2.convertScaleAbs(out, alpha=255.0)
+
     def _background(self, preset: str) -> np.ndarray:
         if preset not in self._backgrounds:
             rng = np.full((self.H, self.W), WALL_RANGE, np.float32)
-            bg = self._degrade(self.wall, rng, self.vignette, PRESETS[preset])
+            if self.lights is not None:  # the far wall: the lamp's light is lost on the way
+                bg = self._degrade_lit(self.wall, rng, (0, 0, self.W, self.H), PRESETS[preset],
+                                       WALL_RANGE)
+            else:
+                bg = self._degrade(self.wall, rng, self.vignette, PRESETS[preset])
             if PRESETS[preset]["blur"] > 0:
                 bg = cv2.GaussianBlur(bg, (0, 0), PRESETS[preset]["blur"])
             self._backgrounds[preset] = bg
@@ -226,6 +257,8 @@ class Renderer:
                     cv2.GaussianBlur(sub, (0, 0), p["blur"], dst=sub)
         if scene.arm is not None:
             self._arm(img, scene, p)
+        if self.lights is not None:
+            marine_snow(img, cam, self.lights, self.beam, self._centre_range(T), p["c"], seed)
         if self.lens is not None:
             img = cv2.remap(img, self.lens[0], self.lens[1], cv2.INTER_LINEAR,
                             borderMode=cv2.BORDER_REPLICATE)
@@ -241,13 +274,21 @@ class Renderer:
             q = [tuple(int(round(c * 16)) for c in pt) for pt in uv]
             cv2.line(img, q[0], q[1], colour, int(round(w)), cv2.LINE_AA, shift=4)
 
+    @staticmethod
+    def _centre_range(T_CP) -> float:
+        """The panel's centre's range: what the auto exposure holds (lights only)."""
+        return max(float(np.linalg.norm(T_CP[:3, 3])), 0.1)
+
     def _panel(self, img, scene, box, uvc, segs, p):
         """The panel and its handles, degraded, into ``img`` inside ``box``."""
         cam, T = self.cam, scene.T_CP
         x0, y0, x1, y1 = box
         shift = np.array([[1.0, 0.0, -x0], [0.0, 1.0, -y0], [0.0, 0.0, 1.0]])
         gray = self.wall[y0:y1, x0:x1].copy()
-        cv2.warpPerspective(self.template, shift @ self.homography(T), (x1 - x0, y1 - y0),
+        tex, S = (self.texture, self.S_texture) if self.lights is not None else \
+            (self.template, self.S)
+        M = np.column_stack([T[:3, 0], T[:3, 1], T[:3, 3]])
+        cv2.warpPerspective(tex, shift @ cam.K() @ M @ S, (x1 - x0, y1 - y0),
                             dst=gray, flags=cv2.INTER_LINEAR,
                             borderMode=cv2.BORDER_TRANSPARENT)
         for a, b in segs:
@@ -264,7 +305,20 @@ class Renderer:
         cv2.fillConvexPoly(mask, np.round(uvc[[0, 1, 3, 2]] - (x0, y0)).astype(np.int32), 1)
         rng = np.where(mask.astype(bool) & (lam > 0) & (lam < WALL_RANGE),
                        lam * self.ray_norm[y0:y1, x0:x1], WALL_RANGE).astype(np.float32)
-        img[y0:y1, x0:x1] = self._degrade(gray, rng, self.vignette[y0:y1, x0:x1], p)
+        if self.lights is None:
+            img[y0:y1, x0:x1] = self._degrade(gray, rng, self.vignette[y0:y1, x0:x1], p)
+            return
+        img[y0:y1, x0:x1] = self._degrade_lit(gray, rng, box, p, self._centre_range(T))
+        for a, b in segs:  # the handles' glints, along each bar's crest
+            a_C, b_C = T[:3, :3] @ a + T[:3, 3], T[:3, :3] @ b + T[:3, 3]
+            uv, zz = cam.project(T, np.array([a, b]))
+            g = glint_strength(self.lights, b_C - a_C, 0.5 * (a_C + b_C))
+            if np.all(zz > 0.05) and g > 0.05:
+                z = float(zz.mean())
+                level = tuple(min(255.0, 255.0 * self.lights.glint * g * math.exp(-2 * c * z))
+                              for c in p["c"])
+                q = [tuple(int(round(c * 16)) for c in pt) for pt in uv]
+                cv2.line(img, q[0], q[1], level, 1, cv2.LINE_AA, shift=4)
 
     def _noise(self, img, seed: int, p) -> np.ndarray:
         """Shot and read noise, sigma = sqrt(0.05 I + read^2) DN, from a crop of the tile."""

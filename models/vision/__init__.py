@@ -87,6 +87,12 @@ PORTS = (
           "from it with the seed (the frames are taken from there), the unit outputs the "
           "calibrated one (camera_mount)", default=(0.0, 0.0), min=0.0,
           source="chosen: 0, a perfectly calibrated mount (the ideal world)"),
+    Param("appearance", 1, "1", "the panel drawn from its own model (another resolution, "
+          "fouling, another day's light) under the vehicle's lights (beam, backscatter, "
+          "glints on the handles, marine snow), image mode; off: the detector's template "
+          "warped into the frame, daylight", default=False, type="Boolean",
+          source="chosen: off, the ideal world (models.lib.appearance; "
+          "docs/model/realistic.md)"),
     Param("frames_dir", 1, "", "a folder to save every frame in, the detection drawn on it "
           "(frame_NNNNN.jpg; made if missing); empty: none saved", default="", type="String",
           source="chosen"),

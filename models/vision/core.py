@@ -9,6 +9,7 @@ import cv2
 import numpy as np
 
 from ..lib import arm5e, vision
+from ..lib.appearance import Lights
 from ..lib.arm5e import pose_matrix, pose_vector
 from ..lib.camera import Camera, calibration_draw, inverse, mount_draw, undistortion_maps
 from ..framework.shipped import shipped
@@ -68,7 +69,8 @@ class VisionCore:
             self.cam, lens, np.ravel(params["calibration_sigma"]),
             np.random.default_rng([47, self.seed]))
         self.renderer = vision.Renderer(self.true_cam, self.template, seed=self.seed,
-                                        distortion=lens)
+                                        distortion=lens,
+                                        lights=Lights() if params["appearance"] else None)
         # the detector's undistortion, with its calibration of the lens (None: a pinhole)
         self.undistort = undistortion_maps(self.cam, calibrated) if any(calibrated) else None
         self.detector = vision.Detector(self.cam, self.template)
