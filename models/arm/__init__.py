@@ -8,6 +8,7 @@ straight ahead G is oriented as the vehicle and its roll is the wrist roll. The
 kinematics and every parameter with its source are in :mod:`models.lib.arm5e`.
 """
 from ..lib.arm5e import ARM5E
+from ..lib.valve_task import Jaws
 from ..framework.ports import Input, Output, Param, UnitSpec
 from .core import ArmCore
 
@@ -22,8 +23,19 @@ PORTS = (
            "and ZYX Euler angles of X_BE"),
     Input("eta", 6, ("m",) * 3 + ("rad",) * 3, "the vehicle's true pose (its attitude turns "
           "the links' weight into the vehicle's frame; with loads on)"),
+    Input("panel_pose", 6, ("m",) * 3 + ("rad",) * 3, "the panel's true pose (for the "
+          "collisions)"),
+    Input("handle_angle", 4, "rad", "the handles' true angles (for the collisions)"),
+    Input("task_valve", 1, "1", "the task's valve (its bar left to the valve unit when "
+          "task_bar_contact is off)", type="Integer", default=2, min=1, max=4),
     Output("base_wrench", 6, ("N",) * 3 + ("N.m",) * 3, "the arm's load on the vehicle: "
-           "force and moment about the body origin, world frame (0 with loads off)"),
+           "force and moment about the body origin, world frame: its links' loads and the "
+           "panel's contacts on it (0 with both off)"),
+    Output("contact_force", 1, "N", "the largest contact force with the panel now"),
+    Output("in_contact", 1, "1", "the arm or the gripper touches the panel", type="Boolean"),
+    Output("bar_hit", 1, "1", "the gripper or the arm came onto a bar with the jaws fully "
+           "open, before they close (with bar_hit_force or more; latched): a failed grasp of "
+           "its own class", type="Boolean"),
     Output("joint_torque", 4, "N.m", "the joints' static torques holding the links' net "
            "weight, level vehicle (0 with loads off)"),
     *ARM5E.param_ports(),
@@ -43,6 +55,22 @@ PORTS = (
     Param("trim_q", 4, "rad", "the configuration the vehicle is trimmed for (its foam and "
           "ballast cancel the arm's net weight there)", default=(0.0, 1.0723, 1.5269, 0.0),
           source="chosen: the valve task's carrying start (systems/valve_task*.toml)"),
+    Param("collisions", 1, "1", "the arm's links, the palm and the fingers against the "
+          "panel's face, the stems and the bars, in 3-D, the contacts' wrench on the vehicle",
+          default=False, type="Boolean", source="chosen: off, the ideal world (none)"),
+    Param("contact_stiffness", 1, "N/m", "the contacts' penalty stiffness", default=2.0e4,
+          min=0.0, source="chosen: 5 mm at 100 N, a padded gripper on a steel panel"),
+    Param("contact_damping", 1, "N.s/m", "the contacts' damping", default=1.5e3, min=0.0,
+          source="chosen: about half the critical damping of the vehicle on that spring"),
+    Param("valve_centres", 12, "m", "valve centres in the panel frame, (x, y, z) x 4",
+          default=(-0.25, -0.125, 0.11, 0.0, -0.125, 0.11, 0.0, 0.125, 0.11,
+                   0.25, -0.125, 0.11), source="udg_pandora (DESIGN 4.3)"),
+    Param("task_bar_contact", 1, "1", "the task valve's bar among the contacts (off where the "
+          "valve unit models that bar's contact with the jaws)", default=True,
+          type="Boolean", source="chosen"),
+    Param("bar_hit_force", 1, "N", "a contact with a bar this strong, the jaws open, is a hit",
+          default=5.0, min=0.0, source="chosen: well above the contact's numerical noise"),
+    *Jaws.param_ports(exclude=("roll_tolerance", "approach_tolerance", "jaw_depth")),
     Param("joint_torque_max", 4, "N.m", "the joints' torque limits: a joint whose static "
           "torque is over its limit stalls (geared drives are not back-driven)",
           default=(1.0e3, 1.0e3, 1.0e3, 1.0e3), min=0.0,

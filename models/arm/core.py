@@ -5,9 +5,13 @@ import math
 
 import numpy as np
 
-from ..lib import arm5e
+from ..lib import arm5e, valve_task
 from ..lib.arm_loads import ArmLoads, Links
+from ..lib.contact import Contact, PanelContacts, robot_capsules, wrench_about
 from ..lib.gnc import Rzyx
+
+
+OPEN_MARGIN = 0.05  # rad: the jaws this near fully open are open (not yet closing)
 
 
 class ArmCore:
@@ -28,6 +32,15 @@ class ArmCore:
                               np.ravel(params["trim_q"])) if params["loads"] else None
         self.tau_max = np.asarray(params["joint_torque_max"], dtype=float)
         self._zero = np.zeros(6), np.zeros(4)
+        # the realistic world's collisions with the panel (models.lib.contact)
+        self.jaws = valve_task.Jaws.from_params(params)
+        self.contacts = PanelContacts(
+            Contact(float(params["contact_stiffness"]), float(params["contact_damping"])),
+            params["valve_centres"], self.jaws.bar_length, self.jaws.bar_radius) \
+            if params["collisions"] else None
+        self.radii = np.asarray(params["link_radius"], dtype=float)
+        self.task_bar = bool(params["task_bar_contact"])
+        self.hit_force = float(params["bar_hit_force"])
 
     def _outputs(self, q_dot):
         if self._x_be is None or not np.array_equal(self.q, self._q_fk):
@@ -35,7 +48,37 @@ class ArmCore:
             self._q_fk = self.q.copy()
             self._x_be = arm5e.grasp_pose(self.p, self.q)
         return {"q": self.q.copy(), "q_dot": q_dot, "gripper": self.jaw, "x_be": self._x_be,
-                "base_wrench": self._zero[0], "joint_torque": self._zero[1]}
+                "base_wrench": self._zero[0], "joint_torque": self._zero[1],
+                "contact_force": 0.0, "in_contact": False, "bar_hit": False}
+
+    def _touching(self, out, inputs, dt):
+        """The outputs with the panel's contacts on the arm (their wrench into base_wrench):
+        the links, the palm and the fingers as capsules in the world at the vehicle's true
+        pose, against the face, the stems and the bars."""
+        eta = np.asarray(inputs["eta"], float)
+        R = Rzyx(*eta[3:])
+        pts_B = self.points(self.q)
+        pts = eta[:3] + pts_B @ R.T
+        closing = R @ arm5e.pose_matrix(self._x_be)[:3, 2]  # G's z: the jaws close along it
+        caps = robot_capsules(pts, valve_task.half_gap(self.jaws, self.jaw), closing,
+                              self.radii)
+        skip = () if self.task_bar else (int(inputs["task_valve"]),)
+        found = self.contacts.forces(caps, arm5e.pose_matrix(inputs["panel_pose"]),
+                                     np.asarray(inputs["handle_angle"], float), dt or 0.0, skip)
+        out["base_wrench"] = out["base_wrench"] + wrench_about(eta[:3], found)
+        forces = [float(np.linalg.norm(f)) for _, _, f, _ in found]
+        out["contact_force"] = max(forces, default=0.0)
+        out["in_contact"] = bool(found)
+        if self.jaw >= self.p.jaw_max - OPEN_MARGIN and any(
+                what.startswith("bar") and fn >= self.hit_force
+                for (_, _, _, what), fn in zip(found, forces)):
+            self.hit = True  # onto the bar with the jaws open: a failed grasp of its own
+        out["bar_hit"] = self.hit
+        return out
+
+    def points(self, q):
+        """The arm's link points in the vehicle frame (6, 3)."""
+        return self.loads.ends(q)[0] if self.loads is not None else arm5e.link_points(self.p, q)
 
     def _loaded(self, out, inputs, dt):
         """The outputs with the links' loads (the vehicle's true attitude from ``eta``)."""
@@ -47,9 +90,16 @@ class ArmCore:
     def reset(self, start, inputs):
         self.q = np.clip(np.array(start["q"], dtype=float), self.lo, self.hi)
         self.jaw = min(max(float(start["gripper"]), self.p.jaw_min), self.p.jaw_max)
-        if self.loads is None:
-            return self._outputs(np.zeros(4))
-        return self._loaded(self._outputs(np.zeros(4)), inputs, None)
+        self.hit = False
+        return self._loads_and_contacts(np.zeros(4), inputs, None)
+
+    def _loads_and_contacts(self, q_dot, inputs, dt):
+        out = self._outputs(q_dot)
+        if self.loads is not None:
+            out = self._loaded(out, inputs, dt)
+        if self.contacts is not None:
+            out = self._touching(out, inputs, dt)
+        return out
 
     def step(self, t, dt, inputs):
         q_c = np.clip(inputs["q_cmd"], self.lo, self.hi)
@@ -60,6 +110,4 @@ class ArmCore:
         self.q = np.clip(self.q + dq, self.lo, self.hi)
         j_c = min(max(float(inputs["gripper_cmd"]), self.p.jaw_min), self.p.jaw_max)
         self.jaw += max(-self.jaw_rate * dt, min(self.jaw_rate * dt, j_c - self.jaw))
-        if self.loads is None:
-            return self._outputs(dq / dt)
-        return self._loaded(self._outputs(dq / dt), inputs, dt)
+        return self._loads_and_contacts(dq / dt, inputs, dt)

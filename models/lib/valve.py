@@ -41,11 +41,10 @@ from dataclasses import dataclass
 import pymunk
 
 from . import params as _params
-from .arm5e import ARM5E
 from .valve_task import Jaws
+from .valve_task import half_gap as valve_task_half_gap
 
 _p = _params.sourced
-_ARM = ARM5E()
 # the properties' setters, called directly: pymunk's own __setattr__ (a check of the name on
 # every assignment) was a fifth of the step
 _SET_FORCE = pymunk.Body.force.fset
@@ -139,16 +138,9 @@ class Valve(_params.Sourced):
 
 
 def half_gap(valve: Valve, jaws: Jaws, opening: float) -> float:
-    """The jaws' half-gap (m: from the grasp point to each jaw's inner face) at the arm's jaw
-    ``opening`` (rad), linear between three points: closed (``jaw_min``, the URDF's), the bar's
-    radius less the squeeze ``grip_force / jaw_stiffness``; ``jaw_grip_angle``, the bar's
-    radius; fully open (``jaw_max``), ``jaw_half_opening``."""
-    lo, mid, hi = _ARM.jaw_min, jaws.jaw_grip_angle, _ARM.jaw_max
-    r = jaws.bar_radius
-    if opening <= mid:
-        g0 = r - valve.grip_force / valve.jaw_stiffness
-        return g0 + (r - g0) * (max(opening, lo) - lo) / (mid - lo)
-    return r + (jaws.jaw_half_opening - r) * (min(opening, hi) - mid) / (hi - mid)
+    """The jaws' half-gap (m) at the arm's jaw ``opening`` (rad), closed on the bar less the
+    squeeze ``grip_force / jaw_stiffness`` (:func:`models.lib.valve_task.half_gap`)."""
+    return valve_task_half_gap(jaws, opening, valve.grip_force / valve.jaw_stiffness)
 
 
 class ValvePhysics:

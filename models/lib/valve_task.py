@@ -17,8 +17,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import params as _params
-from .arm5e import pose_matrix, pose_vector
+from .arm5e import ARM5E, pose_matrix, pose_vector
 from .gnc import euler_zyx
+
+_ARM = ARM5E()  # the jaws' opening range
 
 UDG = "udg_pandora udg_pandora_sim/config/visual_detector.yaml and valve meshes (DESIGN 4.3)"
 _p = _params.sourced
@@ -119,6 +121,19 @@ def grasp_geometry(T_VG) -> dict:
             "along_bar": abs(float(p @ bar)), "roll": abs(bar_angle(roll)),
             "approach": math.acos(max(-1.0, min(1.0, float(T_VG[0, 0])))),
             "distance": float(np.linalg.norm(p))}
+
+
+def half_gap(jaws: Jaws, opening: float, squeeze: float = 0.0) -> float:
+    """The jaws' half-gap (m: from the grasp point to each jaw's inner face) at the arm's jaw
+    ``opening`` (rad), linear between three points: closed (``jaw_min``, the URDF's), the bar's
+    radius less the ``squeeze`` (m); ``jaw_grip_angle``, the bar's radius; fully open
+    (``jaw_max``), ``jaw_half_opening``."""
+    lo, mid, hi = _ARM.jaw_min, jaws.jaw_grip_angle, _ARM.jaw_max
+    r = jaws.bar_radius
+    if opening <= mid:
+        g0 = r - squeeze
+        return g0 + (r - g0) * (max(opening, lo) - lo) / (mid - lo)
+    return r + (jaws.jaw_half_opening - r) * (min(opening, hi) - mid) / (hi - mid)
 
 
 def holds(jaws: Jaws, geometry: dict) -> bool:

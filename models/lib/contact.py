@@ -1,0 +1,173 @@
+"""Collisions of the arm and the gripper with the panel (the realistic world, issue 29), in 3-D.
+
+The robot's side: the arm's four links and the gripper's palm as capsules (segments with
+radii, :func:`models.lib.arm5e.link_points`), and the two fingers as thin capsules either side
+of the grasp axis at the jaws' half-gap. The panel's side: its face, a 0.8 x 0.5 m rectangle,
+solid behind; each valve's stem (from the face to the bar) and T-bar as capsules. A contact is
+a penalty spring and damper along the separation, ``k d + c d_dot`` (no pull), at the contact
+point; its reaction on the robot is passed through the arm to the vehicle as a wrench about
+the vehicle's origin (world frame).
+
+A hit on a bar with the jaws open (the gripper coming onto the bar instead of around it) is
+its own failure class: ``bar_hit``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+PANEL_HALF = (0.4, 0.25)  # m: the face's half-width and half-height (DESIGN 4.3)
+STEM_RADIUS = 0.012       # m: the valve's stem and bonnet (chosen: a 1-inch valve's)
+FINGER_RADIUS = 0.006     # m: half a jaw's 12 mm thickness with its pad (chosen)
+PALM_RADIUS = 0.035       # m: the gripper's body behind the jaws (chosen)
+SAMPLES = 7               # points along a capsule checked against the face
+
+
+def closest_segment_points(p0, p1, q0, q1) -> tuple[np.ndarray, np.ndarray]:
+    """The closest points of segments p0 p1 and q0 q1 (Ericson, Real-Time Collision
+    Detection, 5.1.9)."""
+    d1, d2, r = p1 - p0, q1 - q0, p0 - q0
+    a, e, f = float(d1 @ d1), float(d2 @ d2), float(d2 @ r)
+    if a <= 1e-12 and e <= 1e-12:
+        return p0, q0
+    if a <= 1e-12:
+        return p0, q0 + min(max(f / e, 0.0), 1.0) * d2
+    c = float(d1 @ r)
+    if e <= 1e-12:
+        return p0 + min(max(-c / a, 0.0), 1.0) * d1, q0
+    b = float(d1 @ d2)
+    den = a * e - b * b
+    s = min(max((b * f - c * e) / den, 0.0), 1.0) if den > 1e-12 else 0.0
+    t = (b * s + f) / e
+    if t < 0.0:
+        t, s = 0.0, min(max(-c / a, 0.0), 1.0)
+    elif t > 1.0:
+        t, s = 1.0, min(max((b - c) / a, 0.0), 1.0)
+    return p0 + s * d1, q0 + t * d2
+
+
+def closest_points(p0, p1, q0, q1):
+    """:func:`closest_segment_points` over broadcast arrays of segments (..., 3)."""
+    p0, p1, q0, q1 = np.broadcast_arrays(p0, p1, q0, q1)
+    d1, d2, r = p1 - p0, q1 - q0, p0 - q0
+    a = (d1 * d1).sum(-1)
+    e = (d2 * d2).sum(-1)
+    f = (d2 * r).sum(-1)
+    c = (d1 * r).sum(-1)
+    b = (d1 * d2).sum(-1)
+    den = a * e - b * b
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = np.where(den > 1e-12, np.clip((b * f - c * e) / den, 0.0, 1.0), 0.0)
+        s = np.where(a > 1e-12, s, 0.0)
+        t = np.where(e > 1e-12, (b * s + f) / e, 0.0)
+        s_lo = np.where(a > 1e-12, np.clip(-c / a, 0.0, 1.0), 0.0)
+        s_hi = np.where(a > 1e-12, np.clip((b - c) / a, 0.0, 1.0), 0.0)
+    s = np.where(t < 0.0, s_lo, np.where(t > 1.0, s_hi, s))
+    t = np.clip(t, 0.0, 1.0)
+    return p0 + s[..., None] * d1, q0 + t[..., None] * d2
+
+
+@dataclass(frozen=True)
+class Contact:
+    stiffness: float = 2.0e4   # N/m: 5 mm at 100 N, a padded gripper on a steel panel (chosen)
+    damping: float = 1.5e3     # N s/m: about half the critical damping of the vehicle (chosen)
+
+
+def _push(k, c, depth, rate) -> float:
+    """The penalty force (N, >= 0): spring and damper, no pull."""
+    return max(0.0, k * depth + c * rate)
+
+
+class PanelContacts:
+    """The contacts of one step: call with the robot's capsules and the panel's pose; keeps
+    each contact's last depth for its rate."""
+
+    def __init__(self, contact: Contact, centres, bar_length: float, bar_radius: float):
+        self.c = contact
+        self.centres = np.asarray(centres, float).reshape(4, 3)
+        self.bar_half, self.bar_r = 0.5 * bar_length, bar_radius
+        self.last: dict = {}
+
+    def handles(self, T_WP, angles, skip=()):
+        """The stems and bars as (name, a, b, radius) capsules, world frame."""
+        R, o = T_WP[:3, :3], T_WP[:3, 3]
+        out = []
+        for k, c in enumerate(self.centres):
+            base = o + R @ np.array([c[0], c[1], 0.0])
+            hub = o + R @ c
+            out.append((f"stem{k + 1}", base, hub, STEM_RADIUS))
+            if k + 1 in skip:
+                continue
+            d = R @ np.array([np.cos(angles[k]), np.sin(angles[k]), 0.0]) * self.bar_half
+            out.append((f"bar{k + 1}", hub - d, hub + d, self.bar_r))
+        return out
+
+    def forces(self, capsules, T_WP, angles, dt: float, skip=()):
+        """[(robot capsule's name, point, force on the robot (world), what it touched)] for
+        each contact now; ``capsules``: (name, a, b, radius) of the robot, world frame."""
+        R, o = T_WP[:3, :3], T_WP[:3, 3]
+        n = R[:, 2]  # the face's outward normal (toward the vehicle)
+        names = [c[0] for c in capsules]
+        A = np.array([c[1] for c in capsules])
+        B = np.array([c[2] for c in capsules])
+        r = np.array([c[3] for c in capsules])
+        found, seen = [], {}
+        # the face: the deepest of each capsule's samples over the rectangle
+        s = np.linspace(0.0, 1.0, SAMPLES)
+        P = A[:, None, :] + s[None, :, None] * (B - A)[:, None, :]
+        local = (P - o) @ R
+        inside = (np.abs(local[..., 0]) <= PANEL_HALF[0]) & \
+            (np.abs(local[..., 1]) <= PANEL_HALF[1]) & (local[..., 2] > -0.2)
+        depth = np.where(inside, r[:, None] - local[..., 2], -1.0)
+        j = np.argmax(depth, axis=1)
+        for i in np.nonzero(depth[np.arange(len(r)), j] > 0)[0]:
+            p = P[i, j[i]] - local[i, j[i], 2] * n
+            found.append(self._contact((names[i], "face"), float(depth[i, j[i]]), p, n, dt,
+                                       seen, names[i]))
+        # the stems and the bars: every pair at once
+        hs = self.handles(T_WP, angles, skip)
+        QA = np.array([h[1] for h in hs])
+        QB = np.array([h[2] for h in hs])
+        qr = np.array([h[3] for h in hs])
+        pa, pb = closest_points(A[:, None, :], B[:, None, :], QA[None], QB[None])
+        gap = pb - pa
+        d = np.sqrt((gap * gap).sum(axis=-1))
+        pen = r[:, None] + qr[None, :] - d
+        for i, k in zip(*np.nonzero(pen > 0)):
+            normal = -gap[i, k] / d[i, k] if d[i, k] > 1e-12 else n
+            found.append(self._contact((names[i], hs[k][0]), float(pen[i, k]),
+                                       0.5 * (pa[i, k] + pb[i, k]), normal, dt, seen,
+                                       names[i]))
+        self.last = seen
+        return found
+
+    def _contact(self, key, depth, point, normal, dt, seen, name):
+        rate = (depth - self.last.get(key, depth)) / dt if dt > 0 else 0.0
+        seen[key] = depth
+        f = _push(self.c.stiffness, self.c.damping, depth, rate)
+        return name, point, f * normal, key[1]
+
+
+def robot_capsules(points_W, half_gap: float, closing_axis_W, radii) -> list:
+    """The robot's capsules, world frame: the four links from the arm's link points (6, 3)
+    (base to shoulder, upper arm, elbow, forearm), the palm at the jaws' root, and the two
+    fingers from the root to the grasp point, ``half_gap`` either side along the jaws'
+    closing axis."""
+    names = ("base", "upper arm", "elbow", "forearm")
+    caps = [(names[i], points_W[i], points_W[i + 1], radii[i]) for i in range(4)]
+    root, tip = points_W[4], points_W[5]
+    caps.append(("palm", root, root, PALM_RADIUS))
+    off = (half_gap + FINGER_RADIUS) * np.asarray(closing_axis_W, float)
+    caps.append(("finger 1", root + off, tip + off, FINGER_RADIUS))
+    caps.append(("finger 2", root - off, tip - off, FINGER_RADIUS))
+    return caps
+
+
+def wrench_about(origin_W, contacts) -> np.ndarray:
+    """The contacts' forces on the robot as one wrench (6,) about ``origin_W`` (world)."""
+    F, M = np.zeros(3), np.zeros(3)
+    for _, p, f, _ in contacts:
+        F += f
+        M += np.cross(p - origin_W, f)
+    return np.concatenate([F, M])
