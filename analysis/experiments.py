@@ -7,6 +7,11 @@ A failed run is classified from its trace by these rules, the first that holds:
   in a row the panel was in view (at least half its face in the image, ``vision.in_view``)
   and no camera detection was taken into the filter (``navigation.since_camera``): the
   detector lost it or the filter's gate refused it;
+- ``lost bottom lock``: the DVL without bottom lock (``navigation.dvl_lost``) for
+  ``LOCK_S`` seconds in a row (nine of ten pings), where the trace records it (the realistic
+  world's bottom lock);
+- ``collision``: the gripper or the arm came onto a bar with the jaws open
+  (``arm.bar_hit``, the realistic world's collisions);
 - ``grasp missed``: the jaws closed (``controller.grasp_state`` >= 1) but do not hold the
   task's bar (``panel.success`` 0 at the end);
 - ``IK dead end``: the run ended on the reach unit's vehicle branch (``reach.branch`` 1): the
@@ -34,7 +39,9 @@ from .plotting import pyplot
 from .sweeps import SweepError, read_sweep, success_of, wilson, world_note
 
 LOST_S = 5.0  # s: the panel in view this long without an accepted detection: lost
-CLASSES = ("lost panel", "grasp missed", "IK dead end", "timeout", "other")
+LOCK_S = 2.0  # s: the DVL without bottom lock this long in a row: lost
+CLASSES = ("lost panel", "lost bottom lock", "collision", "grasp missed", "IK dead end",
+           "timeout", "other")
 
 
 def _longest_run(t: np.ndarray, flag: np.ndarray) -> float:
@@ -48,6 +55,29 @@ def _longest_run(t: np.ndarray, flag: np.ndarray) -> float:
     if start is not None:
         best = max(best, t[-1] - start)
     return float(best)
+
+
+def lock_lost(t: np.ndarray, lost: np.ndarray) -> bool:
+    """Whether the DVL's lost-ping count rose at nine of every ten pings (5 Hz) over some
+    ``LOCK_S`` seconds: its bottom lock lost that long."""
+    j = 0
+    for i in range(len(t)):
+        while t[i] - t[j] > LOCK_S + 1e-9:
+            j += 1
+        if t[i] - t[j] >= LOCK_S - 1e-9 and lost[i] - lost[j] >= 0.9 * 5 * LOCK_S:
+            return True
+    return False
+
+
+def upstream_class(tr: dict, t: np.ndarray) -> str | None:
+    """The realistic world's classes that come before the grasp's own, where the trace
+    records their signals: the bottom lock lost, a collision onto a bar."""
+    if "navigation.dvl_lost" in tr and \
+            lock_lost(t, np.asarray(tr["navigation.dvl_lost"], float)):
+        return "lost bottom lock"
+    if "arm.bar_hit" in tr and np.any(np.asarray(tr["arm.bar_hit"]) > 0):
+        return "collision"
+    return None
 
 
 def classify(tr: dict) -> str:
@@ -64,6 +94,9 @@ def classify(tr: dict) -> str:
     blind = (np.asarray(tr["vision.in_view"], float) >= 0.5) & (since > 0.5)
     if _longest_run(t, blind) > LOST_S:
         return "lost panel"
+    early = upstream_class(tr, t)
+    if early:
+        return early
     state = np.asarray(tr["controller.grasp_state"], float)
     closed = np.any((state == 1) | (state == 2))  # closing, holding (3: failed, never closed)
     if closed and not tr["panel.success"][-1] > 0:

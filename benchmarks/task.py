@@ -6,7 +6,9 @@ core's own step, per simulated second. The parts must add up to the loop time wi
 Each run goes to a child process pinned to one core (os.sched_setaffinity), BLAS threads 1,
 the frames off (their JPEG writing is the recording's, not the loop's); start-up (FMUs
 loaded, initialisation) is reported apart. Budgets (issue 15): with images at least 8 times
-faster than real time, in the geometric mode at least 30 times.
+faster than real time, in the geometric mode at least 30 times; the realistic world
+(``valve_grasp_perturbed_realistic``, every effect on, issue 29) at most 1.5 times the ideal
+world's loop time per simulated second, with images.
 """
 from __future__ import annotations
 
@@ -22,6 +24,8 @@ from orchestrator.master import Master
 from orchestrator.sweep import one_blas_thread
 
 BUDGETS = {"image": 8.0, "geometric": 30.0}
+REALISTIC = "valve_grasp_perturbed_realistic"  # every effect of the realistic world on
+REALISTIC_BUDGET = 1.5  # its loop time at most this times the ideal world's (issue 29)
 
 
 def _child(mode: str, folder: str, q, scenario: str = "valve_grasp_perturbed") -> None:
@@ -98,4 +102,25 @@ def run_task_bench(quick: bool = False, out=None) -> dict:
         r.row(f"{mode}: the parts' sum against the loop time [share]", share, 1.0,
               "within 10 %", abs(1.0 - share) <= 0.10, digits=3, ratio_digits=3)
         figures[mode] = {"speed": speed, "share": share, "rows": rows}
+    figures["realistic"] = _realistic(r, figures.get("image"))
     return figures
+
+
+def _realistic(r: Report, ideal: dict | None) -> dict | None:
+    """The realistic world's loop time with images (valve_grasp_perturbed_realistic: every
+    effect on) per simulated second, against the ideal world's of the same run above."""
+    status, m, cores = measure("image", REALISTIC)
+    if status not in ("completed", "stopped") or ideal is None:
+        r.note(f"realistic: the run {status}" if ideal else "realistic: no ideal run to "
+               "compare with")
+        return None
+    per_sim, base = m["loop_wall_time_s"] / m["sim_time_s"], 1.0 / ideal["speed"]
+    r.row("realistic world, images: loop ms per simulated second [ms]", 1e3 * per_sim,
+          1e3 * base, f"<= {REALISTIC_BUDGET:g} x the ideal's", per_sim <= REALISTIC_BUDGET * base,
+          digits=1, ratio_digits=2)
+    rows, _ = table(m, cores)
+    r.note("  the realistic world's units, ms per simulated second (FMI calls; the core):")
+    for name, calls, core in rows:
+        r.note(f"  {name:<22}{1e3 * calls:9.2f}" +
+               (f"{1e3 * core:9.2f}" if core is not None else f"{'':>9}"))
+    return {"per_sim_s": per_sim, "ideal_per_sim_s": base, "ratio": per_sim / base}

@@ -190,11 +190,6 @@ class Renderer:
         cv2.randn(self.noise, 0.0, 16.0)
         self._std = {}
 
-    def homography(self, T_CP) -> np.ndarray:
-        """Template pixels to image pixels for the panel at T_CP."""
-        M = np.column_stack([T_CP[:3, 0], T_CP[:3, 1], T_CP[:3, 3]])
-        return self.cam.K() @ M @ self.S
-
     def _degrade(self, gray, rng, vignette, p) -> np.ndarray:
         """I = J exp(-c r) + B (1 - exp(-c r)) per channel, vignetted, as uint8 BGR."""
         J = gray.astype(np.float32) * (1.0 / 255.0)

@@ -1,0 +1,214 @@
+"""The realistic world's error budget (issue 29) from an error-budget sweep's folder
+(``valvesim sweep error_budget_grasp`` or ``error_budget_turn``): for each world of its grid
+(the ideal one, each effect alone, all of them), the success with its Wilson 95 % interval, the
+final error's distribution and the failures by class, as a table and a figure.
+
+A grasp sweep's success is its ``success`` metric (the task's valve held, judged on the
+truth) and its failures are classed by :func:`analysis.experiments.classify`. A turn sweep's
+success is the whole task: ``turned``, ``complete`` and ``verified``; its failures, by the
+first rule that holds:
+
+- ``lost panel``, ``lost bottom lock``, ``collision``: as the grasp's;
+- ``grasp missed``: the jaws never held the bar (``valve.grip``);
+- ``wrist at its limit``: they held it, it did not turn, and the jaws' torque on it reached
+  95 % of the wrist's limit (twice ``valve.jaw_max_torque`` as the run set it);
+- ``valve not turned``: they held it and it did not turn;
+- ``not complete``: it turned, but the task did not release, back off and see it;
+- ``other``.
+
+``python -m analysis.budget DIR [--out PNG] [--markdown FILE]`` prints the table (and writes
+it as Markdown) and draws the figure.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from models.valve import UNIT as VALVE
+from orchestrator.errors import overwrite_problem
+from orchestrator.results_reader import load_trace
+
+from .experiments import classify, upstream_class
+from .plotting import pyplot
+from .sweeps import SweepError, read_sweep, success_of, wilson, world_note
+
+TURN_CLASSES = ("lost panel", "lost bottom lock", "collision", "grasp missed",
+                "wrist at its limit", "valve not turned", "not complete", "other")
+TURN_SUCCESS = ("turned", "complete", "verified")
+WRIST_SHARE = 0.95  # of the wrist's limit: at it
+
+
+def _wrist_limit(run: Path) -> float:
+    """The wrist's torque limit of a run: twice the jaws' jaw_max_torque as its scenario set
+    it (the unit's default otherwise)."""
+    v = VALVE.defaults("parameter")["jaw_max_torque"]
+    f = run / "scenario.toml"
+    if f.is_file():
+        v = tomllib.loads(f.read_text()).get("set", {}).get("valve.jaw_max_torque", v)
+    return 2.0 * float(np.ravel(v)[0])
+
+
+def classify_turn(tr: dict, wrist_limit: float) -> str:
+    """The class of a failed whole task's trace (the module docstring's rules)."""
+    t = np.asarray(tr["time"], float)
+    if "navigation.landmark" in tr and not np.any(np.asarray(tr["navigation.landmark"]) > 0):
+        return "lost panel"
+    early = upstream_class(tr, t)
+    if early:
+        return early
+    grip = np.asarray(tr["valve.grip"]) > 0
+    if not grip.any():
+        return "grasp missed"
+    if not tr["valve.turned"][-1] > 0:
+        torque = np.abs(np.asarray(tr["valve.contact_torque"], float))
+        if torque.max() >= WRIST_SHARE * wrist_limit:
+            return "wrist at its limit"
+        return "valve not turned"
+    if "controller.grasp_state" in tr:
+        return "not complete"
+    return "other"
+
+
+def _is_turn(rows) -> bool:
+    return bool(rows) and all(c in rows[0] for c in TURN_SUCCESS)
+
+
+def line(folder: Path, world: str, rows: list) -> dict:
+    """One world's line of the budget."""
+    turn = _is_turn(rows)
+    ok = [r for r in rows if success_of(r, TURN_SUCCESS if turn else "success")]
+    k, n = len(ok), len(rows)
+    p, lo, hi = wilson(k, n)
+    classes = TURN_CLASSES if turn else (
+        "lost panel", "lost bottom lock", "collision", "grasp missed", "IK dead end",
+        "timeout", "other")
+    by = dict.fromkeys(classes, 0)
+    for r in rows:
+        if r in ok:
+            continue
+        run = folder / "runs" / r["run_id"]
+        try:
+            tr = load_trace(run)
+            c = classify_turn(tr, _wrist_limit(run)) if turn else classify(tr)
+        except (OSError, KeyError, ValueError):
+            c = "other"
+        by[c] = by.get(c, 0) + 1
+    err = np.array([r["final_position_error_m"] for r in rows
+                    if r.get("final_position_error_m") is not None], float)
+    return {"world": world, "runs": n, "successes": k, "rate": p, "interval": (lo, hi),
+            "error_m": err, "failures": by}
+
+
+def budget(folder) -> dict:
+    """Every world's line, in the grid's order, with the sweep's name and its runs' labels."""
+    folder = Path(folder)
+    rows = read_sweep(folder)
+    if not rows or "world" not in rows[0]:
+        raise SweepError(f"{folder}: " + ("its sweep.csv has no runs yet" if not rows else
+                         "not an error-budget sweep: its grid varies no world") +
+                         "; allowed: the folder of valvesim sweep error_budget_grasp or "
+                         "error_budget_turn")
+    worlds: dict = {}
+    for r in rows:
+        worlds.setdefault(r["world"], []).append(r)
+    return {"name": folder.resolve().name, "note": world_note(folder),
+            "lines": [line(folder, w, rs) for w, rs in worlds.items()]}
+
+
+def _label(world: str) -> str:
+    return world.split(":", 1)[1] if ":" in world else world
+
+
+def markdown(b: dict) -> str:
+    """The budget as a Markdown table."""
+    lines = b["lines"]
+    classes = [c for c in lines[0]["failures"] if any(x["failures"].get(c) for x in lines)]
+    head = ["world", "success", "Wilson 95 %", "median error", "90 % error", *classes]
+    out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for x in lines:
+        lo, hi = x["interval"]
+        e = 1e3 * x["error_m"]
+        med, p90 = (f"{np.median(e):.1f} mm", f"{np.percentile(e, 90):.1f} mm") if e.size \
+            else ("-", "-")
+        out.append("| " + " | ".join([
+            f"`{x['world']}`", f"{x['successes']} of {x['runs']}",
+            f"{100 * lo:.0f} to {100 * hi:.0f} %", med, p90,
+            *[str(x["failures"].get(c, 0)) for c in classes]]) + " |")
+    return "\n".join(out)
+
+
+def plot_budget(b: dict):
+    """Success with its interval per world (left), the failures by class (right)."""
+    plt = pyplot()
+    lines = b["lines"]
+    labels = [_label(x["world"]) for x in lines]
+    y = np.arange(len(lines))
+    fig, ax = plt.subplots(1, 2, figsize=(12, 0.45 * len(lines) + 1.8), sharey=True)
+    rate = np.array([x["rate"] for x in lines])
+    err = np.array([[x["rate"] - x["interval"][0] for x in lines],
+                    [x["interval"][1] - x["rate"] for x in lines]])
+    colours = ["C2" if lab == "ideal" else "C3" if lab == "realistic" else "C0"
+               for lab in labels]
+    ax[0].barh(y, rate, xerr=err, color=colours, alpha=0.85, capsize=3)
+    for yi, x in zip(y, lines):
+        ax[0].text(0.01, yi, f"{x['successes']}/{x['runs']}", va="center", fontsize=8,
+                   color="white")
+    ax[0].set_yticks(y, labels)
+    ax[0].set_xlim(0, 1.02)
+    ax[0].set_xlabel("success (Wilson 95 %)")
+    ax[0].invert_yaxis()
+    classes = [c for c in lines[0]["failures"] if any(x["failures"].get(c) for x in lines)]
+    left = np.zeros(len(lines))
+    for i, c in enumerate(classes):
+        v = np.array([x["failures"].get(c, 0) for x in lines], float)
+        ax[1].barh(y, v, left=left, color=f"C{(i + 3) % 10}", label=c)
+        left += v
+    ax[1].set_xlabel("failed runs by class")
+    ax[1].set_xlim(0, max(1.0, float(max(x["runs"] for x in lines))))
+    if classes:
+        ax[1].legend(fontsize=8, loc="lower right")
+    for a in ax:
+        a.grid(True, axis="x", alpha=0.3)
+    fig.suptitle(f"{b['name']}: the paper's method, each effect alone "
+                 f"({lines[0]['runs']} common start poses; {b['note']})", fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m analysis.budget",
+                                 description="an error-budget sweep's table and figure")
+    ap.add_argument("folder", help="the sweep's output folder (its sweep.csv and runs/)")
+    ap.add_argument("--out", help="write the figure to this PNG")
+    ap.add_argument("--markdown", help="write the table to this Markdown file")
+    ap.add_argument("--force", action="store_true", help="replace files that exist")
+    a = ap.parse_args(argv)
+    for f in (a.out, a.markdown):
+        if f and overwrite_problem(f, a.force):
+            print(f"analysis.budget: {overwrite_problem(f, a.force)}", file=sys.stderr)
+            return 2
+    if not (Path(a.folder) / "sweep.csv").is_file():
+        print(f"analysis.budget: {a.folder}: no sweep.csv there; allowed: the output folder "
+              "of valvesim sweep error_budget_grasp or error_budget_turn", file=sys.stderr)
+        return 2
+    try:
+        b = budget(a.folder)
+    except SweepError as e:
+        print(f"analysis.budget: {e}", file=sys.stderr)
+        return 2
+    table = markdown(b)
+    print(table)
+    if a.markdown:
+        Path(a.markdown).write_text(table + "\n")
+    if a.out:
+        plot_budget(b).savefig(a.out, dpi=110)
+        print(f"figure: {a.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,90 @@
+"""The error budget's analysis (issue 29): the failure classes the realistic world adds, the
+consistency figures on data of known statistics, the budget's table."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from analysis.budget import classify_turn, markdown
+from analysis.consistency import consistency
+from analysis.experiments import classify, lock_lost
+
+T = np.arange(0.0, 30.0, 0.1)
+
+
+def _grasp_trace(**over):
+    tr = {"time": T, "navigation.landmark": np.ones_like(T),
+          "navigation.since_camera": np.zeros_like(T), "vision.in_view": np.ones_like(T),
+          "controller.grasp_state": np.r_[np.zeros(250), np.ones(50)],
+          "panel.success": np.zeros_like(T), "reach.branch": np.zeros_like(T)}
+    tr.update(over)
+    return tr
+
+
+def test_lost_bottom_lock_needs_nine_of_ten_pings_lost_for_two_seconds():
+    pings = np.floor(T * 5.0)  # the pings so far at 5 Hz
+    lost = np.where(T >= 20.0, pings - pings[200], 0.0)  # all lost from 20 s
+    assert lock_lost(T, lost)
+    assert not lock_lost(T, np.where(T >= 28.5, pings - pings[285], 0.0))  # 1.5 s only
+    assert not lock_lost(T, np.floor(T * 5.0 * 0.5))  # half of them, all along
+    assert classify(_grasp_trace(**{"navigation.dvl_lost": lost})) == "lost bottom lock"
+
+
+def test_a_bar_hit_is_a_collision_and_without_the_new_signals_the_old_classes_hold():
+    hit = np.r_[np.zeros(100), np.ones(200)]
+    assert classify(_grasp_trace(**{"arm.bar_hit": hit})) == "collision"
+    assert classify(_grasp_trace()) == "grasp missed"
+
+
+def _turn_trace(grip, turned, torque):
+    return {"time": T, "navigation.landmark": np.ones_like(T),
+            "valve.grip": np.asarray(grip, float), "valve.turned": np.full_like(T, turned),
+            "valve.contact_torque": np.asarray(torque, float),
+            "controller.grasp_state": np.zeros_like(T)}
+
+
+@pytest.mark.parametrize("grip, turned, torque, expected", [
+    (0.0, 0.0, 0.0, "grasp missed"),
+    (1.0, 0.0, 7.8, "wrist at its limit"),
+    (1.0, 0.0, 3.0, "valve not turned"),
+    (1.0, 1.0, 3.0, "not complete"),
+])
+def test_the_turn_s_failure_classes(grip, turned, torque, expected):
+    tr = _turn_trace(np.full_like(T, grip), turned, np.full_like(T, torque))
+    assert classify_turn(tr, wrist_limit=8.0) == expected
+
+
+def test_consistency_of_a_consistent_filter_and_of_an_overconfident_one():
+    rng = np.random.default_rng(0)
+
+    def traces(scale):
+        out = []
+        for _ in range(20):
+            s = np.full((len(T), 3), 0.01)
+            e = rng.normal(0.0, 0.01 * scale, (len(T), 3))
+            tr = {"time": T, "navigation.landmark": np.ones_like(T)}
+            for i in range(3):
+                tr[f"navigation.relative_error[{i + 1}]"] = e[:, i]
+                tr[f"navigation.relative_sigma[{i + 1}]"] = s[:, i]
+            out.append(tr)
+        return out
+    c = consistency(traces(1.0))
+    np.testing.assert_allclose(c["per_axis"], 1.0, atol=0.05)
+    assert c["inside"] > 0.9 and c["above"] < 0.05
+    over = consistency(traces(1.5))
+    np.testing.assert_allclose(over["per_axis"], 2.25, rtol=0.06)
+    assert over["above"] > 0.9
+
+
+def test_the_budget_s_table_has_a_line_per_world_with_its_interval():
+    lines = [{"world": "ideal", "runs": 30, "successes": 30, "rate": 1.0,
+              "interval": (0.886, 1.0), "error_m": np.array([0.005, 0.006]),
+              "failures": {"lost panel": 0, "other": 0}},
+             {"world": "realistic:dvl", "runs": 30, "successes": 20, "rate": 2 / 3,
+              "interval": (0.488, 0.808), "error_m": np.array([0.02, 0.04]),
+              "failures": {"lost panel": 10, "other": 0}}]
+    text = markdown({"lines": lines})
+    rows = text.splitlines()
+    assert rows[0].startswith("| world | success | Wilson 95 %") and "lost panel" in rows[0]
+    assert "other" not in rows[0]  # a class no run fell in is left out
+    assert "| `realistic:dvl` | 20 of 30 | 49 to 81 % | 30.0 mm |" in rows[3]
