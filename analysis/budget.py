@@ -11,7 +11,7 @@ first rule that holds:
 - ``lost panel``, ``lost bottom lock``, ``collision``: as the grasp's;
 - ``grasp missed``: the jaws never held the bar (``valve.grip``);
 - ``wrist at its limit``: they held it, it did not turn, and the jaws' torque on it reached
-  95 % of the wrist's limit (twice ``valve.jaw_max_torque`` as the run set it);
+  95 % of the wrist's limit (``valve.wrist_max_torque`` as the run set it);
 - ``valve not turned``: they held it and it did not turn;
 - ``not complete``: it turned, but the task did not release, back off and see it;
 - ``other``.
@@ -43,13 +43,13 @@ WRIST_SHARE = 0.95  # of the wrist's limit: at it
 
 
 def _wrist_limit(run: Path) -> float:
-    """The wrist's torque limit of a run: twice the jaws' jaw_max_torque as its scenario set
-    it (the unit's default otherwise)."""
-    v = VALVE.defaults("parameter")["jaw_max_torque"]
+    """The wrist's torque limit of a run: valve.wrist_max_torque as its scenario set it (the
+    unit's default otherwise)."""
+    v = VALVE.defaults("parameter")["wrist_max_torque"]
     f = run / "scenario.toml"
     if f.is_file():
-        v = tomllib.loads(f.read_text()).get("set", {}).get("valve.jaw_max_torque", v)
-    return 2.0 * float(np.ravel(v)[0])
+        v = tomllib.loads(f.read_text()).get("set", {}).get("valve.wrist_max_torque", v)
+    return float(np.ravel(v)[0])
 
 
 def classify_turn(tr: dict, wrist_limit: float) -> str:

@@ -119,6 +119,11 @@ class Valve(_params.Sourced):
     jaw_max_torque: float = _p(2.5, "N.m", "the largest torque of a jaw's torsional spring "
                                "(the wrist's share)", "chosen: two jaws turn 5 N m, three "
                                "times the breakaway", min=_params.POSITIVE)
+    wrist_max_torque: float = _p(1.0e6, "N.m", "the largest torque the wrist's drive turns "
+                                 "the jaws with: beyond it the wrist gives way (the gripper "
+                                 "slips back from the arm's roll)", "chosen: none in the ideal "
+                                 "world (the realistic world's 8 N m, estimated)",
+                                 min=_params.POSITIVE)
     grip_force: float = _p(20.0, "N", "the closed jaws' squeeze on the bar", "chosen",
                            min=0.0)
     friction: float = _p(0.5, "1", "friction coefficient between the jaws and the bar",
@@ -201,6 +206,10 @@ class ValvePhysics:
         self.solid = False
         self.angle = self.angle0
         self.rate = 0.0
+        # the wrist's give: how far the jaws lag the arm's roll where the drive is at its
+        # limit; the stiffness of the jaws' turn about the palm, for the give's size
+        self.slip = 0.0
+        self.k_turn = 2.0 * (v.jaw_torsion + v.jaw_stiffness * jaws.bar_radius ** 2)
 
     def _places(self, p, phi, gap):
         """Each jaw's place (x, y, angle) for the gripper at p (2,) turned phi, half-gap gap."""
@@ -248,9 +257,12 @@ class ValvePhysics:
         for i in range(n):
             w = (i + 1) / n
             tx, ty = p0[0] + w * (p[0] - p0[0]), p0[1] + w * (p[1] - p0[1])
-            ta = phi0 + w * dphi
+            ta = phi0 + w * dphi - self.slip
             fpx, fpy, (m0, m1, mp), before = self._jaw_springs(tx, ty, ta, vpx, vpy, omega,
                                                                off, p)
+            over = abs(m0 + m1) - self.v.wrist_max_torque
+            if over > 0:  # the drive at its limit: the wrist gives way by what is over
+                self.slip += math.copysign(over / self.k_turn, m0 + m1)
             fx -= fpx
             fy -= fpy
             torque = torque - m0 - m1 - mp  # the wrist's reaction: minus the jaws', the palm's

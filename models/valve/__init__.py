@@ -86,6 +86,8 @@ PORTS = (
           default=0.1745, source="chosen: 10 deg", min=0.0),
     Param("turned_tolerance", 1, "rad", "the turn counts as done within this of the travel",
           default=0.0873, source="chosen: 5 deg, the turn's acceptance tolerance", min=0.0),
+    Output("wrist_slip", 1, "rad", "how far the jaws lag the arm's roll because the wrist "
+           "gave way at wrist_max_torque (0 below it)"),
     Output("sensed_force", 1, "N", "contact_force as the gripper measures it (its jaws' "
            "motor current): with the sensor's bias and noise; the truth with them off"),
     Output("sensed_torque", 1, "N.m", "contact_torque as the wrist's force-torque sensor "

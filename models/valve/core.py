@@ -131,6 +131,7 @@ class ValveCore:
                 "in_plane": self._in_plane(),
                 "depth": self.depth, "tilt": self.tilt,
                 "reaction_force": self.force, "reaction_torque": self.torque_w,
+                "wrist_slip": ph.slip,
                 **self._sensed(r)}
 
     def _sensed(self, r) -> dict:
