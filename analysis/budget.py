@@ -29,12 +29,11 @@ from pathlib import Path
 import numpy as np
 
 from models.valve import UNIT as VALVE
-from orchestrator.errors import overwrite_problem
 from orchestrator.results_reader import load_trace
 
 from .experiments import classify, upstream_class
 from .plotting import pyplot
-from .sweeps import SweepError, read_sweep, success_of, wilson, world_note
+from .sweeps import SweepError, command_problem, read_sweep, success_of, wilson, world_note
 
 TURN_CLASSES = ("lost panel", "lost bottom lock", "collision", "grasp missed",
                 "wrist at its limit", "valve not turned", "not complete", "other")
@@ -187,14 +186,11 @@ def main(argv=None) -> int:
     ap.add_argument("--markdown", help="write the table to this Markdown file")
     ap.add_argument("--force", action="store_true", help="replace files that exist")
     a = ap.parse_args(argv)
-    for f in (a.out, a.markdown):
-        if f and overwrite_problem(f, a.force):
-            print(f"analysis.budget: {overwrite_problem(f, a.force)}", file=sys.stderr)
-            return 2
-    if not (Path(a.folder) / "sweep.csv").is_file():
-        print(f"analysis.budget: {a.folder}: no sweep.csv there; allowed: the output folder "
-              "of valvesim sweep error_budget_grasp or error_budget_turn", file=sys.stderr)
-        return 2
+    bad = command_problem("analysis.budget", [a.folder], (a.out, a.markdown), a.force,
+                          "the output folder of valvesim sweep error_budget_grasp or "
+                          "error_budget_turn")
+    if bad:
+        return bad
     try:
         b = budget(a.folder)
     except SweepError as e:

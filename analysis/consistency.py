@@ -28,7 +28,7 @@ from scipy.stats import chi2
 
 from orchestrator.results_reader import TraceError, load_trace
 
-from .sweeps import SweepError, read_sweep
+from .sweeps import SweepError, command_problem, read_sweep
 
 
 def consistency(traces: list) -> dict:
@@ -94,11 +94,10 @@ def main(argv=None) -> int:
                                  "per world, from sweeps' folders")
     ap.add_argument("folders", nargs="+", help="sweep output folders (sweep.csv and runs/)")
     a = ap.parse_args(argv)
+    bad = command_problem("analysis.consistency", a.folders)
+    if bad:
+        return bad
     for f in a.folders:
-        if not (Path(f) / "sweep.csv").is_file():
-            print(f"analysis.consistency: {f}: no sweep.csv there; allowed: the output folder "
-                  "of valvesim sweep", file=sys.stderr)
-            return 2
         try:
             for world, c in by_world(f).items():
                 print(f"{Path(f).name}, {report(world, c)}")

@@ -32,11 +32,10 @@ from pathlib import Path
 
 import numpy as np
 
-from orchestrator.errors import overwrite_problem
 from orchestrator.results_reader import load_trace
 
 from .plotting import pyplot
-from .sweeps import SweepError, read_sweep, success_of, wilson, world_note
+from .sweeps import SweepError, command_problem, read_sweep, success_of, wilson, world_note
 
 LOST_S = 5.0  # s: the panel in view this long without an accepted detection: lost
 LOCK_S = 2.0  # s: the DVL without bottom lock this long in a row: lost
@@ -258,13 +257,9 @@ def main(argv=None) -> int:
     ap.add_argument("--out", help="write the figure to this PNG")
     ap.add_argument("--force", action="store_true", help="replace a figure that exists")
     a = ap.parse_args(argv)
-    if a.out and overwrite_problem(a.out, a.force):
-        print(f"analysis.experiments: {overwrite_problem(a.out, a.force)}", file=sys.stderr)
-        return 2
-    if not (Path(a.folder) / "sweep.csv").is_file():
-        print(f"analysis.experiments: {a.folder}: no sweep.csv there; allowed: the output "
-              "folder of valvesim sweep", file=sys.stderr)
-        return 2
+    bad = command_problem("analysis.experiments", [a.folder], (a.out,), a.force)
+    if bad:
+        return bad
     try:
         mc = monte_carlo(a.folder)
     except SweepError as e:

@@ -153,6 +153,22 @@ def summary(rows: list[dict], by: str, metric: str | None = None,
     return out
 
 
+def command_problem(prog: str, folders, files=(), force: bool = False,
+                    allowed: str = "the output folder of valvesim sweep") -> int | None:
+    """The analysis commands' checks of their arguments: each file to write new (or
+    ``--force``), each folder a sweep's. Says the first problem on stderr and returns 2, or
+    None."""
+    for f in files:
+        if f and overwrite_problem(f, force):
+            print(f"{prog}: {overwrite_problem(f, force)}", file=sys.stderr)
+            return 2
+    for folder in folders:
+        if not (Path(folder) / "sweep.csv").is_file():
+            print(f"{prog}: {folder}: no sweep.csv there; allowed: {allowed}", file=sys.stderr)
+            return 2
+    return None
+
+
 def world_note(folder) -> str:
     """What world a sweep's runs were made in, from their results' labels (metrics.json):
     "navigation ekf-slam, vision geometric (...)", or "" when the runs do not say."""

@@ -10,8 +10,14 @@ import math
 import numpy as np
 
 from models.lib import vision
-from models.lib.appearance import (Lights, glint_strength, irradiance, light_field,
-                                   marine_snow, panel_texture)
+from models.lib.appearance import (
+    Lights,
+    glint_strength,
+    irradiance,
+    light_field,
+    marine_snow,
+    panel_texture,
+)
 from models.lib.camera import Camera
 from models.vision import UNIT
 from models.vision.noise import random_view

@@ -6,14 +6,16 @@ coming onto a bar with its jaws open is a hit, one closing on it is not."""
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from models.arm import UNIT as ARM
-from models.lib import valve_task
-from models.lib.arm5e import pose_matrix, pose_vector
-from models.lib.contact import (Contact, PanelContacts, closest_points,
-                                closest_segment_points, wrench_about)
-from models.lib.gnc import Rzyx
+from models.lib.arm5e import pose_matrix
+from models.lib.contact import (
+    Contact,
+    PanelContacts,
+    closest_points,
+    closest_segment_points,
+    wrench_about,
+)
 from models.panel import UNIT as PANEL
 from models.vehicle import UNIT as VEHICLE
 

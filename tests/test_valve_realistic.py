@@ -91,28 +91,26 @@ def test_the_measured_force_and_torque_carry_their_bias_and_noise():
     assert abs(biases[:, 0].std() / 2.0 - 1) < 0.12 and abs(biases[:, 2].std() / 0.2 - 1) < 0.12
 
 
+def _closing(core, inp):
+    """Close the jaws over 2 s and hold 1 s: the last outputs."""
+    for k in range(300):
+        inp["gripper"] = max(CLOSED, OPEN - (OPEN - CLOSED) / 2.0 * 0.01 * k)
+        o = core.step(0.01 * k, 0.01, inp)
+    return o
+
+
 def test_the_grip_is_inferred_from_the_measured_jaw_forces():
     """The jaws closed on the bar: both measured forces over 10 N, a grip, though no bit says
     so; a bias that takes 12 N off one jaw's reading loses it; jaws closed on nothing feel
     nothing."""
-    _, outs = _run({"grip_sensing": True})
-    assert outs[-1]["sensed_grip"] and outs[-1]["grip"]
-    core, outs = _run({"grip_sensing": True, "force_bias_sigma": (1.0, 0.0), "seed": 0})
+    core, inp, _ = _core({"grip_sensing": True})
+    o = _closing(core, inp)
+    assert o["sensed_grip"] and o["grip"]
     core, inp, _ = _core({"grip_sensing": True})
     core.bias = np.array([-12.0, 0.0, 0.0])  # one jaw reads 12 N low
-    opening = OPEN
-    for k in range(300):
-        opening = max(CLOSED, opening - (OPEN - CLOSED) / 2.0 * 0.01)
-        inp["gripper"] = opening
-        o = core.step(0.01 * k, 0.01, inp)
+    o = _closing(core, inp)
     assert o["grip"] and not o["sensed_grip"]
-    far = dict(inp)
     core, inp, _ = _core({"grip_sensing": True})
-    x = inp["x_be"].copy()
-    x[2] += 0.3  # the grasp point 30 cm off the bar
-    inp["x_be"] = x
-    for k in range(300):
-        inp["gripper"] = max(CLOSED, OPEN - (OPEN - CLOSED) / 2.0 * 0.01 * k)
-        o = core.step(0.01 * k, 0.01, inp)
-    assert not o["sensed_grip"] and not o["grip"]
-    assert far is not None
+    inp["x_be"] = inp["x_be"] + np.array([0.0, 0.0, 0.3, 0.0, 0.0, 0.0])  # 30 cm off the bar
+    o = _closing(core, inp)
+    assert not o["sensed_grip"] and not o["grip"] and o["sensed_force"] < 1e-9

@@ -7,9 +7,8 @@ from __future__ import annotations
 import pytest
 
 from orchestrator.api import load
-from orchestrator.errors import ConfigError
+from orchestrator.errors import ConfigError, Problems
 from orchestrator.world import WORLDS_DIR, load_world
-from orchestrator.errors import Problems
 
 SYSTEM = """
 [master]
