@@ -33,7 +33,8 @@ from orchestrator.results_reader import load_trace
 
 from .experiments import classify, upstream_class
 from .plotting import pyplot
-from .sweeps import SweepError, command_problem, read_sweep, success_of, wilson, world_note
+from .sweeps import (SweepError, command_problem, read_sweep, success_of, sweep_folder, wilson,
+                     world_note)
 
 TURN_CLASSES = ("lost panel", "lost bottom lock", "collision", "grasp missed",
                 "wrist at its limit", "valve not turned", "not complete", "other")
@@ -79,7 +80,10 @@ def _is_turn(rows) -> bool:
 def line(folder: Path, world: str, rows: list) -> dict:
     """One world's line of the budget."""
     turn = _is_turn(rows)
-    ok = [r for r in rows if success_of(r, TURN_SUCCESS if turn else "success")]
+    try:
+        ok = [r for r in rows if success_of(r, TURN_SUCCESS if turn else "success")]
+    except SweepError as e:
+        raise SweepError(f"{folder}: {e}") from None
     k, n = len(ok), len(rows)
     p, lo, hi = wilson(k, n)
     classes = TURN_CLASSES if turn else (
@@ -153,9 +157,10 @@ def plot_budget(b: dict):
     colours = ["C2" if lab == "ideal" else "C3" if lab == "realistic" else "C0"
                for lab in labels]
     ax[0].barh(y, rate, xerr=err, color=colours, alpha=0.85, capsize=3)
-    for yi, x in zip(y, lines):
-        ax[0].text(0.01, yi, f"{x['successes']}/{x['runs']}", va="center", fontsize=8,
-                   color="white")
+    for yi, x in zip(y, lines):  # the count inside a long bar, after a short one
+        inside = x["rate"] > 0.25
+        ax[0].text(0.01 if inside else x["rate"] + 0.01, yi, f"{x['successes']}/{x['runs']}",
+                   va="center", fontsize=8, color="white" if inside else "0.2")
     ax[0].set_yticks(y, labels)
     ax[0].set_xlim(0, 1.02)
     ax[0].set_xlabel("success (Wilson 95 %)")
@@ -172,8 +177,11 @@ def plot_budget(b: dict):
         ax[1].legend(fontsize=8, loc="lower right")
     for a in ax:
         a.grid(True, axis="x", alpha=0.3)
-    fig.suptitle(f"{b['name']}: the paper's method, each effect alone "
-                 f"({lines[0]['runs']} common start poses; {b['note']})", fontsize=9)
+    counts = sorted({x["runs"] for x in lines})
+    runs = f"{counts[0]} common start poses" if len(counts) == 1 else \
+        f"partial: {counts[0]} to {counts[-1]} runs a world, not yet like for like"
+    fig.suptitle(f"{b['name']}: the paper's method, each effect alone ({runs}; "
+                 f"{b['note']})", fontsize=9)
     fig.tight_layout()
     return fig
 
@@ -186,11 +194,13 @@ def main(argv=None) -> int:
     ap.add_argument("--markdown", help="write the table to this Markdown file")
     ap.add_argument("--force", action="store_true", help="replace files that exist")
     a = ap.parse_args(argv)
-    bad = command_problem("analysis.budget", [a.folder], (a.out, a.markdown), a.force,
+    bad = command_problem("analysis.budget", [a.folder],
+                          [("--out", a.out), ("--markdown", a.markdown)], a.force,
                           "the output folder of valvesim sweep error_budget_grasp or "
                           "error_budget_turn")
     if bad:
         return bad
+    a.folder = sweep_folder(a.folder)
     try:
         b = budget(a.folder)
     except SweepError as e:
@@ -201,7 +211,7 @@ def main(argv=None) -> int:
     if a.markdown:
         Path(a.markdown).write_text(table + "\n")
     if a.out:
-        plot_budget(b).savefig(a.out, dpi=110)
+        plot_budget(b).savefig(a.out, dpi=110, format="png")  # the name as given
         print(f"figure: {a.out}")
     return 0
 

@@ -28,7 +28,7 @@ from scipy.stats import chi2
 
 from orchestrator.results_reader import TraceError, load_trace
 
-from .sweeps import SweepError, command_problem, read_sweep
+from .sweeps import SweepError, command_problem, read_sweep, sweep_folder
 
 
 def consistency(traces: list) -> dict:
@@ -98,12 +98,20 @@ def main(argv=None) -> int:
     if bad:
         return bad
     for f in a.folders:
+        f = sweep_folder(f)
         try:
-            for world, c in by_world(f).items():
-                print(f"{Path(f).name}, {report(world, c)}")
+            found = by_world(f)
         except SweepError as e:
             print(f"analysis.consistency: {e}", file=sys.stderr)
             return 2
+        if not found:
+            print(f"analysis.consistency: {f}: no run records navigation.relative_error and "
+                  "relative_sigma with the landmark; allowed: a sweep of a scenario that "
+                  "records them (ekf_consistency, valve_grasp_perturbed_realistic)",
+                  file=sys.stderr)
+            return 2
+        for world, c in found.items():
+            print(f"{f.name}, {report(world, c)}")
     return 0
 
 

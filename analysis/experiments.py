@@ -35,7 +35,8 @@ import numpy as np
 from orchestrator.results_reader import load_trace
 
 from .plotting import pyplot
-from .sweeps import SweepError, command_problem, read_sweep, success_of, wilson, world_note
+from .sweeps import (SweepError, command_problem, read_sweep, success_of, sweep_folder, wilson,
+                     world_note)
 
 LOST_S = 5.0  # s: the panel in view this long without an accepted detection: lost
 LOCK_S = 2.0  # s: the DVL without bottom lock this long in a row: lost
@@ -257,9 +258,10 @@ def main(argv=None) -> int:
     ap.add_argument("--out", help="write the figure to this PNG")
     ap.add_argument("--force", action="store_true", help="replace a figure that exists")
     a = ap.parse_args(argv)
-    bad = command_problem("analysis.experiments", [a.folder], (a.out,), a.force)
+    bad = command_problem("analysis.experiments", [a.folder], [("--out", a.out)], a.force)
     if bad:
         return bad
+    a.folder = sweep_folder(a.folder)
     try:
         mc = monte_carlo(a.folder)
     except SweepError as e:

@@ -153,17 +153,29 @@ def summary(rows: list[dict], by: str, metric: str | None = None,
     return out
 
 
+def sweep_folder(path) -> Path:
+    """A sweep's folder from its folder or its sweep.csv."""
+    p = Path(path)
+    return p.parent if p.name == "sweep.csv" and p.is_file() else p
+
+
 def command_problem(prog: str, folders, files=(), force: bool = False,
                     allowed: str = "the output folder of valvesim sweep") -> int | None:
-    """The analysis commands' checks of their arguments: each file to write new (or
-    ``--force``), each folder a sweep's. Says the first problem on stderr and returns 2, or
-    None."""
-    for f in files:
-        if f and overwrite_problem(f, force):
-            print(f"{prog}: {overwrite_problem(f, force)}", file=sys.stderr)
+    """The analysis commands' checks of their arguments, before any work: each file to write
+    (``(option, path)`` pairs) new (or ``--force``) in a folder that exists, each folder a
+    sweep's (or its sweep.csv). Says the first problem on stderr and returns 2, or None."""
+    for option, f in files:
+        if not f:
+            continue
+        problem = overwrite_problem(f, force, option)
+        if problem is None and not Path(f).resolve().parent.is_dir():
+            problem = (f"{option} {f}: its folder does not exist; allowed: a file in an "
+                       "existing folder")
+        if problem:
+            print(f"{prog}: {problem}", file=sys.stderr)
             return 2
     for folder in folders:
-        if not (Path(folder) / "sweep.csv").is_file():
+        if not (sweep_folder(folder) / "sweep.csv").is_file():
             print(f"{prog}: {folder}: no sweep.csv there; allowed: {allowed}", file=sys.stderr)
             return 2
     return None

@@ -59,6 +59,7 @@ class Event:
     duration: float | None = None
     key: str = ""  # where it came from, for messages
     name: str | None = None  # for events.NAME.FIELD overrides (sweeps)
+    file: str | None = None  # the scenario file it came from (a base's, for one extended)
 
 
 @dataclass
@@ -235,6 +236,7 @@ def load_system(path: Path, problems: Problems) -> SystemConfig | None:
 
 # ---------------------------------------------------------------------------- scenario
 SCENARIO_SCHEMA = {"system": "str", "description": "str", "seed": "seed", "world": "str",
+                   "extends": "str",
                    "duration": "positive", "stop_when": "str", "set": "table",
                    "events": "tables", "record": "table", "metrics": "table"}
 EVENT_SCHEMA = {"time": "nonneg", "variable": "str", "action": "str", "value": "event_value",
@@ -243,71 +245,90 @@ EVENT_FIELDS = ("time", "value", "duration")  # what events.NAME.FIELD may set
 RECORD_SCHEMA = {"signals": "strlist", "every": "int>=1", "frames": "bool"}
 
 
-MERGED_TABLES = ("set", "record", "metrics")  # what a scenario that extends another merges
-
-
-def _extended(path: Path, data: dict | None, problems: Problems, chain: list) -> dict | None:
-    """A scenario's table with the one it ``extends`` (a built-in name, or a path from its
-    folder) under it: its top keys over the base's, its set, record and metrics tables merged
-    over the base's key by key, its events after the base's."""
-    if data is None or "extends" not in data:
-        return data
-    name = data.pop("extends")
-    if not isinstance(name, str):
-        problems.add(path, "extends", f"{name!r} is not a string",
-                     "a built-in scenario's name or a path to a scenario .toml")
-        return None
-    base_path = find_scenario(name)
-    if not base_path.is_absolute() and not base_path.is_file() and base_path.parent != SCENARIOS_DIR:
-        base_path = path.parent / base_path
-    if not base_path.is_file():
-        problems.add(path, "extends", f"no scenario {truncated(name, 80)!r}",
-                     "a path to a scenario .toml file, or a built-in scenario: " +
-                     ", ".join(builtin_names(SCENARIOS_DIR)))
-        return None
-    if base_path.resolve() in chain:
-        problems.add(path, "extends", f"{truncated(name, 80)!r} extends this scenario again "
-                     "(a cycle)", "a chain of scenarios that ends")
-        return None
-    base = _extended(base_path, read_toml(base_path, problems), problems,
-                     chain + [base_path.resolve()])
-    if base is None:
-        return None
-    out = {**base, **{k: v for k, v in data.items() if k not in MERGED_TABLES + ("events",)}}
-    for key in MERGED_TABLES:
-        if isinstance(base.get(key), dict) and isinstance(data.get(key), dict):
-            out[key] = {**base[key], **data[key]}
-        elif key in data:
-            out[key] = data[key]
-    if isinstance(base.get("events"), list) and isinstance(data.get("events"), list):
-        out["events"] = base["events"] + data["events"]
-    elif "events" in data:
-        out["events"] = data["events"]
-    return out
-
-
-def load_scenario(path: Path, problems: Problems) -> ScenarioConfig | None:
+def load_scenario(path: Path, problems: Problems, chain: tuple = ()) -> ScenarioConfig | None:
+    """A scenario file, checked. One that ``extends`` another (a built-in name, or a path from
+    its own folder) is that one, checked as a scenario of its own (its problems named in its
+    file), with this file's keys over it: top keys replaced, the set, record and metrics
+    tables merged key by key, the events appended."""
     path = Path(path)
     if path.suffix.lower() in (".ssp", ".ssd"):
         problems.add(path, "", "an SSP system, not a scenario",
                      f'a scenario .toml that names it: system = "{truncated(path.name, 80)}" and a '
                      "duration (README, Scenario files)")
         return None
-    data = _extended(path, read_toml(path, problems), problems, [path.resolve()])
+    data = read_toml(path, problems)
     if data is None:
         return None
+    base = None
+    if "extends" in data:
+        base = _base_of(path, data["extends"], problems, chain + (path.resolve(),))
+        if base is None:
+            return None
     top = check_table(problems, path, "", data, SCENARIO_SCHEMA,
-                       required=("system", "duration"))
-    sc = ScenarioConfig(path=path, system=top.get("system", ""),
-                        duration=top.get("duration", 1.0),
-                        description=top.get("description", ""), seed=top.get("seed", 0),
-                        stop_when=top.get("stop_when"), world=top.get("world", "ideal"))
-    sc.set = check_values(problems, path, "set.", top.get("set", {}))
-    sc.set_origin = {k: str(path) for k in sc.set}
-    for i, e in enumerate(top.get("events", [])):
+                      required=() if base else ("system", "duration"))
+    if base is None:
+        sc = ScenarioConfig(path=path, system=top.get("system", ""),
+                            duration=top.get("duration", 1.0))
+    else:
+        sc = base
+        sc.path = path
+    for key in ("system", "duration", "description", "seed", "stop_when", "world"):
+        if key in top:
+            setattr(sc, key, top[key])
+    own = check_values(problems, path, "set.", top.get("set", {}))
+    sc.set.update(own)
+    sc.set_origin.update({k: str(path) for k in own})
+    _events(sc, path, top.get("events", []), problems)
+    rec = check_table(problems, path, "record.", top.get("record", {}), RECORD_SCHEMA)
+    if "signals" in rec:
+        sc.record_signals = rec["signals"]
+    sc.record_every = rec.get("every", sc.record_every)
+    sc.record_frames = rec.get("frames", sc.record_frames)
+    for name, expr in top.get("metrics", {}).items():
+        if not isinstance(expr, str):
+            problems.add(path, f"metrics.{name}", f"{expr!r} is not a string",
+                         'a reduction such as "max_abs(unit.variable)"')
+        else:
+            sc.metrics[name] = expr
+    return sc
+
+
+def _base_of(path: Path, name, problems: Problems, chain: tuple) -> ScenarioConfig | None:
+    """The scenario ``path`` extends, loaded and checked on its own; its relative system
+    path made absolute from its own folder."""
+    if not isinstance(name, str) or not name:
+        problems.add(path, "extends", f"{name!r} is not a scenario's name",
+                     "a built-in scenario's name or a path to a scenario .toml")
+        return None
+    looks_like_path = name.endswith(".toml") or "/" in name
+    base_path = (Path(name) if Path(name).is_absolute() else path.parent / name) \
+        if looks_like_path else SCENARIOS_DIR / f"{name}.toml"
+    if not base_path.is_file():
+        problems.add(path, "extends", f"no scenario {truncated(name, 80)!r}" +
+                     (f" (from its folder: {truncated(str(base_path), 200)})"
+                      if looks_like_path else ""),
+                     "a path from this file's folder to a scenario .toml, or a built-in "
+                     "scenario: " + ", ".join(builtin_names(SCENARIOS_DIR)))
+        return None
+    if base_path.resolve() in chain:
+        problems.add(path, "extends", f"{truncated(name, 80)!r} extends this scenario again "
+                     "(a cycle)", "a chain of scenarios that ends")
+        return None
+    base = load_scenario(base_path, problems, chain)
+    if base is None:
+        return None
+    system = Path(base.system)
+    if (base.system.endswith(".toml") or "/" in base.system) and not system.is_absolute():
+        base.system = str((base_path.parent / system).resolve())
+    return base
+
+
+def _events(sc: ScenarioConfig, path: Path, events: list, problems: Problems) -> None:
+    """The file's [[events]], checked, after those ``sc`` has (a base's)."""
+    for i, e in enumerate(events):
         key = f"events[{i}]"
         ec = check_table(problems, path, key + ".", e, EVENT_SCHEMA,
-                          required=("time", "variable", "action"))
+                         required=("time", "variable", "action"))
         action = ec.get("action")
         if action is not None and action not in ACTIONS:
             problems.add(path, key + ".action", f"{action!r} is not an action", ", ".join(ACTIONS))
@@ -332,30 +353,19 @@ def load_scenario(path: Path, problems: Problems) -> ScenarioConfig | None:
                              "a name of its own")
             sc.events.append(Event(time=float(ec["time"]), variable=ec["variable"],
                                    action=action, value=ec.get("value"),
-                                   duration=ec.get("duration"), key=key, name=name))
-    rec = check_table(problems, path, "record.", top.get("record", {}), RECORD_SCHEMA)
-    if "signals" in rec:
-        sc.record_signals = rec["signals"]
-    sc.record_every = rec.get("every", 1)
-    sc.record_frames = rec.get("frames", False)
-    for name, expr in top.get("metrics", {}).items():
-        if not isinstance(expr, str):
-            problems.add(path, f"metrics.{name}", f"{expr!r} is not a string",
-                         'a reduction such as "max_abs(unit.variable)"')
-        else:
-            sc.metrics[name] = expr
-    return sc
+                                   duration=ec.get("duration"), key=key, name=name,
+                                   file=str(path)))
 
 
 def set_where(sc: ScenarioConfig, ref: str) -> tuple[str, str]:
     """(the file, the key) a value of the scenario's set came from: the scenario's [set], a
     world's effect or --set."""
     origin = sc.set_origin.get(ref, str(sc.path))
-    if origin == str(sc.path):
-        return origin, f"set.{truncated(ref)}"
+    if origin == COMMAND_LINE:
+        return origin, f"--set {truncated(ref)}"
     if ref in sc.set_prefix:
         return origin, sc.set_prefix[ref] + truncated(ref)
-    return origin, f"--set {truncated(ref)}"
+    return origin, f"set.{truncated(ref)}"  # the scenario's file, or the one it extends
 
 
 def parse_set_option(text: str, problems: Problems) -> tuple[str, object] | None:

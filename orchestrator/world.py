@@ -44,15 +44,18 @@ class World:
     effects: dict  # name -> Effect, in the file's order
 
 
-def find_world(name_or_path: str) -> Path:
+def find_world(name_or_path: str, folder: Path | None = None) -> Path:
+    """A built-in world's file, or a path: a relative one from ``folder`` (the scenario's,
+    for a world its file names) or the working directory."""
     p = Path(name_or_path)
     if p.suffix == ".toml" or "/" in name_or_path:
-        return p
+        return p if p.is_absolute() or folder is None else folder / p
     return WORLDS_DIR / f"{name_or_path}.toml"
 
 
-def load_world(name_or_path: str, problems: Problems, where: str = "world") -> World | None:
-    path = find_world(name_or_path)
+def load_world(name_or_path: str, problems: Problems, where: str = "world",
+               folder: Path | None = None) -> World | None:
+    path = find_world(name_or_path, folder)
     if not path.is_file():
         problems.add(where, "world", f"no world {truncated(name_or_path, 80)!r}",
                      f"{IDEAL!r}, a world file's path or a built-in world: " +
@@ -77,31 +80,50 @@ def load_world(name_or_path: str, problems: Problems, where: str = "world") -> W
     return world
 
 
-def parse_world(text: str, problems: Problems, where: str = "world"):
-    """(World, the effects chosen) of ``NAME`` or ``NAME:EFFECT,EFFECT``; (None, []) for the
-    ideal world or after a problem (said)."""
-    if text == IDEAL:
-        return None, []
-    name, _, chosen = text.partition(":")
-    world = load_world(name, problems, where)
+def parse_world(text: str, problems: Problems, where: str = "world",
+                folder: Path | None = None):
+    """(World, the effects chosen, the canonical name) of ``NAME`` or ``NAME:EFFECT,EFFECT``
+    (spaces dropped; the effects in the file's order); (None, [], "ideal") for the ideal world
+    or after a problem (said)."""
+    name, colon, chosen = (x.strip() for x in text.partition(":"))
+    if name == IDEAL:
+        if colon:
+            problems.add(where, "world", f"{truncated(text, 80)!r}: the ideal world has no "
+                         "effects", f"{IDEAL!r} alone, or a world's effects: NAME:EFFECT,...")
+        return None, [], IDEAL
+    world = load_world(name, problems, where, folder)
     if world is None:
-        return None, []
-    if not chosen:
-        return world, list(world.effects)
+        return None, [], IDEAL
+    if not colon:
+        return world, list(world.effects), name
     effects = [e.strip() for e in chosen.split(",")]
     unknown = [e for e in effects if e not in world.effects]
-    if unknown:
-        problems.add(where, "world", f"no effect {truncated(unknown[0], 60)!r} in "
-                     f"{world.path.name}", ", ".join(world.effects))
-        return None, []
-    return world, effects
+    if unknown or not chosen:
+        problems.add(where, "world", (f"no effect {truncated(unknown[0], 60)!r} in "
+                                      f"{world.path.name}" if chosen else
+                                      f"{truncated(text, 80)!r}: no effect after the colon"),
+                     ", ".join(world.effects) + f" (or none, and no colon: every effect "
+                     f"of {world.path.name})")
+        return None, [], IDEAL
+    twice = sorted({e for e in effects if effects.count(e) > 1})
+    if twice:
+        problems.add(where, "world", f"{twice[0]!r} is named twice", "each effect once")
+        return None, [], IDEAL
+    ordered = [e for e in world.effects if e in effects]
+    return world, ordered, f"{name}:{','.join(ordered)}"
 
 
-def world_sets(world: World, effects: list, units) -> list:
-    """The (key, value, effect) the chosen effects set, for the units the system has."""
-    out = []
+def world_sets(world: World, effects: list, units) -> tuple[list, dict]:
+    """(the (key, value, effect) the chosen effects set for the units the system has, the
+    units it lacks -> the effects that name them)."""
+    out, lacking = [], {}
     for name in effects:
         for key, value in world.effects[name].set.items():
-            if key.partition(".")[0] in units:
+            unit = key.partition(".")[0]
+            if unit in units:
                 out.append((key, value, name))
-    return out
+            else:
+                lacking.setdefault(unit, [])
+                if name not in lacking[unit]:
+                    lacking[unit].append(name)
+    return out, lacking

@@ -90,7 +90,8 @@ def test_failures_are_classified_by_their_rules_on_real_runs(tmp_path):
                                                     "controller.grasp_speed=1.0"])
     assert r.metrics["success"] == 0.0
     assert classify(load_trace(tmp_path / "early")) == "grasp missed"
-    assert set(CLASSES) == {"lost panel", "grasp missed", "IK dead end", "timeout", "other"}
+    assert set(CLASSES) == {"lost panel", "lost bottom lock", "collision", "grasp missed",
+                            "IK dead end", "timeout", "other"}
 
 
 def test_the_monte_carlo_start_box_is_the_start_region_and_its_runs_differ(tmp_path):

@@ -64,11 +64,36 @@ def test_a_world_goes_over_the_scenario_and_under_the_command_line(files):
     assert _start(plan, "a", "tau")[0] == 0.5 and _start(plan, "m", "stiffness") == 9.0
     plan = load(sc, ["world=ideal"])
     assert _start(plan, "a", "tau")[0] == 0.5 and plan.labels["world"] == "ideal"
+    # spaces dropped, the effects in the file's order: one name for one world
+    plan = load(sc, [f"world={world}: stiff , slow"])
+    assert plan.labels["world"] == f"{world}:slow,stiff"
+
+
+def test_a_world_file_a_scenario_names_is_found_from_its_folder_and_named_absolutely(files,
+                                                                                     tmp_path):
+    write, world = files
+    sc = write("scenario.toml", 'system = "system.toml"\nduration = 1.0\n'
+                                'world = "test_world.toml:stiff"\n')
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    import os
+    cwd = os.getcwd()
+    os.chdir(elsewhere)
+    try:
+        plan = load(sc)
+    finally:
+        os.chdir(cwd)
+    assert plan.labels["world"] == f"{world.resolve()}:stiff"
+    # the unit the system lacks is said, not silently dropped
+    assert any("no unit 'vehicle'" in w and "stiff" in w for w in plan.warnings)
 
 
 @pytest.mark.parametrize("world, what", [
     ("nowhere", "no world 'nowhere'"),
-    ("{world}:fast", "no effect 'fast' in test_world.toml; allowed: slow, stiff"),
+    ("{world}:fast", "no effect 'fast' in test_world.toml; allowed: slow, stiff (or none"),
+    ("{world}:", "no effect after the colon; allowed: slow, stiff"),
+    ("{world}:slow,slow", "'slow' is named twice"),
+    ("ideal:slow", "the ideal world has no effects"),
 ])
 def test_a_bad_world_or_effect_is_refused_with_what_is_allowed(files, world, what):
     write, path = files
@@ -126,3 +151,25 @@ def test_an_extends_cycle_or_a_missing_base_is_refused(files):
     with pytest.raises(ConfigError) as e:
         load(lost)
     assert "extends" in str(e.value) and "no scenario 'nowhere_at_all'" in str(e.value)
+
+
+def test_an_extended_scenario_s_problems_are_named_in_its_own_file(files, tmp_path):
+    """A base in a subfolder: found from the child's folder (not the working directory), its
+    relative system from its own folder, its bad value named in its file, the child's event
+    numbered in the child."""
+    write, _ = files
+    sub = tmp_path / "sub"
+    sub.mkdir()
+    (sub / "base.toml").write_text('system = "../system.toml"\nduration = 2.0\n'
+                                   '[set]\n"m.stiffness" = "soft"\n')
+    child = write("child.toml", 'extends = "sub/base.toml"\n[[events]]\ntime = 0.5\n'
+                                'variable = "a.u[1]"\naction = "explode"\n')
+    with pytest.raises(ConfigError) as e:
+        load(child)
+    text = str(e.value)
+    assert f"{sub / 'base.toml'}: set.m.stiffness" in text  # the base's own problem
+    assert f"{child}: events[0].action" in text               # the child's, by its index
+    (sub / "base.toml").write_text('system = "../system.toml"\nduration = 2.0\n')
+    plan = load(child.with_name("ok.toml").write_text('extends = "sub/base.toml"\n') and
+                child.with_name("ok.toml"))
+    assert plan.scenario.duration == 2.0 and "m" in plan.units

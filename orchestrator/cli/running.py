@@ -28,7 +28,8 @@ def cmd_run(args) -> int:
         for w in plan.warnings:
             print(f"valvesim: warning: {w}", file=sys.stderr)
         print(f"running {plan.scenario.path.name}: {count_of(len(plan.units), 'unit')}, "
-              f"{count_of(plan.n_steps, 'step')} of {plan.base_step} s -> {out}", file=sys.stderr)
+              f"{count_of(plan.n_steps, 'step')} of {plan.base_step} s, world "
+              f"{plan.labels['world']} -> {out}", file=sys.stderr)
     result = Master(plan, out, progress=not args.quiet).run()
     notes = after_run(plan, out, args)
     if args.quiet:
@@ -91,7 +92,8 @@ def cmd_validate(args) -> int:
     print(f"{plan.scenario.path}: ok: {count_of(len(plan.units), 'unit')} "
           f"({', '.join(plan.order)}), {count_of(n_conn, 'scalar connection')}, "
           f"{count_of(len(plan.events), 'event')}, {count_of(plan.n_steps, 'step')} of {plan.base_step} s "
-          f"({plan.algorithm}), {count_of(len(plan.record), 'recorded signal')}")
+          f"({plan.algorithm}), {count_of(len(plan.record), 'recorded signal')}, "
+          f"world {plan.labels['world']}")
     return 0
 
 

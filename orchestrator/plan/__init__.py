@@ -13,7 +13,7 @@ from pathlib import Path
 
 from ..config import COMMAND_LINE, ScenarioConfig
 from ..errors import Problems
-from ..world import parse_world, world_sets
+from ..world import WORLDS_DIR, parse_world, world_sets
 from .connections import connections_of
 from .events import events_of, n_steps_of, stop_condition
 from .fmus import resolve_system, resolve_units, unit_checks
@@ -25,18 +25,27 @@ from .seeds import seeds_of
 from .starts import frames_of, labels_of, start_values_of
 
 
-def apply_world(sc: ScenarioConfig, sys_cfg, problems: Problems) -> None:
+def apply_world(sc: ScenarioConfig, sys_cfg, problems: Problems) -> list:
     """The scenario's world's values over its [set] (``--set`` keeps the last word), for the
-    units the system has."""
-    where = sc.set_origin.get("world", str(sc.path))
-    world, effects = parse_world(sc.world, problems, where)
+    units the system has; the world's name made canonical; a warning (returned) naming the
+    units the system lacks, whose values are left out."""
+    origin = sc.set_origin.get("world")
+    where = origin or str(sc.path)
+    folder = None if origin == COMMAND_LINE else Path(where).parent
+    world, effects, name = parse_world(sc.world, problems, where, folder)
     if world is None:
-        return
-    for key, value, effect in world_sets(world, effects, sys_cfg.units):
+        return []
+    sc.world = name if world.path.parent == WORLDS_DIR else \
+        str(world.path.resolve()) + name[name.index(":"):] if ":" in name else \
+        str(world.path.resolve())
+    sets, lacking = world_sets(world, effects, sys_cfg.units)
+    for key, value, effect in sets:
         if sc.set_origin.get(key) != COMMAND_LINE:
             sc.set[key] = value
             sc.set_origin[key] = str(world.path)
             sc.set_prefix[key] = f"effects.{effect}.set."
+    return [f"world {name}: the system has no unit {u!r}: the values of "
+            f"{', '.join(e)} for it are left out" for u, e in lacking.items()]
 
 
 def make_plan(sc: ScenarioConfig, problems: Problems, build_dir: Path | None = None) -> Plan | None:
@@ -49,7 +58,7 @@ def make_plan(sc: ScenarioConfig, problems: Problems, build_dir: Path | None = N
     if sys_cfg is None:
         return None
     sc.system_config = sys_cfg
-    apply_world(sc, sys_cfg, problems)
+    world_warnings = apply_world(sc, sys_cfg, problems)
     h = sys_cfg.base_step
     units = resolve_units(sys_cfg, problems, build_dir)
     refs = Refs(sys_cfg, units, problems)
@@ -57,7 +66,7 @@ def make_plan(sc: ScenarioConfig, problems: Problems, build_dir: Path | None = N
     fed = {(du, d.name) for _, _, du, d in connections}
     start_values = start_values_of(sc, sys_cfg, units, fed, refs, problems)
     order, init_order = step_order(sys_cfg, units, connections, problems)
-    warnings: list[str] = []
+    warnings: list[str] = world_warnings
     n_steps = n_steps_of(sc, h, problems, warnings)
     events = events_of(sc, h, n_steps, units, start_values, fed, refs, problems, warnings)
     stop = stop_condition(sc, refs, problems)

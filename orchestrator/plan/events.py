@@ -33,28 +33,29 @@ def events_of(sc, h, n_steps, units, start_values, fed, refs, problems, warnings
     end = n_steps * h
     for ev in sc.events:
         where = ev.key
-        u, vs = refs(sc.path, f"{where}.variable", ev.variable)
+        file = ev.file or sc.path  # an extended scenario's events are named in their file
+        u, vs = refs(file, f"{where}.variable", ev.variable)
         if vs is None:
             continue
         v0 = vs[0]
         if v0.causality == "parameter" and v0.variability != "tunable":
-            problems.add(sc.path, f"{where}.variable", f"{ev.variable} is a {v0.variability} "
+            problems.add(file, f"{where}.variable", f"{ev.variable} is a {v0.variability} "
                          "parameter and cannot be changed during the run",
                          "inputs, outputs and tunable parameters; set fixed parameters in [set]")
             continue
         if v0.causality not in ("input", "output", "parameter"):
-            problems.add(sc.path, f"{where}.variable", f"{ev.variable} is {with_article(v0.causality)}",
+            problems.add(file, f"{where}.variable", f"{ev.variable} is {with_article(v0.causality)}",
                          "inputs, outputs and tunable parameters")
             continue
         if ev.action == "bias" and v0.type not in ("Real", "Integer"):
-            problems.add(sc.path, f"{where}.action", f"cannot bias the {v0.type} "
+            problems.add(file, f"{where}.action", f"cannot bias the {v0.type} "
                          f"{ev.variable}", "override or reset (a bias adds to a Real or an "
                          "Integer)")
             continue
         values = None
         if ev.action != "reset":
             bias = ev.action == "bias"
-            values = value_for(problems, sc.path, f"{where}.value", vs, ev.value,
+            values = value_for(problems, file, f"{where}.value", vs, ev.value,
                                 check_range=not bias, whole=v0.causality == "parameter")
             if values is None:
                 continue
@@ -64,7 +65,7 @@ def events_of(sc, h, n_steps, units, start_values, fed, refs, problems, warnings
                          (v0.causality == "input" and (u, v0.name) not in fed)):
                 base = [start_values[u].get(v.name, (v, parse_start(v)))[1] for v in vs]
                 biased = [b + x for b, x in zip(base, values)]
-                if value_for(problems, sc.path, f"{where}.value", vs,
+                if value_for(problems, file, f"{where}.value", vs,
                               biased if len(vs) > 1 else biased[0],
                               whole=v0.causality == "parameter") is None:
                     continue

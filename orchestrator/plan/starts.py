@@ -7,7 +7,7 @@ import os
 import re
 from pathlib import Path
 
-from ..config import set_where
+from ..config import COMMAND_LINE, set_where
 from ..errors import close_matches, quoted, truncated
 from ..variables import SUPPORTED_TEXT, with_article
 from .values import dependency_text, settable_before_init, value_for
@@ -117,7 +117,7 @@ def start_values_of(sc, sys_cfg, units, fed, refs, problems) -> dict:
             continue
         vals = value_for(problems, origin, key, vs, value)
         if vals is not None and vs[0].file:
-            base = sc.path.parent if origin == str(sc.path) else Path.cwd()
+            base = Path.cwd() if origin == COMMAND_LINE else Path(origin).parent
             vals = _file_value(problems, origin, key, vals[0], base)
             if vals is not None:
                 sc.set[ref] = vals[0]  # the resolved scenario names it absolutely
