@@ -1,4 +1,5 @@
-"""Core of the arm unit: joint servos and gripper, plain numpy, no FMI."""
+"""Core of the arm unit: joint servos and gripper; in the realistic world its links' loads on the
+vehicle and its contacts with the panel. Plain numpy, no FMI."""
 from __future__ import annotations
 
 import math
