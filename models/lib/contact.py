@@ -19,6 +19,8 @@ import numpy as np
 
 PANEL_HALF = (0.4, 0.25)  # m: the face's half-width and half-height (DESIGN 4.3)
 STEM_RADIUS = 0.012       # m: the valve's stem and bonnet (chosen: a 1-inch valve's)
+STEM_BELOW_BAR = 0.03     # m: the bonnet ends this far behind the bar's axis; the neck that
+#                           carries the bar, no thicker than the bar, is left out (chosen)
 FINGER_RADIUS = 0.006     # m: half a jaw's 12 mm thickness with its pad (chosen)
 PALM_RADIUS = 0.035       # m: the gripper's body behind the jaws (chosen)
 SAMPLES = 7               # points along a capsule checked against the face
@@ -96,7 +98,8 @@ class PanelContacts:
         for k, c in enumerate(self.centres):
             base = o + R @ np.array([c[0], c[1], 0.0])
             hub = o + R @ c
-            out.append((f"stem{k + 1}", base, hub, STEM_RADIUS))
+            top = o + R @ np.array([c[0], c[1], max(0.0, c[2] - STEM_BELOW_BAR)])
+            out.append((f"stem{k + 1}", base, top, STEM_RADIUS))
             if k + 1 in skip:
                 continue
             d = R @ np.array([np.cos(angles[k]), np.sin(angles[k]), 0.0]) * self.bar_half
