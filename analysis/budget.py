@@ -144,13 +144,21 @@ def markdown(b: dict) -> str:
     return "\n".join(out)
 
 
+def _horizontal() -> dict:
+    """A horizontal box plot's keyword: orientation from Matplotlib 3.10, vert before it."""
+    import matplotlib
+    major, minor = (int(x) for x in matplotlib.__version__.split(".")[:2])
+    return {"orientation": "horizontal"} if (major, minor) >= (3, 10) else {"vert": False}
+
+
 def plot_budget(b: dict):
-    """Success with its interval per world (left), the failures by class (right)."""
+    """Per world: the success with its interval (left), the final error's distribution
+    (middle), the failures by class (right)."""
     plt = pyplot()
     lines = b["lines"]
     labels = [_label(x["world"]) for x in lines]
     y = np.arange(len(lines))
-    fig, ax = plt.subplots(1, 2, figsize=(12, 0.45 * len(lines) + 1.8), sharey=True)
+    fig, ax = plt.subplots(1, 3, figsize=(15, 0.45 * len(lines) + 1.8), sharey=True)
     rate = np.array([x["rate"] for x in lines])
     err = np.array([[x["rate"] - x["interval"][0] for x in lines],
                     [x["interval"][1] - x["rate"] for x in lines]])
@@ -165,16 +173,22 @@ def plot_budget(b: dict):
     ax[0].set_xlim(0, 1.02)
     ax[0].set_xlabel("success (Wilson 95 %)")
     ax[0].invert_yaxis()
+    errs = [1e3 * x["error_m"] if x["error_m"].size else np.array([np.nan]) for x in lines]
+    ax[1].boxplot(errs, positions=y, widths=0.6, showfliers=True, flierprops={"markersize": 3},
+                  **_horizontal())
+    ax[0].set_yticks(y, labels)  # again: the box plot on the shared axis set its own
+    ax[1].set_xscale("log")
+    ax[1].set_xlabel("final grasp-point error [mm] (median, quartiles, 1.5 IQR)")
     classes = [c for c in lines[0]["failures"] if any(x["failures"].get(c) for x in lines)]
     left = np.zeros(len(lines))
     for i, c in enumerate(classes):
         v = np.array([x["failures"].get(c, 0) for x in lines], float)
-        ax[1].barh(y, v, left=left, color=f"C{(i + 3) % 10}", label=c)
+        ax[2].barh(y, v, left=left, color=f"C{(i + 3) % 10}", label=c)
         left += v
-    ax[1].set_xlabel("failed runs by class")
-    ax[1].set_xlim(0, max(1.0, float(max(x["runs"] for x in lines))))
+    ax[2].set_xlabel("failed runs by class")
+    ax[2].set_xlim(0, max(1.0, float(max(x["runs"] for x in lines))))
     if classes:
-        ax[1].legend(fontsize=8, loc="lower right")
+        ax[2].legend(fontsize=8, loc="upper right")
     for a in ax:
         a.grid(True, axis="x", alpha=0.3)
     counts = sorted({x["runs"] for x in lines})

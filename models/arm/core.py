@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from ..lib import arm5e, valve_task
-from ..lib.arm_loads import ArmLoads, Links
+from ..lib.arm_loads import ArmLoads, LinkChain, Links
 from ..lib.contact import Contact, PanelContacts, robot_capsules, wrench_about
 from ..lib.gnc import Rzyx
 
@@ -40,6 +40,8 @@ class ArmCore:
             params["valve_centres"], self.jaws.bar_length, self.jaws.bar_radius) \
             if params["collisions"] else None
         self.radii = np.asarray(params["link_radius"], dtype=float)
+        self.chain = LinkChain(p)
+        self._ends = self._panel = self._closing = None  # kept while q, the panel, x_be stay
         self.task_bar = bool(params["task_bar_contact"])
         self.hit_force = float(params["bar_hit_force"])
 
@@ -58,14 +60,22 @@ class ArmCore:
         pose, against the face, the stems and the bars."""
         eta = np.asarray(inputs["eta"], float)
         R = Rzyx(*eta[3:])
-        pts_B = self.points(self.q)
-        pts = eta[:3] + pts_B @ R.T
-        closing = R @ arm5e.pose_matrix(self._x_be)[:3, 2]  # G's z: the jaws close along it
+        pts = eta[:3] + self._points() @ R.T
+        pose = np.asarray(inputs["panel_pose"], float)
+        if self._panel is None or not np.array_equal(self._panel[0], pose):
+            self._panel = (pose.copy(), arm5e.pose_matrix(pose))
+        T_WP = self._panel[1]
+        if not self.contacts.near(pts, T_WP):
+            out["bar_hit"] = self.hit
+            return out
+        if self._closing is None or self._closing[0] is not self._x_be:
+            self._closing = (self._x_be, arm5e.pose_matrix(self._x_be)[:3, 2])
+        closing = R @ self._closing[1]  # G's z: the jaws close along it
         caps = robot_capsules(pts, valve_task.half_gap(self.jaws, self.jaw), closing,
                               self.radii)
         skip = () if self.task_bar else (int(inputs["task_valve"]),)
-        found = self.contacts.forces(caps, arm5e.pose_matrix(inputs["panel_pose"]),
-                                     np.asarray(inputs["handle_angle"], float), dt or 0.0, skip)
+        found = self.contacts.forces(caps, T_WP, np.asarray(inputs["handle_angle"], float),
+                                     dt or 0.0, skip)
         out["base_wrench"] = out["base_wrench"] + wrench_about(eta[:3], found)
         forces = [float(np.linalg.norm(f)) for _, _, f, _ in found]
         out["contact_force"] = max(forces, default=0.0)
@@ -77,14 +87,18 @@ class ArmCore:
         out["bar_hit"] = self.hit
         return out
 
-    def points(self, q):
-        """The arm's link points in the vehicle frame (6, 3)."""
-        return self.loads.ends(q)[0] if self.loads is not None else arm5e.link_points(self.p, q)
+    def _points(self):
+        """The arm's link points in the vehicle frame (6, 3) at q, with its joints' axes: once
+        a step for the loads and the contacts."""
+        if self._ends is None or not np.array_equal(self._ends[0], self.q):
+            self._ends = (self.q.copy(), self.chain.ends(self.q))
+        return self._ends[1][0]
 
     def _loaded(self, out, inputs, dt):
         """The outputs with the links' loads (the vehicle's true attitude from ``eta``)."""
         R = Rzyx(*np.asarray(inputs["eta"], float)[3:])
-        out["base_wrench"], self.tau = self.loads.update(self.q, R, dt)
+        self._points()
+        out["base_wrench"], self.tau = self.loads.update(self.q, R, dt, self._ends[1])
         out["joint_torque"] = self.tau
         return out
 

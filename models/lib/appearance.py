@@ -109,10 +109,11 @@ def marine_snow(img: np.ndarray, cam, lights: Lights, beam: np.ndarray, centre_r
     ui = np.clip(u.astype(int), 0, int(cam.width) - 1)
     vi = np.clip(v.astype(int), 0, int(cam.height) - 1)
     lit = beam[vi, ui] * (centre_range / z) ** 2
+    levels = np.minimum(255.0, 255.0 * lights.snow_albedo * lit[:, None] *
+                        np.exp(-2.0 * np.outer(z, c))).tolist()
+    centres = np.rint(np.column_stack([u, v]) * 16).astype(int).tolist()
+    radii = np.rint(r_px * 16).astype(int).tolist()
     layer = np.zeros_like(img)
     for k in range(n):
-        level = [min(255.0, 255.0 * lights.snow_albedo * lit[k] * math.exp(-2 * ch * z[k]))
-                 for ch in c]
-        cv2.circle(layer, (int(round(u[k] * 16)), int(round(v[k] * 16))),
-                   int(round(r_px[k] * 16)), level, -1, cv2.LINE_AA, shift=4)
+        cv2.circle(layer, centres[k], radii[k], levels[k], -1, cv2.LINE_AA, shift=4)
     cv2.add(img, layer, dst=img)

@@ -35,27 +35,14 @@ class Links:
     added_mass_coefficient: float = 1.0  # a cylinder in cross-flow: its displaced water
 
 
-class ArmLoads:
-    """The wrench the arm puts on the vehicle (world frame, about the body origin): gravity
-    and buoyancy of each link at its centre, less the same at the trim configuration, plus the
-    drag and the reaction of each link's motion relative to the vehicle (finite differences of
-    its centre over the unit's steps); and the joints' static torques."""
+class LinkChain:
+    """The arm's link points from its joints, with numpy and the DH constants taken once (the
+    reference is :func:`models.lib.arm5e.link_points`, by nested lists)."""
 
-    def __init__(self, p: ARM5E, links: Links, trim_q):
-        self.p, self.links = p, links
+    def __init__(self, p: ARM5E):
         self.T_B0 = np.array(mount(p))
         self.dh = [(p.dh_a[i], math.cos(p.dh_alpha[i]), math.sin(p.dh_alpha[i]), p.dh_d[i],
                     p.dh_theta[i]) for i in range(4)]
-        ends = self.ends(trim_q)[0]
-        self.length = np.linalg.norm(np.diff(ends, axis=0), axis=1)
-        r = np.asarray(links.radius, float)
-        self.volume = math.pi * r ** 2 * self.length
-        self.mass = np.asarray(links.mass, float)
-        self.net = (self.mass - RHO * self.volume) * GRAVITY  # N, down, per link
-        self.inertia = self.mass + links.added_mass_coefficient * RHO * self.volume
-        self.drag = 0.5 * RHO * links.drag_coefficient * 2.0 * r * self.length  # per |v| v
-        self.trim_centres = self.centres(trim_q)
-        self.prev = None  # (centres, their velocity) at the last step, body frame
 
     def ends(self, q):
         """(the links' ends (6, 3) as :func:`models.lib.arm5e.link_points`, the joints' axes'
@@ -73,6 +60,28 @@ class ArmLoads:
         pts.insert(4, T[:3, 3] - JAW_LENGTH * T[:3, 2])
         return np.array(pts), np.array(origins), np.array(axes)
 
+
+class ArmLoads:
+    """The wrench the arm puts on the vehicle (world frame, about the body origin): gravity
+    and buoyancy of each link at its centre, less the same at the trim configuration, plus the
+    drag and the reaction of each link's motion relative to the vehicle (finite differences of
+    its centre over the unit's steps); and the joints' static torques."""
+
+    def __init__(self, p: ARM5E, links: Links, trim_q):
+        self.p, self.links = p, links
+        self.chain = LinkChain(p)
+        self.ends = self.chain.ends
+        ends = self.ends(trim_q)[0]
+        self.length = np.linalg.norm(np.diff(ends, axis=0), axis=1)
+        r = np.asarray(links.radius, float)
+        self.volume = math.pi * r ** 2 * self.length
+        self.mass = np.asarray(links.mass, float)
+        self.net = (self.mass - RHO * self.volume) * GRAVITY  # N, down, per link
+        self.inertia = self.mass + links.added_mass_coefficient * RHO * self.volume
+        self.drag = 0.5 * RHO * links.drag_coefficient * 2.0 * r * self.length  # per |v| v
+        self.trim_centres = self.centres(trim_q)
+        self.prev = None  # (centres, their velocity) at the last step, body frame
+
     def centres(self, q) -> np.ndarray:
         e = self.ends(q)[0]
         return 0.5 * (e[1:] + e[:-1])
@@ -82,10 +91,10 @@ class ArmLoads:
         at the start (no motion yet)."""
         return self.update(q, R_WB, dt)[0]
 
-    def update(self, q, R_WB, dt: float | None):
+    def update(self, q, R_WB, dt: float | None, kinematics=None):
         """(the wrench (6,), the joints' static torques (4,)) at ``q``, from one pass of the
-        kinematics."""
-        ends, origins, axes = self.ends(q)
+        kinematics (``kinematics``: :meth:`LinkChain.ends` at q, if already taken)."""
+        ends, origins, axes = kinematics if kinematics is not None else self.ends(q)
         c = 0.5 * (ends[1:] + ends[:-1])
         if dt is not None and self.prev is not None:
             v = (c - self.prev[0]) / dt

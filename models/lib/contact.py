@@ -24,6 +24,9 @@ STEM_BELOW_BAR = 0.03     # m: the bonnet ends this far behind the bar's axis; t
 FINGER_RADIUS = 0.006     # m: half a jaw's 12 mm thickness with its pad (chosen)
 PALM_RADIUS = 0.035       # m: the gripper's body behind the jaws (chosen)
 SAMPLES = 7               # points along a capsule checked against the face
+REACH = 0.22              # m: no part of the robot can touch the panel while every link point
+#                           is farther than this in front of its face (the bars 0.116 m out,
+#                           the links' 0.05 m radius, the fingers 0.041 m off the jaws' axis)
 
 
 def closest_segment_points(p0, p1, q0, q1) -> tuple[np.ndarray, np.ndarray]:
@@ -90,9 +93,29 @@ class PanelContacts:
         self.centres = np.asarray(centres, float).reshape(4, 3)
         self.bar_half, self.bar_r = 0.5 * bar_length, bar_radius
         self.last: dict = {}
+        self._handles = None  # (key, capsules, their ends a and b, radii)
+
+    def near(self, points_W, T_WP) -> bool:
+        """Whether the robot, its link points ``points_W`` (n, 3), can touch the panel at all:
+        a capsule's distance to the face's plane is least at an end."""
+        d = (points_W - T_WP[:3, 3]) @ T_WP[:3, 2]
+        if float(d.min()) < REACH:
+            return True
+        self.last = {}  # out of reach: no contact to take a rate from
+        return False
 
     def handles(self, T_WP, angles, skip=()):
-        """The stems and bars as (name, a, b, radius) capsules, world frame."""
+        """The stems and bars as (name, a, b, radius) capsules, world frame (kept while the
+        panel and the handles stay where they are)."""
+        key = (T_WP.tobytes(), np.asarray(angles, float).tobytes(), tuple(skip))
+        if self._handles is not None and self._handles[0] == key:
+            return self._handles[1]
+        out = self._handle_capsules(T_WP, angles, skip)
+        self._handles = (key, out, np.array([h[1] for h in out]), np.array([h[2] for h in out]),
+                         np.array([h[3] for h in out]))
+        return out
+
+    def _handle_capsules(self, T_WP, angles, skip):
         R, o = T_WP[:3, :3], T_WP[:3, 3]
         out = []
         for k, c in enumerate(self.centres):
@@ -116,32 +139,38 @@ class PanelContacts:
         B = np.array([c[2] for c in capsules])
         r = np.array([c[3] for c in capsules])
         found, seen = [], {}
-        # the face: the deepest of each capsule's samples over the rectangle
-        s = np.linspace(0.0, 1.0, SAMPLES)
-        P = A[:, None, :] + s[None, :, None] * (B - A)[:, None, :]
-        local = (P - o) @ R
-        inside = (np.abs(local[..., 0]) <= PANEL_HALF[0]) & \
-            (np.abs(local[..., 1]) <= PANEL_HALF[1]) & (local[..., 2] > -0.2)
-        depth = np.where(inside, r[:, None] - local[..., 2], -1.0)
-        j = np.argmax(depth, axis=1)
-        for i in np.nonzero(depth[np.arange(len(r)), j] > 0)[0]:
-            p = P[i, j[i]] - local[i, j[i], 2] * n
-            found.append(self._contact((names[i], "face"), float(depth[i, j[i]]), p, n, dt,
-                                       seen, names[i]))
-        # the stems and the bars: every pair at once
+        # the face: the deepest of each capsule's samples over the rectangle, for the
+        # capsules whose nearer end is within their radius of its plane
+        za, zb = (A - o) @ n, (B - o) @ n
+        for i in np.nonzero(np.minimum(za, zb) < r)[0]:
+            P = A[i] + np.linspace(0.0, 1.0, SAMPLES)[:, None] * (B[i] - A[i])
+            local = (P - o) @ R
+            depth = np.where((np.abs(local[:, 0]) <= PANEL_HALF[0]) &
+                             (np.abs(local[:, 1]) <= PANEL_HALF[1]) & (local[:, 2] > -0.2),
+                             r[i] - local[:, 2], -1.0)
+            j = int(np.argmax(depth))
+            if depth[j] > 0:
+                found.append(self._contact((names[i], "face"), float(depth[j]),
+                                           P[j] - local[j, 2] * n, n, dt, seen, names[i]))
+        # the stems and the bars: the pairs whose bounding spheres meet, then their
+        # closest points
         hs = self.handles(T_WP, angles, skip)
-        QA = np.array([h[1] for h in hs])
-        QB = np.array([h[2] for h in hs])
-        qr = np.array([h[3] for h in hs])
-        pa, pb = closest_points(A[:, None, :], B[:, None, :], QA[None], QB[None])
-        gap = pb - pa
-        d = np.sqrt((gap * gap).sum(axis=-1))
-        pen = r[:, None] + qr[None, :] - d
-        for i, k in zip(*np.nonzero(pen > 0)):
-            normal = -gap[i, k] / d[i, k] if d[i, k] > 1e-12 else n
-            found.append(self._contact((names[i], hs[k][0]), float(pen[i, k]),
-                                       0.5 * (pa[i, k] + pb[i, k]), normal, dt, seen,
-                                       names[i]))
+        QA, QB, qr = self._handles[2:]
+        mid, half = 0.5 * (A + B), 0.5 * np.sqrt(((B - A) ** 2).sum(axis=1)) + r
+        qmid, qhalf = 0.5 * (QA + QB), 0.5 * np.sqrt(((QB - QA) ** 2).sum(axis=1)) + qr
+        reach = half[:, None] + qhalf[None, :]
+        dm = ((mid[:, None, :] - qmid[None, :, :]) ** 2).sum(axis=-1)
+        ii, kk = np.nonzero(dm < reach * reach)
+        if len(ii):
+            pa, pb = closest_points(A[ii], B[ii], QA[kk], QB[kk])
+            gap = pb - pa
+            d = np.sqrt((gap * gap).sum(axis=-1))
+            pen = r[ii] + qr[kk] - d
+            for m in np.nonzero(pen > 0)[0]:
+                i, k = ii[m], kk[m]
+                normal = -gap[m] / d[m] if d[m] > 1e-12 else n
+                found.append(self._contact((names[i], hs[k][0]), float(pen[m]),
+                                           0.5 * (pa[m] + pb[m]), normal, dt, seen, names[i]))
         self.last = seen
         return found
 
@@ -169,8 +198,11 @@ def robot_capsules(points_W, half_gap: float, closing_axis_W, radii) -> list:
 
 def wrench_about(origin_W, contacts) -> np.ndarray:
     """The contacts' forces on the robot as one wrench (6,) about ``origin_W`` (world)."""
-    F, M = np.zeros(3), np.zeros(3)
-    for _, p, f, _ in contacts:
-        F += f
-        M += np.cross(p - origin_W, f)
-    return np.concatenate([F, M])
+    if not contacts:
+        return np.zeros(6)
+    P = np.array([c[1] for c in contacts]) - origin_W
+    F = np.array([c[2] for c in contacts])
+    M = np.column_stack([P[:, 1] * F[:, 2] - P[:, 2] * F[:, 1],
+                         P[:, 2] * F[:, 0] - P[:, 0] * F[:, 2],
+                         P[:, 0] * F[:, 1] - P[:, 1] * F[:, 0]])
+    return np.concatenate([F.sum(axis=0), M.sum(axis=0)])

@@ -207,13 +207,16 @@ class Renderer:
         x0, y0, x1, y1 = box
         beam, vignette = self.beam[y0:y1, x0:x1], self.vignette[y0:y1, x0:x1]
         J = gray.astype(np.float32) * (1.0 / 255.0)
-        veil = L.ambient + L.backscatter * beam
+        veil = (L.ambient + L.backscatter * beam) * vignette
+        lamp = (1.0 - L.ambient) * irradiance(L, beam, rng, centre_range, 0.0)  # no water yet
+        Jv = J * vignette
         out = np.empty(gray.shape + (3,), np.float32)
         for ch in range(3):
-            t = np.exp(-p["c"][ch] * rng)
-            E = L.ambient + (1.0 - L.ambient) * irradiance(L, beam, rng, centre_range,
-                                                           p["c"][ch])
-            out[..., ch] = (J * E * t + VEIL[ch] * veil * (1.0 - t)) * vignette
+            c = p["c"][ch]
+            t = np.exp(-c * rng)
+            # the lamp's light is attenuated on the way out as on the way back: t e^(c r_c)
+            E = L.ambient + lamp * (t * math.exp(c * centre_range))
+            out[..., ch] = Jv * E * t + VEIL[ch] * veil * (1.0 - t)
         return cv2.convertScaleAbs(out, alpha=255.0)
 
     def _background(self, preset: str) -> np.ndarray:
