@@ -33,8 +33,8 @@ from orchestrator.results_reader import load_trace
 
 from .experiments import classify, upstream_class
 from .plotting import pyplot
-from .sweeps import (SweepError, command_problem, read_sweep, success_of, sweep_folder, wilson,
-                     world_note)
+from .sweeps import (SweepError, analysed, command_problem, read_sweep, success_of,
+                     sweep_folder, wilson, world_note)
 
 TURN_CLASSES = ("lost panel", "lost bottom lock", "collision", "grasp missed",
                 "wrist at its limit", "valve not turned", "not complete", "other")
@@ -214,11 +214,8 @@ def main(argv=None) -> int:
                           "error_budget_turn")
     if bad:
         return bad
-    a.folder = sweep_folder(a.folder)
-    try:
-        b = budget(a.folder)
-    except SweepError as e:
-        print(f"analysis.budget: {e}", file=sys.stderr)
+    b = analysed("analysis.budget", budget, sweep_folder(a.folder))
+    if b is None:
         return 2
     table = markdown(b)
     print(table)

@@ -28,7 +28,7 @@ from scipy.stats import chi2
 
 from orchestrator.results_reader import TraceError, load_trace
 
-from .sweeps import SweepError, command_problem, read_sweep, sweep_folder
+from .sweeps import SweepError, analysed, command_problem, read_sweep, sweep_folder
 
 
 def consistency(traces: list) -> dict:
@@ -99,10 +99,8 @@ def main(argv=None) -> int:
         return bad
     for f in a.folders:
         f = sweep_folder(f)
-        try:
-            found = by_world(f)
-        except SweepError as e:
-            print(f"analysis.consistency: {e}", file=sys.stderr)
+        found = analysed("analysis.consistency", by_world, f)
+        if found is None:
             return 2
         if not found:
             print(f"analysis.consistency: {f}: no run records navigation.relative_error and "

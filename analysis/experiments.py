@@ -35,8 +35,8 @@ import numpy as np
 from orchestrator.results_reader import load_trace
 
 from .plotting import pyplot
-from .sweeps import (SweepError, command_problem, read_sweep, success_of, sweep_folder, wilson,
-                     world_note)
+from .sweeps import (SweepError, analysed, command_problem, read_sweep, success_of,
+                     sweep_folder, wilson, world_note)
 
 LOST_S = 5.0  # s: the panel in view this long without an accepted detection: lost
 LOCK_S = 2.0  # s: the DVL without bottom lock this long in a row: lost
@@ -261,11 +261,8 @@ def main(argv=None) -> int:
     bad = command_problem("analysis.experiments", [a.folder], [("--out", a.out)], a.force)
     if bad:
         return bad
-    a.folder = sweep_folder(a.folder)
-    try:
-        mc = monte_carlo(a.folder)
-    except SweepError as e:
-        print(f"analysis.experiments: {e}", file=sys.stderr)
+    mc = analysed("analysis.experiments", monte_carlo, sweep_folder(a.folder))
+    if mc is None:
         return 2
     print(f"{mc['name']}:")
     print(report(mc))

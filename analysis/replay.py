@@ -34,6 +34,7 @@ import sys
 import time
 import tomllib
 import urllib.request
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -581,20 +582,26 @@ CHROMIUM_FLAGS = ("--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader"
                   "--disable-sync")
 
 
-def screenshot(rrd: Path, png: Path, wait_s: float = 25.0, size=(1280, 800)) -> Path:
-    """A PNG of the web viewer showing ``rrd``, taken by a headless Chromium (Playwright on
-    the system's Chromium: $VALVESIM_CHROMIUM, else chromium on the PATH) after ``wait_s``
-    seconds for the viewer to load and draw."""
-    try:
-        from playwright.sync_api import Error as PlaywrightError, sync_playwright
-    except ImportError:
-        raise ReplayError("--screenshot needs Playwright; allowed: pip install playwright "
-                          "(and a Chromium: apt-get install chromium)") from None
+def _chromium() -> str:
+    """The system's Chromium for Playwright: $VALVESIM_CHROMIUM, else chromium on the PATH."""
     chromium = os.environ.get("VALVESIM_CHROMIUM") or shutil.which("chromium") or \
         shutil.which("chromium-browser")
     if not chromium:
         raise ReplayError("--screenshot needs a Chromium; allowed: apt-get install chromium, "
                           "or VALVESIM_CHROMIUM=/path/to/chromium")
+    return chromium
+
+
+@contextmanager
+def viewer_page(rrd: Path, size=(1280, 800)):
+    """A headless Chromium's page on the web viewer serving ``rrd`` (the viewer and the
+    browser ended on leaving)."""
+    try:
+        from playwright.sync_api import Error as PlaywrightError, sync_playwright
+    except ImportError:
+        raise ReplayError("--screenshot needs Playwright; allowed: pip install playwright "
+                          "(and a Chromium: apt-get install chromium)") from None
+    chromium = _chromium()
     proc, url = serve(rrd, port=_free_port())
     try:
         with sync_playwright() as p:
@@ -603,14 +610,22 @@ def screenshot(rrd: Path, png: Path, wait_s: float = 25.0, size=(1280, 800)) -> 
             try:
                 page = browser.new_page(viewport={"width": size[0], "height": size[1]})
                 page.goto(url)
-                page.wait_for_timeout(1000 * wait_s)
-                page.screenshot(path=str(png))
+                yield page
             finally:
                 browser.close()
     except PlaywrightError as e:
         raise ReplayError(f"the headless Chromium failed: {str(e).splitlines()[0]}") from None
     finally:
         stop(proc)
+
+
+def screenshot(rrd: Path, png: Path, wait_s: float = 25.0, size=(1280, 800)) -> Path:
+    """A PNG of the web viewer showing ``rrd``, taken by a headless Chromium (Playwright on
+    the system's Chromium: $VALVESIM_CHROMIUM, else chromium on the PATH) after ``wait_s``
+    seconds for the viewer to load and draw."""
+    with viewer_page(rrd, size) as page:
+        page.wait_for_timeout(1000 * wait_s)
+        page.screenshot(path=str(png))
     return Path(png)
 
 
@@ -626,29 +641,15 @@ def time_to_scene(rrd: Path, timeout_s: float = 30.0, step_s: float = 0.25) -> f
     """Seconds from the web viewer's page load to its 3-D view showing the recording's scene
     (the hull drawn: :func:`hull_pixels` over 2000), in a headless Chromium; raises
     ReplayError when it does not within ``timeout_s``."""
-    from playwright.sync_api import sync_playwright
-    chromium = os.environ.get("VALVESIM_CHROMIUM") or shutil.which("chromium")
-    if not chromium:
-        raise ReplayError("no Chromium (apt-get install chromium, or VALVESIM_CHROMIUM)")
-    proc, url = serve(rrd, port=_free_port())
-    try:
-        with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=chromium, headless=True,
-                                        args=list(CHROMIUM_FLAGS))
-            try:
-                page = browser.new_page(viewport={"width": 1280, "height": 800})
-                page.goto(url)
-                t0 = time.perf_counter()
-                shot = Path(rrd).with_name(f".{Path(rrd).stem}.probe.png")
-                while time.perf_counter() - t0 < timeout_s:
-                    page.screenshot(path=str(shot))
-                    if hull_pixels(shot) > 2000:
-                        shot.unlink(missing_ok=True)
-                        return time.perf_counter() - t0
-                    page.wait_for_timeout(1000 * step_s)
-                shot.unlink(missing_ok=True)
-            finally:
-                browser.close()
-    finally:
-        stop(proc)
+    shot = Path(rrd).with_name(f".{Path(rrd).stem}.probe.png")
+    with viewer_page(rrd) as page:
+        t0 = time.perf_counter()
+        try:
+            while time.perf_counter() - t0 < timeout_s:
+                page.screenshot(path=str(shot))
+                if hull_pixels(shot) > 2000:
+                    return time.perf_counter() - t0
+                page.wait_for_timeout(1000 * step_s)
+        finally:
+            shot.unlink(missing_ok=True)
     raise ReplayError(f"{rrd}: the web viewer showed no scene within {timeout_s:g} s")

@@ -181,6 +181,16 @@ def command_problem(prog: str, folders, files=(), force: bool = False,
     return None
 
 
+def analysed(prog: str, fn, folder):
+    """``fn(folder)``, or None after saying its SweepError on stderr (the analysis commands'
+    one way to fail on a sweep that does not fit)."""
+    try:
+        return fn(folder)
+    except SweepError as e:
+        print(f"{prog}: {e}", file=sys.stderr)
+        return None
+
+
 def world_note(folder) -> str:
     """What world a sweep's runs were made in, from their results' labels (metrics.json):
     "navigation ekf-slam, vision geometric (...)", or "" when the runs do not say."""

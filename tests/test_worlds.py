@@ -9,17 +9,9 @@ import pytest
 from orchestrator.api import load
 from orchestrator.errors import ConfigError, Problems
 from orchestrator.world import WORLDS_DIR, load_world
+from test_bad_input import GOOD_SYSTEM
 
-SYSTEM = """
-[master]
-base_step = 0.01
-
-[units.a]
-fmu = "lowpass"
-
-[units.m]
-fmu = "oscillator"
-"""
+SYSTEM = GOOD_SYSTEM  # a lowpass unit a and an oscillator m (tests/test_bad_input.py)
 WORLD = """
 description = "a test world"
 [effects.slow]

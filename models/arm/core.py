@@ -54,12 +54,10 @@ class ArmCore:
                 "base_wrench": self._zero[0], "joint_torque": self._zero[1],
                 "contact_force": 0.0, "in_contact": False, "bar_hit": False}
 
-    def _touching(self, out, inputs, dt):
+    def _touching(self, out, inputs, eta, R, dt):
         """The outputs with the panel's contacts on the arm (their wrench into base_wrench):
         the links, the palm and the fingers as capsules in the world at the vehicle's true
-        pose, against the face, the stems and the bars."""
-        eta = np.asarray(inputs["eta"], float)
-        R = Rzyx(*eta[3:])
+        pose (``eta``, its rotation ``R``), against the face, the stems and the bars."""
         pts = eta[:3] + self._points() @ R.T
         pose = np.asarray(inputs["panel_pose"], float)
         if self._panel is None or not np.array_equal(self._panel[0], pose):
@@ -94,9 +92,8 @@ class ArmCore:
             self._ends = (self.q.copy(), self.chain.ends(self.q))
         return self._ends[1][0]
 
-    def _loaded(self, out, inputs, dt):
-        """The outputs with the links' loads (the vehicle's true attitude from ``eta``)."""
-        R = Rzyx(*np.asarray(inputs["eta"], float)[3:])
+    def _loaded(self, out, R, dt):
+        """The outputs with the links' loads (``R``: the vehicle's true attitude)."""
         self._points()
         out["base_wrench"], self.tau = self.loads.update(self.q, R, dt, self._ends[1])
         out["joint_torque"] = self.tau
@@ -110,10 +107,14 @@ class ArmCore:
 
     def _loads_and_contacts(self, q_dot, inputs, dt):
         out = self._outputs(q_dot)
+        if self.loads is None and self.contacts is None:
+            return out
+        eta = np.asarray(inputs["eta"], float)
+        R = Rzyx(*eta[3:])  # the vehicle's true attitude, once for both
         if self.loads is not None:
-            out = self._loaded(out, inputs, dt)
+            out = self._loaded(out, R, dt)
         if self.contacts is not None:
-            out = self._touching(out, inputs, dt)
+            out = self._touching(out, inputs, eta, R, dt)
         return out
 
     def step(self, t, dt, inputs):

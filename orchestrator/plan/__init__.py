@@ -35,9 +35,10 @@ def apply_world(sc: ScenarioConfig, sys_cfg, problems: Problems) -> list:
     world, effects, name = parse_world(sc.world, problems, where, folder)
     if world is None:
         return []
-    sc.world = name if world.path.parent == WORLDS_DIR else \
-        str(world.path.resolve()) + name[name.index(":"):] if ":" in name else \
-        str(world.path.resolve())
+    _, colon, chosen = name.partition(":")
+    file = name.partition(":")[0] if world.path.parent == WORLDS_DIR else \
+        str(world.path.resolve())  # a world file by its absolute path, for reruns elsewhere
+    sc.world = file + colon + chosen
     sets, lacking = world_sets(world, effects, sys_cfg.units)
     for key, value, effect in sets:
         if sc.set_origin.get(key) != COMMAND_LINE:
