@@ -92,6 +92,7 @@ nav:
       - Perception: model/perception.md
       - Valve and turn: model/valve.md
       - The realistic world: model/realistic.md
+      - Methods and their fixes: model/methods.md
       - Parameters and sources: model/sources.md
   - Experiments:
       - experiments/index.md

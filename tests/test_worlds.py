@@ -8,7 +8,7 @@ import pytest
 
 from orchestrator.api import load
 from orchestrator.errors import ConfigError, Problems
-from orchestrator.world import WORLDS_DIR, load_world
+from orchestrator.world import METHOD as METHOD_KIND, WORLDS_DIR, load_world
 from test_bad_input import GOOD_SYSTEM
 
 SYSTEM = GOOD_SYSTEM  # a lowpass unit a and an oscillator m (tests/test_bad_input.py)
@@ -116,6 +116,23 @@ def test_the_realistic_world_names_a_source_and_a_description_for_every_effect()
     assert _start(plan, "navigation", "dvl_sigma") == 0.01  # over the base's 0.0015
     assert "valve" not in plan.units  # its effects left out, no problem raised
     assert load("valve_turn_realistic").scenario.set["valve.breakaway_torque"] == 5.0
+
+
+def test_the_robust_method_names_a_source_for_every_fix_and_reaches_the_units():
+    """The built-in method (issue 30): every fix with its description, its source and values
+    the scenario's units take; robust:-FIX leaves that fix's values at the paper's."""
+    p = Problems()
+    m = load_world("robust", p, kind=METHOD_KIND)
+    assert not p and {"biases", "calibration", "delayed", "relock"} <= set(m.effects)
+    for name, e in m.effects.items():
+        assert len(e.source) > 40 and len(e.description) > 20 and e.set, name
+    plan = load("valve_grasp_perturbed_realistic", ["method=robust"])
+    assert plan.labels["method"] == "robust"
+    assert _start(plan, "navigation", "dvl_bias_prior") == 0.0035
+    assert _start(plan, "navigation", "delayed_fusion") in (True, 1)
+    plan = load("valve_grasp_perturbed_realistic", ["method=robust:-biases"])
+    assert _start(plan, "navigation", "dvl_bias_prior") in (None, 0.0)  # the default
+    assert _start(plan, "navigation", "manoeuvre_window") > 0
 
 
 def test_a_scenario_extends_another_merging_its_tables(files):

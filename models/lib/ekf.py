@@ -25,16 +25,39 @@ expect, a push), every later DVL ping is refused and the estimate runs away. Two
 - a manoeuvre (after Bar-Shalom's manoeuvre detection): a DVL ping the gate refuses is tried
   again with the velocity's covariance grown as if the acceleration noise since the last ping
   had been ``manoeuvre`` (10, then 100) times ``q``; only a ping refused even then is
-  refused, and ``dvl_manoeuvres`` counts the accepted ones. The constant-velocity model can
+  refused, and ``dvl_manoeuvres`` counts the accepted ones (the manoeuvre lasts the time
+  since the last ping, at most ``manoeuvre_window`` when it is set: issue 30's ``relock``). The constant-velocity model can
   then keep a small ``q`` (consistent NIS in gentle motion) and still follow an autopilot's
   hard accelerations;
 - after ``dvl_lockout`` consecutive refused pings the velocity is re-initialised from the
   DVL (its covariance the ping's, its correlations dropped) and ``dvl_resets`` counts it.
+
+Calibration in the filter (issue 30's ``calibration`` fix; all off: the paper's filter, bit for
+bit). :class:`Augment` names the sensors' slow errors the state carries between [p, v] and the
+landmark, each with its prior (the datasheet's or the calibration's own uncertainty, never the
+error's value), each present only when its prior is above 0:
+
+- ``b_a`` (3): the accelerometers' bias, body frame; the delta-velocity prediction takes it
+  out: v <- v + R_WB (dv_B - b_a dt), a random walk of ``accel_walk``. Observable from the
+  DVL's velocity (and the camera's positions) while the vehicle's attitude is known: the
+  velocity's error grows as b_a t between pings;
+- ``b_d`` (3): the DVL's bias, body frame: z = R_WB^T v + b_d. Observable only against a
+  position reference: the landmark, static, seen by the camera while the DVL integrates the
+  motion (the two disagree at the rate b_d);
+- the camera's calibration (7): ``s`` the focal length's relative error (it scales the
+  detection's depth, the camera's z), ``th`` (3) and ``dt`` (3) the rotation and offset of the
+  true camera from the calibrated mount, in its frame (the principal point's error is a
+  rotation of the rays, folded into ``th``): z = S dR^T (R_CW (l - c) - dt), the panel's
+  angles rotated by -R_WC th. s is observable from the range's change against the DVL's
+  motion; th and dt only partly (the landmark absorbs what the vehicle's motion does not tell
+  apart): they stay near their priors and keep the vehicle-to-panel covariance honest (as
+  consider states).
 """
 from __future__ import annotations
 
 import math
 
+import cv2
 import numpy as np
 from scipy.linalg.lapack import dpotrf, dpotrs
 
@@ -63,14 +86,49 @@ def _euler_jacobian_of_rotation(angles) -> np.ndarray:
     return np.array([[cp / c0, sp / c0, 0.0], [-sp, cp, 0.0], [t0 * cp, t0 * sp, 1.0]])
 
 
+class Augment:
+    """The optional states of the filter (module docstring): each prior's standard deviation,
+    0 for a state left out (all 0: the paper's filter). ``accel`` m/s^2, ``accel_walk``
+    m/s^2/sqrt(s), ``dvl`` m/s, ``camera`` (focal 1, rotation rad, offset m)."""
+
+    def __init__(self, accel: float = 0.0, accel_walk: float = 0.0, dvl: float = 0.0,
+                 camera=(0.0, 0.0, 0.0)):
+        self.accel, self.accel_walk, self.dvl = float(accel), float(accel_walk), float(dvl)
+        self.camera = tuple(float(c) for c in camera)
+        n = 6
+        self.ba = slice(n, n + 3) if self.accel > 0 else None
+        n += 3 if self.ba else 0
+        self.bd = slice(n, n + 3) if self.dvl > 0 else None
+        n += 3 if self.bd else 0
+        self.cam = n if any(c > 0 for c in self.camera) else None  # s, th (3), dt (3)
+        n += 7 if self.cam is not None else 0
+        self.n = n
+
+    def prior(self) -> np.ndarray:
+        """The augmented states' prior variances, in their order."""
+        v = []
+        if self.ba:
+            v += [self.accel ** 2] * 3
+        if self.bd:
+            v += [self.dvl ** 2] * 3
+        if self.cam is not None:
+            s, th, d = self.camera
+            v += [s ** 2] + [th ** 2] * 3 + [d ** 2] * 3
+        return np.array(v)
+
+
 class EKFSLAM:
     """The filter. ``P0`` the initial covariance of [p, v] (DESIGN 4.4's diag(2, 2, 0.5,
     0.02, 0.02, 0.02)), ``q`` the acceleration noise (m^2/s^3), ``T_BC`` the camera's mount."""
 
     def __init__(self, p0, v0, P0_diag, q: float, T_BC, gate: float = 0.999,
-                 confirm: int = 4, dvl_lockout: int = 3):
-        self.x = np.concatenate([np.asarray(p0, float), np.asarray(v0, float)])
-        self.P = np.diag(np.asarray(P0_diag, float))
+                 confirm: int = 4, dvl_lockout: int = 3, augment: Augment | None = None):
+        self.aug = augment or Augment()
+        self.L = self.aug.n  # the landmark's first index, once it is in the state
+        extra = self.aug.prior()
+        self.x = np.concatenate([np.asarray(p0, float), np.asarray(v0, float),
+                                 np.zeros(len(extra))])
+        self.P = np.diag(np.concatenate([np.asarray(P0_diag, float), extra]))
         self.q = float(q)
         self.T_BC = np.asarray(T_BC, float)
         self.R_BC, self.t_BC = self.T_BC[:3, :3].copy(), self.T_BC[:3, 3].copy()
@@ -82,14 +140,23 @@ class EKFSLAM:
         self.dvl_resets = 0
         self.dvl_manoeuvres = 0
         self.since_dvl = 0.0   # s: prediction time since the last DVL update
+        # s: the longest manoeuvre a refused ping is taken for (0: the time since the last
+        # ping, however long; after a lost bottom lock that grew the position's variance by
+        # tens of m^2 and let the first ping back pull the estimate off by decimetres)
+        self.manoeuvre_window = 0.0
         self._Q = (None, None)
-        self._H_camera = np.zeros((6, 12))
-        self._H_camera[3:6, 9:12] = np.eye(3)
+        self._H_camera = np.zeros((6, self.L + 6))
+        self._H_camera[3:6, self.L + 3:self.L + 6] = np.eye(3)
         self._R_camera, self._nu_camera = np.zeros((6, 6)), np.zeros(6)  # buffers
 
     @property
     def has_landmark(self) -> bool:
-        return len(self.x) == 12
+        return len(self.x) == self.L + 6
+
+    @property
+    def landmark(self) -> slice:
+        """The landmark's position's indices in the state."""
+        return slice(self.L, self.L + 3)
 
     # ------------------------------------------------------------------ predict
     def predict(self, dt: float):
@@ -106,13 +173,17 @@ class EKFSLAM:
         P[0:6, 0:6] += self._Q[1]
         self.since_dvl += dt
 
-    def predict_with_delta_velocity(self, dt: float, dv, dv_cov):
+    def predict_with_delta_velocity(self, dt: float, dv, dv_cov, R_WB=None):
         """The prediction driven by the IMU's delta-velocity ``dv`` over the step (world
         frame; what an IMU's accelerometers integrate, gravity removed) with its covariance
         ``dv_cov`` (3, 3): v <- v + dv, p <- p + dt v + dt dv / 2; the only process noise is
-        the delta-velocity's (``q`` is not used)."""
+        the delta-velocity's (``q`` is not used). With the accelerometers' bias in the state,
+        ``R_WB`` the IMU's attitude: dv less R_WB b_a dt (:meth:`_predict_with_bias`)."""
         x, P = self.x, self.P
         dv = np.asarray(dv, float)
+        if self.aug.ba is not None:
+            self._predict_with_bias(dt, dv, dv_cov, R_WB)
+            return
         x[0:3] += dt * x[3:6] + 0.5 * dt * dv
         x[3:6] += dv
         P[0:3, :] += dt * P[3:6, :]
@@ -122,6 +193,28 @@ class EKFSLAM:
         P[0:3, 3:6] += 0.5 * dt * dv_cov
         P[3:6, 0:3] += 0.5 * dt * dv_cov
         P[3:6, 3:6] += dv_cov
+        self.since_dvl += dt
+
+    def _predict_with_bias(self, dt: float, dv, dv_cov, R_WB):
+        """The delta-velocity prediction with the accelerometers' bias b_a (body frame) in
+        the state: v <- v + dv - R_WB b_a dt, p <- p + dt v + dt (dv - R_WB b_a dt) / 2, b_a a
+        random walk; P <- F P F^T + G C G^T + the walk's, F by its blocks."""
+        x, ba = self.x, self.aug.ba
+        Rb = np.asarray(R_WB, float) * dt  # d(dv)/d(-b_a)
+        dvc = dv - Rb @ x[ba]
+        x[0:3] += dt * x[3:6] + 0.5 * dt * dvc
+        x[3:6] += dvc
+        F = np.eye(len(x))
+        F[0:3, 3:6] = dt * np.eye(3)
+        F[0:3, ba] = -0.5 * dt * Rb
+        F[3:6, ba] = -Rb
+        P = F @ self.P @ F.T
+        P[0:3, 0:3] += 0.25 * dt * dt * dv_cov
+        P[0:3, 3:6] += 0.5 * dt * dv_cov
+        P[3:6, 0:3] += 0.5 * dt * dv_cov
+        P[3:6, 3:6] += dv_cov
+        P[ba, ba] += self.aug.accel_walk ** 2 * dt * np.eye(3)
+        self.P = P
         self.since_dvl += dt
 
     # ------------------------------------------------------------------ updates
@@ -155,16 +248,22 @@ class EKFSLAM:
         J = skew(R_WB.T @ v)
         R = sigma ** 2 * np.eye(3) + sigma_att ** 2 * J @ J.T
         z = np.asarray(z, float)
+        bd = self.aug.bd
+        if bd is not None:  # the DVL's bias: z = R_WB^T v + b_d
+            H[:, bd] = np.eye(3)
+            z = z - self.x[bd]
         nis = self._update(z - R_WB.T @ v, H, R, 3)
         for factor in MANOEUVRE:  # refused: a manoeuvre the model did not expect?
             if nis is not None:
                 break
-            grow = (factor - 1.0) * self.q * self.since_dvl
+            T = self.since_dvl if self.manoeuvre_window <= 0 else \
+                min(self.since_dvl, self.manoeuvre_window)
+            grow = (factor - 1.0) * self.q * T
             P = self.P.copy()
             self.P[3:6, 3:6] += grow * np.eye(3)
-            self.P[0:3, 0:3] += grow * self.since_dvl ** 2 / 3 * np.eye(3)
-            self.P[0:3, 3:6] += grow * self.since_dvl / 2 * np.eye(3)
-            self.P[3:6, 0:3] += grow * self.since_dvl / 2 * np.eye(3)
+            self.P[0:3, 0:3] += grow * T ** 2 / 3 * np.eye(3)
+            self.P[0:3, 3:6] += grow * T / 2 * np.eye(3)
+            self.P[3:6, 0:3] += grow * T / 2 * np.eye(3)
             nis = self._update(z - R_WB.T @ self.x[3:6], H, R, 3)
             if nis is None:
                 self.P = P
@@ -186,15 +285,21 @@ class EKFSLAM:
         H[0, 2] = 1.0
         return self._update(np.array([z - self.x[2]]), H, np.array([[sigma ** 2]]), 1)
 
-    def update_camera(self, T_CP, cov6, R_WB, sigma_att: float = 0.0) -> float | None:
+    def update_camera(self, T_CP, cov6, R_WB, sigma_att: float = 0.0,
+                      shift=None) -> float | None:
         """The panel's pose in the camera frame with its covariance (translation, rotation
-        vector in the camera frame). Adds the landmark on the first sighting (returns 0.0)."""
+        vector in the camera frame). Adds the landmark on the first sighting (returns 0.0).
+        A detection fused late: ``R_WB`` the attitude when its image was taken, ``shift``
+        the vehicle's displacement since then (world frame, the filter's own dead reckoning
+        over the latency): the camera was at p - shift."""
         T_CP = np.asarray(T_CP, float)
         cov6 = np.asarray(cov6, float)
         R_WC = R_WB @ self.R_BC
         R_CW = R_WC.T
         t_W = R_WB @ self.t_BC                           # the camera from the vehicle, world
         c_W = self.x[0:3] + t_W
+        if shift is not None:
+            c_W = c_W - shift
         angles = np.array(euler_zyx(R_WC @ T_CP[:3, :3]))
         Je = _euler_jacobian_of_rotation(angles)
         # the measurement's noise: the detection's, plus the attitude's, carried through the
@@ -209,18 +314,65 @@ class EKFSLAM:
         A = R_WC @ cov6[3:, 3:] @ R_CW
         A.flat[::4] += s2
         R[3:, 3:] = Je @ A @ Je.T
+        c = self.aug.cam
         if not self.has_landmark:
+            G = None
+            if c is not None:  # the calibration's estimate undone, its Jacobian kept
+                z_W, G = self._calibrated_sighting(T_CP[:3, 3], R_WC, Je)
             l = c_W + z_W
             if self._confirmed(l, angles, R_WC @ R[:3, :3] @ R_CW, R[3:, 3:]):
-                self._add_landmark(l, angles, R_WC, R[:3, :3], R[3:, 3:])
+                self._add_landmark(l, angles, R_WC, R[:3, :3], R[3:, 3:], G)
             return 0.0
         H = self._H_camera
-        H[0:3, 0:3] = -R_CW
-        H[0:3, 6:9] = R_CW
+        L = self.L
         nu = self._nu_camera
-        nu[:3] = T_CP[:3, 3] - R_CW @ (self.x[6:9] - c_W)
-        nu[3:] = _wrap(angles - self.x[9:12])
+        if c is None:
+            H[0:3, 0:3] = -R_CW
+            H[0:3, L:L + 3] = R_CW
+            nu[:3] = T_CP[:3, 3] - R_CW @ (self.x[L:L + 3] - c_W)
+            nu[3:] = _wrap(angles - self.x[L + 3:L + 6])
+        else:
+            self._calibrated_model(H, nu, T_CP[:3, 3], angles, R_CW, c_W, Je)
         return self._update(nu, H, R, 6)
+
+    def _calibration(self):
+        """The camera's calibration states: s, dR (rotation matrix of th), dt."""
+        c = self.aug.cam
+        s, th, d = self.x[c], self.x[c + 1:c + 4], self.x[c + 4:c + 7]
+        return float(s), cv2.Rodrigues(np.asarray(th, float))[0], d
+
+    def _calibrated_model(self, H, nu, z, angles, R_CW, c_W, Je):
+        """The camera's model with its calibration states (module docstring): fills the
+        Jacobian H (6, n) and the innovation nu."""
+        c, L = self.aug.cam, self.L
+        s, dR, d = self._calibration()
+        y = R_CW @ (self.x[L:L + 3] - c_W)
+        u = dR.T @ (y - d)
+        S = np.diag([1.0, 1.0, 1.0 + s])
+        A = S @ dR.T @ R_CW
+        H[0:3, 0:3] = -A
+        H[0:3, L:L + 3] = A
+        H[0:3, c] = [0.0, 0.0, u[2]]
+        H[0:3, c + 1:c + 4] = S @ skew(u)
+        H[0:3, c + 4:c + 7] = -S @ dR.T
+        B = Je @ R_CW.T
+        H[3:6, c + 1:c + 4] = -B
+        nu[:3] = z - S @ u
+        nu[3:] = _wrap(angles - self.x[L + 3:L + 6] + B @ self.x[c + 1:c + 4])
+
+    def _calibrated_sighting(self, z, R_WC, Je):
+        """A first sighting through the calibration's estimate: the landmark's offset from the
+        camera in the world, and the Jacobian (6, 7) of the landmark (position, angles) in
+        the calibration's states."""
+        s, dR, d = self._calibration()
+        u = np.array([z[0], z[1], z[2] / (1.0 + s)])
+        y = dR @ u + d
+        G = np.zeros((6, 7))
+        G[0:3, 0] = -R_WC @ dR @ np.array([0.0, 0.0, u[2] / (1.0 + s)])
+        G[0:3, 1:4] = -R_WC @ skew(dR @ u)
+        G[0:3, 4:7] = R_WC
+        G[3:6, 1:4] = Je @ R_WC
+        return R_WC @ y, G
 
     def _confirmed(self, l, a, C_pos, C_ang) -> bool:
         """Counts consecutive sightings whose landmarks agree (the 6-dof gate on their
@@ -243,11 +395,15 @@ class EKFSLAM:
             return True
         return False
 
-    def _add_landmark(self, l, a, R_WC, R_pos_C, R_ang):
-        """l = p + R_WB t_BC + R_WC z_p: G = dl/dx (I on p), and the measurement's part."""
+    def _add_landmark(self, l, a, R_WC, R_pos_C, R_ang, G_cal=None):
+        """l = p + R_WB t_BC + R_WC z_p: G = dl/dx (I on p; ``G_cal`` on the camera's
+        calibration states), and the measurement's part."""
         n = len(self.x)
         G = np.zeros((6, n))
         G[0:3, 0:3] = np.eye(3)
+        if G_cal is not None:
+            c = self.aug.cam
+            G[:, c:c + 7] = G_cal
         Pll = G @ self.P @ G.T
         Pll[:3, :3] += R_WC @ R_pos_C @ R_WC.T
         Pll[3:, 3:] += R_ang

@@ -52,6 +52,13 @@ PORTS = (
            "near or too far, the beams on the panel's wall, a random dropout)", type="Integer"),
     Output("camera_delay", 1, "s", "the age of the last detection fused, from its image to "
            "the filter (0 without a latency)"),
+    Output("sensor_bias", 6, ("m/s2",) * 3 + ("m/s",) * 3, "the filter's estimates of the "
+           "accelerometers' bias and the DVL's bias, body frame (0 where not in the state: "
+           "accel_bias_prior, dvl_bias_prior)"),
+    Output("camera_calibration", 7, ("1",) + ("rad",) * 3 + ("m",) * 3, "the filter's "
+           "estimate of the camera's calibration errors: the focal length's relative error, "
+           "the rotation and the offset of the true camera from its mount (0 when not in the "
+           "state: camera_calibration_prior)"),
     Output("since_camera", 1, "s", "the time since the last detection taken into the filter "
            "(since the start before any)"),
     Param("attitude_sigma", 3, "rad", "IMU attitude noise (roll, pitch, heading)",
@@ -138,6 +145,34 @@ PORTS = (
     Param("depth_bias_sigma", 1, "m", "the depth sensor's bias, drawn once per run",
           default=0.0, min=0.0, source="chosen: 0 (realistic: 0.05, +-0.05 % of a 100 m range, "
           "a Keller 33X class sensor's total error band)"),
+    # issue 30's fixes to the filter (docs/model/methods.md); the defaults are the paper's
+    Param("accel_bias_prior", 1, "m/s2", "the accelerometers' bias as a state of the filter, "
+          "its prior standard deviation per axis (0: not in the state, the paper's filter)",
+          default=0.0, min=0.0, source="chosen: 0 (the robust method: 0.01, the 1 mg "
+          "residual bias of a MEMS accelerometer after calibration, Xsens MTi-300 class)"),
+    Param("accel_bias_walk", 1, "m/s2/sqrt(s)", "the accelerometers' bias's random walk in the "
+          "filter's model", default=0.0, min=0.0, source="chosen: 0 (the robust method: 1e-5, "
+          "the datasheet's 15 ug in-run stability reached in about 200 s)"),
+    Param("dvl_bias_prior", 1, "m/s", "the DVL's bias as a state of the filter, its prior "
+          "standard deviation per axis (0: not in the state)", default=0.0, min=0.0,
+          source="chosen: 0 (the robust method: 0.0035, half the Teledyne RDI Explorer's "
+          "+-0.7 cm/s, the datasheet's)"),
+    Param("camera_calibration_prior", 3, ("1", "rad", "m"), "the camera's calibration errors "
+          "as states of the filter, their prior standard deviations: the focal length's "
+          "relative error, the mount's rotation (and the principal point's), its offset (all "
+          "0: not in the state)", default=(0.0, 0.0, 0.0), min=0.0,
+          source="chosen: 0 (the robust method: 0.005, 0.0095 and 0.005, the calibration's "
+          "own uncertainty: Shortis 2015's 0.5 % and 2 px, the hand-eye's 0.5 deg and 5 mm)"),
+    Param("delayed_fusion", 1, "1", "a late detection is fused at the time its image was "
+          "taken: the camera's pose then (the attitude, the vehicle's dead-reckoned "
+          "displacement since), not now; a DVL ping's velocity (stamped dvl_latency old) is "
+          "brought to now by the IMU's velocity change since", default=False, type="Boolean",
+          source="chosen: off (the paper's filter fuses on arrival)"),
+    Param("manoeuvre_window", 1, "s", "a DVL ping the gate refuses is tried again as a "
+          "manoeuvre of at most this long (0: since the last ping, however long)",
+          default=0.0, min=0.0, source="chosen: 0 (the robust method: 0.2 s, one ping; "
+          "after a bottom lock lost for seconds the unbounded window grew the position's "
+          "variance by tens of m2)"),
     Param("seed", 1, "1", "the sensors' noise and the initial estimate", default=0,
           type="Integer", source="scenario seed", min=0, max=INT32[1]),
 )

@@ -2,10 +2,12 @@
 EKF-SLAM (models.lib.ekf) fed by them and by the vision unit's detections."""
 from __future__ import annotations
 
+from collections import deque
+
 import numpy as np
 
 from ..lib.arm5e import pose_matrix
-from ..lib.ekf import EKFSLAM
+from ..lib.ekf import EKFSLAM, Augment
 from ..lib.gnc import Rzyx, ssa
 from ..lib.sensors import AHRS, DVL, Delay
 
@@ -39,6 +41,13 @@ class NavigationCore:
         self.depth_bias_sigma = float(params["depth_bias_sigma"])
         self.dvl_latency = float(params["dvl_latency"])
         self.cam_latency = float(params["camera_latency"])
+        # issue 30's fixes (all off: the paper's filter, bit for bit)
+        self.augment = Augment(float(params["accel_bias_prior"]),
+                               float(params["accel_bias_walk"]),
+                               float(params["dvl_bias_prior"]),
+                               g("camera_calibration_prior"))
+        self.delayed = bool(params["delayed_fusion"])
+        self.manoeuvre_window = float(params["manoeuvre_window"])
 
     def reset(self, start, inputs):
         self.T_BC = pose_matrix(np.asarray(inputs["camera_mount"], float))  # the camera's
@@ -48,7 +57,11 @@ class NavigationCore:
         p0 = eta[:3] + self.rng.normal(0.0, np.sqrt(self.P0[:3]))
         v0 = R @ nu[:3] + self.rng.normal(0.0, np.sqrt(self.P0[3:]))
         self.ekf = EKFSLAM(p0, v0, self.P0, self.q, self.T_BC, confirm=self.confirm,
-                           dvl_lockout=self.dvl_lockout)
+                           dvl_lockout=self.dvl_lockout, augment=self.augment)
+        self.ekf.manoeuvre_window = self.manoeuvre_window
+        self.moved = np.zeros(3)  # the dead-reckoned displacement since the start (world)
+        self.sped = np.zeros(3)   # the velocity's change by the predictions since the start
+        self.history = deque()    # (t, moved, R_WB) of the last steps, for late detections
         self.frame = None
         self.since_dvl = 0.0
         self.v_prev = R @ nu[:3]  # the true world velocity, for the IMU's delta-velocity
@@ -65,6 +78,10 @@ class NavigationCore:
         return self._outputs(inputs)
 
     def _camera(self, inputs, R_WB):
+        self._R_now = R_WB
+        self._camera_update(inputs, R_WB)
+
+    def _camera_update(self, inputs, R_WB):
         """The camera update, once per new frame with a detection: at once, or held until the
         image processing's latency has passed since the image was taken (``stamp``), then
         fused as if it were taken now (the paper's filter)."""
@@ -82,12 +99,45 @@ class NavigationCore:
         while self.pending and self.pending[0][0] + self.cam_latency <= self.t + 1e-9:
             stamp, d = self.pending.pop(0)
             self.camera_delay = self.t - stamp
-            self._fuse(d, R_WB)
+            if self.delayed:
+                self._fuse(d, *self._then(stamp))
+            else:
+                self._fuse(d, R_WB)
 
-    def _fuse(self, detection, R_WB):
+    def _then(self, stamp: float):
+        """The attitude when the image at ``stamp`` was taken and the vehicle's
+        displacement since (the filter's own dead reckoning): the last step at or before
+        the stamp in the history (the oldest kept if none)."""
+        then = self._at(stamp)
+        if then is None:
+            return self._R_now, np.zeros(3)
+        return then[2], self.moved - then[1]
+
+    def _at(self, stamp: float):
+        """The history's last step at or before ``stamp`` (the oldest kept if none; None
+        while the history is empty)."""
+        if not self.history:
+            return None
+        then = self.history[0]
+        for h in self.history:
+            if h[0] > stamp + 1e-9:
+                break
+            then = h
+        return then
+
+    def _remember(self, R_WB):
+        """The step's time, displacement and attitude, kept for the camera's latency and a
+        step more."""
+        self.history.append((self.t, self.moved.copy(), R_WB, self.sped.copy()))
+        keep = max(self.cam_latency, self.dvl_latency) + 0.2
+        while len(self.history) > 1 and self.history[1][0] < self.t - keep:
+            self.history.popleft()
+
+    def _fuse(self, detection, R_WB, shift=None):
         pose, var = detection
         cov = np.diag(var) * self.cam_scale
-        r = self.ekf.update_camera(pose_matrix(pose), cov, R_WB, float(np.max(self.att_sigma)))
+        r = self.ekf.update_camera(pose_matrix(pose), cov, R_WB, float(np.max(self.att_sigma)),
+                                   shift)
         self.nis[2] = -1.0 if r is None else r
         if r is None:
             self.gated += 1
@@ -103,10 +153,16 @@ class NavigationCore:
         att = self._imu_attitude(inputs)
         R_WB = Rzyx(*att)
         sig = float(np.max(self.att_sigma))
+        before = f.x[:6].copy() if self.delayed else None
         if self.use_dv:
-            f.predict_with_delta_velocity(dt, *self._delta_velocity(inputs, R_WB, dt, sig))
+            f.predict_with_delta_velocity(dt, *self._delta_velocity(inputs, R_WB, dt, sig),
+                                          R_WB)
         else:
             f.predict(dt)
+        if self.delayed:
+            self.moved += f.x[:3] - before[:3]
+            self.sped += f.x[3:6] - before[3:6]
+            self._remember(R_WB)
         self.since_dvl += dt
         nu = np.asarray(inputs["true_nu"], float)
         if self.dvl_latency > 0:  # the ping reports the velocity of dvl_latency ago
@@ -118,6 +174,10 @@ class NavigationCore:
                 self.dvl_lost += 1  # no ping: no update
             else:
                 z = self.dvl.velocity(nu[:3]) + self.rng.normal(0.0, self.dvl_sigma, 3)
+                if self.delayed and self.dvl_latency > 0:  # the ping's velocity brought to
+                    then = self._at(self.t - self.dvl_latency)  # now by the IMU's change
+                    if then is not None:                     # since its stamp
+                        z = z + R_WB.T @ (self.sped - then[3])
                 self.nis[0] = f.update_dvl(z, self.dvl_sigma, R_WB, sig) or -1.0
             d = eta[2] + self.depth_bias + self.rng.normal(0.0, self.depth_sigma)
             self.nis[1] = f.update_depth(d, self.depth_sigma) or -1.0
@@ -161,18 +221,35 @@ class NavigationCore:
         rates = nu[3:] + self.rng.normal(0.0, self.rate_sigma, 3)
         eta_hat = np.concatenate([f.x[:3], att])
         nu_hat = np.concatenate([R_WB.T @ f.x[3:6], rates])
-        lm = f.x[6:12] if f.has_landmark else np.zeros(6)
-        lsig = np.sqrt(np.diag(f.P)[6:9]) if f.has_landmark else np.zeros(3)
-        P = f.P[6:9, 6:9] if f.has_landmark else np.zeros((3, 3))
+        L = f.landmark
+        lm = f.x[L.start:L.start + 6] if f.has_landmark else np.zeros(6)
+        lsig = np.sqrt(np.diag(f.P)[L]) if f.has_landmark else np.zeros(3)
+        P = f.P[L, L] if f.has_landmark else np.zeros((3, 3))
         lcov = np.array([P[0, 0], P[1, 1], P[2, 2], P[0, 1], P[0, 2], P[1, 2]])
         out = {"eta": eta_hat, "nu": nu_hat, "panel_pose": lm.copy(),
                "landmark": f.has_landmark, "position_sigma": np.sqrt(np.diag(f.P)[:3]),
                "landmark_sigma": lsig, "landmark_covariance": lcov, "nis": self.nis.copy(), "dvl_resets": f.dvl_resets,
                "camera_updates": self.accepted, "camera_gated": self.gated,
                "since_camera": self.t - self.last_accepted, "dvl_lost": self.dvl_lost,
-               "camera_delay": self.camera_delay}
+               "camera_delay": self.camera_delay, "sensor_bias": self._biases(),
+               "camera_calibration": self._calibration()}
         out.update(self._consistency(inputs))
         return out
+
+    def _biases(self) -> np.ndarray:
+        """The accelerometers' and the DVL's bias estimates (0 where not in the state)."""
+        a, f = self.augment, self.ekf
+        out = np.zeros(6)
+        if a.ba is not None:
+            out[:3] = f.x[a.ba]
+        if a.bd is not None:
+            out[3:] = f.x[a.bd]
+        return out
+
+    def _calibration(self) -> np.ndarray:
+        """The camera's calibration estimate: s, th (3), dt (3) (0 when not in the state)."""
+        c = self.augment.cam
+        return np.zeros(7) if c is None else self.ekf.x[c:c + 7].copy()
 
     def _consistency(self, inputs) -> dict:
         """NEES and the vehicle-to-panel error against the truth (evaluation only)."""
@@ -181,9 +258,10 @@ class NavigationCore:
         nees = [float(e_p @ np.linalg.solve(f.P[:3, :3], e_p)), -1.0]
         rel, rsig = np.zeros(3), np.zeros(3)
         if f.has_landmark:
-            e_l = f.x[6:9] - np.asarray(inputs["true_panel_pose"], float)[:3]
-            nees[1] = float(e_l @ np.linalg.solve(f.P[6:9, 6:9], e_l))
+            L = f.landmark
+            e_l = f.x[L] - np.asarray(inputs["true_panel_pose"], float)[:3]
+            nees[1] = float(e_l @ np.linalg.solve(f.P[L, L], e_l))
             rel = e_l - e_p
-            C = f.P[6:9, 6:9] + f.P[:3, :3] - f.P[6:9, :3] - f.P[:3, 6:9]
+            C = f.P[L, L] + f.P[:3, :3] - f.P[L, :3] - f.P[:3, L]
             rsig = np.sqrt(np.diag(C))
         return {"nees": np.array(nees), "relative_error": rel, "relative_sigma": rsig}
