@@ -18,12 +18,15 @@ first rule that holds:
 - ``not complete``: it turned, but the task did not release, back off and see it;
 - ``other``.
 
-``python -m analysis.budget DIR [--out PNG] [--markdown FILE]`` prints the table (and writes
-it as Markdown) and draws the figure.
+``python -m analysis.budget DIR [--out PNG] [--markdown FILE] [--ablation-out PNG]`` prints
+the table (and writes it as Markdown) and draws the figure. An ablation's sweep (lines ``M``
+and ``M:-FIX``, issue 30's) gets a second table and figure: each fix's drop, what leaving it
+out costs, with Newcombe's interval.
 """
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import tomllib
 from pathlib import Path
@@ -214,16 +217,83 @@ def plot_budget(b: dict):
     return fig
 
 
+def newcombe(k1: int, n1: int, k2: int, n2: int) -> tuple[float, float, float]:
+    """p1 - p2 and its 95 % interval by Newcombe's hybrid score method (1998, method 10) from
+    the two Wilson intervals. For two independent samples; for runs paired by common random
+    numbers it is conservative (too wide, never too narrow)."""
+    p1, l1, u1 = wilson(k1, n1)
+    p2, l2, u2 = wilson(k2, n2)
+    d = p1 - p2
+    return d, d - math.sqrt((p1 - l1) ** 2 + (u2 - p2) ** 2), \
+        d + math.sqrt((u1 - p1) ** 2 + (p2 - l2) ** 2)
+
+
+def ablation(b: dict) -> list:
+    """An ablation's drops: for each line ``M:-FIX`` of a line ``M`` (the whole method) in
+    the same world, what leaving the fix out costs, p(M) - p(M:-FIX), with its interval (the
+    drop the fix prevents); [] when the budget has no such lines."""
+    lines = {x["world"]: x for x in b["lines"]}
+    out = []
+    for key, x in lines.items():
+        parts = key.split(" / ")
+        method = parts[-1]
+        name, _, fixes = method.partition(":")
+        if not fixes.startswith("-") or "," in fixes:
+            continue
+        full = lines.get(" / ".join(parts[:-1] + [name]))
+        if full is None:
+            continue
+        d, lo, hi = newcombe(full["successes"], full["runs"], x["successes"], x["runs"])
+        out.append({"line": key, "fix": fixes[1:], "without": x, "with": full,
+                    "drop": d, "interval": (lo, hi)})
+    return out
+
+
+def ablation_markdown(rows: list) -> str:
+    """The ablation's drops as a Markdown table."""
+    out = ["| fix left out | success without it | with every fix | the drop it prevents "
+           "(Newcombe 95 %) |", "|---|---|---|---|"]
+    for r in rows:
+        w, f = r["without"], r["with"]
+        lo, hi = r["interval"]
+        out.append(f"| `{r['fix']}` | {w['successes']} of {w['runs']} | {f['successes']} of "
+                   f"{f['runs']} | {100 * r['drop']:+.0f} points ({100 * lo:+.0f} to "
+                   f"{100 * hi:+.0f}) |")
+    return "\n".join(out)
+
+
+def plot_ablation(rows: list):
+    """Each fix's drop (the success it prevents losing) with its interval."""
+    plt = pyplot()
+    y = np.arange(len(rows))
+    fig, ax = plt.subplots(figsize=(7, 0.5 * len(rows) + 1.5))
+    d = np.array([r["drop"] for r in rows])
+    err = np.array([[r["drop"] - r["interval"][0] for r in rows],
+                    [r["interval"][1] - r["drop"] for r in rows]])
+    ax.barh(y, 100 * d, xerr=100 * err, color=["C3" if r["interval"][0] > 0 else "0.6"
+                                              for r in rows], capsize=3)
+    ax.axvline(0.0, color="0.3", lw=0.8)
+    ax.set_yticks(y, [r["fix"] for r in rows])
+    ax.invert_yaxis()
+    ax.set_xlabel("success lost without the fix (points; Newcombe 95 %)")
+    ax.set_title("the ablation: each fix left out in turn", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m analysis.budget",
                                  description="an error-budget sweep's table and figure")
     ap.add_argument("folder", help="the sweep's output folder (its sweep.csv and runs/)")
     ap.add_argument("--out", help="write the figure to this PNG")
     ap.add_argument("--markdown", help="write the table to this Markdown file")
+    ap.add_argument("--ablation-out", help="an ablation's (lines M and M:-FIX): write the "
+                    "figure of each fix's drop to this PNG")
     ap.add_argument("--force", action="store_true", help="replace files that exist")
     a = ap.parse_args(argv)
     bad = command_problem("analysis.budget", [a.folder],
-                          [("--out", a.out), ("--markdown", a.markdown)], a.force,
+                          [("--out", a.out), ("--markdown", a.markdown),
+                           ("--ablation-out", a.ablation_out)], a.force,
                           "the output folder of valvesim sweep error_budget_grasp or "
                           "error_budget_turn")
     if bad:
@@ -232,12 +302,22 @@ def main(argv=None) -> int:
     if b is None:
         return 2
     table = markdown(b)
+    drops = ablation(b)
+    if drops:
+        table += "\n\n" + ablation_markdown(drops)
     print(table)
     if a.markdown:
         Path(a.markdown).write_text(table + "\n")
     if a.out:
         plot_budget(b).savefig(a.out, dpi=110, format="png")  # the name as given
         print(f"figure: {a.out}")
+    if a.ablation_out:
+        if not drops:
+            print(f"analysis.budget: {a.folder} has no ablation (lines M and M:-FIX of one "
+                  "method): no --ablation-out figure", file=sys.stderr)
+            return 2
+        plot_ablation(drops).savefig(a.ablation_out, dpi=110, format="png")
+        print(f"figure: {a.ablation_out}")
     return 0
 
 

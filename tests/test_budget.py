@@ -105,3 +105,24 @@ def test_an_ablation_s_lines_are_its_methods_and_a_pair_s_both(tmp_path):
     text = markdown(b).splitlines()
     assert text[0].startswith("| world / method | success |")
     assert "| `realistic / robust:-turn` | 2 of 2 |" in text[3]
+
+
+def test_the_ablation_s_drops_and_their_newcombe_intervals():
+    """Newcombe's hybrid interval for p1 - p2 (his 1998 paper's example 56/70 against 48/80:
+    0.0524 to 0.3339) and the ablation's table from lines M and M:-FIX of one world."""
+    from analysis.budget import ablation, ablation_markdown, newcombe
+    d, lo, hi = newcombe(56, 70, 48, 80)
+    assert d == pytest.approx(0.2) and lo == pytest.approx(0.0524, abs=5e-4) \
+        and hi == pytest.approx(0.3339, abs=5e-4)
+
+    def ln(name, k, n=30):
+        return {"world": name, "successes": k, "runs": n}
+    b = {"lines": [ln("realistic / robust", 29), ln("realistic / robust:-turn", 0),
+                   ln("realistic / robust:-relock", 29), ln("realistic / paper", 0),
+                   ln("realistic / robust:turn,biases", 3)]}
+    rows = ablation(b)
+    assert [r["fix"] for r in rows] == ["turn", "relock"]
+    assert rows[0]["drop"] == pytest.approx(29 / 30) and rows[0]["interval"][0] > 0.7
+    assert rows[1]["drop"] == 0.0 and rows[1]["interval"][0] < 0 < rows[1]["interval"][1]
+    table = ablation_markdown(rows)
+    assert "`turn` | 0 of 30 | 29 of 30 | +97 points" in table

@@ -228,8 +228,9 @@ ROBUST = (("accel_bias_prior", 0.01), ("accel_bias_walk", 1e-5), ("dvl_bias_prio
 
 def test_the_navigation_unit_with_every_fix_and_its_fmu_give_the_same_numbers(unit_alone):
     """The navigation unit with the robust method's values, a detection 0.1 s late and the
-    DVL's latency (the delayed paths taken), the accelerometers' and DVL's errors on: the FMU
-    gives the core's numbers bit for bit, and the state carries the fixes' estimates."""
+    DVL's latency (the delayed paths taken), an eye-in-hand point, the accelerometers' and
+    DVL's errors on: the FMU gives the core's numbers bit for bit, and the state carries the
+    fixes' estimates."""
     from models.lib.arm5e import pose_vector
     from models.navigation import UNIT
     eta = np.array([0.5, 0.0, 0.2, 0.0, 0.0, 0.1])
@@ -238,19 +239,86 @@ def test_the_navigation_unit_with_every_fix_and_its_fmu_give_the_same_numbers(un
            "detected": True, "frame": 0, "panel_in_camera": pose_vector(T_CP),
            "camera_covariance": np.diag(CAM_COV), "true_panel_pose": pose_vector(T_WP),
            "stamp": 0.0}
-    sets = [("seed", 3), ("stamp", 0.0), ("confirm", 1), ("camera_latency", 0.1), ("dvl_latency", 0.1),
-            ("accel_bias_sigma", 0.01), ("dvl_bias_sigma", 0.0035), *ROBUST]
+    inp.update(hand_detected=True, hand_frames=1, hand_mount=pose_vector(T_BC),
+               hand_point=T_CP[:3, 3] + np.array([0.001, 0.0, 0.0]),
+               hand_point_covariance=np.full(3, 1e-6), hand_point_on_panel=np.zeros(3))
+    sets = [("seed", 3), ("stamp", 0.0), ("confirm", 1), ("camera_latency", 0.1),
+            ("dvl_latency", 0.1), ("accel_bias_sigma", 0.01), ("dvl_bias_sigma", 0.0035),
+            *ROBUST]
     core, out = UNIT.make_core(dict(sets), inp)
     assert not out["landmark"]  # the detection waits for its latency
     outs = [out] + [core.step(0.05 * k, 0.05, inp) for k in range(40)]
     assert outs[2]["landmark"] and outs[2]["camera_delay"] == pytest.approx(0.1)
     assert np.any(outs[-1]["sensor_bias"] != 0) and len(outs[-1]["camera_calibration"]) == 7
-    held = {k: v for k, v in inp.items() if k not in ("detected", "frame", "stamp")}
+    assert outs[-1]["hand_updates"] == 1  # the held frame: one new one
+    held = {k: v for k, v in inp.items()
+            if k not in ("detected", "frame", "stamp", "hand_detected", "hand_frames")}
     tr = unit_alone("navigation", held, 0.05, 2.0,
                     sets=[(k, str(v).lower() if isinstance(v, bool) else v) for k, v in sets]
-                    + [("detected", "true"), ("frame", 0)])
+                    + [("detected", "true"), ("frame", 0), ("hand_detected", "true"),
+                       ("hand_frames", 1)])
     for key in ("eta", "nu", "panel_pose", "position_sigma", "sensor_bias",
                 "camera_calibration"):
         for i in range(len(outs[0][key])):
             np.testing.assert_array_equal(tr[f"navigation.{key}[{i + 1}]"],
                                           [o[key][i] for o in outs], err_msg=key)
+
+
+def test_the_eye_in_hand_camera_looks_through_the_grasp_point_and_sees_the_panel_to_2_mm():
+    """The eye-in-hand camera's mount puts the grasp point on its optical axis; from its place
+    at a grasp (0.41 m from the panel's face) and farther out to 1 m, its frames (rendered,
+    moderate water) give the panel's position to 2 mm, under the lamp too."""
+    from models.lib import vision
+    from models.lib.appearance import Lights
+    from models.lib.camera import hand_mount
+    from models.vision.core import load_template
+    T_GC = hand_mount((-0.30, 0.0, -0.07), math.atan2(0.07, 0.30))
+    axis = T_GC[:3, 2]
+    assert np.linalg.norm(np.cross(axis, -T_GC[:3, 3])) < 1e-12  # through G's origin
+    cam, tpl = Camera(), load_template("")
+    centre = np.array([0.0, -0.125, 0.11])  # valve 2
+    for lights in (None, Lights()):
+        R, D = vision.Renderer(cam, tpl, seed=1, lights=lights), vision.Detector(cam, tpl)
+        for d, off in ((0.30, (0.0, 0.0)), (0.30, (0.02, -0.015)), (0.6, (0.05, 0.03)),
+                       (0.9, (-0.04, 0.02))):
+            T_PG = np.eye(4)  # the grasp frame d in front of the valve, its x into the panel
+            T_PG[:3, :3] = np.column_stack([[0, 0, -1], [1, 0, 0], [0, -1, 0]])
+            T_PG[:3, 3] = centre + np.array([off[0], off[1], d])
+            T_CP = inverse(T_PG @ T_GC)
+            img = R.render(vision.Scene(T_CP, np.zeros((4, 3)) + centre, np.zeros(4), None,
+                                        None), "moderate", seed=5)
+            det = D.detect(cv2.cvtColor(img, cv2.COLOR_BGR2GRAY))
+            assert det is not None, (d, off)
+            err = np.linalg.norm(det.T_CP[:3, 3] - T_CP[:3, 3])
+            assert err < 0.002, (lights is not None, d, off, err)
+
+
+def test_the_eye_in_hand_camera_s_points_pull_a_landmark_that_is_off_back_to_the_truth():
+    """A landmark 5 cm off in the state, its covariance saying so (the front camera's
+    calibration and the DVL's drift carried by the robust method's states): the eye-in-hand
+    camera's sightings of valve 2's centre through its mount (the arm's pose) bring that
+    valve's error, seen from the vehicle, under 5 mm; before a landmark they are not used."""
+    from models.lib.camera import hand_mount
+    from models.lib.gnc import Rzyx as R
+    T_BG = pose_matrix([1.0, 0.0, 0.6, 0.0, 0.0, 0.0])  # the arm stretched ahead, below
+    mount = T_BG @ hand_mount((-0.30, 0.0, -0.07), 0.2292)
+    valve = np.array([0.0, -0.125, 0.11])
+    p = np.array([2.1, -0.12, 0.3])
+    T_WB = pose_matrix([*p, 0.0, 0.0, 0.0])
+    z = (inverse(T_WB @ mount) @ T_WP @ np.array([*valve, 1.0]))[:3]
+    f = EKFSLAM(p, np.zeros(3), P0, 0.005, T_BC, confirm=1)
+    assert f.update_point(z, 1e-6 * np.eye(3), np.eye(3), mount, valve) is None
+    T_off = inverse(T_WB @ T_BC) @ T_WP
+    T_off[:3, 3] += (0.03, -0.04, 0.0)  # the front camera's sighting, 5 cm off, known so
+    f.update_camera(T_off, np.diag([9e-4, 9e-4, 9e-4, 1e-4, 1e-4, 1e-4]), np.eye(3))
+
+    def err():
+        seen = f.x[6:9] + R(*f.x[9:12]) @ valve - f.x[:3]
+        return np.linalg.norm(seen - (T_WP[:3, :3] @ valve + T_WP[:3, 3] - p))
+    assert err() > 0.045
+    rng = np.random.default_rng(2)
+    for _ in range(20):
+        assert f.update_point(z + rng.normal(0, 1e-3, 3), 4e-6 * np.eye(3), np.eye(3), mount,
+                              valve) is not None
+        f.predict(0.25)
+    assert err() < 0.005

@@ -200,6 +200,17 @@ PORTS = (
           "rest_radius) before approaching again", default=2.0, source="chosen", min=0.0),
     Param("rest_radius", 1, "m", "at rest: the vehicle within this of where a wait began "
           "(settling, viewing)", default=0.01, source="chosen", min=POSITIVE),
+    Param("stop_press", 1, "1", "the turn closed on the end stop: once the wrist has turned "
+          "the whole turn_angle, a trip (the safety watch's, or the grip lost) is the handle "
+          "on its stop (released, believed there), not a fault (aborted, believed as far as "
+          "the wrist turned)",
+          default=False, type="Boolean", source="chosen: off, the paper's open-loop turn (the "
+          "robust method: on; a quarter-turn valve's stop is where the turn ends)"),
+    Param("verify_retry", 1, "1", "the turn's belief closed on the camera: a look at the "
+          "viewing pose that does not verify the turn approaches again (a retry, max_retries "
+          "at most), and a turn aborted is believed, as the look's, where the camera sees the "
+          "handle (modulo pi, nearest the wrist's turn)", default=False, type="Boolean",
+          source="chosen: off, the paper's (the robust method: on)"),
     Param("max_retries", 1, "1", "approaches begun again before the task fails", default=3,
           type="Integer", source="chosen", min=0),
     Param("roll_limits", 2, "rad", "the wrist roll's limits", default=(-3.141592653589793,

@@ -112,6 +112,9 @@ class ControllerCore:
         self.release_delay = float(params["release_delay"])
         self.verify_tolerance = float(params["verify_tolerance"])
         self.grip_loss_time = float(params["grip_loss_time"])
+        # issue 30's closed-loop turn (both off: the paper's open-loop turn)
+        self.stop_press = bool(params["stop_press"])
+        self.verify_retry = bool(params["verify_retry"])
         self.roll_lo, self.roll_hi = (float(v) for v in params["roll_limits"])
         self.roll_margin = float(params["roll_margin"])
         if self.turn_total + 2 * self.roll_margin > self.roll_hi - self.roll_lo:
@@ -271,15 +274,32 @@ class ControllerCore:
         if float(inputs["contact_force"]) <= self.force_limit and \
                 abs(float(inputs["contact_torque"])) <= self.torque_limit:
             return False
-        self._abort(t_end, T_WG, inputs)
+        if self.stop_press and self.state == GraspState.RELEASING:
+            return False  # the jaws open already: the stop's press lets go as they do
+        if not self._on_stop():
+            self._abort(t_end, T_WG, inputs)
+        return True
+
+    def _on_stop(self) -> bool:
+        """With stop_press, once the wrist has turned the whole quarter: a trip (the watch's,
+        or the grip lost) is the handle on its end stop, so released, believed there. True
+        if so."""
+        if not (self.stop_press and self.state == GraspState.TURNING and
+                self.delta >= abs(self.turn_angle)):
+            return False
+        self.believed = self.start_angle + self.turn_angle
+        self.state, self.gripper, self.timer = GraspState.RELEASING, self.jaw_open, 0.0
         return True
 
     def _abort(self, t_end, T_WG, inputs):
         """Open the jaws and back off from the gripper's pose T_WG (aborting), the handle's
         angle as turned so far believed."""
+        seen = float(inputs["handle_angle"][self.valve - 1])
         if self.state == GraspState.TURNING:
             self.believed = self.a_grasp + self.turn_sign * self.delta
-        self.seen_at_release = float(inputs["handle_angle"][self.valve - 1])
+            if self.verify_retry:  # closed loop: as the camera sees it (modulo pi, nearest)
+                self.believed += valve_task.bar_angle(seen - self.believed)
+        self.seen_at_release = seen
         self.state, self.gripper = GraspState.ABORTING, self.jaw_open
         self.abort_at, self.timer = t_end, 0.0
         self.closed_at = None
@@ -325,7 +345,8 @@ class ControllerCore:
         with it, the roll reference from the wrist's roll at the grasp. The grip lost for
         grip_loss_time: the bar slipped out, open and approach again."""
         if self._lost(dt, inputs):
-            self._abort(t_end, T_WG, inputs)
+            if not self._on_stop():
+                self._abort(t_end, T_WG, inputs)
             return
         if self.delta < self.turn_to:
             self.delta = min(self.turn_to, self.delta + self.turn_rate * dt)
@@ -374,6 +395,12 @@ class ControllerCore:
             goal = self.start_angle + self.turn_angle
             self.verified = abs(valve_task.bar_angle(self.handle_seen - goal)) <= \
                 self.verify_tolerance
+            if not self.verified and self.verify_retry and self.retries < self.max_retries:
+                # the look says the turn fell short: approach again, the handle believed
+                # where the camera saw it (its equivalent modulo pi nearest the belief)
+                self.believed += valve_task.bar_angle(self.handle_seen - self.believed)
+                self.seen_at_release = None
+                self.state, self.timer, self.waited = GraspState.SETTLING, 0.0, 0.0
 
     def _settling(self, t_end, dt, inputs, x, T_WG, V0):
         """At rest for settle_time: approach again with the DMP from where the grasp point

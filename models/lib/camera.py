@@ -146,3 +146,17 @@ def distort_points(cam: Camera, distortion, uv) -> np.ndarray:
     obj = np.column_stack([xy, np.ones(len(xy))])
     out, _ = cv2.projectPoints(obj, np.zeros(3), np.zeros(3), K, np.asarray(distortion, float))
     return out.reshape(-1, 2)
+
+
+def hand_mount(position, tilt: float) -> np.ndarray:
+    """The eye-in-hand camera's pose in the gripper's grasp frame G (4, 4): at ``position``
+    (G's x along the approach, z across the jaws), its optical axis along G's x turned by
+    ``tilt`` toward G's +z (toward the jaws' axis when the camera sits on their -z side), the
+    image's x along G's y."""
+    c, s = math.cos(tilt), math.sin(tilt)
+    z_C = np.array([c, 0.0, s])
+    x_C = np.array([0.0, 1.0, 0.0])
+    T = np.eye(4)
+    T[:3, :3] = np.column_stack([x_C, np.cross(z_C, x_C), z_C])
+    T[:3, 3] = np.asarray(position, float)
+    return T

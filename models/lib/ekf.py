@@ -61,7 +61,7 @@ import cv2
 import numpy as np
 from scipy.linalg.lapack import dpotrf, dpotrs
 
-from .gnc import euler_zyx
+from .gnc import Rzyx, euler_zyx
 
 # chi-square quantiles at 0.999 for 1, 3 and 6 degrees of freedom
 CHI2_999 = {1: 10.828, 3: 16.266, 6: 22.458}
@@ -294,9 +294,10 @@ class EKFSLAM:
         over the latency): the camera was at p - shift."""
         T_CP = np.asarray(T_CP, float)
         cov6 = np.asarray(cov6, float)
-        R_WC = R_WB @ self.R_BC
+        R_BC, t_BC, t_BC_in_C, c = self.R_BC, self.t_BC, self.t_BC_in_C, self.aug.cam
+        R_WC = R_WB @ R_BC
         R_CW = R_WC.T
-        t_W = R_WB @ self.t_BC                           # the camera from the vehicle, world
+        t_W = R_WB @ t_BC                                # the camera from the vehicle, world
         c_W = self.x[0:3] + t_W
         if shift is not None:
             c_W = c_W - shift
@@ -306,7 +307,7 @@ class EKFSLAM:
         # model (an attitude error dth in the world moves z_p by R_CW [l - p]x dth)
         z_W = R_WC @ T_CP[:3, 3]
         # J J^T for J = R_CW [d]x, d = l - p: |d|^2 I - e e^T with e = R_CW d = t_CP + R_CB t_BC
-        e = T_CP[:3, 3] + self.t_BC_in_C
+        e = T_CP[:3, 3] + t_BC_in_C
         s2 = sigma_att ** 2
         R = self._R_camera  # its off-diagonal blocks stay 0
         R[:3, :3] = cov6[:3, :3] - s2 * (e[:, None] * e[None, :])
@@ -314,7 +315,6 @@ class EKFSLAM:
         A = R_WC @ cov6[3:, 3:] @ R_CW
         A.flat[::4] += s2
         R[3:, 3:] = Je @ A @ Je.T
-        c = self.aug.cam
         if not self.has_landmark:
             G = None
             if c is not None:  # the calibration's estimate undone, its Jacobian kept
@@ -334,6 +334,34 @@ class EKFSLAM:
         else:
             self._calibrated_model(H, nu, T_CP[:3, 3], angles, R_CW, c_W, Je)
         return self._update(nu, H, R, 6)
+
+    def update_point(self, z, cov3, R_WB, mount, point, sigma_att: float = 0.0,
+                     shift=None) -> float | None:
+        """A point of the landmark (``point``, in the panel's frame: a valve's centre) seen at
+        ``z`` (3,) in the frame of a camera at ``mount`` (4, 4) in the vehicle frame (the
+        eye-in-hand camera's, at the arm's pose of its image), ``cov3`` its covariance:
+        z = R_CW (l + R_WP(a) c - p - R_WB t_BC). A point near what the camera sees best, not
+        the panel's centre and angles, which a close view of a patch of the face gives 10 to
+        40 mrad off. None before a landmark, or gated out."""
+        if not self.has_landmark:
+            return None
+        L = self.L
+        R_BC, t_BC = mount[:3, :3], mount[:3, 3]
+        R_CW = (R_WB @ R_BC).T
+        c_W = self.x[0:3] + R_WB @ t_BC
+        if shift is not None:
+            c_W = c_W - shift
+        a = self.x[L + 3:L + 6]
+        r = Rzyx(*a) @ np.asarray(point, float)
+        H = np.zeros((3, len(self.x)))
+        H[:, 0:3] = -R_CW
+        H[:, L:L + 3] = R_CW
+        # d(R_WP c)/da = -[R_WP c]x E(a), E the world angular velocity of the angles' rates
+        H[:, L + 3:L + 6] = -R_CW @ skew(r) @ np.linalg.inv(_euler_jacobian_of_rotation(a))
+        zc = np.asarray(z, float)
+        Rn = np.asarray(cov3, float) + sigma_att ** 2 * (float(zc @ zc) * np.eye(3)
+                                                          - np.outer(zc, zc))
+        return self._update(zc - R_CW @ (self.x[L:L + 3] + r - c_W), H, Rn, 3)
 
     def _calibration(self):
         """The camera's calibration states: s, dR (rotation matrix of th), dt."""

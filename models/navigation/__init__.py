@@ -28,6 +28,16 @@ PORTS = (
           "physics), never for the estimate"),
     Input("stamp", 1, "s", "the time the vision unit's frame was taken (its stamp; -1: when "
           "it arrives)", default=-1.0),
+    Input("hand_detected", 1, "1", "the eye-in-hand camera found the panel (the vision "
+          "unit's hand_detected; hand_camera)", type="Boolean"),
+    Input("hand_frames", 1, "1", "the eye-in-hand camera's frame count (a new one with "
+          "hand_detected: a new detection)", type="Integer"),
+    Input("hand_point", 3, "m", "the valve centre the eye-in-hand camera sees best, in its "
+          "frame"),
+    Input("hand_point_covariance", 3, "m2", "its variances"),
+    Input("hand_point_on_panel", 3, "m", "that valve centre in the panel frame"),
+    Input("hand_mount", 6, _POSE, "the eye-in-hand camera's pose in the vehicle frame at its "
+          "frame (the arm's kinematics)"),
     Output("eta", 6, _POSE, "estimated pose: the EKF's position, the IMU's attitude"),
     Output("nu", 6, ("m/s",) * 3 + ("rad/s",) * 3, "estimated body velocity, the IMU's rates"),
     Output("panel_pose", 6, _POSE, "the panel landmark's pose (0 until it is seen)"),
@@ -59,6 +69,8 @@ PORTS = (
            "estimate of the camera's calibration errors: the focal length's relative error, "
            "the rotation and the offset of the true camera from its mount (0 when not in the "
            "state: camera_calibration_prior)"),
+    Output("hand_updates", 1, "1", "the eye-in-hand camera's detections taken into the "
+           "filter so far", type="Integer"),
     Output("since_camera", 1, "s", "the time since the last detection taken into the filter "
            "(since the start before any)"),
     Param("attitude_sigma", 3, "rad", "IMU attitude noise (roll, pitch, heading)",
@@ -168,6 +180,10 @@ PORTS = (
           "displacement since), not now; a DVL ping's velocity (stamped dvl_latency old) is "
           "brought to now by the IMU's velocity change since", default=False, type="Boolean",
           source="chosen: off (the paper's filter fuses on arrival)"),
+    Param("hand_noise", 1, "m", "the eye-in-hand camera's calibration (its mount on the "
+          "wrist, the arm's kinematics) as noise added to each of its points' variances, per "
+          "axis", default=0.0, min=0.0, source="chosen: 0 (the robust method: 0.006 m, the "
+          "hand-eye calibration's 5 mm and its 0.5 deg at the point's 0.4 m)"),
     Param("manoeuvre_window", 1, "s", "a DVL ping the gate refuses is tried again as a "
           "manoeuvre of at most this long (0: since the last ping, however long)",
           default=0.0, min=0.0, source="chosen: 0 (the robust method: 0.2 s, one ping; "

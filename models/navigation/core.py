@@ -47,6 +47,8 @@ class NavigationCore:
                                float(params["dvl_bias_prior"]),
                                g("camera_calibration_prior"))
         self.delayed = bool(params["delayed_fusion"])
+        # the eye-in-hand camera's calibration, into its points' covariance
+        self.hand_var = float(params["hand_noise"]) ** 2
         self.manoeuvre_window = float(params["manoeuvre_window"])
 
     def reset(self, start, inputs):
@@ -63,6 +65,7 @@ class NavigationCore:
         self.sped = np.zeros(3)   # the velocity's change by the predictions since the start
         self.history = deque()    # (t, moved, R_WB) of the last steps, for late detections
         self.frame = None
+        self.hand_frames, self.hand_accepted = 0, 0
         self.since_dvl = 0.0
         self.v_prev = R @ nu[:3]  # the true world velocity, for the IMU's delta-velocity
         self.nis = np.zeros(3)
@@ -89,13 +92,18 @@ class NavigationCore:
         if frame != self.frame:
             self.frame = frame
             if bool(inputs["detected"]):
-                d = (np.asarray(inputs["panel_in_camera"], float).copy(),
-                     np.asarray(inputs["camera_covariance"], float).copy())
-                if self.cam_latency <= 0:
-                    self._fuse(d, R_WB)
-                else:
-                    stamp = float(inputs["stamp"])
-                    self.pending.append((self.t if stamp < 0 else stamp, d))
+                self._detection(inputs, R_WB, (
+                    np.asarray(inputs["panel_in_camera"], float).copy(),
+                    np.asarray(inputs["camera_covariance"], float).copy(), None))
+        hand = int(inputs.get("hand_frames", 0))  # none without an eye-in-hand camera
+        if hand != self.hand_frames:  # the eye-in-hand camera's new frame
+            self.hand_frames = hand
+            if bool(inputs["hand_detected"]):
+                self._detection(inputs, R_WB, (
+                    np.asarray(inputs["hand_point"], float).copy(),
+                    np.asarray(inputs["hand_point_covariance"], float) + self.hand_var,
+                    (pose_matrix(np.asarray(inputs["hand_mount"], float)),
+                     np.asarray(inputs["hand_point_on_panel"], float).copy())))
         while self.pending and self.pending[0][0] + self.cam_latency <= self.t + 1e-9:
             stamp, d = self.pending.pop(0)
             self.camera_delay = self.t - stamp
@@ -103,6 +111,15 @@ class NavigationCore:
                 self._fuse(d, *self._then(stamp))
             else:
                 self._fuse(d, R_WB)
+
+    def _detection(self, inputs, R_WB, d):
+        """A detection (its pose, covariance, and mount: None for the front camera's) fused
+        at once, or held until the image processing's latency has passed."""
+        if self.cam_latency <= 0:
+            self._fuse(d, R_WB)
+        else:
+            stamp = float(inputs["stamp"])
+            self.pending.append((self.t if stamp < 0 else stamp, d))
 
     def _then(self, stamp: float):
         """The attitude when the image at ``stamp`` was taken and the vehicle's
@@ -134,7 +151,12 @@ class NavigationCore:
             self.history.popleft()
 
     def _fuse(self, detection, R_WB, shift=None):
-        pose, var = detection
+        pose, var, hand = detection
+        if hand is not None:  # the eye-in-hand camera's point: counted apart
+            r = self.ekf.update_point(pose, np.diag(var), R_WB, hand[0], hand[1],
+                                      float(np.max(self.att_sigma)), shift)
+            self.hand_accepted += r is not None
+            return
         cov = np.diag(var) * self.cam_scale
         r = self.ekf.update_camera(pose_matrix(pose), cov, R_WB, float(np.max(self.att_sigma)),
                                    shift)
@@ -231,7 +253,8 @@ class NavigationCore:
                "landmark_sigma": lsig, "landmark_covariance": lcov, "nis": self.nis.copy(), "dvl_resets": f.dvl_resets,
                "camera_updates": self.accepted, "camera_gated": self.gated,
                "since_camera": self.t - self.last_accepted, "dvl_lost": self.dvl_lost,
-               "camera_delay": self.camera_delay, "sensor_bias": self._biases(),
+               "camera_delay": self.camera_delay, "hand_updates": self.hand_accepted,
+               "sensor_bias": self._biases(),
                "camera_calibration": self._calibration()}
         out.update(self._consistency(inputs))
         return out

@@ -48,6 +48,24 @@ PORTS = (
            "the noise model's lowest bin of that fraction; core.OUT_OF_VIEW)", type="Boolean"),
     Output("frame", 1, "1", "the frame's number (0 at the start): a new one is a new detection",
            type="Integer"),
+    Output("hand_detected", 1, "1", "the eye-in-hand camera found the panel in this step's "
+           "frame (hand_camera)", type="Boolean"),
+    Output("hand_frames", 1, "1", "the eye-in-hand camera's frames so far (a new one with "
+           "hand_detected: a new detection)", type="Integer"),
+    Output("hand_panel_in_camera", 6, _POSE, "T_CP of the eye-in-hand camera (0 when not "
+           "found)"),
+    Output("hand_covariance", 6, ("m2",) * 3 + ("rad2",) * 3, "its covariance's diagonal, as "
+           "covariance's"),
+    Output("hand_mount", 6, _POSE, "the eye-in-hand camera's calibrated pose in the vehicle "
+           "frame at this frame: the arm's grasp frame (from q) times hand_mount_position and "
+           "tilt"),
+    Output("hand_inliers", 1, "1", "RANSAC inliers of the eye-in-hand detection",
+           type="Integer"),
+    Output("hand_point", 3, "m", "the valve centre nearest the eye-in-hand camera, in its frame "
+           "(what a close view of the face fixes best; 0 when not found)"),
+    Output("hand_point_covariance", 3, "m2", "its variances: the detection's translation's "
+           "and its rotation's about the panel's origin"),
+    Output("hand_point_on_panel", 3, "m", "that valve centre in the panel frame"),
     *Camera.param_ports(),
     Param("preset", 1, "", "underwater degradation: clean, mild, moderate, severe",
           default="moderate", type="String", source="DESIGN 4.3"),
@@ -93,6 +111,22 @@ PORTS = (
           "warped into the frame, daylight", default=False, type="Boolean",
           source="chosen: off, the ideal world (models.lib.appearance; "
           "docs/model/realistic.md)"),
+    Param("hand_camera", 1, "1", "an eye-in-hand camera on the wrist (issue 30's fix): its "
+          "frames rendered and searched for the panel within hand_range of it, the camera "
+          "model the front camera's, its calibration and mount drawn as that one's",
+          default=False, type="Boolean", source="chosen: off, the paper's vehicle, whose one "
+          "camera is the front one (the robust method: on)"),
+    Param("hand_mount_position", 3, "m", "the eye-in-hand camera in the grasp frame (x along "
+          "the approach, z across the jaws)", default=(-0.30, 0.0, -0.07),
+          source="chosen: on the wrist 30 cm behind the grasp point, 7 cm off the jaws' axis: "
+          "at the grasp 0.41 m from the panel's face, where its detection is good to 2 mm "
+          "(0.25 m: 1 to 2 cm in depth; measured, docs/model/methods.md)"),
+    Param("hand_mount_tilt", 1, "rad", "its optical axis turned from the approach toward the "
+          "jaws' axis", default=0.2292, source="chosen: atan(0.07 / 0.30), the axis through "
+          "the grasp point", min=-1.5, max=1.5),
+    Param("hand_range", 1, "m", "the eye-in-hand camera's frames are taken within this "
+          "distance of the panel's centre", default=1.2, min=0.0,
+          source="chosen: from 1.2 m in, where the front camera still sees the panel whole"),
     Param("frames_dir", 1, "", "a folder to save every frame in, the detection drawn on it "
           "(frame_NNNNN.jpg; made if missing); empty: none saved", default="", type="String",
           source="chosen"),

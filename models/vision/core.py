@@ -13,6 +13,7 @@ from ..lib.appearance import Lights
 from ..lib.arm5e import pose_matrix, pose_vector
 from ..lib.camera import Camera, calibration_draw, inverse, mount_draw, undistortion_maps
 from ..framework.shipped import shipped
+from .hand import HandCamera
 from .noise import NoiseModel, visible_fraction
 
 DEFAULT_TEMPLATE = Path(__file__).resolve().parent / "template.png"
@@ -33,6 +34,10 @@ HANDLE_TURNED = math.radians(15.0)  # a reading this far from the mean: the hand
 _g = np.linspace(-0.5, 0.5, 9) * vision.HANDLE_PATCH_M  # 2 cm apart: no jaw slips through
 _PATCH_GRID = np.array([[a, b] for a in _g for b in _g])  # the handle's patch, panel x and y
 OUT_OF_VIEW = 0.5                   # less of the face in the image than this: out of view
+NO_HAND = {"hand_detected": False, "hand_frames": 0, "hand_mount": np.zeros(6),
+           "hand_panel_in_camera": np.zeros(6), "hand_covariance": np.zeros(6),
+           "hand_inliers": 0, "hand_point": np.zeros(3), "hand_point_covariance": np.zeros(3),
+           "hand_point_on_panel": np.zeros(3)}  # the eye-in-hand camera's outputs without one
 
 
 def _bar(a: float) -> float:
@@ -84,6 +89,9 @@ class VisionCore:
         self.draw_arm = bool(params["draw_arm"])
         self.arm = arm5e.ARM5E()
         self.arm_radius = np.asarray(params["arm_radius"], dtype=float)
+        # issue 30's eye-in-hand camera (off: none, the paper's perception)
+        self.hand = HandCamera(self.cam, self.template, params, self.seed, self.mode,
+                               self.noise, self.scale) if params["hand_camera"] else None
         self.frames_dir = Path(str(params["frames_dir"])) if params["frames_dir"] else None
         if self.frames_dir is not None:
             self.frames_dir.mkdir(parents=True, exist_ok=True)
@@ -173,6 +181,7 @@ class VisionCore:
                          borderMode=cv2.BORDER_CONSTANT)
 
     def _see(self, inputs):
+        self._inputs = inputs
         self.occlusion, self.handles_hidden = self._occluded(inputs)
         if self.mode == "geometric":
             return self._geometric(inputs)
@@ -222,7 +231,13 @@ class VisionCore:
         return self._outputs(d, seen)
 
     def _outputs(self, d, seen):
-        out = {"detected": d is not None, "handles_seen": seen, "frame": self.k, "stamp": self.t,
+        out = dict(NO_HAND)
+        if self.hand is not None:
+            out = self.hand.see(self._inputs, self.k, self.preset, self.centres)
+            for j, a in self.hand.readings:  # the eye-in-hand camera's, close up
+                self._reading(j, a)
+            seen += len(self.hand.readings)
+        out |= {"detected": d is not None, "handles_seen": seen, "frame": self.k, "stamp": self.t,
                "camera_mount": self.mount,
                "occluded": self.occlusion, "handles_occluded": self.handles_hidden,
                "in_view": self.in_view, "out_of_view": self.in_view < OUT_OF_VIEW,
