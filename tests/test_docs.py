@@ -24,7 +24,7 @@ README = REPO / "README.md"
 README_MAX_LINES = 150
 # the commands for a fresh machine: .ci/run runs exactly these, and the README shows them
 INSTALL = ("python3 -m venv .venv && .venv/bin/pip install -e '.[test]' && "
-           ".venv/bin/valvesim run valve_turn")
+           ".venv/bin/valvesim run valve_turn_robust")
 TEST_COMMANDS = (".venv/bin/python -m pytest", ".venv/bin/python -m pytest -m slow")
 # the words a documented command line starts with
 VALVESIM = ("valvesim", ".venv/bin/valvesim")

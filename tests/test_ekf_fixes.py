@@ -267,7 +267,8 @@ def test_the_navigation_unit_with_every_fix_and_its_fmu_give_the_same_numbers(un
 def test_the_eye_in_hand_camera_looks_through_the_grasp_point_and_sees_the_panel_to_2_mm():
     """The eye-in-hand camera's mount puts the grasp point on its optical axis; from its place
     at a grasp (0.41 m from the panel's face) and farther out to 1 m, its frames (rendered,
-    moderate water) give the panel's position to 2 mm, under the lamp too."""
+    moderate water) give the panel's position to 2 mm, under the lamp too, through the front
+    camera's lens; to 3 mm through the robust method's wide one (320 px)."""
     from models.lib import vision
     from models.lib.appearance import Lights
     from models.lib.camera import hand_mount
@@ -275,9 +276,11 @@ def test_the_eye_in_hand_camera_looks_through_the_grasp_point_and_sees_the_panel
     T_GC = hand_mount((-0.30, 0.0, -0.07), math.atan2(0.07, 0.30))
     axis = T_GC[:3, 2]
     assert np.linalg.norm(np.cross(axis, -T_GC[:3, 3])) < 1e-12  # through G's origin
-    cam, tpl = Camera(), load_template("")
+    from models.lib.camera import with_intrinsics
+    tpl = load_template("")
     centre = np.array([0.0, -0.125, 0.11])  # valve 2
-    for lights in (None, Lights()):
+    wide = with_intrinsics(Camera(), 320.0, 320.0, 320.0, 240.0)  # the robust method's lens
+    for cam, lights in ((Camera(), None), (Camera(), Lights()), (wide, Lights())):
         R, D = vision.Renderer(cam, tpl, seed=1, lights=lights), vision.Detector(cam, tpl)
         for d, off in ((0.30, (0.0, 0.0)), (0.30, (0.02, -0.015)), (0.6, (0.05, 0.03)),
                        (0.9, (-0.04, 0.02))):
@@ -290,7 +293,7 @@ def test_the_eye_in_hand_camera_looks_through_the_grasp_point_and_sees_the_panel
             det = D.detect(cv2.cvtColor(img, cv2.COLOR_BGR2GRAY))
             assert det is not None, (d, off)
             err = np.linalg.norm(det.T_CP[:3, 3] - T_CP[:3, 3])
-            assert err < 0.002, (lights is not None, d, off, err)
+            assert err < (0.003 if cam is wide else 0.002), (lights is not None, d, off, err)
 
 
 def test_the_eye_in_hand_camera_s_points_pull_a_landmark_that_is_off_back_to_the_truth():

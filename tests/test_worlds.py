@@ -130,6 +130,9 @@ def test_the_robust_method_names_a_source_for_every_fix_and_reaches_the_units():
     assert plan.labels["method"] == "robust"
     assert _start(plan, "navigation", "dvl_bias_prior") == 0.0035
     assert _start(plan, "navigation", "delayed_fusion") in (True, 1)
+    plan = load("valve_turn_robust")  # the README's main command: the whole task with it
+    assert plan.labels["method"] == "robust" and plan.labels["world"] == "realistic"
+    assert _start(plan, "vision", "hand_camera") in (True, 1)
     plan = load("valve_grasp_perturbed_realistic", ["method=robust:-biases"])
     assert _start(plan, "navigation", "dvl_bias_prior") in (None, 0.0)  # the default
     assert _start(plan, "navigation", "manoeuvre_window") > 0

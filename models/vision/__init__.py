@@ -124,6 +124,12 @@ PORTS = (
     Param("hand_mount_tilt", 1, "rad", "its optical axis turned from the approach toward the "
           "jaws' axis", default=0.2292, source="chosen: atan(0.07 / 0.30), the axis through "
           "the grasp point", min=-1.5, max=1.5),
+    Param("hand_focal", 1, "px", "the eye-in-hand camera's focal length (the front camera's "
+          "640 x 480 sensor and principal point)", default=514.68, min=1.0,
+          source="chosen: the front camera's (the robust method: 320 px, a 90 deg horizontal "
+          "view, a wide lens as eye-in-hand cameras carry: at the grasp it sees 0.9 m of the "
+          "face, the panel nearly whole, where the front camera's 50 deg saw a 0.4 m patch "
+          "and its detections fell to 20 inliers, some 2 cm off)"),
     Param("hand_range", 1, "m", "the eye-in-hand camera's frames are taken within this "
           "distance of the panel's centre", default=1.2, min=0.0,
           source="chosen: from 1.2 m in, where the front camera still sees the panel whole"),

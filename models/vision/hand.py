@@ -17,7 +17,7 @@ from ..lib.appearance import Lights
 from ..lib.arm5e import pose_matrix, pose_vector
 from ..lib.ekf import skew
 from ..lib.camera import Camera, calibration_draw, hand_mount, inverse, mount_draw, \
-    undistortion_maps
+    undistortion_maps, with_intrinsics
 
 
 class HandCamera:
@@ -28,6 +28,8 @@ class HandCamera:
     ``T_GC`` the calibrated mount in the grasp frame."""
 
     def __init__(self, cam: Camera, template, params, seed: int, mode: str, noise, scale):
+        f = float(params["hand_focal"])  # its lens: the front camera's sensor, a wider view
+        cam = with_intrinsics(cam, f, f, cam.cx, cam.cy)
         self.cam, self.mode, self.noise, self.scale = cam, mode, noise, scale
         self.reach = float(params["hand_range"])
         self.T_GC = hand_mount(np.ravel(params["hand_mount_position"]),
