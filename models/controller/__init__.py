@@ -82,6 +82,7 @@ PORTS = (
     Output("roll_ref", 1, "rad", "the wrist roll near which the reach unit picks its roll "
            "(the turn task: the grasp's, then along the turn)"),
     Output("roll_ref_on", 1, "1", "roll_ref in force (the turn task)", type="Boolean"),
+    Output("reopened", 1, "1", "how often closing jaws opened again (reopen_distance)"),
     Output("retries", 1, "1", "the approaches begun again after the safety watch tripped or "
            "a grasp missed", type="Integer"),
     Output("abort_at", 1, "s", "when the safety watch last opened the jaws (0: never)"),
@@ -211,6 +212,11 @@ PORTS = (
           "at most), and a turn aborted is believed, as the look's, where the camera sees the "
           "handle (modulo pi, nearest the wrist's turn)", default=False, type="Boolean",
           source="chosen: off, the paper's (the robust method: on)"),
+    Param("reopen_distance", 1, "m", "the jaws closing (before holding): the grasp point "
+          "measured farther than this from the valve's centre (a push, a lurch) opens them "
+          "again and the approach goes on; 0 never (the paper)", default=0.0, min=0.0,
+          source="chosen: 0 (the robust method: 0.015 m, three grasp_tolerances, inside the "
+          "jaws' 2 cm depth of capture (models.lib.valve_task.Jaws))"),
     Param("max_retries", 1, "1", "approaches begun again before the task fails", default=3,
           type="Integer", source="chosen", min=0),
     Param("roll_limits", 2, "rad", "the wrist roll's limits", default=(-3.141592653589793,

@@ -112,6 +112,7 @@ class ControllerCore:
         self.release_delay = float(params["release_delay"])
         self.verify_tolerance = float(params["verify_tolerance"])
         self.grip_loss_time = float(params["grip_loss_time"])
+        self.reopen = float(params["reopen_distance"])
         # issue 30's closed-loop turn (both off: the paper's open-loop turn)
         self.stop_press = bool(params["stop_press"])
         self.verify_retry = bool(params["verify_retry"])
@@ -171,6 +172,7 @@ class ControllerCore:
         self.seen_at_release = None  # the camera's angle of it when the jaws let go
         self.start_angle = None
         self.retries = 0
+        self.reopened = 0
         self.dmp_clock = 0.0
         self.timer = 0.0
         self.delta = 0.0
@@ -531,6 +533,11 @@ class ControllerCore:
                 self.state, self.gripper = GraspState.CLOSING, self.jaw_closed
             elif self.t_phase > dmp.duration_ + self.timeout:
                 self.state = GraspState.FAILED
+        elif self.state == GraspState.CLOSING and self.reopen > 0 and \
+                valve_task.grasp_geometry(pose_matrix(x))["distance"] > self.reopen:
+            # the grasp point moved off before the jaws held (a push): open, approach on
+            self.state, self.gripper, self.closed_at = GraspState.APPROACH, self.jaw_open, None
+            self.reopened += 1
         # the arm is underactuated: the position fixes the approach axis, the wrist only the
         # roll; so the target keeps the measured pitch, asks for the desired roll, and for the
         # desired yaw, which only the vehicle's heading can give (the reach unit turns it)
@@ -575,6 +582,7 @@ class ControllerCore:
                 "valve_index": self.valve, "closed_at": self.close_output,
                 "mean_demo_error": ref, "roll_ref": self.roll_ref,
                 "roll_ref_on": self.roll_ref_on, "retries": self.retries,
+                "reopened": self.reopened,
                 "abort_at": self.abort_at, "turn_progress": self.turn_sign * self.delta,
                 "handle_seen": self.handle_seen, "behind_valve": self.behind,
                 "verified": self.verified}

@@ -304,12 +304,17 @@ def ik_position(p: ARM5E, target, tol: float = 1e-12) -> list:
 
 
 def wrist_roll(p: ARM5E, q123, x_axis_d, q4_now: float = 0.0,
-               period: float = math.pi) -> float:
+               period: float = math.pi, headroom: float = 0.0) -> float:
     """The roll that turns the gripper's x axis nearest to ``x_axis_d`` (vehicle frame) about
     the roll axis: of its equivalents modulo ``period`` within the limits, the one nearest to
     the present roll ``q4_now``. The default period, pi, is the two-jaw gripper's symmetry (a
     half turn gives the same grasp): from the middle of its range the wrist turns a quarter turn
-    at most to match an orientation; 2 pi tells the jaws apart."""
+    at most to match an orientation; 2 pi tells the jaws apart.
+
+    ``headroom`` (rad) keeps the choice that far inside the limits where an equivalent is
+    (with the wrist's 2 pi range and a period of pi, one always is while headroom <= pi / 2):
+    an orientation whose nearest equivalent lies just past a limit is then met by the other,
+    a half turn away, instead of by a roll clipped at the limit."""
     T3 = chain(p, [q123[0], q123[1], q123[2], 0.0])[2]
     x3 = np.array([T3[r][0] for r in range(3)])
     y3 = np.array([T3[r][1] for r in range(3)])
@@ -319,6 +324,8 @@ def wrist_roll(p: ARM5E, q123, x_axis_d, q4_now: float = 0.0,
     k0 = math.floor((lo - q4) / period)
     options = [q4 + k * period for k in range(k0, k0 + int(math.ceil((hi - lo) / period)) + 2)]
     options = [a for a in options if lo <= a <= hi]
+    inside = [a for a in options if lo + headroom <= a <= hi - headroom]
+    options = inside or options
     if not options:
         return min(max(q4, lo), hi)
     return min(options, key=lambda a: abs(a - q4_now))

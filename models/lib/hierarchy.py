@@ -61,7 +61,8 @@ def _velocity(distance: float, direction, gain: float, v_max: float, margin: flo
 def hierarchical_command(p: ARM5E, feasibility: Feasibility, position_d, R_d, q,
                          gain: float = 0.5, v_max: float = 0.15, margin: float = 0.05,
                          previous: Command | None = None, home=None,
-                         feedforward=None, roll_ref: float | None = None) -> Command:
+                         feedforward=None, roll_ref: float | None = None,
+                         roll_headroom: float = 0.0) -> Command:
     """The command for the desired grasp-point position ``position_d`` (3,) and orientation
     ``R_d`` (3, 3), both in the vehicle frame, from the joints ``q`` (4,); ``previous`` is the
     last command (for the hysteresis), or None.
@@ -82,8 +83,21 @@ def hierarchical_command(p: ARM5E, feasibility: Feasibility, position_d, R_d, q,
     equivalents (modulo pi) of the desired orientation, instead of the present roll: a turn
     of the valve follows it continuously, and a grasp can start where the turn will fit in the
     roll's limits.
+
+    ``roll_headroom`` (rad), if > 0 and without a ``roll_ref``, keeps the roll's choice that far
+    inside its limits (:func:`wrist_roll`), near the last command's roll rather than the present
+    one: a wrist whose target lies just past a limit turns the half turn to the other
+    equivalent once, where choosing near the present roll, which lags the command, alternates
+    between the two on every step and leaves the wrist oscillating short of the limit.
     """
-    roll_near = q[3] if roll_ref is None else float(roll_ref)
+    headroom = 0.0
+    if roll_ref is not None:
+        roll_near = float(roll_ref)
+    elif roll_headroom > 0:
+        headroom = float(roll_headroom)
+        roll_near = q[3] if previous is None else float(previous.q_cmd[3])
+    else:
+        roll_near = q[3]
     if feedforward is not None and not np.any(feedforward):
         feedforward = None
     q = np.asarray(q, dtype=float)
@@ -92,7 +106,7 @@ def hierarchical_command(p: ARM5E, feasibility: Feasibility, position_d, R_d, q,
     zero3 = np.zeros(3)
     sol = nearest(ik_position(p, position_d), q)
     if sol is not None:
-        q_cmd = np.array([*sol, wrist_roll(p, sol, x_d, roll_near)])
+        q_cmd = np.array([*sol, wrist_roll(p, sol, x_d, roll_near, headroom=headroom)])
         if previous is not None and previous.branch == VEHICLE and margin > 0:
             u = previous.direction
             if not ik_position(p, position_d + margin * u):  # on the edge: creep on
@@ -102,7 +116,7 @@ def hierarchical_command(p: ARM5E, feasibility: Feasibility, position_d, R_d, q,
         return Command(q_cmd, np.zeros(4), ARM, zero3, zero3)
     f = feasibility(position_d, q)
     q_cmd = f.q.copy()
-    q_cmd[3] = wrist_roll(p, q_cmd[:3], x_d, roll_near)
+    q_cmd[3] = wrist_roll(p, q_cmd[:3], x_d, roll_near, headroom=headroom)
     if f.reachable:  # on the workspace's edge, within the NLP's tolerance: the arm does it
         return Command(q_cmd, np.zeros(4), ARM, f.residual, zero3)
     if home is not None:

@@ -33,6 +33,7 @@ class ReachCore:
         self.centre_gain = float(params["centre_gain"])
         self.centre_speed = float(params["centre_speed"])
         self.centre_rate = float(params["centre_rate"])
+        self.roll_headroom = float(params["roll_headroom"])
         if self.gain <= 0 or self.v_max <= 0 or self.margin < 0:
             raise ValueError("gain and v_max must be > 0, margin >= 0")
         self.feasibility = arm5e.Feasibility(self.p, shipped_dir=shipped(__file__))
@@ -65,7 +66,8 @@ class ReachCore:
                                    gain=self.gain, v_max=self.v_max, margin=self.margin,
                                    previous=self.last, home=self.home, feedforward=ff,
                                    roll_ref=float(inputs["roll_ref"])
-                                   if bool(inputs["roll_ref_on"]) else None)
+                                   if bool(inputs["roll_ref_on"]) else None,
+                                   roll_headroom=self.roll_headroom)
         self.last = cmd
         if cmd.branch == ARM:
             if self.branch != ARM:  # the arm takes over: hold the vehicle where it is
