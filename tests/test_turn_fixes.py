@@ -88,3 +88,20 @@ def test_the_stop_s_press_lets_go_as_the_jaws_open_without_tripping_the_watch_ag
     core, inputs = _turning(True, QUARTER + 0.2)
     assert core._watch(10.0, inputs, np.eye(4)) and core.state == GraspState.RELEASING
     assert not core._watch(10.02, inputs, np.eye(4)) and core.state == GraspState.RELEASING
+
+
+@pytest.mark.parametrize("a_grasp, delta, state", [
+    (0.1 + 1.3, 0.3, GraspState.RELEASING),   # 1.3 turned before the abort, 0.3 now: past it
+    (0.1 + 1.0, 0.3, GraspState.ABORTING),    # 1.3 in all: short of the quarter, a fault
+    (0.1, QUARTER + 0.01, GraspState.RELEASING)])  # the first grasp: its own turn
+def test_the_end_stop_is_judged_on_the_whole_turn_not_the_last_grasp_s(a_grasp, delta, state):
+    """A grasp after an abort turns from where the camera saw the handle: the stop's press
+    counts what the earlier grasps turned (a_grasp - start) with this one's delta. Judged on
+    this grasp's delta alone, a handle already at its stop was pressed until the watch
+    aborted, again on every retry (valve_turn_realistic, seed 398368)."""
+    core, inputs = _turning(True, delta)
+    core.a_grasp = a_grasp
+    assert core._watch(10.0, inputs, np.eye(4))
+    assert core.state == state
+    if state == GraspState.RELEASING:
+        assert core.believed == pytest.approx(0.1 + QUARTER)

@@ -283,11 +283,14 @@ class ControllerCore:
         return True
 
     def _on_stop(self) -> bool:
-        """With stop_press, once the wrist has turned the whole quarter: a trip (the watch's,
-        or the grip lost) is the handle on its end stop, so released, believed there. True
-        if so."""
-        if not (self.stop_press and self.state == GraspState.TURNING and
-                self.delta >= abs(self.turn_angle)):
+        """With stop_press, once the handle has turned the whole quarter as the controller
+        believes it (the turns of earlier grasps, as the camera saw them after an abort, and
+        this grasp's): a trip (the watch's, or the grip lost) is the handle on its end stop,
+        so released, believed there. True if so."""
+        if not (self.stop_press and self.state == GraspState.TURNING):
+            return False
+        turned = self.turn_sign * (self.a_grasp - self.start_angle) + self.delta
+        if turned < abs(self.turn_angle):
             return False
         self.believed = self.start_angle + self.turn_angle
         self.state, self.gripper, self.timer = GraspState.RELEASING, self.jaw_open, 0.0

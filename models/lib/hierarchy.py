@@ -84,20 +84,29 @@ def hierarchical_command(p: ARM5E, feasibility: Feasibility, position_d, R_d, q,
     of the valve follows it continuously, and a grasp can start where the turn will fit in the
     roll's limits.
 
-    ``roll_headroom`` (rad), if > 0 and without a ``roll_ref``, keeps the roll's choice that far
-    inside its limits (:func:`wrist_roll`), near the last command's roll rather than the present
-    one: a wrist whose target lies just past a limit turns the half turn to the other
-    equivalent once, where choosing near the present roll, which lags the command, alternates
-    between the two on every step and leaves the wrist oscillating short of the limit.
+    ``roll_headroom`` (rad), if > 0, makes the roll's choice hold on to the last command's.
+    Without a ``roll_ref`` it keeps the choice that far inside the limits
+    (:func:`wrist_roll`), near the last command's roll rather than the present one: a wrist
+    whose target lies just past a limit turns the half turn to the other equivalent once, where
+    choosing near the present roll, which lags the command, alternates between the two on every
+    step and leaves the wrist oscillating short of the limit. With a ``roll_ref`` the last
+    command's equivalent is kept unless the other is nearer the reference by more than the
+    headroom: a bar turned a quarter from the reference has its two equivalents a quarter turn
+    either side of it, and its estimate's jitter would otherwise flip the wrist between them.
     """
-    headroom = 0.0
-    if roll_ref is not None:
-        roll_near = float(roll_ref)
-    elif roll_headroom > 0:
-        headroom = float(roll_headroom)
-        roll_near = q[3] if previous is None else float(previous.q_cmd[3])
-    else:
-        roll_near = q[3]
+    last = None if previous is None or roll_headroom <= 0 else float(previous.q_cmd[3])
+
+    def roll(q123) -> float:
+        if roll_ref is None:  # near the last command (with headroom), else the present roll
+            return wrist_roll(p, q123, x_d, q[3] if last is None else last,
+                              headroom=max(0.0, roll_headroom))
+        near_ref = wrist_roll(p, q123, x_d, float(roll_ref))
+        if last is not None:  # the last command's equivalent, unless the other is nearer the
+            kept = wrist_roll(p, q123, x_d, last)  # reference by more than the headroom
+            if abs(kept - roll_ref) <= abs(near_ref - roll_ref) + roll_headroom:
+                return kept
+        return near_ref
+
     if feedforward is not None and not np.any(feedforward):
         feedforward = None
     q = np.asarray(q, dtype=float)
@@ -106,7 +115,7 @@ def hierarchical_command(p: ARM5E, feasibility: Feasibility, position_d, R_d, q,
     zero3 = np.zeros(3)
     sol = nearest(ik_position(p, position_d), q)
     if sol is not None:
-        q_cmd = np.array([*sol, wrist_roll(p, sol, x_d, roll_near, headroom=headroom)])
+        q_cmd = np.array([*sol, roll(sol)])
         if previous is not None and previous.branch == VEHICLE and margin > 0:
             u = previous.direction
             if not ik_position(p, position_d + margin * u):  # on the edge: creep on
@@ -116,7 +125,7 @@ def hierarchical_command(p: ARM5E, feasibility: Feasibility, position_d, R_d, q,
         return Command(q_cmd, np.zeros(4), ARM, zero3, zero3)
     f = feasibility(position_d, q)
     q_cmd = f.q.copy()
-    q_cmd[3] = wrist_roll(p, q_cmd[:3], x_d, roll_near, headroom=headroom)
+    q_cmd[3] = roll(q_cmd[:3])
     if f.reachable:  # on the workspace's edge, within the NLP's tolerance: the arm does it
         return Command(q_cmd, np.zeros(4), ARM, f.residual, zero3)
     if home is not None:
