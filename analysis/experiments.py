@@ -9,7 +9,10 @@ A failed run is classified from its trace by these rules, the first that holds:
   detector lost it or the filter's gate refused it;
 - ``lost bottom lock``: the DVL without bottom lock (``navigation.dvl_lost``) for
   ``LOCK_S`` seconds in a row (nine of ten pings), where the trace records it (the realistic
-  world's bottom lock);
+  world's bottom lock), and, where the trace records the filter's vehicle-to-panel error
+  (``navigation.relative_error``), that error at the end more than ``CAPTURE_M``: a filter
+  that kept the panel within the jaws' reach through the loss did not fail on it (every
+  realistic run loses the lock by the panel's wall);
 - ``collision``: the gripper or the arm came onto a bar with the jaws open
   (``arm.bar_hit``, the realistic world's collisions);
 - ``grasp missed``: the jaws closed (``controller.grasp_state`` >= 1) but do not hold the
@@ -33,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from orchestrator.results_reader import load_trace
+from models.lib.valve_task import Jaws
 
 from .plotting import pyplot
 from .sweeps import (SweepError, analysed, command_problem, read_sweep, success_of,
@@ -40,6 +44,8 @@ from .sweeps import (SweepError, analysed, command_problem, read_sweep, success_
 
 LOST_S = 5.0  # s: the panel in view this long without an accepted detection: lost
 LOCK_S = 2.0  # s: the DVL without bottom lock this long in a row: lost
+CAPTURE_M = Jaws().jaw_depth / 2  # m (0.02): the jaws' depth of capture; a filter this near
+#                                    the truth at the end had the panel within the grasp's reach
 CLASSES = ("lost panel", "lost bottom lock", "collision", "grasp missed", "IK dead end",
            "timeout", "other")
 
@@ -69,11 +75,21 @@ def lock_lost(t: np.ndarray, lost: np.ndarray) -> bool:
     return False
 
 
+def _navigation_off(tr: dict) -> bool:
+    """Whether the filter's vehicle-to-panel error at the end is beyond the jaws' reach
+    (``CAPTURE_M``); True where the trace does not record it."""
+    keys = [f"navigation.relative_error[{i}]" for i in (1, 2, 3)]
+    if not all(k in tr for k in keys):
+        return True
+    return float(np.linalg.norm([np.asarray(tr[k], float)[-1] for k in keys])) > CAPTURE_M
+
+
 def upstream_class(tr: dict, t: np.ndarray) -> str | None:
     """The realistic world's classes that come before the grasp's own, where the trace
-    records their signals: the bottom lock lost, a collision onto a bar."""
+    records their signals: the bottom lock lost (with the navigation off at the end), a
+    collision onto a bar."""
     if "navigation.dvl_lost" in tr and \
-            lock_lost(t, np.asarray(tr["navigation.dvl_lost"], float)):
+            lock_lost(t, np.asarray(tr["navigation.dvl_lost"], float)) and _navigation_off(tr):
         return "lost bottom lock"
     if "arm.bar_hit" in tr and np.any(np.asarray(tr["arm.bar_hit"]) > 0):
         return "collision"

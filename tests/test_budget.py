@@ -30,6 +30,23 @@ def test_lost_bottom_lock_needs_nine_of_ten_pings_lost_for_two_seconds():
     assert classify(_grasp_trace(**{"navigation.dvl_lost": lost})) == "lost bottom lock"
 
 
+@pytest.mark.parametrize("error_m, expected", [(0.035, "lost bottom lock"),
+                                                (0.012, "grasp missed")])
+def test_a_lost_lock_is_the_cause_only_where_the_navigation_ended_off(error_m, expected):
+    """Every realistic run loses its lock by the panel's wall: with the filter's vehicle-to-
+    panel error recorded, the loss is a failure's class only where that error ends beyond the
+    jaws' 2 cm of capture (the robust method's filter keeps it near through the loss)."""
+    pings = np.floor(T * 5.0)
+    lost = np.where(T >= 20.0, pings - pings[200], 0.0)
+    err = {f"navigation.relative_error[{i}]": np.full_like(T, v)
+           for i, v in zip((1, 2, 3), (error_m * 0.6, error_m * 0.8, 0.0))}
+    assert classify(_grasp_trace(**{"navigation.dvl_lost": lost}, **err)) == expected
+    tr = _turn_trace(np.ones_like(T), 0.0, np.full_like(T, 3.0))
+    tr.update({"navigation.dvl_lost": lost, **err})
+    assert classify_turn(tr, wrist_limit=8.0) == \
+        ("lost bottom lock" if expected == "lost bottom lock" else "valve not turned")
+
+
 def test_a_bar_hit_is_a_collision_and_without_the_new_signals_the_old_classes_hold():
     hit = np.r_[np.zeros(100), np.ones(200)]
     assert classify(_grasp_trace(**{"arm.bar_hit": hit})) == "collision"
