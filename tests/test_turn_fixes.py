@@ -105,3 +105,28 @@ def test_the_end_stop_is_judged_on_the_whole_turn_not_the_last_grasp_s(a_grasp, 
     assert core.state == state
     if state == GraspState.RELEASING:
         assert core.believed == pytest.approx(0.1 + QUARTER)
+
+
+def _reproduced(align: float, roll: float) -> np.ndarray:
+    """The DMP's desired pose (valve frame) one tick from a grasp point 3 cm in front of the
+    valve, at the skill's end, its roll ``roll`` off the bar's."""
+    core, _ = CONTROLLER.make_core({"mode": 1, "align_distance": align})
+    inputs = dict(CONTROLLER.defaults("input"))
+    core.reset({}, inputs)
+    x = np.array([-0.03, 0.0, 0.0, roll, 0.0, 0.0])
+    core.t_phase, core.x_prev, core.xd = core.dmp.duration_, x.copy(), np.zeros(6)
+    core._reproduce(0.0, 0.1, x, core._valve(inputs), 0.0)
+    return core.desired
+
+
+@pytest.mark.parametrize("roll", [0.3, -0.5, 0.3 + math.pi])
+def test_the_approach_waits_in_front_of_the_bar_until_the_roll_is_the_bar_s(roll):
+    """align_distance: with the roll 17 deg or more off the bar's (modulo its half turn) the
+    DMP's pull onto the bar is held 6 cm in front of it, the roll still asked for, so that the
+    open jaws do not come onto the bar with their fingers against it; aligned (within the
+    jaws' 10 deg), the pull goes on as the paper's."""
+    paper, held = _reproduced(0.0, roll), _reproduced(0.06, roll)
+    assert paper[0] > -0.03 and held[0] == pytest.approx(-0.06)
+    np.testing.assert_array_equal(paper[1:], held[1:])
+    aligned = 0.05 if roll < math.pi else math.pi + 0.05
+    np.testing.assert_array_equal(_reproduced(0.06, aligned), _reproduced(0.0, aligned))

@@ -62,6 +62,10 @@ def load_skill(path: str) -> DMP:
     return dmp
 
 
+# the roll error beyond which the open jaws' fingers come onto the bar, not around it
+JAWS_ROLL = valve_task.Jaws().roll_tolerance
+
+
 def _wrap(a):
     return (np.asarray(a) + math.pi) % (2 * math.pi) - math.pi
 
@@ -113,6 +117,7 @@ class ControllerCore:
         self.verify_tolerance = float(params["verify_tolerance"])
         self.grip_loss_time = float(params["grip_loss_time"])
         self.reopen = float(params["reopen_distance"])
+        self.align = float(params["align_distance"])
         # issue 30's closed-loop turn (both off: the paper's open-loop turn)
         self.stop_press = bool(params["stop_press"])
         self.verify_retry = bool(params["verify_retry"])
@@ -524,6 +529,10 @@ class ControllerCore:
                 rate = 1.0 / (1.0 + self.phase_stop * err)
             nxt, self.xd = dmp.step(self.t_phase, x, xd, dt)
             self.t_phase += rate * dt
+            if self.align > 0 and self.state == GraspState.APPROACH and \
+                    valve_task.grasp_geometry(pose_matrix(x))["roll"] > JAWS_ROLL:
+                nxt = nxt.copy()  # not onto the bar before the roll is the bar's
+                nxt[0] = min(nxt[0], -self.align)
             self.desired = nxt
             self.velocity_w = T_WV[:3, :3] @ self._pace(self.t_phase)
         else:
