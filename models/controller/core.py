@@ -515,6 +515,7 @@ class ControllerCore:
 
     def _reproduce(self, t, dt, x, T_WV, angle: float):
         dmp = self.dmp
+        g = valve_task.grasp_geometry(pose_matrix(x))  # the measured grasp on the bar
         if self.velocity == "measured":
             d = x - self.x_prev
             d[3:] = _wrap(d[3:])
@@ -529,8 +530,7 @@ class ControllerCore:
                 rate = 1.0 / (1.0 + self.phase_stop * err)
             nxt, self.xd = dmp.step(self.t_phase, x, xd, dt)
             self.t_phase += rate * dt
-            if self.align > 0 and self.state == GraspState.APPROACH and \
-                    valve_task.grasp_geometry(pose_matrix(x))["roll"] > JAWS_ROLL:
+            if self.align > 0 and self.state == GraspState.APPROACH and g["roll"] > JAWS_ROLL:
                 nxt = nxt.copy()  # not onto the bar before the roll is the bar's
                 nxt[0] = min(nxt[0], -self.align)
             self.desired = nxt
@@ -538,7 +538,6 @@ class ControllerCore:
         else:
             self.velocity_w = np.zeros(3)
         if self.state == GraspState.APPROACH:
-            g = valve_task.grasp_geometry(pose_matrix(x))
             if g["distance"] < self.tol and g["roll"] < self.roll_tol and \
                     g["approach"] < self.approach_tol and \
                     float(np.linalg.norm(self._measured_speed(x, dt))) < self.speed_tol:
@@ -546,7 +545,7 @@ class ControllerCore:
             elif self.t_phase > dmp.duration_ + self.timeout:
                 self.state = GraspState.FAILED
         elif self.state == GraspState.CLOSING and self.reopen > 0 and \
-                valve_task.grasp_geometry(pose_matrix(x))["distance"] > self.reopen:
+                g["distance"] > self.reopen:
             # the grasp point moved off before the jaws held (a push): open, approach on
             self.state, self.gripper, self.closed_at = GraspState.APPROACH, self.jaw_open, None
             self.reopened += 1

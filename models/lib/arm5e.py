@@ -305,6 +305,11 @@ def ik_position(p: ARM5E, target, tol: float = 1e-12) -> list:
 
 def wrist_roll(p: ARM5E, q123, x_axis_d, q4_now: float = 0.0,
                period: float = math.pi, headroom: float = 0.0) -> float:
+    """:func:`wrist_rolls`' choice nearest to the present roll ``q4_now``."""
+    return wrist_rolls(p, q123, x_axis_d, period, headroom)(q4_now)
+
+
+def wrist_rolls(p: ARM5E, q123, x_axis_d, period: float = math.pi, headroom: float = 0.0):
     """The roll that turns the gripper's x axis nearest to ``x_axis_d`` (vehicle frame) about
     the roll axis: of its equivalents modulo ``period`` within the limits, the one nearest to
     the present roll ``q4_now``. The default period, pi, is the two-jaw gripper's symmetry (a
@@ -314,7 +319,10 @@ def wrist_roll(p: ARM5E, q123, x_axis_d, q4_now: float = 0.0,
     ``headroom`` (rad) keeps the choice that far inside the limits where an equivalent is
     (with the wrist's 2 pi range and a period of pi, one always is while headroom <= pi / 2):
     an orientation whose nearest equivalent lies just past a limit is then met by the other,
-    a half turn away, instead of by a roll clipped at the limit."""
+    a half turn away, instead of by a roll clipped at the limit.
+
+    Returns the choice as a function of the roll to be nearest to, so that one orientation's
+    equivalents serve several references (the kinematics computed once)."""
     T3 = chain(p, [q123[0], q123[1], q123[2], 0.0])[2]
     x3 = np.array([T3[r][0] for r in range(3)])
     y3 = np.array([T3[r][1] for r in range(3)])
@@ -327,8 +335,9 @@ def wrist_roll(p: ARM5E, q123, x_axis_d, q4_now: float = 0.0,
     inside = [a for a in options if lo + headroom <= a <= hi - headroom]
     options = inside or options
     if not options:
-        return min(max(q4, lo), hi)
-    return min(options, key=lambda a: abs(a - q4_now))
+        clipped = min(max(q4, lo), hi)
+        return lambda near: clipped
+    return lambda near: min(options, key=lambda a: abs(a - near))
 
 
 def nearest(solutions, q) -> tuple | None:

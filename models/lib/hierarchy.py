@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .arm5e import ARM5E, Feasibility, ik_position, nearest, wrist_roll
+from .arm5e import ARM5E, Feasibility, ik_position, nearest, wrist_roll, wrist_rolls
 
 ARM, VEHICLE = 0, 1
 
@@ -99,10 +99,11 @@ def hierarchical_command(p: ARM5E, feasibility: Feasibility, position_d, R_d, q,
     def roll(q123) -> float:
         if roll_ref is None:  # near the last command (with headroom), else the present roll
             return wrist_roll(p, q123, x_d, q[3] if last is None else last,
-                              headroom=max(0.0, roll_headroom))
-        near_ref = wrist_roll(p, q123, x_d, float(roll_ref))
+                              headroom=roll_headroom)
+        nearest_to = wrist_rolls(p, q123, x_d)
+        near_ref = nearest_to(float(roll_ref))
         if last is not None:  # the last command's equivalent, unless the other is nearer the
-            kept = wrist_roll(p, q123, x_d, last)  # reference by more than the headroom
+            kept = nearest_to(last)  # reference by more than the headroom
             if abs(kept - roll_ref) <= abs(near_ref - roll_ref) + roll_headroom:
                 return kept
         return near_ref

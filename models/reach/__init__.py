@@ -60,10 +60,11 @@ PORTS = (
     Param("centre_rate", 1, "rad/s", "with centre_gain > 0 the vehicle also turns toward the "
           "target's heading, at centre_gain per radian, at most this", default=0.05,
           source="chosen", min=0.0),
-    Param("roll_headroom", 1, "rad", "without a roll_ref: the wrist's roll chosen this far "
-          "inside its limits, near the last command's (a target just past a limit met by the "
-          "equivalent a half turn away); 0 chooses near the present roll within the limits "
-          "(the paper)", default=0.0, min=0.0, max=1.5707963267948966,
+    Param("roll_headroom", 1, "rad", "the wrist's roll held on to its last command: without "
+          "a roll_ref chosen this far inside its limits, near the last command's (a target "
+          "just past a limit met by the equivalent a half turn away); with one, the last "
+          "command's equivalent kept unless the other is nearer roll_ref by more than this; "
+          "0 chooses near the present roll, or roll_ref (the paper)", default=0.0, min=0.0, max=1.5707963267948966,
           source="chosen: 0 (robust: 0.35 rad, docs/model/methods.md)"),
     *ARM5E.param_ports(),
 )
