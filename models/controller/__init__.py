@@ -68,6 +68,10 @@ PORTS = (
     Input("gripping", 1, "1", "the turn task: the bar between the closed jaws (the valve "
           "unit's grip)", type="Boolean", default=False),
     Input("q", 4, "rad", "the arm's joints (the turn task: the wrist roll at the grasp)"),
+    Input("jaw_forces", 2, "N", "the turn task's touch: each jaw's measured force on the bar "
+          "(the valve unit's sensed_jaws; the first jaw's on the grasp frame's +z side)"),
+    Input("jaw_opening", 1, "rad", "... and the jaws' opening (the arm's gripper)",
+          default=1.337696),
     Output("grasp_state", 1, "1", "0 approach, 1 closing, 2 holding, 3 failed (no grasp by "
            "the timeout, or the turn task's retries spent); the turn task: 4 turning, "
            "5 releasing, 6 backing off, 7 viewing, 8 complete, 9 aborting (the safety watch "
@@ -83,6 +87,10 @@ PORTS = (
            "(the turn task: the grasp's, then along the turn)"),
     Output("roll_ref_on", 1, "1", "roll_ref in force (the turn task)", type="Boolean"),
     Output("reopened", 1, "1", "how often closing jaws opened again (reopen_distance)"),
+    Output("touches", 1, "1", "how often closing jaws stopped on one jaw's touch and the "
+           "gripper centred on the bar (touch_force)", type="Integer"),
+    Output("touch_offset", 1, "m", "the centring's shift of the grasp target along the grasp "
+           "frame's z axis (across the jaws), this grasp"),
     Output("retries", 1, "1", "the approaches begun again after the safety watch tripped or "
            "a grasp missed", type="Integer"),
     Output("abort_at", 1, "s", "when the safety watch last opened the jaws (0: never)"),
@@ -224,6 +232,17 @@ PORTS = (
           "again and the approach goes on; 0 never (the paper)", default=0.0, min=0.0,
           source="chosen: 0 (the robust method: 0.015 m, three grasp_tolerances, inside the "
           "jaws' 2 cm depth of capture (models.lib.valve_task.Jaws))"),
+    Param("touch_force", 1, "N", "the turn task's touch: closing jaws of which one alone "
+          "measures more than this on the bar stop, the grasp target moves across the jaws "
+          "by where that jaw's face met the bar (its half-gap at the touch, less the bar's "
+          "radius), and they close again once neither measures it; 0 never (the paper)",
+          default=0.0, min=0.0,
+          source="chosen: 0 (the robust method: 8 N, 3.5 sigma of the realistic jaw force's "
+          "2 N bias and 1 N noise, under the closed jaws' 20 N squeeze)"),
+    Param("touch_time", 1, "s", "the longest the stopped jaws wait for the gripper to centre",
+          default=1.0, min=POSITIVE, source="chosen: the arm moves the 1 to 2 cm in under 0.5 s"),
+    Param("max_touches", 1, "1", "touches per grasp, at most", default=3, type="Integer",
+          min=0, source="chosen: each brings the bar's offset to about a third"),
     Param("max_retries", 1, "1", "approaches begun again before the task fails", default=3,
           type="Integer", source="chosen", min=0),
     Param("roll_limits", 2, "rad", "the wrist roll's limits", default=(-3.141592653589793,

@@ -33,6 +33,7 @@ class GraspState(IntEnum):
     SETTLING = 10  # at rest after the retreat; then approach again, or failed
 
 
+JAWS = valve_task.Jaws()  # the gripper's geometry, as the controller knows its own hardware
 SEEN_ANEW = math.radians(2.0)  # rad: the camera's angle moved this much: it saw the handle anew
 # the jaws may be on the bar
 TOUCHING = (GraspState.APPROACH, GraspState.CLOSING, GraspState.HOLDING, GraspState.TURNING,
@@ -118,6 +119,9 @@ class ControllerCore:
         self.grip_loss_time = float(params["grip_loss_time"])
         self.reopen = float(params["reopen_distance"])
         self.align = float(params["align_distance"])
+        self.touch = float(params["touch_force"])
+        self.touch_time = float(params["touch_time"])
+        self.max_touches = int(params["max_touches"])
         # issue 30's closed-loop turn (both off: the paper's open-loop turn)
         self.stop_press = bool(params["stop_press"])
         self.verify_retry = bool(params["verify_retry"])
@@ -178,6 +182,8 @@ class ControllerCore:
         self.start_angle = None
         self.retries = 0
         self.reopened = 0
+        self.touches = 0
+        self._untouched()
         self.dmp_clock = 0.0
         self.timer = 0.0
         self.delta = 0.0
@@ -245,6 +251,8 @@ class ControllerCore:
             self._task(t, dt, inputs, x, T_WG)
             self.x_prev = x
         else:
+            if self.touch > 0 and self.state == GraspState.CLOSING:
+                self._feel(dt, inputs, x)
             self.dmp_clock += dt
             if self.dmp_clock >= self.dmp_period - 1e-9:  # the DMP's tick
                 self._reproduce(t, self.dmp_clock, x, T_WV, angle)
@@ -313,6 +321,7 @@ class ControllerCore:
         self.state, self.gripper = GraspState.ABORTING, self.jaw_open
         self.abort_at, self.timer = t_end, 0.0
         self.closed_at = None
+        self._untouched()
         self.from_pose, self.back = T_WG.copy(), 0.0
         self.velocity_w = np.zeros(3)
 
@@ -367,7 +376,7 @@ class ControllerCore:
                 self.state, self.gripper, self.timer = GraspState.RELEASING, self.jaw_open, 0.0
         s = self.turn_sign * self.delta
         d = self.hold_pose
-        self.target = self._target(V0, self.a_grasp + s, [*d[:4], x[4], d[5]])
+        self.target = self._on_bar(self._target(V0, self.a_grasp + s, [*d[:4], x[4], d[5]]))
         self.roll_ref = self.q4_grasp + s
 
     def _releasing(self, t_end, dt, inputs, x, T_WG, V0):
@@ -545,14 +554,67 @@ class ControllerCore:
             elif self.t_phase > dmp.duration_ + self.timeout:
                 self.state = GraspState.FAILED
         elif self.state == GraspState.CLOSING and self.reopen > 0 and \
-                g["distance"] > self.reopen:
+                self._off_bar(x) > self.reopen:
             # the grasp point moved off before the jaws held (a push): open, approach on
             self.state, self.gripper, self.closed_at = GraspState.APPROACH, self.jaw_open, None
             self.reopened += 1
+            self._untouched()
         # the arm is underactuated: the position fixes the approach axis, the wrist only the
         # roll; so the target keeps the measured pitch, asks for the desired roll, and for the
         # desired yaw, which only the vehicle's heading can give (the reach unit turns it)
-        self.target = self._target(T_WV, angle, [*self.desired[:4], x[4], self.desired[5]])
+        self.target = self._on_bar(
+            self._target(T_WV, angle, [*self.desired[:4], x[4], self.desired[5]]))
+
+    def _untouched(self):
+        """This grasp's touch forgotten (the jaws open: a new approach)."""
+        self.touch_offset = 0.0        # m: the grasp target's shift across the jaws (G's z)
+        self.felt, self.tare = 0, None  # this grasp's touches; the open jaws' forces
+        self.feeling, self.feel_timer = False, 0.0
+
+    def _feel(self, dt: float, inputs, x):
+        """The touch (touch_force): closing jaws of which one alone measures the bar (its
+        force less the open jaws', the tare taken as they begin to close) stop where they
+        are, and the grasp target moves across them to where the bar is: from the grasp
+        point as measured (x, valve frame: a push on the jaw moves it off the target) by
+        that jaw's half-gap less the bar's radius, to that jaw's side. Once neither measures
+        it (the gripper moved off the bar), or after touch_time, they close again; the
+        jaws' close_time counts from then."""
+        f = np.asarray(inputs["jaw_forces"], dtype=float)
+        if self.tare is None:
+            self.tare = f.copy()
+        f = f - self.tare
+        if self.feeling:
+            self.feel_timer += dt
+            if bool(np.all(f < self.touch)) or self.feel_timer >= self.touch_time - 1e-9:
+                self.feeling, self.gripper, self.closed_at = False, self.jaw_closed, None
+            return
+        on = f > self.touch
+        if int(on.sum()) != 1 or self.felt >= self.max_touches:
+            return
+        opening = float(inputs["jaw_opening"])
+        side = 1.0 if on[0] else -1.0  # the first jaw on G's +z side
+        z = pose_matrix(self.desired)[:3, 2]  # the jaws' axis, valve frame
+        drift = float((x[:3] - self.desired[:3]) @ z) - self.touch_offset
+        self.touch_offset += drift + side * (valve_task.half_gap(JAWS, opening)
+                                             - JAWS.bar_radius)
+        self.gripper = opening
+        self.feeling, self.feel_timer = True, 0.0
+        self.felt += 1
+        self.touches += 1
+
+    def _on_bar(self, T) -> np.ndarray:
+        """The grasp target T (world) shifted across the jaws by the touch's offset."""
+        if self.touch_offset == 0.0:
+            return T
+        T = T.copy()
+        T[:3, 3] += self.touch_offset * T[:3, 2]
+        return T
+
+    def _off_bar(self, x) -> float:
+        """The measured grasp point's distance (m) from the valve's centre as the touch
+        found it (the centre, with no touch)."""
+        z = pose_matrix(self.desired)[:3, 2]
+        return float(np.linalg.norm(x[:3] - self.touch_offset * z))
 
     def _measured_speed(self, x, dt: float) -> np.ndarray:
         """The grasp point's velocity (valve frame) over the last tick, by difference."""
@@ -567,7 +629,7 @@ class ControllerCore:
 
     def _outputs(self, x, T_WV, t):
         self.complete_for = self.complete_for + 1 if self.state == GraspState.COMPLETE else 0
-        if self.state == GraspState.CLOSING:
+        if self.state == GraspState.CLOSING and not self.feeling:
             if self.closed_at is None:
                 self.closed_at = t
                 self.close_output = t
@@ -593,7 +655,8 @@ class ControllerCore:
                 "valve_index": self.valve, "closed_at": self.close_output,
                 "mean_demo_error": ref, "roll_ref": self.roll_ref,
                 "roll_ref_on": self.roll_ref_on, "retries": self.retries,
-                "reopened": self.reopened,
+                "reopened": self.reopened, "touches": self.touches,
+                "touch_offset": self.touch_offset,
                 "abort_at": self.abort_at, "turn_progress": self.turn_sign * self.delta,
                 "handle_seen": self.handle_seen, "behind_valve": self.behind,
                 "verified": self.verified}

@@ -92,6 +92,9 @@ PORTS = (
            "motor current): with the sensor's bias and noise; the truth with them off"),
     Output("sensed_torque", 1, "N.m", "contact_torque as the wrist's force-torque sensor "
            "measures it: with its bias and noise"),
+    Output("sensed_jaws", 2, "N", "each jaw's contact force (jaw_forces) as the gripper "
+           "measures it: with the sensor's bias and noise; the truth with them off (the "
+           "controller's touch: which jaw met the bar first)"),
     Output("sensed_grip", 1, "1", "the grip as the arm infers it (grip_sensing on): the jaws "
            "commanded closed and both jaws' measured forces above grip_threshold; off: grip "
            "(the truth)", type="Boolean"),

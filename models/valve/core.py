@@ -139,12 +139,13 @@ class ValveCore:
         and noise, and the grip inferred from them (or the truth's, all of it off)."""
         if not self.sensors and not self.sensing:
             return {"sensed_force": max(r["contact"]), "sensed_torque": r["bar_torque"],
+                    "sensed_jaws": np.array(r["contact"], dtype=float),
                     "sensed_grip": self.grip}
         n = self.rng.normal(0.0, 1.0, 3) * self.noise[[0, 0, 1]] if self.sensors \
             else np.zeros(3)
         jaws = np.asarray(r["contact"], float) + self.bias[:2] + n[:2]
         grip = bool(self.closed and np.all(jaws > self.threshold)) if self.sensing \
             else self.grip
-        return {"sensed_force": float(jaws.max()),
+        return {"sensed_force": float(jaws.max()), "sensed_jaws": jaws,
                 "sensed_torque": float(r["bar_torque"] + self.bias[2] + n[2]),
                 "sensed_grip": grip}
