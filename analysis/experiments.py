@@ -10,9 +10,12 @@ A failed run is classified from its trace by these rules, the first that holds:
 - ``lost bottom lock``: the DVL without bottom lock (``navigation.dvl_lost``) for
   ``LOCK_S`` seconds in a row (nine of ten pings), where the trace records it (the realistic
   world's bottom lock), and, where the trace records the filter's vehicle-to-panel error
-  (``navigation.relative_error``), that error at the end more than ``CAPTURE_M``: a filter
-  that kept the panel within the jaws' reach through the loss did not fail on it (every
-  realistic run loses the lock by the panel's wall);
+  (the jaws' closes and the true grasp distance, ``controller.grasp_state`` and
+  ``panel.grasp_distance``), the grasp point farther than ``CAPTURE_M`` from the valve's centre
+  at every close (else the filter's vehicle-to-panel error at the end,
+  ``navigation.relative_error``, more than it): a filter that kept the bar within the jaws'
+  reach through the loss did not fail on it (every realistic run loses the lock by the
+  panel's wall);
 - ``collision``: the gripper or the arm came onto a bar with the jaws open
   (``arm.bar_hit``, the realistic world's collisions);
 - ``grasp missed``: the jaws closed (``controller.grasp_state`` >= 1) but do not hold the
@@ -76,8 +79,17 @@ def lock_lost(t: np.ndarray, lost: np.ndarray) -> bool:
 
 
 def _navigation_off(tr: dict) -> bool:
-    """Whether the filter's vehicle-to-panel error at the end is beyond the jaws' reach
-    (``CAPTURE_M``); True where the trace does not record it."""
+    """Whether the filter had the bar beyond the jaws' reach (``CAPTURE_M``) where it counted:
+    where the trace records the jaws' closes and the true grasp distance, at every close
+    (the controller believed the grasp point on the bar; the truth was farther than the
+    jaws' capture every time); else the filter's vehicle-to-panel error at the end; True
+    where the trace records neither."""
+    state, truth = tr.get("controller.grasp_state"), tr.get("panel.grasp_distance")
+    if state is not None and truth is not None:
+        state = np.asarray(state, float)
+        closes = np.flatnonzero((state[1:] == 1) & (state[:-1] != 1)) + 1
+        if len(closes):
+            return float(np.min(np.asarray(truth, float)[closes])) > CAPTURE_M
     keys = [f"navigation.relative_error[{i}]" for i in (1, 2, 3)]
     if not all(k in tr for k in keys):
         return True

@@ -47,6 +47,27 @@ def test_a_lost_lock_is_the_cause_only_where_the_navigation_ended_off(error_m, e
         ("lost bottom lock" if expected == "lost bottom lock" else "valve not turned")
 
 
+@pytest.mark.parametrize("at_closes, end_error, expected", [
+    ((0.035, 0.028), 0.001, "lost bottom lock"),   # every close out of reach: the filter's
+    ((0.035, 0.012), 0.05, "grasp missed")])       # one close within reach: not the filter
+def test_with_the_closes_recorded_a_lost_lock_is_judged_where_the_jaws_closed(at_closes,
+                                                                               end_error,
+                                                                               expected):
+    """The true grasp point at each close of the jaws (the controller believed it on the bar)
+    says whether the filter had the bar out of reach; the vehicle-to-panel error at the end
+    (the panel's origin, 0.3 m from the valve) then does not count."""
+    pings = np.floor(T * 5.0)
+    lost = np.where(T >= 20.0, pings - pings[200], 0.0)
+    state = np.r_[np.zeros(150), np.ones(30), np.full(40, 9), np.zeros(30), np.ones(50)]
+    truth = np.full_like(T, 0.3)
+    truth[150], truth[250] = at_closes  # the samples at which each close began
+    err = {f"navigation.relative_error[{i}]": np.full_like(T, v)
+           for i, v in zip((1, 2, 3), (end_error, 0.0, 0.0))}
+    tr = _grasp_trace(**{"navigation.dvl_lost": lost, "controller.grasp_state": state,
+                         "panel.grasp_distance": truth}, **err)
+    assert classify(tr) == expected
+
+
 def test_a_bar_hit_is_a_collision_and_without_the_new_signals_the_old_classes_hold():
     hit = np.r_[np.zeros(100), np.ones(200)]
     assert classify(_grasp_trace(**{"arm.bar_hit": hit})) == "collision"
