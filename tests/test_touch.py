@@ -21,6 +21,7 @@ from conftest import REPO
 JAWS = valve_task.Jaws()
 OPEN, CLOSED = 1.337696, -0.05816
 QUARTER = math.pi / 2
+V = np.eye(4)  # the valve's frame (at handle angle 0), the world's in these tests
 
 
 def _first_touch(lateral: float):
@@ -58,7 +59,7 @@ def _closing(touch: float = 8.0, **params):
     inputs = dict(CONTROLLER.defaults("input"), panel_known=True)
     core.reset({}, inputs)
     core.state, core.gripper = GraspState.CLOSING, core.jaw_closed
-    core.desired = np.zeros(6)
+    core.desired, core.target = np.zeros(6), np.eye(4)
     return core, inputs
 
 
@@ -68,18 +69,18 @@ def test_one_jaw_s_touch_stops_the_jaws_and_moves_the_target_to_where_it_found_t
     core, inputs = _closing()
     x = np.zeros(6)
     tare = np.array([1.5, -0.7])  # the open jaws' readings: the sensor's bias
-    core._feel(0.1, dict(inputs, jaw_forces=tare, jaw_opening=1.2), x)
+    core._feel(0.1, dict(inputs, jaw_forces=tare, jaw_opening=1.2), x, V)
     assert core.touches == 0 and core.gripper == core.jaw_closed
     f = tare.copy()
     f[jaw] += 9.0
-    core._feel(0.1, dict(inputs, jaw_forces=f, jaw_opening=0.7), x)
+    core._feel(0.1, dict(inputs, jaw_forces=f, jaw_opening=0.7), x, V)
     assert core.gripper == 0.7 and core.feeling  # the jaws stop where they are
     want = valve_task.half_gap(JAWS, 0.7) - JAWS.bar_radius
     assert core.touch_offset == pytest.approx(side * want, abs=1e-12)
     np.testing.assert_allclose(core._on_bar(np.eye(4))[:3, 3], [0.0, 0.0, side * want])
     core._outputs(x, np.eye(4), 1.0)
     assert core.state == GraspState.CLOSING and core.closed_at is None  # no close_time yet
-    core._feel(0.1, dict(inputs, jaw_forces=tare, jaw_opening=0.7), x)  # off the bar
+    core._feel(0.1, dict(inputs, jaw_forces=tare, jaw_opening=0.7), x, V)  # off the bar
     assert core.gripper == core.jaw_closed and not core.feeling
     assert core.touches == 1
 
@@ -90,30 +91,49 @@ def test_the_touch_starts_from_where_the_grasp_point_is_measured():
     core, inputs = _closing()
     core.touch_offset = 0.004  # an earlier touch's
     x = np.array([0.0, 0.0, 0.007, 0.0, 0.0, 0.0])  # the point 3 mm past its target (+z)
-    core._feel(0.1, dict(inputs, jaw_forces=np.zeros(2)), x)
-    core._feel(0.1, dict(inputs, jaw_forces=np.array([0.0, 12.0]), jaw_opening=0.5), x)
+    core._feel(0.1, dict(inputs, jaw_forces=np.zeros(2)), x, V)
+    core._feel(0.1, dict(inputs, jaw_forces=np.array([0.0, 12.0]), jaw_opening=0.5), x, V)
     want = 0.007 - (valve_task.half_gap(JAWS, 0.5) - JAWS.bar_radius)
     assert core.touch_offset == pytest.approx(want, abs=1e-12)
+
+
+@pytest.mark.parametrize("angle", [0.0, 1.4, -0.7])
+def test_on_a_turned_handle_the_touch_moves_the_target_across_the_turned_bar(angle):
+    """The valve frame the controller measures in is the handle's at angle 0; a retry on a
+    handle turned 80 deg has its bar, and the jaws rolled onto it, turned in that frame: the
+    touch's shift is along the jaws' axis as they are, not as on an unturned bar."""
+    core, inputs = _closing()
+    c, s = math.cos(angle), math.sin(angle)
+    core.target = np.eye(4)
+    core.target[:3, :3] = [[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]]  # rolled with the bar
+    core._feel(0.1, dict(inputs, jaw_forces=np.zeros(2)), np.zeros(6), V)
+    core._feel(0.1, dict(inputs, jaw_forces=np.array([12.0, 0.0]), jaw_opening=0.6),
+               np.zeros(6), V)
+    want = valve_task.half_gap(JAWS, 0.6) - JAWS.bar_radius
+    np.testing.assert_allclose(core._on_bar(core.target)[:3, 3], [0.0, -s * want, c * want],
+                               atol=1e-12)
+    x = np.array([0.0, -s * want, c * want, 0.0, 0.0, 0.0])  # the grasp point moved there
+    assert core._off_bar(x, V) == pytest.approx(0.0, abs=1e-12)
 
 
 @pytest.mark.parametrize("forces", [(9.0, 9.0), (30.0, 25.0), (7.9, 0.0)])
 def test_both_jaws_on_the_bar_or_none_past_the_threshold_is_no_touch(forces):
     core, inputs = _closing()
-    core._feel(0.1, dict(inputs, jaw_forces=np.zeros(2)), np.zeros(6))
-    core._feel(0.1, dict(inputs, jaw_forces=np.array(forces), jaw_opening=0.4), np.zeros(6))
+    core._feel(0.1, dict(inputs, jaw_forces=np.zeros(2)), np.zeros(6), V)
+    core._feel(0.1, dict(inputs, jaw_forces=np.array(forces), jaw_opening=0.4), np.zeros(6), V)
     assert core.touches == 0 and core.touch_offset == 0.0 and core.gripper == core.jaw_closed
 
 
 def test_a_bias_on_the_open_jaws_is_tared_and_touches_are_counted_per_grasp():
     core, inputs = _closing(max_touches=2)
     biased = np.array([9.0, 0.0])  # more than touch_force before anything touches
-    core._feel(0.1, dict(inputs, jaw_forces=biased), np.zeros(6))
-    core._feel(0.1, dict(inputs, jaw_forces=biased, jaw_opening=0.9), np.zeros(6))
+    core._feel(0.1, dict(inputs, jaw_forces=biased), np.zeros(6), V)
+    core._feel(0.1, dict(inputs, jaw_forces=biased, jaw_opening=0.9), np.zeros(6), V)
     assert core.touches == 0
     for k in range(4):  # touch, let go, touch: two per grasp at most
         core._feel(0.1, dict(inputs, jaw_forces=biased + [0.0, 20.0], jaw_opening=0.6),
-                   np.zeros(6))
-        core._feel(0.1, dict(inputs, jaw_forces=biased, jaw_opening=0.6), np.zeros(6))
+                   np.zeros(6), V)
+        core._feel(0.1, dict(inputs, jaw_forces=biased, jaw_opening=0.6), np.zeros(6), V)
     assert core.touches == 2 and core.felt == 2
     core._abort(1.0, np.eye(4), dict(inputs))  # the jaws open: the next grasp feels anew
     assert core.felt == 0 and core.touch_offset == 0.0 and core.tare is None
@@ -122,13 +142,13 @@ def test_a_bias_on_the_open_jaws_is_tared_and_touches_are_counted_per_grasp():
 
 def test_the_stopped_jaws_close_again_after_touch_time_whatever_they_feel():
     core, inputs = _closing(touch_time=0.3)
-    core._feel(0.1, dict(inputs, jaw_forces=np.zeros(2)), np.zeros(6))
+    core._feel(0.1, dict(inputs, jaw_forces=np.zeros(2)), np.zeros(6), V)
     stuck = dict(inputs, jaw_forces=np.array([20.0, 0.0]), jaw_opening=0.6)
-    core._feel(0.1, stuck, np.zeros(6))
+    core._feel(0.1, stuck, np.zeros(6), V)
     for _ in range(2):
-        core._feel(0.1, stuck, np.zeros(6))
+        core._feel(0.1, stuck, np.zeros(6), V)
         assert core.feeling
-    core._feel(0.1, stuck, np.zeros(6))
+    core._feel(0.1, stuck, np.zeros(6), V)
     assert not core.feeling and core.gripper == core.jaw_closed
 
 
@@ -136,8 +156,8 @@ def test_the_reopen_distance_is_measured_from_the_centre_the_touch_found():
     core, _ = _closing()
     core.touch_offset = 0.012
     x = np.array([0.0, 0.0, 0.012, 0.0, 0.0, 0.0])
-    assert core._off_bar(x) == pytest.approx(0.0, abs=1e-12)
-    assert core._off_bar(np.zeros(6)) == pytest.approx(0.012)
+    assert core._off_bar(x, V) == pytest.approx(0.0, abs=1e-12)
+    assert core._off_bar(np.zeros(6), V) == pytest.approx(0.012)
 
 
 def test_off_the_close_never_feels():

@@ -252,7 +252,7 @@ class ControllerCore:
             self.x_prev = x
         else:
             if self.touch > 0 and self.state == GraspState.CLOSING:
-                self._feel(dt, inputs, x)
+                self._feel(dt, inputs, x, T_WV)
             self.dmp_clock += dt
             if self.dmp_clock >= self.dmp_period - 1e-9:  # the DMP's tick
                 self._reproduce(t, self.dmp_clock, x, T_WV, angle)
@@ -554,7 +554,7 @@ class ControllerCore:
             elif self.t_phase > dmp.duration_ + self.timeout:
                 self.state = GraspState.FAILED
         elif self.state == GraspState.CLOSING and self.reopen > 0 and \
-                self._off_bar(x) > self.reopen:
+                self._off_bar(x, T_WV) > self.reopen:
             # the grasp point moved off before the jaws held (a push): open, approach on
             self.state, self.gripper, self.closed_at = GraspState.APPROACH, self.jaw_open, None
             self.reopened += 1
@@ -571,12 +571,18 @@ class ControllerCore:
         self.felt, self.tare = 0, None  # this grasp's touches; the open jaws' forces
         self.feeling, self.feel_timer = False, 0.0
 
-    def _feel(self, dt: float, inputs, x):
+    def _jaw_axis(self, T_WV0) -> np.ndarray:
+        """The jaws' axis (the grasp target's z) in the valve frame T_WV0 (the handle's angle
+        in it: a turned handle's bar lies turned in that frame)."""
+        return T_WV0[:3, :3].T @ self.target[:3, 2]
+
+    def _feel(self, dt: float, inputs, x, T_WV0):
         """The touch (touch_force): closing jaws of which one alone measures the bar (its
         force less the open jaws', the tare taken as they begin to close) stop where they
         are, and the grasp target moves across them to where the bar is: from the grasp
         point as measured (x, valve frame: a push on the jaw moves it off the target) by
-        that jaw's half-gap less the bar's radius, to that jaw's side. Once neither measures
+        that jaw's half-gap less the bar's radius, to that jaw's side (along the target's z,
+        T_WV0 the valve's frame at angle 0). Once neither measures
         it (the gripper moved off the bar), or after touch_time, they close again; the
         jaws' close_time counts from then."""
         f = np.asarray(inputs["jaw_forces"], dtype=float)
@@ -593,7 +599,7 @@ class ControllerCore:
             return
         opening = float(inputs["jaw_opening"])
         side = 1.0 if on[0] else -1.0  # the first jaw on G's +z side
-        z = pose_matrix(self.desired)[:3, 2]  # the jaws' axis, valve frame
+        z = self._jaw_axis(T_WV0)
         drift = float((x[:3] - self.desired[:3]) @ z) - self.touch_offset
         self.touch_offset += drift + side * (valve_task.half_gap(JAWS, opening)
                                              - JAWS.bar_radius)
@@ -610,10 +616,10 @@ class ControllerCore:
         T[:3, 3] += self.touch_offset * T[:3, 2]
         return T
 
-    def _off_bar(self, x) -> float:
+    def _off_bar(self, x, T_WV0) -> float:
         """The measured grasp point's distance (m) from the valve's centre as the touch
         found it (the centre, with no touch)."""
-        z = pose_matrix(self.desired)[:3, 2]
+        z = self._jaw_axis(T_WV0)
         return float(np.linalg.norm(x[:3] - self.touch_offset * z))
 
     def _measured_speed(self, x, dt: float) -> np.ndarray:
