@@ -116,7 +116,8 @@ def test_on_a_turned_handle_the_touch_moves_the_target_across_the_turned_bar(ang
     assert core._off_bar(x, V) == pytest.approx(0.0, abs=1e-12)
 
 
-@pytest.mark.parametrize("forces", [(9.0, 9.0), (30.0, 25.0), (7.9, 0.0)])
+@pytest.mark.parametrize("forces", [(9.0, 9.0), (30.0, 25.0), (7.9, 0.0), (9.5, 5.3),
+                                    (4.0, 12.0)])
 def test_both_jaws_on_the_bar_or_none_past_the_threshold_is_no_touch(forces):
     core, inputs = _closing()
     core._feel(0.1, dict(inputs, jaw_forces=np.zeros(2)), np.zeros(6), V)
@@ -152,12 +153,22 @@ def test_the_stopped_jaws_close_again_after_touch_time_whatever_they_feel():
     assert not core.feeling and core.gripper == core.jaw_closed
 
 
-def test_the_reopen_distance_is_measured_from_the_centre_the_touch_found():
+@pytest.mark.parametrize("offset", [0.018, -0.025])
+def test_the_reopen_distance_is_measured_from_the_path_to_the_centre_the_touch_found(offset):
+    """A point on its way from the valve's centre to where the touch found the bar is not off
+    (a first touch 1.8 cm off reopened the jaws at once, touch after touch, when measured from
+    the touched centre alone); a push off that path is."""
     core, _ = _closing()
-    core.touch_offset = 0.012
-    x = np.array([0.0, 0.0, 0.012, 0.0, 0.0, 0.0])
-    assert core._off_bar(x, V) == pytest.approx(0.0, abs=1e-12)
-    assert core._off_bar(np.zeros(6), V) == pytest.approx(0.012)
+    core.touch_offset = offset
+    for f in (0.0, 0.3, 1.0):
+        x = np.array([0.0, 0.0, f * offset, 0.0, 0.0, 0.0])
+        assert core._off_bar(x, V) == pytest.approx(0.0, abs=1e-12)
+    pushed = np.array([0.02, 0.0, 0.5 * offset, 0.0, 0.0, 0.0])  # 2 cm along the approach
+    assert core._off_bar(pushed, V) == pytest.approx(0.02)
+    beyond = np.array([0.0, 0.0, 2.0 * offset, 0.0, 0.0, 0.0])
+    assert core._off_bar(beyond, V) == pytest.approx(abs(offset))
+    core.touch_offset = 0.0
+    assert core._off_bar(pushed, V) == pytest.approx(math.hypot(0.02, 0.5 * offset))
 
 
 def test_off_the_close_never_feels():

@@ -232,13 +232,15 @@ PORTS = (
           "again and the approach goes on; 0 never (the paper)", default=0.0, min=0.0,
           source="chosen: 0 (the robust method: 0.015 m, three grasp_tolerances, inside the "
           "jaws' 2 cm depth of capture (models.lib.valve_task.Jaws))"),
-    Param("touch_force", 1, "N", "the turn task's touch: closing jaws of which one alone "
-          "measures more than this on the bar stop, the grasp target moves across the jaws "
-          "by where that jaw's face met the bar (its half-gap at the touch, less the bar's "
-          "radius), and they close again once neither measures it; 0 never (the paper)",
+    Param("touch_force", 1, "N", "the turn task's touch: closing jaws of which one "
+          "measures more than this on the bar (less the open jaws' reading), the other less "
+          "than half of it, stop, the grasp target moves across the jaws by where that jaw's "
+          "face met the bar (its half-gap at the touch, less the bar's radius), and they "
+          "close again once neither measures it; 0 never (the paper)",
           default=0.0, min=0.0,
-          source="chosen: 0 (the robust method: 8 N, 3.5 sigma of the realistic jaw force's "
-          "2 N bias and 1 N noise, under the closed jaws' 20 N squeeze)"),
+          source="chosen: 0 (the robust method: 8 N; the tare takes out the realistic jaw "
+          "force's 2 N bias, its 1 N noise leaves 8 sigma, and 4 sigma for the other jaw; "
+          "under the closed jaws' 20 N squeeze)"),
     Param("touch_time", 1, "s", "the longest the stopped jaws wait for the gripper to centre",
           default=1.0, min=POSITIVE, source="chosen: the arm moves the 1 to 2 cm in under 0.5 s"),
     Param("max_touches", 1, "1", "touches per grasp, at most", default=3, type="Integer",

@@ -577,9 +577,9 @@ class ControllerCore:
         return T_WV0[:3, :3].T @ self.target[:3, 2]
 
     def _feel(self, dt: float, inputs, x, T_WV0):
-        """The touch (touch_force): closing jaws of which one alone measures the bar (its
-        force less the open jaws', the tare taken as they begin to close) stop where they
-        are, and the grasp target moves across them to where the bar is: from the grasp
+        """The touch (touch_force): closing jaws of which one measures the bar (its force
+        less the open jaws', the tare taken as they begin to close), the other under half the
+        threshold, stop where they are, and the grasp target moves across them to where the bar is: from the grasp
         point as measured (x, valve frame: a push on the jaw moves it off the target) by
         that jaw's half-gap less the bar's radius, to that jaw's side (along the target's z,
         T_WV0 the valve's frame at angle 0). Once neither measures
@@ -595,7 +595,9 @@ class ControllerCore:
                 self.feeling, self.gripper, self.closed_at = False, self.jaw_closed, None
             return
         on = f > self.touch
-        if int(on.sum()) != 1 or self.felt >= self.max_touches:
+        # one jaw on the bar, the other clear of it (under half the threshold: not both on it)
+        if int(on.sum()) != 1 or float(f[~on][0]) >= 0.5 * self.touch or \
+                self.felt >= self.max_touches:
             return
         opening = float(inputs["jaw_opening"])
         side = 1.0 if on[0] else -1.0  # the first jaw on G's +z side
@@ -617,10 +619,13 @@ class ControllerCore:
         return T
 
     def _off_bar(self, x, T_WV0) -> float:
-        """The measured grasp point's distance (m) from the valve's centre as the touch
-        found it (the centre, with no touch)."""
+        """The measured grasp point's distance (m) from the path from the valve's centre to
+        where the touch found it (the centre, with no touch): a point moving to the touched
+        centre is on its way, not pushed off."""
         z = self._jaw_axis(T_WV0)
-        return float(np.linalg.norm(x[:3] - self.touch_offset * z))
+        along = min(max(float(x[:3] @ z) / self.touch_offset, 0.0), 1.0) \
+            if self.touch_offset != 0.0 else 0.0
+        return float(np.linalg.norm(x[:3] - along * self.touch_offset * z))
 
     def _measured_speed(self, x, dt: float) -> np.ndarray:
         """The grasp point's velocity (valve frame) over the last tick, by difference."""
