@@ -222,8 +222,9 @@ PORTS = (
           source="chosen: off, the paper's (the robust method: on)"),
     Param("align_distance", 1, "m", "the approach holds this far in front of the valve's "
           "centre (along its axis) while the gripper's roll is off the bar's by more than the "
-          "jaws' roll tolerance (10 deg: models.lib.valve_task.Jaws), so that the open jaws come onto the bar aligned, not with "
-          "their fingers against it (which then block the wrist); 0 never (the paper)",
+          "jaws' roll tolerance (10 deg: models.lib.valve_task.Jaws), so that the open jaws "
+          "come onto the bar aligned, not with their fingers against it (which then block "
+          "the wrist); 0 never (the paper)",
           default=0.0, min=0.0,
           source="chosen: 0 (the robust method: 0.06 m, the fingers' 4 cm depth and a margin "
           "(models.lib.valve_task.Jaws.jaw_depth))"),

@@ -579,12 +579,12 @@ class ControllerCore:
     def _feel(self, dt: float, inputs, x, T_WV0):
         """The touch (touch_force): closing jaws of which one measures the bar (its force
         less the open jaws', the tare taken as they begin to close), the other under half the
-        threshold, stop where they are, and the grasp target moves across them to where the bar is: from the grasp
-        point as measured (x, valve frame: a push on the jaw moves it off the target) by
-        that jaw's half-gap less the bar's radius, to that jaw's side (along the target's z,
-        T_WV0 the valve's frame at angle 0). Once neither measures
-        it (the gripper moved off the bar), or after touch_time, they close again; the
-        jaws' close_time counts from then."""
+        threshold, stop where they are, and the grasp target moves across them to where the
+        bar is: from the grasp point as measured (x, valve frame: a push on the jaw moves it
+        off the target) by that jaw's half-gap less the bar's radius, to that jaw's side
+        (along the target's z; T_WV0 the valve's frame at angle 0). Once neither measures it
+        (the gripper moved off the bar), or after touch_time, they close again; the jaws'
+        close_time counts from then."""
         f = np.asarray(inputs["jaw_forces"], dtype=float)
         if self.tare is None:
             self.tare = f.copy()
