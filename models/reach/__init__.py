@@ -64,7 +64,8 @@ PORTS = (
           "a roll_ref chosen this far inside its limits, near the last command's (a target "
           "just past a limit met by the equivalent a half turn away); with one, the last "
           "command's equivalent kept unless the other is nearer roll_ref by more than this; "
-          "0 chooses near the present roll, or roll_ref (the paper)", default=0.0, min=0.0, max=1.5707963267948966,
+          "0 chooses near the present roll, or roll_ref (the paper)", default=0.0, min=0.0,
+          max=1.5707963267948966,
           source="chosen: 0 (robust: 0.35 rad, docs/model/methods.md)"),
     *ARM5E.param_ports(),
 )
