@@ -51,7 +51,14 @@ error's value), each present only when its prior is above 0:
   angles rotated by -R_WC th. s is observable from the range's change against the DVL's
   motion; th and dt only partly (the landmark absorbs what the vehicle's motion does not tell
   apart): they stay near their priors and keep the vehicle-to-panel covariance honest (as
-  consider states).
+  consider states);
+- the heading's drift (2): ``e`` the AHRS's heading error and ``b_g`` the z gyro's bias it
+  integrates (e' = b_g, b_g a random walk of ``gyro_walk``): the attitude the filter uses is
+  Rz(-e) R_WB of the AHRS's R_WB, in the prediction, the DVL's and the cameras' models and the
+  landmark's first sighting. A heading error common to the vehicle and the map is not
+  observable (it turns the whole map); its drift since the landmark was mapped is, from the
+  landmark's bearing. The states keep the vehicle-to-panel covariance honest across the
+  image, where a heading error e at range r is e r.
 """
 from __future__ import annotations
 
@@ -89,12 +96,14 @@ def _euler_jacobian_of_rotation(angles) -> np.ndarray:
 class Augment:
     """The optional states of the filter (module docstring): each prior's standard deviation,
     0 for a state left out (all 0: the paper's filter). ``accel`` m/s^2, ``accel_walk``
-    m/s^2/sqrt(s), ``dvl`` m/s, ``camera`` (focal 1, rotation rad, offset m)."""
+    m/s^2/sqrt(s), ``dvl`` m/s, ``camera`` (focal 1, rotation rad, offset m), ``gyro`` rad/s
+    and ``gyro_walk`` rad/s/sqrt(s) (the heading's drift: present when either is above 0)."""
 
     def __init__(self, accel: float = 0.0, accel_walk: float = 0.0, dvl: float = 0.0,
-                 camera=(0.0, 0.0, 0.0)):
+                 camera=(0.0, 0.0, 0.0), gyro: float = 0.0, gyro_walk: float = 0.0):
         self.accel, self.accel_walk, self.dvl = float(accel), float(accel_walk), float(dvl)
         self.camera = tuple(float(c) for c in camera)
+        self.gyro, self.gyro_walk = float(gyro), float(gyro_walk)
         n = 6
         self.ba = slice(n, n + 3) if self.accel > 0 else None
         n += 3 if self.ba else 0
@@ -102,6 +111,9 @@ class Augment:
         n += 3 if self.bd else 0
         self.cam = n if any(c > 0 for c in self.camera) else None  # s, th (3), dt (3)
         n += 7 if self.cam is not None else 0
+        # e, b_g: the heading's error and the gyro's bias
+        self.hd = n if self.gyro > 0 or self.gyro_walk > 0 else None
+        n += 2 if self.hd is not None else 0
         self.n = n
 
     def prior(self) -> np.ndarray:
@@ -114,6 +126,8 @@ class Augment:
         if self.cam is not None:
             s, th, d = self.camera
             v += [s ** 2] + [th ** 2] * 3 + [d ** 2] * 3
+        if self.hd is not None:  # the heading starts aligned: its error is the bias's since
+            v += [0.0, self.gyro ** 2]
         return np.array(v)
 
 
@@ -149,6 +163,27 @@ class EKFSLAM:
         self._H_camera[3:6, self.L + 3:self.L + 6] = np.eye(3)
         self._R_camera, self._nu_camera = np.zeros((6, 6)), np.zeros(6)  # buffers
 
+    def attitude(self, R_WB) -> np.ndarray:
+        """The attitude the models use: the AHRS's ``R_WB``, turned back by the heading's
+        error where it is a state (Rz(-e) R_WB)."""
+        h = self.aug.hd
+        if h is None:
+            return R_WB
+        c, s = math.cos(self.x[h]), math.sin(self.x[h])
+        return np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]) @ R_WB
+
+    def _heading_predict(self, dt: float):
+        """e <- e + dt b_g, b_g a random walk (the heading's states: after a prediction of
+        the rest, whose rows and columns of e the F of this step leaves as they were)."""
+        h = self.aug.hd
+        if h is None:
+            return
+        P = self.P
+        self.x[h] += dt * self.x[h + 1]
+        P[h, :] += dt * P[h + 1, :]
+        P[:, h] += dt * P[:, h + 1]
+        P[h + 1, h + 1] += self.aug.gyro_walk ** 2 * dt
+
     @property
     def has_landmark(self) -> bool:
         return len(self.x) == self.L + 6
@@ -171,6 +206,7 @@ class EKFSLAM:
             self._Q = (dt, np.block([[q * dt ** 3 / 3 * I3, q * dt ** 2 / 2 * I3],
                                      [q * dt ** 2 / 2 * I3, q * dt * I3]]))
         P[0:6, 0:6] += self._Q[1]
+        self._heading_predict(dt)
         self.since_dvl += dt
 
     def predict_with_delta_velocity(self, dt: float, dv, dv_cov, R_WB=None):
@@ -181,7 +217,7 @@ class EKFSLAM:
         ``R_WB`` the IMU's attitude: dv less R_WB b_a dt (:meth:`_predict_with_bias`)."""
         x, P = self.x, self.P
         dv = np.asarray(dv, float)
-        if self.aug.ba is not None:
+        if self.aug.ba is not None or self.aug.hd is not None:
             self._predict_with_bias(dt, dv, dv_cov, R_WB)
             return
         x[0:3] += dt * x[3:6] + 0.5 * dt * dv
@@ -198,23 +234,37 @@ class EKFSLAM:
     def _predict_with_bias(self, dt: float, dv, dv_cov, R_WB):
         """The delta-velocity prediction with the accelerometers' bias b_a (body frame) in
         the state: v <- v + dv - R_WB b_a dt, p <- p + dt v + dt (dv - R_WB b_a dt) / 2, b_a a
-        random walk; P <- F P F^T + G C G^T + the walk's, F by its blocks."""
-        x, ba = self.x, self.aug.ba
-        Rb = np.asarray(R_WB, float) * dt  # d(dv)/d(-b_a)
-        dvc = dv - Rb @ x[ba]
+        random walk; P <- F P F^T + G C G^T + the walk's, F by its blocks. With the heading's
+        states (and without b_a) too: dv (the AHRS's attitude's) turned by Rz(-e), its
+        Jacobian in e in F, then e <- e + dt b_g."""
+        x, ba, h = self.x, self.aug.ba, self.aug.hd
+        F = np.eye(len(x))
+        if h is not None:  # dv was turned to the world by the AHRS's heading
+            R_WB = None if R_WB is None else self.attitude(R_WB)
+            dv = self.attitude(np.eye(3)) @ dv
+        if ba is not None:
+            Rb = np.asarray(R_WB, float) * dt  # d(dv)/d(-b_a)
+            dvc = dv - Rb @ x[ba]
+            F[0:3, ba] = -0.5 * dt * Rb
+            F[3:6, ba] = -Rb
+        else:
+            dvc = dv
+        if h is not None:  # d(Rz(-e) dv)/de = -[e_z]x Rz(-e) dv
+            J = -np.array([-dvc[1], dvc[0], 0.0])
+            F[3:6, h] = J
+            F[0:3, h] = 0.5 * dt * J
         x[0:3] += dt * x[3:6] + 0.5 * dt * dvc
         x[3:6] += dvc
-        F = np.eye(len(x))
         F[0:3, 3:6] = dt * np.eye(3)
-        F[0:3, ba] = -0.5 * dt * Rb
-        F[3:6, ba] = -Rb
         P = F @ self.P @ F.T
         P[0:3, 0:3] += 0.25 * dt * dt * dv_cov
         P[0:3, 3:6] += 0.5 * dt * dv_cov
         P[3:6, 0:3] += 0.5 * dt * dv_cov
         P[3:6, 3:6] += dv_cov
-        P[ba, ba] += self.aug.accel_walk ** 2 * dt * np.eye(3)
+        if ba is not None:
+            P[ba, ba] += self.aug.accel_walk ** 2 * dt * np.eye(3)
         self.P = P
+        self._heading_predict(dt)
         self.since_dvl += dt
 
     # ------------------------------------------------------------------ updates
@@ -244,7 +294,11 @@ class EKFSLAM:
         n = len(self.x)
         v = self.x[3:6]
         H = np.zeros((3, n))
+        R_WB = self.attitude(R_WB)
         H[:, 3:6] = R_WB.T
+        h = self.aug.hd
+        if h is not None:  # d(R_WB^T v)/de = R_WB^T [e_z]x v
+            H[:, h] = R_WB.T @ np.array([-v[1], v[0], 0.0])
         J = skew(R_WB.T @ v)
         R = sigma ** 2 * np.eye(3) + sigma_att ** 2 * J @ J.T
         z = np.asarray(z, float)
@@ -295,6 +349,7 @@ class EKFSLAM:
         T_CP = np.asarray(T_CP, float)
         cov6 = np.asarray(cov6, float)
         R_BC, t_BC, t_BC_in_C, c = self.R_BC, self.t_BC, self.t_BC_in_C, self.aug.cam
+        R_WB = self.attitude(R_WB)
         R_WC = R_WB @ R_BC
         R_CW = R_WC.T
         t_W = R_WB @ t_BC                                # the camera from the vehicle, world
@@ -315,13 +370,18 @@ class EKFSLAM:
         A = R_WC @ cov6[3:, 3:] @ R_CW
         A.flat[::4] += s2
         R[3:, 3:] = Je @ A @ Je.T
+        h = self.aug.hd
         if not self.has_landmark:
             G = None
             if c is not None:  # the calibration's estimate undone, its Jacobian kept
                 z_W, G = self._calibrated_sighting(T_CP[:3, 3], R_WC, Je)
             l = c_W + z_W
             if self._confirmed(l, angles, R_WC @ R[:3, :3] @ R_CW, R[3:, 3:]):
-                self._add_landmark(l, angles, R_WC, R[:3, :3], R[3:, 3:], G)
+                G_h = None
+                if h is not None:  # dl/de = -[e_z]x (l - p + shift), da/de = -Je e_z
+                    w = l - c_W + t_W
+                    G_h = np.concatenate([[w[1], -w[0], 0.0], -Je[:, 2]])
+                self._add_landmark(l, angles, R_WC, R[:3, :3], R[3:, 3:], G, G_h)
             return 0.0
         H = self._H_camera
         L = self.L
@@ -333,6 +393,11 @@ class EKFSLAM:
             nu[3:] = _wrap(angles - self.x[L + 3:L + 6])
         else:
             self._calibrated_model(H, nu, T_CP[:3, 3], angles, R_CW, c_W, Je)
+        if h is not None:  # dh/de: the position's through R_CW, the angles' Je e_z
+            w = self.x[L:L + 3] - c_W + t_W
+            ew = np.array([-w[1], w[0], 0.0])
+            H[0:3, h] = (-H[0:3, 0:3]) @ ew  # -H_p is R_CW, or S dR^T R_CW calibrated
+            H[3:6, h] = Je[:, 2]
         return self._update(nu, H, R, 6)
 
     def update_point(self, z, cov3, R_WB, mount, point, sigma_att: float = 0.0,
@@ -347,6 +412,7 @@ class EKFSLAM:
             return None
         L = self.L
         R_BC, t_BC = mount[:3, :3], mount[:3, 3]
+        R_WB = self.attitude(R_WB)
         R_CW = (R_WB @ R_BC).T
         c_W = self.x[0:3] + R_WB @ t_BC
         if shift is not None:
@@ -358,6 +424,9 @@ class EKFSLAM:
         H[:, L:L + 3] = R_CW
         # d(R_WP c)/da = -[R_WP c]x E(a), E the world angular velocity of the angles' rates
         H[:, L + 3:L + 6] = -R_CW @ skew(r) @ np.linalg.inv(_euler_jacobian_of_rotation(a))
+        if self.aug.hd is not None:  # R_CW [e_z]x (l + r - p + shift)
+            w = self.x[L:L + 3] + r - c_W + R_WB @ t_BC
+            H[:, self.aug.hd] = R_CW @ np.array([-w[1], w[0], 0.0])
         zc = np.asarray(z, float)
         Rn = np.asarray(cov3, float) + sigma_att ** 2 * (float(zc @ zc) * np.eye(3)
                                                           - np.outer(zc, zc))
@@ -423,15 +492,18 @@ class EKFSLAM:
             return True
         return False
 
-    def _add_landmark(self, l, a, R_WC, R_pos_C, R_ang, G_cal=None):
+    def _add_landmark(self, l, a, R_WC, R_pos_C, R_ang, G_cal=None, G_head=None):
         """l = p + R_WB t_BC + R_WC z_p: G = dl/dx (I on p; ``G_cal`` on the camera's
-        calibration states), and the measurement's part."""
+        calibration states, ``G_head`` (6,) on the heading's error), and the measurement's
+        part."""
         n = len(self.x)
         G = np.zeros((6, n))
         G[0:3, 0:3] = np.eye(3)
         if G_cal is not None:
             c = self.aug.cam
             G[:, c:c + 7] = G_cal
+        if G_head is not None:
+            G[:, self.aug.hd] = G_head
         Pll = G @ self.P @ G.T
         Pll[:3, :3] += R_WC @ R_pos_C @ R_WC.T
         Pll[3:, 3:] += R_ang

@@ -112,6 +112,10 @@ PORTS = (
           source="chosen: 0.6 s at 5 Hz", min=1, max=1000),
     Param("camera_noise_scale", 1, "1", "the detector's covariance (for 1 px) times this",
           default=1.0, source="chosen", min=POSITIVE),
+    Param("camera_noise_axes", 6, "1", "the detector's variance per axis of the camera "
+          "frame (x, y, z, then the rotation vector's) times these, on top of "
+          "camera_noise_scale", default=(1.0,) * 6, source="chosen: 1, the detector's own "
+          "(robust: measured, docs/model/methods.md)", min=POSITIVE),
     # the realistic world's sensor errors (issue 29; docs/model/realistic.md); the defaults
     # are the ideal world's: none
     Param("dvl_scale_sigma", 1, "1", "the DVL's scale factor error, drawn once per run (a "
@@ -169,6 +173,14 @@ PORTS = (
           "standard deviation per axis (0: not in the state)", default=0.0, min=0.0,
           source="chosen: 0 (the robust method: 0.0035, half the Teledyne RDI Explorer's "
           "+-0.7 cm/s, the datasheet's)"),
+    Param("gyro_bias_prior", 1, "rad/s", "the z gyro's bias as a state of the filter, with "
+          "the heading's error it integrates (models.lib.ekf): its prior standard deviation "
+          "(0, with gyro_walk_prior 0: not in the state)", default=0.0, min=0.0,
+          source="chosen: 0 (the robust method: 4.85e-5, an Xsens MTi-300 class AHRS's 10 "
+          "deg/h in-run bias stability, as the realistic world draws it)"),
+    Param("gyro_walk_prior", 1, "rad/s/sqrt(s)", "the z gyro's bias's random walk in the "
+          "filter", default=0.0, min=0.0,
+          source="chosen: 0 (the robust method: 1e-5, the realistic world's)"),
     Param("camera_calibration_prior", 3, ("1", "rad", "m"), "the camera's calibration errors "
           "as states of the filter, their prior standard deviations: the focal length's "
           "relative error, the mount's rotation (and the principal point's), its offset (all "

@@ -32,6 +32,7 @@ class NavigationCore:
         self.q = float(params["acceleration_noise"])
         self.P0 = g("initial_sigma") ** 2
         self.cam_scale = float(params["camera_noise_scale"])
+        self.cam_axes = g("camera_noise_axes")
         self.seed = int(params["seed"])
         self.confirm, self.dvl_lockout = int(params["confirm"]), int(params["dvl_lockout"])
         self.use_dv = bool(params["delta_velocity"])
@@ -45,7 +46,9 @@ class NavigationCore:
         self.augment = Augment(float(params["accel_bias_prior"]),
                                float(params["accel_bias_walk"]),
                                float(params["dvl_bias_prior"]),
-                               g("camera_calibration_prior"))
+                               g("camera_calibration_prior"),
+                               float(params["gyro_bias_prior"]),
+                               float(params["gyro_walk_prior"]))
         self.delayed = bool(params["delayed_fusion"])
         # the eye-in-hand camera's calibration, into its points' covariance
         self.hand_var = float(params["hand_noise"]) ** 2
@@ -142,10 +145,13 @@ class NavigationCore:
             then = h
         return then
 
-    def _remember(self, R_WB):
-        """The step's time, displacement and attitude, kept for the camera's latency and a
-        step more."""
-        self.history.append((self.t, self.moved.copy(), R_WB, self.sped.copy()))
+    def _remember(self, t, R_WB):
+        """The state's time ``t``, its displacement and velocity change so far and the
+        attitude, kept for the camera's latency and a step more. The state after a step's
+        prediction is of the step's start t, not its end: the IMU's delta-velocity it took
+        is of the step before (the inputs' change up to t), and the step's inputs (the
+        attitude, a frame's pose) are of t."""
+        self.history.append((t, self.moved.copy(), R_WB, self.sped.copy()))
         keep = max(self.cam_latency, self.dvl_latency) + 0.2
         while len(self.history) > 1 and self.history[1][0] < self.t - keep:
             self.history.popleft()
@@ -157,7 +163,7 @@ class NavigationCore:
                                       float(np.max(self.att_sigma)), shift)
             self.hand_accepted += r is not None
             return
-        cov = np.diag(var) * self.cam_scale
+        cov = np.diag(var * self.cam_axes) * self.cam_scale
         r = self.ekf.update_camera(pose_matrix(pose), cov, R_WB, float(np.max(self.att_sigma)),
                                    shift)
         self.nis[2] = -1.0 if r is None else r
@@ -184,7 +190,7 @@ class NavigationCore:
         if self.delayed:
             self.moved += f.x[:3] - before[:3]
             self.sped += f.x[3:6] - before[3:6]
-            self._remember(R_WB)
+            self._remember(t, R_WB)
         self.since_dvl += dt
         nu = np.asarray(inputs["true_nu"], float)
         if self.dvl_latency > 0:  # the ping reports the velocity of dvl_latency ago
@@ -197,9 +203,10 @@ class NavigationCore:
             else:
                 z = self.dvl.velocity(nu[:3]) + self.rng.normal(0.0, self.dvl_sigma, 3)
                 if self.delayed and self.dvl_latency > 0:  # the ping's velocity brought to
-                    then = self._at(self.t - self.dvl_latency)  # now by the IMU's change
-                    if then is not None:                     # since its stamp
-                        z = z + R_WB.T @ (self.sped - then[3])
+                    then = self._at(t - self.dvl_latency)  # now by the IMU's change
+                    if then is not None:                   # since its stamp (the state's
+                        # time is the step's start: _remember)
+                        z = z + f.attitude(R_WB).T @ (self.sped - then[3])
                 self.nis[0] = f.update_dvl(z, self.dvl_sigma, R_WB, sig) or -1.0
             d = eta[2] + self.depth_bias + self.rng.normal(0.0, self.depth_sigma)
             self.nis[1] = f.update_depth(d, self.depth_sigma) or -1.0
@@ -238,6 +245,10 @@ class NavigationCore:
         f = self.ekf
         if att is None:
             att = self._imu_attitude(inputs)
+        h = self.augment.hd
+        if h is not None:  # the heading's error taken out of the AHRS's
+            att = att.copy()
+            att[2] = ssa(att[2] - f.x[h])
         R_WB = Rzyx(*att)
         nu = np.asarray(inputs["true_nu"], float)
         rates = nu[3:] + self.rng.normal(0.0, self.rate_sigma, 3)
