@@ -26,6 +26,7 @@ CAM_COV = np.diag([4e-6, 4e-6, 2.5e-5, 1e-4, 1e-4, 1e-4])
 DT = 0.05
 SIG_DV, SIG_DVL = 1.9e-4, 0.01
 CALIBRATION = (0.005, 0.0095, 0.005)  # the robust method's priors (= the world's sigmas)
+GYRO = (4.85e-5, 1e-5)  # the robust method's gyro bias priors: 10 deg/h, and the walk
 
 
 def _truth(t):
@@ -39,11 +40,12 @@ def _truth(t):
 
 def fly(seed, augment=None, T=80.0, dvl_gap=None, cam_until=None, accel_bias=0.01,
         dvl_bias=0.0035, calibration=(0.0, 0.0, 0.0), latency=0.0, delayed=False,
-        window=0.0, glitch=None):
+        window=0.0, glitch=None, gyro_bias=0.0):
     """One run; rows (t, vehicle-to-panel error (3), its covariance (3, 3) flattened,
     the state's bias and calibration estimates), the run's true errors and the filter.
     ``glitch`` (t, dv): the DVL's ping at t off by dv (body, m/s), as a ping 0.1 s late in a
-    push is."""
+    push is. ``gyro_bias``: the z gyro's bias's sigma (rad/s): the AHRS's heading, which the
+    filter is given, drifts by b_g t from the truth."""
     rng = np.random.default_rng([7, seed])
     err = np.random.default_rng([8, seed])
     b_a = err.normal(0, accel_bias, 3) if accel_bias else np.zeros(3)
@@ -51,6 +53,7 @@ def fly(seed, augment=None, T=80.0, dvl_gap=None, cam_until=None, accel_bias=0.0
     s_f = err.normal(0, calibration[0]) if calibration[0] else 0.0
     th = err.normal(0, calibration[1], 3) if calibration[1] else np.zeros(3)
     d_t = err.normal(0, calibration[2], 3) if calibration[2] else np.zeros(3)
+    b_g = np.random.default_rng([9, seed]).normal(0, gyro_bias) if gyro_bias else 0.0
     E = np.eye(4)
     E[:3, :3], E[:3, 3] = cv2.Rodrigues(th)[0], d_t
     p, v = _truth(0.0)
@@ -65,15 +68,16 @@ def fly(seed, augment=None, T=80.0, dvl_gap=None, cam_until=None, accel_bias=0.0
         t = k * DT
         p_new, v_new = _truth(t)
         psi = 0.05 * math.sin(0.1 * t)
-        R_WB = Rzyx(0.0, 0.0, psi)
-        dv_b = R_WB.T @ (v_new - v) + rng.normal(0, SIG_DV, 3) + b_a * DT
+        R_true = Rzyx(0.0, 0.0, psi)
+        R_WB = Rzyx(0.0, 0.0, psi + b_g * t) if b_g else R_true  # the AHRS's
+        dv_b = R_true.T @ (v_new - v) + rng.normal(0, SIG_DV, 3) + b_a * DT
         before = f.x[:3].copy()
         f.predict_with_delta_velocity(DT, R_WB @ dv_b, SIG_DV ** 2 * np.eye(3), R_WB)
         moved = moved + f.x[:3] - before
         hist.append((t, moved.copy(), R_WB))
         p, v = p_new, v_new
         if k % 4 == 0 and not (dvl_gap and dvl_gap[0] <= t < dvl_gap[1]):
-            z = R_WB.T @ v + b_d + rng.normal(0, SIG_DVL, 3)
+            z = R_true.T @ v + b_d + rng.normal(0, SIG_DVL, 3)
             if glitch and abs(t - glitch[0]) < 1e-9:
                 z = z + glitch[1]
             f.update_dvl(z, SIG_DVL, R_WB)
@@ -223,7 +227,8 @@ def test_a_relock_after_seconds_without_the_dvl_does_not_throw_the_estimate_off(
 
 ROBUST = (("accel_bias_prior", 0.01), ("accel_bias_walk", 1e-5), ("dvl_bias_prior", 0.0035),
           ("camera_calibration_prior", list(CALIBRATION)), ("delayed_fusion", True),
-          ("manoeuvre_window", 0.2))
+          ("manoeuvre_window", 0.2), ("gyro_bias_prior", GYRO[0]), ("gyro_walk_prior", GYRO[1]),
+          ("camera_noise_axes", [16.0, 1.5, 1.5, 3.5, 3.5, 3.5]))
 
 
 def test_the_navigation_unit_with_every_fix_and_its_fmu_give_the_same_numbers(unit_alone):
@@ -325,3 +330,120 @@ def test_the_eye_in_hand_camera_s_points_pull_a_landmark_that_is_off_back_to_the
                               valve) is not None
         f.predict(0.25)
     assert err() < 0.005
+
+
+def test_with_the_gyro_s_bias_in_the_state_the_error_across_is_consistent():
+    """The AHRS's heading drifts on a 10 deg/h bias (drawn per seed): the filter, given it as
+    the truth, is over-confident across the line of sight, where a heading error e at 2 m is
+    2e; with the heading's error and the gyro's bias as states, the mean normalised error
+    across is about 1 (12 seeds, the last 40 s)."""
+    def across(augment):
+        z = []
+        for seed in range(12):
+            r = fly(seed, augment, accel_bias=0.0, dvl_bias=0.0, gyro_bias=GYRO[0])[0]
+            late = r[:, 0] > 40.0
+            z.append(r[late, 2] ** 2 / r[late, 4 + 4])  # y: the covariance's (1, 1)
+        return float(np.mean(np.concatenate(z)))
+    given, estimated = across(Augment()), across(Augment(gyro=GYRO[0], gyro_walk=GYRO[1]))
+    print(f"mean normalised error across: {given:.1f} with the AHRS's heading as the truth, "
+          f"{estimated:.2f} with the heading's error in the state")
+    assert given > 4.0 and 0.4 < estimated < 1.6
+
+
+def _heading_filter(calibration):
+    f = EKFSLAM(np.array([0.1, 0.2, 0.3]), np.array([0.2, -0.1, 0.05]), P0, 0.005, T_BC,
+                confirm=1, augment=Augment(0.01, 1e-5, 0.0035, calibration, *GYRO))
+    if f.aug.cam is not None:
+        f.x[f.aug.cam:f.aug.cam + 7] = [0.01, 0.01, -0.02, 0.015, 0.004, -0.003, 0.005]
+    f.x[f.aug.hd:f.aug.hd + 2] = [0.03, 1e-4]
+    return f
+
+
+@pytest.mark.parametrize("calibration", [(0.0, 0.0, 0.0), CALIBRATION])
+def test_the_heading_s_jacobians_are_the_models_derivatives(calibration):
+    """Each model's column in the heading's error e (the camera's, plain and calibrated, the
+    DVL's, the eye-in-hand point's, the landmark's first sighting and the prediction's) is
+    the central difference of the model in e, to 1e-6."""
+    R_WB, shift = Rzyx(0.02, -0.03, 0.4), np.array([0.01, -0.02, 0.005])
+    T_CP = pose_matrix([0.1, 0.2, 1.6, 0.1, 0.2, 0.3])
+    mount = pose_matrix([0.9, 0.1, 0.4, 0.1, 1.0, -0.2])
+    calls = {"camera": lambda f: f.update_camera(T_CP, CAM_COV, R_WB, 0.0, shift),
+             "dvl": lambda f: f.update_dvl(np.array([0.1, 0.0, 0.02]), SIG_DVL, R_WB),
+             "point": lambda f: f.update_point(np.array([0.05, -0.02, 0.4]), np.eye(3) * 1e-6,
+                                               R_WB, mount, np.array([0.1, 0.2, -0.1]), 0.0,
+                                               shift)}
+
+    def model(f, call):  # the innovation and H, the update itself left out
+        got = {}
+        f._update = lambda nu, H, R, dof: got.update(nu=nu.copy(), H=H.copy()) or 0.0
+        call(f)
+        return got["nu"], got["H"]
+    f = _heading_filter(calibration)
+    f.update_camera(T_CP, CAM_COV, R_WB, 0.0, shift)  # the landmark
+    h, x0 = f.aug.hd, f.x.copy()
+    for name, call in calls.items():
+        f.x = x0.copy()
+        H = model(f, call)[1]
+        col = 0.0
+        for sign in (1.0, -1.0):
+            f.x = x0.copy()
+            f.x[h] += sign * 1e-6
+            col = col - sign * model(f, call)[0] / 2e-6  # H = dh/dx = -d(nu)/dx
+        np.testing.assert_allclose(H[:, h], col, atol=1e-6, err_msg=name)
+    # the first sighting: the landmark's cross-covariance with e is G_e P_ee
+    g = _heading_filter(calibration)
+    g.P[h, h] = 1e-4
+    g.update_camera(T_CP, CAM_COV, R_WB, 0.0, shift)
+    ls = []
+    for sign in (1.0, -1.0):
+        k = _heading_filter(calibration)
+        k.x[h] += sign * 1e-6
+        k.update_camera(T_CP, CAM_COV, R_WB, 0.0, shift)
+        ls.append(k.x[k.L:k.L + 6])
+    np.testing.assert_allclose(g.P[g.L:g.L + 6, h] / 1e-4, (ls[0] - ls[1]) / 2e-6, atol=1e-6)
+    # the prediction: the cross-covariance it makes of P_ee is F's column in e
+    dv = np.array([0.01, -0.02, 0.003])
+    ps = []
+    for sign in (1.0, -1.0):
+        k = _heading_filter(calibration)
+        k.x[h] += sign * 1e-6
+        k.predict_with_delta_velocity(DT, dv, SIG_DV ** 2 * np.eye(3), R_WB)
+        ps.append(k.x[:6].copy())
+    k = _heading_filter(calibration)
+    k.P = np.zeros_like(k.P)
+    k.P[h, h] = 1.0
+    k.predict_with_delta_velocity(DT, dv, np.zeros((3, 3)), R_WB)
+    np.testing.assert_allclose(k.P[:6, h], (ps[0] - ps[1]) / 2e-6, atol=1e-6)
+
+
+def test_a_late_frame_is_fused_with_the_attitude_it_was_taken_with():
+    """The navigation unit's delayed fusion on a vehicle yawing at up to 0.24 rad/s in front of
+    the panel, every frame exact and 0.1 s late, the IMU near perfect: the frame of time t
+    (rendered from the inputs of the step that starts at t) is fused with the attitude of
+    those inputs. One step off (0.05 s, up to 12 mrad of bearing) the vehicle-to-panel
+    estimate swings by 10 mm; fused with the right one it holds to about 1 mm."""
+    from models.lib.arm5e import pose_vector
+    from models.navigation import UNIT
+
+    def truth(t):
+        eta = np.array([0.5, 0.0, 0.2, 0.0, 0.0, 0.4 * math.sin(0.6 * t)])
+        nu = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.24 * math.cos(0.6 * t)])
+        return eta, nu
+
+    def inputs(t, k):
+        eta, nu = truth(t)
+        T_CP = inverse(pose_matrix(eta) @ T_BC) @ T_WP
+        return {"true_eta": eta, "true_nu": nu, "detected": True, "frame": k // 5,
+                "panel_in_camera": pose_vector(T_CP), "camera_covariance": np.diag(CAM_COV),
+                "true_panel_pose": pose_vector(T_WP), "stamp": 0.05 * 5 * (k // 5),
+                "camera_mount": pose_vector(T_BC)}
+    sets = {"seed": 1, "confirm": 1, "camera_latency": 0.1, "delayed_fusion": True,
+            "attitude_sigma": [1e-5, 1e-5, 1e-5], "dvl_sigma": 1e-3}
+    core, out = UNIT.make_core(sets, inputs(0.0, 0))
+    worst = 0.0
+    for k in range(400):
+        out = core.step(0.05 * k, 0.05, inputs(0.05 * k, k))
+        if k * 0.05 > 10.0:
+            worst = max(worst, float(np.linalg.norm(out["relative_error"][1:])))
+    print(f"largest vehicle-to-panel error across and below after 10 s: {1e3 * worst:.1f} mm")
+    assert out["camera_updates"] > 70 and worst < 5e-3
