@@ -66,7 +66,7 @@ class NavigationCore:
         self.ekf.manoeuvre_window = self.manoeuvre_window
         self.moved = np.zeros(3)  # the dead-reckoned displacement since the start (world)
         self.sped = np.zeros(3)   # the velocity's change by the predictions since the start
-        self.history = deque()    # (t, moved, R_WB) of the last steps, for late detections
+        self.history = deque()    # (t, moved, R_WB, sped) of the last steps, for late ones
         self.frame = None
         self.hand_frames, self.hand_accepted = 0, 0
         self.since_dvl = 0.0
