@@ -15,7 +15,9 @@ is e_ij / sigma_ij. The figures, per world:
 The axes are taken apart (the diagonal of the covariance, as the filter outputs it), so the
 NEES here is the diagonal's: the cross-covariances between the axes are left out.
 
-``python -m analysis.consistency DIR [DIR ...]`` prints them, one line per world.
+``python -m analysis.consistency DIR [DIR ...] [--out PNG]`` prints them, one line per world,
+and draws them (:func:`plot_consistency`): the run-averaged NEES over time inside its band, and
+the mean normalised error per axis against the issue's 0.8 to 1.2.
 """
 from __future__ import annotations
 
@@ -49,12 +51,48 @@ def consistency(traces: list) -> dict:
     z = np.array(z)  # (runs, times, 3)
     ok = np.all(np.isfinite(z), axis=(0, 2))
     z = z[:, ok]
+    times = np.asarray(traces[0]["time"][:n], float)[lm][ok]
     runs = len(traces)
     nees = (z ** 2).sum(axis=2).mean(axis=0)  # run-averaged, per time
     lo, hi = chi2.ppf(0.025, 3 * runs) / runs, chi2.ppf(0.975, 3 * runs) / runs
     return {"runs": runs, "times": int(z.shape[1]), "per_axis": (z ** 2).mean(axis=(0, 1)),
             "inside": float(np.mean((nees >= lo) & (nees <= hi))),
-            "above": float(np.mean(nees > hi)), "band": (lo, hi), "mean_nees": float(nees.mean())}
+            "above": float(np.mean(nees > hi)), "band": (lo, hi), "mean_nees": float(nees.mean()),
+            "times_s": times, "nees": nees}
+
+
+PER_AXIS_TARGET = (0.8, 1.2)  # issue 30: the mean normalised error per axis
+
+
+def plot_consistency(found: dict, title: str = ""):
+    """A figure of :func:`by_world`'s results: per world, the run-averaged NEES over time with
+    its 95 % band (left), and the mean normalised error per axis with the target band
+    (right)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, (a, b) = plt.subplots(1, 2, figsize=(12, 3.6), gridspec_kw={"width_ratios": [3, 1]})
+    width = 0.8 / max(len(found), 1)
+    for j, (world, c) in enumerate(found.items()):
+        line, = a.plot(c["times_s"], c["nees"], lw=1.0,
+                       label=f"{world}: {100 * c['inside']:.0f} % inside")
+        a.axhspan(*c["band"], color=line.get_color(), alpha=0.12, zorder=0)
+        b.bar(np.arange(3) + (j - (len(found) - 1) / 2) * width, c["per_axis"], width,
+              color=line.get_color(), label=world)
+    a.axhline(3.0, color="k", lw=0.6, ls=":")
+    a.set_yscale("log")
+    a.set_xlabel("time [s]")
+    a.set_ylabel(f"run-averaged NEES ({next(iter(found.values()))['runs']} runs)")
+    a.legend(loc="upper right", fontsize=8)
+    b.axhspan(*PER_AXIS_TARGET, color="0.85", zorder=0)
+    b.axhline(1.0, color="k", lw=0.6, ls=":")
+    b.set_xticks(range(3), ["x (range)", "y (across)", "z (down)"])
+    b.set_ylabel("mean (error / sigma)^2")
+    b.legend(fontsize=8)
+    fig.suptitle(title or "the vehicle-to-panel error against the filter's covariance",
+                 fontsize=10)
+    fig.tight_layout()
+    return fig
 
 
 def by_world(folder) -> dict:
@@ -93,6 +131,7 @@ def main(argv=None) -> int:
                                  description="the vehicle-to-panel error over its covariance, "
                                  "per world, from sweeps' folders")
     ap.add_argument("folders", nargs="+", help="sweep output folders (sweep.csv and runs/)")
+    ap.add_argument("--out", help="a PNG of the last folder's worlds (plot_consistency)")
     a = ap.parse_args(argv)
     bad = command_problem("analysis.consistency", a.folders)
     if bad:
@@ -110,6 +149,10 @@ def main(argv=None) -> int:
             return 2
         for world, c in found.items():
             print(f"{f.name}, {report(world, c)}")
+        if a.out:
+            plot_consistency(found, f"{f.name}: the vehicle-to-panel error against the "
+                             "filter's covariance").savefig(a.out, dpi=110, format="png")
+            print(f"figure: {a.out}")
     return 0
 
 

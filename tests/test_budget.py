@@ -112,6 +112,15 @@ def test_consistency_of_a_consistent_filter_and_of_an_overconfident_one():
     over = consistency(traces(1.5))
     np.testing.assert_allclose(over["per_axis"], 2.25, rtol=0.06)
     assert over["above"] > 0.9
+    # the figure draws what was computed: the NEES over time, the bars per axis
+    from analysis.consistency import plot_consistency
+    fig = plot_consistency({"consistent": c, "over-confident": over})
+    left, right = fig.axes[:2]
+    np.testing.assert_array_equal(left.lines[0].get_ydata(), c["nees"])
+    np.testing.assert_array_equal(left.lines[1].get_ydata(), over["nees"])
+    assert len(c["times_s"]) == len(c["nees"]) == c["times"]
+    heights = [p.get_height() for p in right.patches if p.get_width() < 1.0]
+    np.testing.assert_allclose(heights, [*c["per_axis"], *over["per_axis"]])
 
 
 def test_the_budget_s_table_has_a_line_per_world_with_its_interval():
