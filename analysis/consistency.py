@@ -1,10 +1,11 @@
 """The filter's consistency where it can be observed (issue 29): the vehicle-to-panel error
 (``navigation.relative_error``, the estimate against the truth) over its standard deviations
 (``navigation.relative_sigma``, from the filter's covariance), over a sweep's runs grouped by
-their world.
+their world or their method (whichever the grid varies: a filter's ablation is a line per
+method).
 
 At each sampled time when every run has its landmark, the normalised error of run j on axis i
-is e_ij / sigma_ij. The figures, per world:
+is e_ij / sigma_ij. The figures, per line:
 
 - the mean normalised error per axis: the mean over runs and times of (e / sigma)^2, which a
   consistent filter holds at 1;
@@ -15,9 +16,9 @@ is e_ij / sigma_ij. The figures, per world:
 The axes are taken apart (the diagonal of the covariance, as the filter outputs it), so the
 NEES here is the diagonal's: the cross-covariances between the axes are left out.
 
-``python -m analysis.consistency DIR [DIR ...] [--out PNG]`` prints them, one line per world,
-and draws them (:func:`plot_consistency`): the run-averaged NEES over time inside its band, and
-the mean normalised error per axis against the issue's 0.8 to 1.2.
+``python -m analysis.consistency DIR [DIR ...] [--out PNG]`` prints them, one line per world or
+method, and draws them (:func:`plot_consistency`): the run-averaged NEES over time inside its
+band, and the mean normalised error per axis against the issue's 0.8 to 1.2.
 """
 from __future__ import annotations
 
@@ -65,20 +66,20 @@ PER_AXIS_TARGET = (0.8, 1.2)  # issue 30: the mean normalised error per axis
 
 
 def plot_consistency(found: dict, title: str = ""):
-    """A figure of :func:`by_world`'s results: per world, the run-averaged NEES over time with
-    its 95 % band (left), and the mean normalised error per axis with the target band
-    (right)."""
+    """A figure of :func:`by_line`'s results: per line (a world, a method), the run-averaged
+    NEES over time with its 95 % band (left), and the mean normalised error per axis with the
+    target band (right)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, (a, b) = plt.subplots(1, 2, figsize=(12, 3.6), gridspec_kw={"width_ratios": [3, 1]})
     width = 0.8 / max(len(found), 1)
-    for j, (world, c) in enumerate(found.items()):
+    for j, (name, c) in enumerate(found.items()):
         line, = a.plot(c["times_s"], c["nees"], lw=1.0,
-                       label=f"{world}: {100 * c['inside']:.0f} % inside")
+                       label=f"{name}: {100 * c['inside']:.0f} % inside")
         a.axhspan(*c["band"], color=line.get_color(), alpha=0.12, zorder=0)
         b.bar(np.arange(3) + (j - (len(found) - 1) / 2) * width, c["per_axis"], width,
-              color=line.get_color(), label=world)
+              color=line.get_color(), label=name)
     a.axhline(3.0, color="k", lw=0.6, ls=":")
     a.set_yscale("log")
     a.set_xlabel("time [s]")
@@ -95,16 +96,20 @@ def plot_consistency(found: dict, title: str = ""):
     return fig
 
 
-def by_world(folder) -> dict:
-    """:func:`consistency` of a sweep's runs, grouped by their world (its ``world`` column;
-    "ideal" where the grid varies none)."""
+def by_line(folder) -> dict:
+    """:func:`consistency` of a sweep's runs, grouped by what its grid varies of the world and
+    the method (``world``, ``method`` or "world / method"; its one world where it varies
+    neither, "ideal" where it has no world column): the lines of a consistency budget or a
+    filter's ablation."""
     folder = Path(folder)
     rows = read_sweep(folder)
+    varied = [k for k in ("world", "method") if len({str(r.get(k)) for r in rows}) > 1]
     groups: dict = {}
     for r in rows:
-        groups.setdefault(r.get("world", "ideal"), []).append(r)
+        key = " / ".join(str(r[k]) for k in varied) if varied else r.get("world", "ideal")
+        groups.setdefault(key, []).append(r)
     out = {}
-    for world, rs in groups.items():
+    for key, rs in groups.items():
         traces = []
         for r in rs:
             try:
@@ -114,13 +119,13 @@ def by_world(folder) -> dict:
             if "navigation.relative_sigma[1]" in tr:
                 traces.append(tr)
         if traces:
-            out[world] = consistency(traces)
+            out[key] = consistency(traces)
     return out
 
 
-def report(world: str, c: dict) -> str:
+def report(name: str, c: dict) -> str:
     ax = ", ".join(f"{v:.2f}" for v in c["per_axis"])
-    return (f"{world}: {c['runs']} runs, {c['times']} times; mean normalised error per axis "
+    return (f"{name}: {c['runs']} runs, {c['times']} times; mean normalised error per axis "
             f"(x, y, z) {ax}; run-averaged NEES {c['mean_nees']:.2f} (3 for a consistent "
             f"filter), inside its 95 % band [{c['band'][0]:.2f}, {c['band'][1]:.2f}] "
             f"{100 * c['inside']:.0f} % of the time, above it {100 * c['above']:.0f} %")
@@ -129,16 +134,16 @@ def report(world: str, c: dict) -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m analysis.consistency",
                                  description="the vehicle-to-panel error over its covariance, "
-                                 "per world, from sweeps' folders")
+                                 "per world or method, from sweeps' folders")
     ap.add_argument("folders", nargs="+", help="sweep output folders (sweep.csv and runs/)")
-    ap.add_argument("--out", help="a PNG of the last folder's worlds (plot_consistency)")
+    ap.add_argument("--out", help="a PNG of the last folder's lines (plot_consistency)")
     a = ap.parse_args(argv)
     bad = command_problem("analysis.consistency", a.folders)
     if bad:
         return bad
     for f in a.folders:
         f = sweep_folder(f)
-        found = analysed("analysis.consistency", by_world, f)
+        found = analysed("analysis.consistency", by_line, f)
         if found is None:
             return 2
         if not found:
@@ -147,8 +152,8 @@ def main(argv=None) -> int:
                   "records them (ekf_consistency, valve_grasp_perturbed_realistic)",
                   file=sys.stderr)
             return 2
-        for world, c in found.items():
-            print(f"{f.name}, {report(world, c)}")
+        for name, c in found.items():
+            print(f"{f.name}, {report(name, c)}")
         if a.out:
             plot_consistency(found, f"{f.name}: the vehicle-to-panel error against the "
                              "filter's covariance").savefig(a.out, dpi=110, format="png")

@@ -173,3 +173,38 @@ def test_the_ablation_s_drops_and_their_newcombe_intervals():
     assert rows[1]["drop"] == 0.0 and rows[1]["interval"][0] < 0 < rows[1]["interval"][1]
     table = ablation_markdown(rows)
     assert "`turn` | 0 of 30 | 29 of 30 | +97 points" in table
+
+
+def _consistency_folder(tmp_path, lines: dict) -> None:
+    """A sweep folder whose runs' traces have errors of scale s against sigma 1 cm, for each
+    line (world, method): s."""
+    rng = np.random.default_rng(1)
+    rows = ["run_id,status,world,method"]
+    for j, ((world, method), scale) in enumerate(lines.items()):
+        for i in range(10):
+            rid = f"r{j}_{i}"
+            rows.append(f"{rid},completed,{world},{method}")
+            e = rng.normal(0.0, 0.01 * scale, (len(T), 3))
+            cols = ["time", "navigation.landmark"] + \
+                [f"navigation.relative_error[{k}]" for k in (1, 2, 3)] + \
+                [f"navigation.relative_sigma[{k}]" for k in (1, 2, 3)]
+            body = [",".join([repr(float(t)), "1"] + [repr(float(v)) for v in e[n]] +
+                             ["0.01"] * 3) for n, t in enumerate(T)]
+            (tmp_path / "runs" / rid).mkdir(parents=True)
+            (tmp_path / "runs" / rid / "trace.csv").write_text("\n".join([",".join(cols)] +
+                                                                         body) + "\n")
+    (tmp_path / "sweep.csv").write_text("\n".join(rows) + "\n")
+
+
+def test_a_filter_s_ablation_gets_a_consistency_line_per_method(tmp_path):
+    """Grouped by what the grid varies: the methods of one world (a filter's ablation), the
+    worlds of one method (a consistency budget)."""
+    from analysis.consistency import by_line
+    _consistency_folder(tmp_path / "a", {("realistic", "robust"): 1.0,
+                                         ("realistic", "robust:-noise"): 2.0})
+    found = by_line(tmp_path / "a")
+    assert list(found) == ["robust", "robust:-noise"]
+    np.testing.assert_allclose(found["robust"]["per_axis"], 1.0, atol=0.1)
+    np.testing.assert_allclose(found["robust:-noise"]["per_axis"], 4.0, rtol=0.12)
+    _consistency_folder(tmp_path / "b", {("ideal", "robust"): 1.0, ("realistic", "robust"): 2.0})
+    assert list(by_line(tmp_path / "b")) == ["ideal", "realistic"]
