@@ -40,6 +40,7 @@ import multiprocessing as mp
 import os
 import shutil
 import signal
+import tempfile
 import time
 from dataclasses import dataclass, field
 from multiprocessing.connection import Connection, wait
@@ -50,7 +51,7 @@ from tqdm import tqdm
 
 from .api import load
 from .api import run as run_scenario
-from .config import KINDS, check_table, find_scenario, find_system, read_toml
+from .config import KINDS, SCENARIOS_DIR, check_table, find_scenario, find_system, read_toml
 from .errors import ConfigError, Problem, Problems, truncated
 from .results import finished
 
@@ -367,6 +368,50 @@ def run_one(scenario: str, sets: list, out: str) -> tuple:
     return status, metrics, time.perf_counter() - t0, _rss_kb(), earlier
 
 
+def scenario_ref(path: Path) -> str:
+    """How a worker elsewhere names the sweep's scenario: a built-in's name (each install has
+    its own copy, wherever it is), else its path (a worker must see that file)."""
+    p = Path(path).resolve()
+    return p.stem if p.parent == SCENARIOS_DIR.resolve() and p.suffix == ".toml" else str(p)
+
+
+def run_returned(scenario: str, sets: list) -> tuple:
+    """One run of a sweep on a worker that shares no disk with the client: run into a
+    temporary folder of this process's own (the Dask worker's local directory, if any), and
+    returned whole: (status, metrics, wall time, memory in kB, the run folder's files as
+    {relative path: bytes}). The client writes them (:func:`write_run_folder`)."""
+    where = None
+    with contextlib.suppress(ImportError, ValueError):
+        from distributed import get_worker
+        worker = get_worker()
+        where = worker.local_directory
+        worker.log_event(_started_topic(scenario, sets), "started")  # how retries are known
+    with tempfile.TemporaryDirectory(prefix="valvesim-run-", dir=where) as tmp:
+        out = Path(tmp) / "run"
+        status, metrics, wall, rss, _ = run_one(scenario, sets, str(out))
+        files = {p.relative_to(out).as_posix(): p.read_bytes()
+                 for p in sorted(out.rglob("*")) if p.is_file()} if out.is_dir() else {}
+    return status, metrics, wall, rss, files
+
+
+def write_run_folder(folder: Path, files: dict) -> None:
+    """A run folder from a worker's files (:func:`run_returned`), whole or not at all: written
+    beside it and renamed into place, replacing what an earlier attempt left."""
+    part = folder.with_name(f".{folder.name}.part")
+    if part.exists():
+        shutil.rmtree(part)
+    for rel, data in files.items():
+        target = part / rel
+        if part not in target.parents:  # a worker's names stay inside the folder
+            raise ValueError(f"a worker returned a file outside its run folder: {rel!r}")
+        target.parent.mkdir(parents=True, exist_ok=True)
+        target.write_bytes(data)
+    part.mkdir(parents=True, exist_ok=True)
+    if folder.exists():
+        shutil.rmtree(folder)
+    os.replace(part, folder)
+
+
 def _rss_kb() -> int:
     """This process's resident memory (kB; Linux's /proc, else 0)."""
     try:
@@ -602,12 +647,26 @@ def run_batch(jobs: list, workers: int | None = None, max_attempts: int = 2) -> 
     return [done[i] for i in range(len(jobs))]
 
 
+def _started_topic(scenario: str, sets: list) -> str:
+    """The scheduler's event topic where each attempt at a run says it started."""
+    return "valvesim-started-" + hashlib.sha256(json.dumps([scenario, sets]).encode()).hexdigest()
+
+
+def _starts(client, scenario: str, sets: list) -> int:
+    """How many times a run was started on the cluster (the scheduler's events; 1 if it
+    cannot say)."""
+    with contextlib.suppress(Exception):
+        return max(1, len(client.get_events(_started_topic(scenario, sets))))
+    return 1
+
+
 def _run_dask(sw, out, todo, scheduler, workers, record, attempts, counts) -> None:
     """The runs on a Dask distributed cluster: ``scheduler`` its address (tcp://HOST:PORT;
     start its workers with one thread each: pythonfmu FMUs cannot share a process in
     parallel, and with the scheduler's allowed-failures at 1, so that a run that kills its
     worker is retried once), or "local" for a LocalCluster on this machine (one single-thread
-    worker process per core, allowed-failures 1)."""
+    worker process per core, allowed-failures 1). The workers need no disk of the client's:
+    each run comes back whole (:func:`run_returned`) and the client writes its folder."""
     try:
         import dask
         from distributed import Client, LocalCluster, as_completed
@@ -632,27 +691,31 @@ def _run_dask(sw, out, todo, scheduler, workers, record, attempts, counts) -> No
                                            "local")]) from None
     try:
         futures = {}
+        ref = scenario_ref(sw.scenario)
         for run in todo:
             attempts[run.run_id] = 1
-            f = client.submit(run_one, str(sw.scenario), run.sets,
-                              str(out / "runs" / run.run_id), key=f"valvesim-{run.run_id}",
+            f = client.submit(run_returned, ref, run.sets, key=f"valvesim-{run.run_id}",
                               pure=False)
             futures[f] = run
         for f in as_completed(futures):
             run = futures[f]
             try:
-                status, metrics, wall, rss, earlier = f.result()
+                status, metrics, wall, rss, files = f.result()
                 counts["rss_kb"].append((None, rss))
-                if earlier:  # the scheduler ran it again after its worker died
-                    attempts[run.run_id] = 2
-                    counts["retried"] += 1
+                n = _starts(client, ref, run.sets)
+                if n > 1:  # the scheduler ran it again after its worker died
+                    attempts[run.run_id] = n
+                    counts["retried"] += n - 1
             except Exception as e:  # KilledWorker: it killed its workers; or worse
-                status, metrics, wall = "failed", {"failure": f"{type(e).__name__}: {e}"}, \
-                    float("nan")
+                status, metrics, wall, files = "failed", \
+                    {"failure": f"{type(e).__name__}: {e}"}, float("nan"), None
                 if type(e).__name__ == "KilledWorker":
                     attempts[run.run_id] = 2
                     counts["retried"] += 1
+            if files is not None:  # the client's disk: a failure here ends the sweep, and
+                write_run_folder(out / "runs" / run.run_id, files)  # the run is run again
             record(run, status, metrics, wall)
+            del futures[f]  # its results written: the cluster may forget them
     finally:
         client.close()
         if cluster is not None:

@@ -11,6 +11,7 @@ import signal
 import subprocess
 import threading
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -292,12 +293,33 @@ def test_one_worker_runs_200_runs_without_growing(tmp_path):
     assert len(pids) == 1 and rss[-1] - rss[49] <= 20 * 1024
 
 
+def _can_hide_folders() -> bool:
+    """Whether this machine lets a process see a folder of ours as empty (a mount namespace of
+    its own with a tmpfs over it: root, or user namespaces)."""
+    try:
+        return subprocess.run(["unshare", "--mount", "--propagation", "private", "sh", "-c",
+                               "mount -t tmpfs none /mnt"], capture_output=True,
+                              timeout=10).returncode == 0
+    except (OSError, subprocess.TimeoutExpired):
+        return False
+
+
+@dataclass
+class Cluster:
+    address: str
+    worker_dirs: list  # each worker's own working and local directory
+    isolated: bool     # the workers cannot see the test's folder (tmp_path)
+
+
 @pytest.fixture
-def dask_cluster():
+def dask_cluster(tmp_path, tmp_path_factory):
     """A real `dask scheduler` and two `dask worker` processes (one thread each, a nanny each,
-    allowed-failures 1) on localhost: its address. Each process leads its own process group
-    (a nanny and the worker it restarts), ended together: SIGTERM, then SIGKILL for what is
-    left after one short deadline."""
+    allowed-failures 1) on localhost. Each worker starts in a temporary folder of its own (its
+    working and local directory), and where the machine allows it in a mount namespace where
+    the test's folder (tmp_path, where the client writes) is an empty tmpfs: the workers share
+    no folder with the client. Each process leads its own process group (a nanny and the
+    worker it restarts), ended together: SIGTERM, then SIGKILL for what is left after one
+    short deadline."""
     import socket
     import sys
     pytest.importorskip("distributed")
@@ -306,20 +328,26 @@ def dask_cluster():
         port = s.getsockname()[1]
     dask = str(Path(sys.executable).with_name("dask"))
     env = dict(os.environ, DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES="1")
+    isolated = _can_hide_folders()
 
-    def start(*args):
-        return subprocess.Popen([dask, *args, "--no-dashboard"], env=env,
-                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                                start_new_session=True)
+    def start(*args, cwd=None, hide=None):
+        cmd = [dask, *args, "--no-dashboard"]
+        if hide is not None:
+            cmd = ["unshare", "--mount", "--propagation", "private", "sh", "-c",
+                   'mount -t tmpfs none "$0" && exec "$@"', str(hide), *cmd]
+        return subprocess.Popen(cmd, env=env, cwd=cwd, stdout=subprocess.DEVNULL,
+                                stderr=subprocess.DEVNULL, start_new_session=True)
 
     address = f"tcp://127.0.0.1:{port}"
     procs = [start("scheduler", "--host", "127.0.0.1", "--port", str(port))]
+    dirs = [tmp_path_factory.mktemp("worker") for _ in range(2)]
     try:
-        procs += [start("worker", address, "--nthreads", "1") for _ in range(2)]
+        procs += [start("worker", address, "--nthreads", "1", "--local-directory", str(d),
+                        cwd=d, hide=tmp_path if isolated else None) for d in dirs]
         from distributed import Client
         with Client(address, timeout=30) as client:
             client.wait_for_workers(2, timeout=60)
-        yield address
+        yield Cluster(address, dirs, isolated)
     finally:
         _end_groups(procs, deadline=5.0)
 
@@ -339,7 +367,17 @@ def _end_groups(procs, deadline: float) -> None:
         p.wait()
 
 
-def _kill_runners_of_growing_runs(runs_dir: Path, times: int, stop) -> list:
+def _runs_under_way(runs_dir: Path | None, worker_dirs=()) -> list:
+    """The run folders a sweep has under way: in its own runs/ (the local pool's), or in the
+    Dask workers' local directories (each run in a temporary folder there, returned whole)."""
+    found = sorted(runs_dir.glob("*")) if runs_dir is not None and runs_dir.is_dir() else []
+    for d in worker_dirs:
+        found += sorted(Path(d).glob("**/valvesim-run-*/run"))
+    return found
+
+
+def _kill_runners_of_growing_runs(runs_dir: Path | None, times: int, stop,
+                                  worker_dirs=()) -> list:
     """SIGKILL the process running a run, ``times`` times: each time a run's trace has grown
     past its header (the run is under way: its first rows are written) while its metrics say
     it is running, the process its claim (.valvesim-run) names is killed, once per process.
@@ -347,7 +385,7 @@ def _kill_runners_of_growing_runs(runs_dir: Path, times: int, stop) -> list:
     killed = []
     deadline = time.monotonic() + 180
     while len(killed) < times and not stop.is_set() and time.monotonic() < deadline:
-        for run in sorted(runs_dir.glob("*")) if runs_dir.is_dir() else []:
+        for run in _runs_under_way(runs_dir, worker_dirs):
             try:
                 pid = int((run / ".valvesim-run").read_text().split()[0])
                 running = json.loads((run / "metrics.json").read_text())["status"] == \
@@ -363,29 +401,56 @@ def _kill_runners_of_growing_runs(runs_dir: Path, times: int, stop) -> list:
     return killed
 
 
-def test_a_sweep_on_a_real_dask_scheduler_and_two_workers_gives_the_pool_s_table(
+def _folder_files(folder: Path) -> dict:
+    """A run folder's files and their bytes, what differs between two runs of one content left
+    out: the claim (a pid and a time) and the metrics' wall-clock figures."""
+    out = {}
+    for p in sorted(folder.rglob("*")):
+        if not p.is_file() or p.name == ".valvesim-run":
+            continue
+        data = p.read_bytes()
+        if p.name == "metrics.json":
+            m = json.loads(data)
+            data = {k: v for k, v in m.items()
+                    if not k.endswith("wall_time_s") and k not in ("real_time_factor",
+                                                                  "process_startup_s")}
+        out[p.relative_to(folder).as_posix()] = data
+    return out
+
+
+def test_a_sweep_on_dask_workers_that_share_no_disk_gives_the_pool_s_table_and_folders(
         tmp_path, dask_cluster):
-    """The sweep's rows on the Dask cluster equal the local pool's (run ids, values, seeds,
-    statuses and metrics), order and wall times aside; run again, nothing runs."""
-    address = dask_cluster
+    """On a real scheduler and two workers that cannot see the client's folder (each in a
+    temporary folder of its own, the client's hidden from them where the machine allows),
+    the sweep's rows equal the local pool's (run ids, values, seeds, statuses and metrics),
+    order and wall times aside, and so does every run folder, file by file, byte for byte
+    (the claim and the wall-clock figures aside); run again, nothing runs."""
+    cluster = dask_cluster
     sw = _sweep(tmp_path)
-    c = run_sweep(sw, tmp_path / "dask", scheduler=address)
+    c = run_sweep(sw, tmp_path / "dask", scheduler=cluster.address)
     assert c["done"] == 12 and c["failed"] == 0
     run_sweep(sw, tmp_path / "pool", workers=2)
     assert _rows_by_id(tmp_path / "dask") == _rows_by_id(tmp_path / "pool")
-    assert run_sweep(sw, tmp_path / "dask", scheduler=address)["done"] == 0  # resumed
+    for r in read_sweep(tmp_path / "pool"):
+        got = _folder_files(tmp_path / "dask" / "runs" / r["run_id"])
+        assert got == _folder_files(tmp_path / "pool" / "runs" / r["run_id"])
+        assert {"trace.csv", "metrics.json", "log.txt", "scenario.toml"} <= set(got)
+    assert not list((tmp_path / "dask" / "runs").glob(".*.part"))
+    # the runs ran in the workers' own folders, not in the client's
+    assert all(Path(d).is_dir() for d in cluster.worker_dirs)
+    assert run_sweep(sw, tmp_path / "dask", scheduler=cluster.address)["done"] == 0
 
 
-def _dask_sweep_killing(sw, out, address, times):
+def _dask_sweep_killing(sw, out, cluster, times):
     """run_sweep on the Dask cluster while the workers running its runs are killed as above:
     (counts, pids killed)."""
     stop = threading.Event()
     killed = []
     t = threading.Thread(target=lambda: killed.extend(_kill_runners_of_growing_runs(
-        out / "runs", times, stop)))
+        None, times, stop, cluster.worker_dirs)))
     t.start()
     try:
-        return run_sweep(sw, out, scheduler=address), killed
+        return run_sweep(sw, out, scheduler=cluster.address), killed
     finally:
         stop.set()
         t.join()
@@ -398,12 +463,12 @@ def test_on_dask_a_killed_worker_costs_its_run_one_retry_and_two_a_failed_row(
     and every row completes; a single long run whose worker is killed each time its trace
     has grown is, after the second death, a failed row (KilledWorker, allowed-failures 1),
     and the sweep returns."""
-    address = dask_cluster
+    cluster = dask_cluster
     p = tmp_path / "four.toml"
     p.write_text('scenario = "two_mass"\nreplicates = 2\n[grid]\n'
                  '"mass1.stiffness" = [8.0, 12.0]\n"duration" = [100.0]\n')
     sw = load_sweep(str(p))
-    c, killed = _dask_sweep_killing(sw, tmp_path / "out", address, 1)
+    c, killed = _dask_sweep_killing(sw, tmp_path / "out", cluster, 1)
     rows = read_sweep(tmp_path / "out")
     assert len(killed) == 1 and c["failed"] == 0 and c["done"] == 4, c
     assert all(r["status"] == "completed" for r in rows)
@@ -412,7 +477,7 @@ def test_on_dask_a_killed_worker_costs_its_run_one_retry_and_two_a_failed_row(
     p = tmp_path / "one.toml"
     p.write_text('scenario = "two_mass"\n[grid]\n"duration" = [600.0]\n')
     one = load_sweep(str(p))
-    c, killed = _dask_sweep_killing(one, tmp_path / "one", address, 2)
+    c, killed = _dask_sweep_killing(one, tmp_path / "one", cluster, 2)
     rows = read_sweep(tmp_path / "one")
     assert len(killed) == 2 and len(set(killed)) == 2, killed
     assert c["failed"] == 1 and len(rows) == 1 and rows[0]["status"] == "failed", rows
