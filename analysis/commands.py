@@ -9,17 +9,16 @@ from pathlib import Path
 
 from orchestrator.cli.common import fail
 from orchestrator.errors import overwrite_problem, truncated
-from orchestrator.results_reader import TraceError
+from orchestrator.results_reader import TRACES, TraceError
 
 from .traces import plot_signals
 
 
 def cmd_plot(args) -> int:
     for f in args.results:
-        if not (Path(f) / "trace.csv").is_file():
-            return fail(f"{truncated(str(f), 300)}: no trace.csv here; allowed: results folders "
-                         "written by "
-                         "'valvesim run'")
+        if not any((Path(f) / t).is_file() for t in TRACES):
+            return fail(f"{truncated(str(f), 300)}: no trace.csv or trace.parquet here; "
+                        "allowed: results folders written by 'valvesim run'")
     if args.out:
         out = Path(args.out)
     elif len(args.results) == 1:

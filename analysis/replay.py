@@ -50,7 +50,7 @@ from models.lib.vision import PANEL_SIZE
 from orchestrator.api import load
 from orchestrator.cli.common import count_of
 from orchestrator.errors import ConfigError
-from orchestrator.results_reader import TraceError, load_signals, load_trace
+from orchestrator.results_reader import TRACES, TraceError, load_signals, load_trace
 
 TIMELINE = "sim"
 AXES = [(255, 0, 0), (0, 200, 0), (0, 80, 255)]  # a frame's x, y, z
@@ -135,10 +135,11 @@ class _Scene:
 
     def __init__(self, folder: Path):
         self.folder = Path(folder)
-        for name in ("trace.csv", "signals.json", "scenario.toml", "system.toml"):
-            if not (self.folder / name).is_file():
-                raise ReplayError(f"{self.folder}: not a results folder (no {name}); allowed: a "
-                                  "folder that valvesim run wrote")
+        for names in (TRACES, ("signals.json",), ("scenario.toml",), ("system.toml",)):
+            if not any((self.folder / n).is_file() for n in names):
+                raise ReplayError(f"{self.folder}: not a results folder (no "
+                                  f"{' or '.join(names)}); allowed: a folder that valvesim "
+                                  "run wrote")
         try:
             self.trace = load_trace(self.folder)
             self.described = load_signals(self.folder)
@@ -146,7 +147,7 @@ class _Scene:
             raise ReplayError(str(e)) from None
         self.t = np.asarray(self.trace["time"], dtype=float)
         if len(self.t) == 0:
-            raise ReplayError(f"{self.folder / 'trace.csv'}: no rows to replay")
+            raise ReplayError(f"{self.folder}: its trace has no rows to replay")
         try:
             self.plan = load(str(self.folder / "scenario.toml"))
         except ConfigError as e:

@@ -12,6 +12,7 @@ from pathlib import Path
 
 from orchestrator.cli.common import fail
 from orchestrator.errors import overwrite_problem, truncated
+from orchestrator.results_reader import TRACES
 
 from .replay import ReplayError, describe, record, screenshot, serve, stop, viewer_command
 
@@ -38,7 +39,7 @@ def cmd_replay(args) -> int:
     try:
         replay = record(folder, out)
         print(describe(replay))
-        trace = folder / "trace.csv"
+        trace = next(folder / t for t in TRACES if (folder / t).is_file())
         print(f"  beside {trace} of {trace.stat().st_size / 1e6:.3g} MB")
         if args.screenshot:
             print(screenshot(replay.path, Path(args.screenshot)))

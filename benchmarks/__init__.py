@@ -25,6 +25,7 @@ BENCHMARKS = {
     "vehicle": "benchmarks.vehicle:run_vehicle_bench",
     "vision": "benchmarks.vision:run_vision_bench",
     "replay": "benchmarks.replay:run_replay_bench",
+    "trace": "benchmarks.trace:run_trace_bench",
 }
 
 EXIT_OVER_BUDGET = 3  # valvesim bench --strict, a figure over its budget

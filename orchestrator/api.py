@@ -20,19 +20,21 @@ from .master import Master, RunResult
 from .plan import Plan, make_plan
 from .plugins import after_run
 from .results import finished, run_key
+from .results_reader import PARQUET, TRACES
 
 # what a run writes into its results folder: only a folder that holds nothing else is replaced
 # by force; CLAIM is made first, exclusively, so that two runs never share a folder
 CLAIM = ".valvesim-run"
 RESULTS_FILES = ("scenario.toml", "system.toml", "trace.csv", "metrics.json", "log.txt",
                  "signals.json", ".metrics.json.tmp", CLAIM, "frames",
+                 PARQUET, f".{PARQUET}.tmp",  # [record] format = "parquet"
                  # and the figures valvesim's own tools write into a results folder by
                  # default (valvesim plot, valvesim frames, python -m analysis.valve)
                  "trace.png", "contact_sheet.png", "valve_turn.png",
                  # and valvesim replay's recording (analysis.replay)
                  "replay.rrd", ".replay.rrd.part")
 FRAMES_DIR = "frames"  # [record] frames = true: the units' frames, and contact_sheet.png
-RESULTS_MARKERS = ("metrics.json", "scenario.toml", "trace.csv")
+RESULTS_MARKERS = ("metrics.json", "scenario.toml", *TRACES)
 # bytes per recorded value in trace.csv (a shortest round-trip double and its comma, at most
 # 25; 20 is typical of the signals here) and in memory (the metrics' columns)
 TRACE_BYTES_PER_VALUE = 20
@@ -291,7 +293,8 @@ def finished_run(plan: Plan, out: Path) -> RunResult | None:
     except (OSError, ValueError):
         return None
     if not isinstance(m, dict) or not finished(m.get("status")) or \
-            not (Path(out) / "trace.csv").is_file() or m.get("run_key") != run_key(plan):
+            not any((Path(out) / t).is_file() for t in TRACES) or \
+            m.get("run_key") != run_key(plan):
         return None
     return RunResult(m["status"], m, Path(out), 0)
 

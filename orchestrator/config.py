@@ -80,6 +80,7 @@ class ScenarioConfig:
     record_signals: list = field(default_factory=lambda: ["*"])
     record_every: int = 1
     record_frames: bool = False  # units with a frames_dir parameter save frames in the run
+    record_format: str = "csv"  # the trace's file: trace.csv, or trace.parquet (TRACE_FORMATS)
     metrics: dict = field(default_factory=dict)  # name -> "fn(unit.var)"
     system_config: SystemConfig | None = None
 
@@ -244,7 +245,9 @@ SCENARIO_SCHEMA = {"system": "str", "description": "str", "seed": "seed", "world
 EVENT_SCHEMA = {"time": "nonneg", "variable": "str", "action": "str", "value": "event_value",
                 "duration": "positive", "name": "name"}
 EVENT_FIELDS = ("time", "value", "duration")  # what events.NAME.FIELD may set
-RECORD_SCHEMA = {"signals": "strlist", "every": "int>=1", "frames": "bool"}
+RECORD_SCHEMA = {"signals": "strlist", "every": "int>=1", "frames": "bool", "format": "str"}
+TRACE_FORMATS = ("csv", "parquet")  # [record] format: the trace's file (results.py)
+RECORD_SETS = ("record.frames", "record.format")  # the [record] keys a --set may change
 
 
 def load_scenario(path: Path, problems: Problems, chain: tuple = ()) -> ScenarioConfig | None:
@@ -286,6 +289,8 @@ def load_scenario(path: Path, problems: Problems, chain: tuple = ()) -> Scenario
         sc.record_signals = rec["signals"]
     sc.record_every = rec.get("every", sc.record_every)
     sc.record_frames = rec.get("frames", sc.record_frames)
+    if "format" in rec:
+        _record_format(sc, rec["format"], problems, str(path), "record.format")
     for name, expr in top.get("metrics", {}).items():
         if not isinstance(expr, str):
             problems.add(path, f"metrics.{name}", f"{expr!r} is not a string",
@@ -391,6 +396,23 @@ def parse_set_option(text: str, problems: Problems) -> tuple[str, object] | None
     return key, value
 
 
+def _record_format(sc: ScenarioConfig, value, problems: Problems, where: str, key: str) -> bool:
+    """[record] format (or --set record.format): one of TRACE_FORMATS; Parquet needs pyarrow."""
+    if value not in TRACE_FORMATS:
+        problems.add(where, key, f"{truncated(repr(value), 60)} is not a trace format",
+                     " or ".join(f'"{f}"' for f in TRACE_FORMATS))
+        return False
+    if value == "parquet":
+        try:
+            import pyarrow.parquet  # noqa: F401
+        except ImportError:
+            problems.add(where, key, "Parquet traces need pyarrow, which is not installed",
+                         "pip install 'valvesim[parquet]', or format = \"csv\" (the default)")
+            return False
+    sc.record_format = value
+    return True
+
+
 def apply_sets(sc: ScenarioConfig, sets: list[tuple[str, object]], problems: Problems):
     """Apply ``--set`` overrides onto a loaded scenario (they win over the file's [set])."""
     for key, value in sets:
@@ -413,6 +435,9 @@ def apply_sets(sc: ScenarioConfig, sets: list[tuple[str, object]], problems: Pro
             else:
                 sc.record_frames = value
                 sc.set_origin[key] = COMMAND_LINE
+        elif key == "record.format":  # a sweep's traces in Parquet
+            if _record_format(sc, value, problems, "command line (--set)", where):
+                sc.set_origin[key] = COMMAND_LINE
         elif "." in key:
             if not _is_value(value):
                 problems.add("command line (--set)", where, f"{value!r} is not a value",
@@ -423,7 +448,8 @@ def apply_sets(sc: ScenarioConfig, sets: list[tuple[str, object]], problems: Pro
         else:
             problems.add("command line (--set)", where, "not a unit.variable",
                          "unit.variable=value, events.NAME.FIELD=value, record.frames=true|"
-                         "false or one of " + ", ".join(SCENARIO_TOP_KEYS))
+                         "false, record.format=\"csv\"|\"parquet\" or one of " +
+                         ", ".join(SCENARIO_TOP_KEYS))
 
 
 def _set_event(sc: ScenarioConfig, key: str, value, problems: Problems) -> None:

@@ -38,7 +38,7 @@ import numpy as np
 from orchestrator.results_reader import load_trace
 
 from .api import load, run
-from .config import SCENARIO_TOP_KEYS, SCENARIOS_DIR, builtin_names, read_toml
+from .config import RECORD_SETS, SCENARIO_TOP_KEYS, SCENARIOS_DIR, builtin_names, read_toml
 from .errors import ConfigError, Problem, Problems, close_matches, truncated
 from .results import finished
 
@@ -167,10 +167,10 @@ def goldens(names=None, folder: Path = GOLDEN_DIR) -> list[Golden]:
 
 def _takes(plan, text: str) -> bool:
     """Whether the run of ``plan`` can take the --set ``text``: a scenario key (seed, duration,
-    record.frames) any run takes; events.NAME.FIELD one with an event NAME; UNIT.VAR one whose
+    record.frames, record.format) any run takes; events.NAME.FIELD one with an event NAME; UNIT.VAR one whose
     system has UNIT."""
     key = text.split("=", 1)[0].strip()
-    if key in SCENARIO_TOP_KEYS or key == "record.frames" or "." not in key:
+    if key in SCENARIO_TOP_KEYS or key in RECORD_SETS or "." not in key:
         return True  # (a key that is none of these: load() says what is wrong with it)
     if key.startswith("events."):
         return key.split(".")[1] in {e.name for e in plan.scenario.events}

@@ -6,6 +6,7 @@
       scenario.toml   the resolved scenario (all overrides applied; reruns exactly)
       system.toml     the resolved system it names
       trace.csv       time and one column per recorded scalar, named unit.variable
+                      (trace.parquet instead with [record] format = "parquet")
       metrics.json    sim_time_s, wall_time_s, steps, status, and the scenario's metrics
       signals.json    per recorded column: physical unit, type, causality, description
       log.txt         the master's and the FMUs' log messages, ending with the run's status
@@ -17,6 +18,7 @@ in for another (``valvesim figures`` reuses them; so do the tests, once per sess
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import math
@@ -29,6 +31,8 @@ import numpy as np
 import tomli_w
 
 from models.framework.build import built_hash
+
+from .results_reader import PARQUET, load_trace
 
 STATUS_LABELS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
 
@@ -112,6 +116,8 @@ def resolved_documents(plan) -> tuple[dict, dict]:
     scenario["record"] = {"signals": list(sc.record_signals), "every": sc.record_every}
     if sc.record_frames:
         scenario["record"]["frames"] = True
+    if sc.record_format != "csv":
+        scenario["record"]["format"] = sc.record_format
     if sc.metrics:
         scenario["metrics"] = dict(sc.metrics)
     return scenario, system
@@ -284,7 +290,9 @@ class ResultsWriter:
             raise OSError(e.errno, e.strerror, str(self.out / "metrics.json")) from None
 
     def close(self):
-        """Flush and close; a file that cannot be written any more is closed all the same."""
+        """Flush and close; a file that cannot be written any more is closed all the same.
+        With [record] format = "parquet" the trace, written as CSV while the run went (so that
+        a crash leaves a valid prefix), becomes trace.parquet (:func:`to_parquet`)."""
         try:
             self.flush()
         finally:
@@ -293,6 +301,9 @@ class ResultsWriter:
                     f.close()
                 except OSError:
                     pass
+        if self.plan.scenario.record_format == "parquet" and \
+                not isinstance(self._trace, _Discard):
+            to_parquet(self.out)
 
     # ------------------------------------------------------------------ reductions
     def reductions(self, metrics: dict) -> dict:
@@ -308,6 +319,29 @@ class ResultsWriter:
                 x = np.sqrt(sum(np.frombuffer(self.kept[c], dtype=float) ** 2 for c in sig))
             out[name] = _reduce(fn, t, x, arg)
         return out
+
+
+def to_parquet(folder: Path) -> Path:
+    """A results folder's trace.csv as trace.parquet (a column per column, float64, Strings
+    as text; zstd), written beside it and renamed into place, and then trace.csv removed: the
+    values read back are the CSV's to the bit. OSError names the file."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    folder = Path(folder)
+    trace = load_trace(folder)
+    table = pa.table({k: pa.array(v.tolist(), type=pa.string()) if v.dtype == object
+                      else pa.array(v, type=pa.float64()) for k, v in trace.items()})
+    tmp = folder / f".{PARQUET}.tmp"
+    try:
+        pq.write_table(table, tmp, compression="zstd")
+        os.replace(tmp, folder / PARQUET)
+    except OSError as e:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise OSError(e.errno, e.strerror, str(folder / PARQUET)) from None
+    (folder / "trace.csv").unlink()
+    return folder / PARQUET
 
 
 def recovery_time(t, x, threshold: float, since: float | None = None) -> float | None:

@@ -1,6 +1,6 @@
 """Read a results folder, as :mod:`orchestrator.results` writes it: ``trace.csv`` (numbers, and
-the String columns that ``signals.json`` names kept as text), ``metrics.json`` and
-``signals.json``. Every problem is a :class:`TraceError` naming the file and the line.
+the String columns that ``signals.json`` names kept as text) or ``trace.parquet`` (its
+[record] format = "parquet"), ``metrics.json`` and ``signals.json``. Every problem is a :class:`TraceError` naming the file and the line.
 """
 from __future__ import annotations
 
@@ -9,6 +9,10 @@ import json
 from pathlib import Path
 
 import numpy as np
+
+
+PARQUET = "trace.parquet"  # [record] format = "parquet": the trace's file
+TRACES = ("trace.csv", PARQUET)  # a results folder's trace, in either format
 
 
 class TraceError(ValueError):
@@ -20,6 +24,8 @@ def load_trace(folder: str | Path) -> dict[str, np.ndarray]:
 
     Raises :class:`TraceError` naming the file and what is wrong (no header, a row of another
     length than the header, a value that is not a number)."""
+    if not (Path(folder) / "trace.csv").is_file() and (Path(folder) / PARQUET).is_file():
+        return _load_parquet(Path(folder) / PARQUET)
     path = Path(folder) / "trace.csv"
     try:
         with open(path, newline="") as f:
@@ -61,6 +67,29 @@ def load_trace(folder: str | Path) -> dict[str, np.ndarray]:
         raise
     out.update({h: data[:, i] for i, h in enumerate(header)})
     return {h: out[h] for h in columns}
+
+
+def _load_parquet(path: Path) -> dict[str, np.ndarray]:
+    """trace.parquet ([record] format = "parquet") as :func:`load_trace` gives trace.csv: the
+    numbers float64, the Strings' columns text."""
+    try:
+        import pyarrow.parquet as pq
+    except ImportError:
+        raise TraceError(f"{path}: a Parquet trace needs pyarrow, which is not installed; "
+                         "allowed: pip install 'valvesim[parquet]'") from None
+    try:
+        table = pq.read_table(path)
+    except (OSError, ValueError) as e:  # pyarrow's ArrowInvalid is a ValueError
+        raise TraceError(f"{path}: not a readable Parquet file: {e}") from None
+    if not table.column_names or table.column_names[0] != "time":
+        raise TraceError(f"{path}: the first column is not 'time'")
+    out = {}
+    for name, col in zip(table.column_names, table.columns):
+        if col.type == "string":
+            out[name] = np.array(col.to_pylist(), dtype=object)
+        else:
+            out[name] = col.to_numpy().astype(float, copy=False)
+    return out
 
 
 def _text_columns(folder: Path) -> set:

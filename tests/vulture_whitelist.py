@@ -8,8 +8,8 @@ from analysis import dmp2d, experiments, outside_view
 from valvetask import vision_commands
 from analysis import replay_command
 from benchmarks import (arm, controller, master as bench_master, navigation, replay as bench_replay,
-                        startup, sweep, task, valve as bench_valve, vehicle,
-                        vision as bench_vision)
+                        startup, sweep, task, trace as bench_trace, valve as bench_valve,
+                        vehicle, vision as bench_vision)
 
 # pythonfmu calls these on the slave, by name, from its C++ wrapper
 slave.UnitSlave
@@ -74,3 +74,4 @@ bench_valve.run_valve_bench
 vehicle.run_vehicle_bench
 bench_vision.run_vision_bench
 bench_replay.run_replay_bench
+bench_trace.run_trace_bench
