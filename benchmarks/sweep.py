@@ -7,7 +7,12 @@
    lengthened to that); budget: at least 1.8 times on 2 cores; beside it the machine's
    ceiling, two processes over one on a pure-Python loop;
 3. one worker's memory over 1000 runs of a 1 s ``surge_step`` (200 with --quick): after the
-   last run against after the 50th; budget: at most 20 MB more.
+   last run against after the 50th; budget: at most 20 MB more;
+4. a sweep of 10,000 short runs (``two_mass``, 0.05 s each; 2,000 with --quick) on 2
+   workers: the client's time per row over the last thousand rows against the first
+   thousand's, budget at most 1.25 times, and its memory after the last row against after the
+   thousandth, budget at most 20 MB more (issue 31: both flat from the first thousand to the
+   last).
 """
 from __future__ import annotations
 
@@ -15,6 +20,8 @@ import multiprocessing as mp
 import tempfile
 import time
 from pathlib import Path
+
+from orchestrator.sweep import _rss_kb
 
 from models.framework.timing import Report
 from orchestrator.api import run
@@ -113,4 +120,34 @@ def run_sweep_bench(quick: bool = False, out=None) -> dict:
               "<= 20 MB", grow <= 20)
         r.note(f"baseline: its memory after 50 runs ({rss[49]:.1f} MB); {c['failed']} failed")
         figures["memory_mb"] = grow
+        figures.update(_large(r, tmp, 2_000 if quick else 10_000))
+    figures["within_budget"] = figures["overhead_ms"] <= 50 and \
+        figures.get("dask_overhead_s", 0.0) <= 0.2 and figures["speedup"] >= 1.8 and \
+        figures["memory_mb"] <= 20 and figures["large_ok"]
     return figures
+
+
+def _large(r: Report, tmp: Path, n: int) -> dict:
+    """Figure 4: the client over a sweep of ``n`` short runs, a sample every thousand rows."""
+    big = load_sweep(str(_sweep_file(tmp, "two_mass", 0.05, n)))
+    marks = []  # (rows, time, client's kB) at every thousandth row
+
+    def on_row(counts):
+        if counts["done"] % 1000 == 0:
+            marks.append((counts["done"], time.perf_counter(), _rss_kb()))
+    t0 = time.perf_counter()
+    c = run_sweep(big, tmp / "large", workers=2, on_row=on_row)
+    wall = time.perf_counter() - t0
+    first = (marks[0][1] - t0) / 1000  # the first thousand: from the sweep's start
+    last = (marks[-1][1] - marks[-2][1]) / 1000
+    grow = (marks[-1][2] - marks[0][2]) / 1024
+    ok_t, ok_m = last <= 1.25 * first, grow <= 20
+    r.row(f"{n} runs: client's time per row, last 1000 [ms]", 1e3 * last, 1e3 * first,
+          "<= 1.25 x", ok_t)
+    r.note("baseline: the first thousand rows' (the pool's start included); per thousand: " +
+           ", ".join(f"{1e3 * (b[1] - a[1]) / 1000:.0f}" for a, b in zip(marks, marks[1:])))
+    r.row(f"{n} runs: client's memory after the last row minus the 1000th [MB]", grow,
+          marks[0][2] / 1024, "<= 20 MB", ok_m)
+    r.note(f"{c['done']} rows in {wall / 60:.1f} min, {c['failed']} failed")
+    return {"large_row_ms": 1e3 * last, "large_first_row_ms": 1e3 * first,
+            "large_memory_mb": grow, "large_ok": ok_t and ok_m and c["failed"] == 0}

@@ -38,16 +38,24 @@ def warn(ep, what: str, e: BaseException) -> None:
           f"{ep.group}) {what}: {type(e).__name__}: {e}; left out", file=sys.stderr)
 
 
+_FOUND: dict = {}  # (group, the finder) -> what _loaded found: once a process
+
+
 def _loaded(group: str) -> list:
     """(entry point, what it names, loaded) for each entry point of ``group``, in the order of
-    their names; one that cannot be loaded is left out with a warning."""
-    out = []
-    for ep in sorted(entry_points(group=group), key=lambda ep: ep.name):
-        try:
-            out.append((ep, ep.load()))
-        except Exception as e:
-            warn(ep, "cannot be loaded", e)
-    return out
+    their names; one that cannot be loaded is left out with a warning. Found once a process
+    (reading every installed distribution's metadata cost 30 to 70 ms, paid after every run
+    of a sweep's worker): a plugin installed while a process runs is seen by the next."""
+    key = (group, entry_points)
+    if key not in _FOUND:
+        out = []
+        for ep in sorted(entry_points(group=group), key=lambda ep: ep.name):
+            try:
+                out.append((ep, ep.load()))
+            except Exception as e:
+                warn(ep, "cannot be loaded", e)
+        _FOUND[key] = out
+    return list(_FOUND[key])
 
 
 def command_groups() -> list:

@@ -306,11 +306,29 @@ def _check_sweep_folder(out: Path) -> None:
                                    "sweep's folder (sweep.csv, runs/) to resume it")])
 
 
+def _cut_partial_row(path: Path) -> None:
+    """A table whose last line was cut short (the sweep killed as it wrote a row, a full disk)
+    loses that line: its run has no row, so it runs again."""
+    if not path.is_file():
+        return
+    with open(path, "rb+") as f:
+        size = f.seek(0, os.SEEK_END)
+        if size == 0:
+            return
+        f.seek(max(0, size - 65536))
+        tail = f.read()
+        if tail.endswith(b"\n"):
+            return
+        cut = tail.rfind(b"\n")
+        f.truncate(size - len(tail) + cut + 1 if cut >= 0 else 0)
+
+
 class Table:
     """sweep.csv, appended a row at a time (flushed and synced: a crash keeps every row)."""
 
     def __init__(self, path: Path, header: list[str]):
         self.path, self.header = path, header
+        _cut_partial_row(path)
         old = read_rows(path)
         if path.is_file() and path.stat().st_size > 0:
             with open(path, newline="") as f:
@@ -337,6 +355,7 @@ def _worker(conn) -> None:
     """A worker process: runs one scenario at a time, for as long as the master sends them.
     Ctrl-C is the master's to handle: the worker ignores it and is stopped by the master."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _die_with_parent()
     conn.send("ready")  # started: the module that spawned it imported again without harm
     while True:
         try:
@@ -347,6 +366,18 @@ def _worker(conn) -> None:
             return
         rid, scenario, sets, out = task
         conn.send((rid, *run_one(scenario, sets, out)))
+
+
+def _die_with_parent() -> None:
+    """On Linux, this worker is SIGKILLed when the process that started it dies (a sweep killed
+    whole, SIGKILL included): no worker goes on writing a run that the sweep, started again,
+    runs afresh. Elsewhere the pipe's end stops it after its run."""
+    with contextlib.suppress(OSError, AttributeError):
+        import ctypes
+        PR_SET_PDEATHSIG = 1
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+        if os.getppid() == 1:  # the parent died before prctl: go now
+            os._exit(1)
 
 
 def run_one(scenario: str, sets: list, out: str) -> tuple:
@@ -517,10 +548,11 @@ class Pool:
 
 
 def run_sweep(sw: Sweep, out: Path, workers: int | None = None, progress: bool = False,
-              max_attempts: int = 2, scheduler: str | None = None) -> dict:
+              max_attempts: int = 2, scheduler: str | None = None, on_row=None) -> dict:
     """Run every run of the sweep not yet in OUT/sweep.csv on ``workers`` processes (default:
     one per core). A run whose worker dies is given to another worker; one that killed
-    ``max_attempts`` workers is a failed row. Returns counts."""
+    ``max_attempts`` workers is a failed row. ``on_row(counts)``, if given, is called after
+    each row is written. Returns counts."""
     all_runs = runs(sw)
     first = load(sw.scenario, all_runs[0].sets)
     metric_names = ["sim_time_s", *first.metrics]
@@ -553,6 +585,8 @@ def run_sweep(sw: Sweep, out: Path, workers: int | None = None, progress: bool =
         if bar is not None:
             bar.update(1)
             bar.set_postfix(failed=counts["failed"])
+        if on_row is not None:
+            on_row(counts)
 
     if scheduler is not None:
         try:

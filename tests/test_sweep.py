@@ -511,6 +511,110 @@ def test_ctrl_c_halfway_then_again_runs_only_the_rest_to_the_same_table(tmp_path
     assert _rows_by_id(out) == _rows_by_id(whole) and len(read_sweep(out)) == 12
 
 
+@pytest.mark.parametrize("rows_before_kill", [0, 5, 11])
+def test_a_sweep_killed_at_any_point_resumes_to_the_same_table(tmp_path, rows_before_kill):
+    """`valvesim sweep` SIGKILLed (no handler runs) once it has written 0, 5 or 11 of its 12
+    rows: its workers die with it (none goes on writing a run), and the sweep run again runs
+    only what has no row, to the uninterrupted table and a complete folder for every row."""
+    import sys
+    p = tmp_path / "s.toml"
+    p.write_text(TWO_MASS.format(duration=3.0))
+    out = tmp_path / "cut"
+    proc = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "sweep", str(p),
+                             "--workers", "2", "--quiet", "--out", str(out)])
+    workers = []
+    for _ in range(2400):
+        lines = (out / "sweep.csv").read_text().count("\n") if (out / "sweep.csv").is_file() \
+            else 0
+        workers = _children(proc.pid)
+        if lines >= rows_before_kill + 1 and (rows_before_kill or _runs_started(out)):
+            break
+        time.sleep(0.025)
+    proc.kill()
+    proc.wait(timeout=30)
+    deadline = time.monotonic() + 30
+    while any(_alive(w) for w in workers) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert workers and not any(_alive(w) for w in workers), "a worker outlived its sweep"
+    kept = len(read_sweep(out)) if (out / "sweep.csv").is_file() else 0
+    assert rows_before_kill <= kept < 12
+    c = run_sweep(load_sweep(str(p)), out, workers=2)
+    assert c["skipped"] == kept and c["done"] == 12 - kept
+    whole = tmp_path / "whole"
+    run_sweep(load_sweep(str(p)), whole, workers=2)
+    assert _rows_by_id(out) == _rows_by_id(whole) and len(read_sweep(out)) == 12
+    for r in read_sweep(out):
+        assert json.loads((out / "runs" / r["run_id"] / "metrics.json").read_text())[
+            "status"] == "completed"
+
+
+def test_a_sweep_s_workers_die_with_it_mid_run(tmp_path):
+    """The sweep SIGKILLed while its worker is in the middle of a long run (about 20 s): the
+    worker is gone within 2 s (Linux: PR_SET_PDEATHSIG), not at its run's end, where it would
+    write the folder that the sweep, started again, is writing afresh."""
+    import sys
+    p = tmp_path / "long.toml"
+    p.write_text('scenario = "two_mass"\n[grid]\n"duration" = [600.0]\n')
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "sweep", str(p),
+                             "--workers", "1", "--quiet", "--out", str(out)])
+    try:
+        for _ in range(2400):
+            if any(f.stat().st_size > 2000 for f in (out / "runs").glob("*/trace.csv")) \
+                    if (out / "runs").is_dir() else False:
+                break
+            time.sleep(0.025)
+        workers = _children(proc.pid)
+    finally:
+        proc.kill()
+        proc.wait(timeout=30)
+    assert workers
+    deadline = time.monotonic() + 2.0
+    while any(_alive(w) for w in workers) and time.monotonic() < deadline:
+        time.sleep(0.02)
+    alive = [w for w in workers if _alive(w)]
+    for w in alive:
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(w, signal.SIGKILL)
+    assert not alive, "a worker outlived its sweep"
+
+
+def _children(pid: int) -> list:
+    try:
+        return [int(x) for x in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
+    except OSError:
+        return []
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return False
+    return state != "Z"
+
+
+def _runs_started(out: Path) -> bool:
+    return any((out / "runs").glob("*/trace.csv")) if (out / "runs").is_dir() else False
+
+
+def test_a_row_cut_short_is_dropped_and_its_run_run_again(tmp_path):
+    """A table whose last line was cut mid-row (a kill as the row was written, a full disk):
+    the sweep run again drops that line and runs its run, to the whole table."""
+    sw = _sweep(tmp_path)
+    whole = tmp_path / "whole"
+    run_sweep(sw, whole, workers=2)
+    cut = tmp_path / "cut"
+    run_sweep(sw, cut, workers=2)
+    text = (cut / "sweep.csv").read_text()
+    last = text.rstrip("\n").rsplit("\n", 1)[1]
+    (cut / "sweep.csv").write_text(text[:len(text) - len(last) - 1] + last[:len(last) // 2])
+    c = run_sweep(sw, cut, workers=2)
+    assert c["skipped"] == 11 and c["done"] == 1
+    assert _rows_by_id(cut) == _rows_by_id(whole)
+    assert (cut / "sweep.csv").read_text().endswith("\n")
+
+
 def test_a_folder_of_another_sweep_and_a_scheduler_that_is_not_there_are_clear_errors(
         tmp_path, monkeypatch):
     """A folder whose sweep.csv has another sweep's columns is refused, naming the file; a
