@@ -271,7 +271,7 @@ def test_a_broken_plugin_is_left_out_with_a_warning_naming_it(tmp_path, monkeypa
 def test_every_registered_benchmark_names_a_function_and_bench_list_shows_it(capsys):
     import benchmarks as bench
     found = bench.find()
-    assert sorted(found) == sorted(bench.BENCHMARKS) and len(found) == 11
+    assert sorted(found) == sorted(bench.BENCHMARKS) and len(found) == 12
     assert all(callable(f) and f.__module__.startswith("benchmarks.") for f in found.values())
     assert main(["bench", "--list"]) == 0
     assert "dmp        benchmarks.controller:run_dmp_bench\n" in capsys.readouterr().out
