@@ -399,18 +399,76 @@ def run_one(scenario: str, sets: list, out: str) -> tuple:
     return status, metrics, time.perf_counter() - t0, _rss_kb(), earlier
 
 
-def scenario_ref(path: Path) -> str:
-    """How a worker elsewhere names the sweep's scenario: a built-in's name (each install has
-    its own copy, wherever it is), else its path (a worker must see that file)."""
+BUNDLE_SUFFIXES = (".toml", ".json", ".csv", ".fmu", ".ssp", ".txt", ".npz", ".npy")
+BUNDLE_LIMIT = 64 * 2 ** 20  # bytes: a scenario's folder shipped to workers elsewhere
+BUNDLE_SKIP = ("sweep.csv", "metrics.json")  # a folder holding one is results, not inputs
+
+
+def scenario_ref(path: Path):
+    """How a worker that shares no disk with the client gets the sweep's scenario: a built-in's
+    name (each install has its own copy, wherever it is), else the scenario's folder as a
+    bundle (:func:`scenario_bundle`)."""
     p = Path(path).resolve()
-    return p.stem if p.parent == SCENARIOS_DIR.resolve() and p.suffix == ".toml" else str(p)
+    if p.parent == SCENARIOS_DIR.resolve() and p.suffix == ".toml":
+        return p.stem
+    return scenario_bundle(p)
 
 
-def run_returned(scenario: str, sets: list) -> tuple:
-    """One run of a sweep on a worker that shares no disk with the client: run into a
-    temporary folder of this process's own (the Dask worker's local directory, if any), and
-    returned whole: (status, metrics, wall time, memory in kB, the run folder's files as
-    {relative path: bytes}). The client writes them (:func:`write_run_folder`)."""
+def scenario_bundle(path: Path) -> dict:
+    """A scenario of the user's and the folder it lies in, for workers elsewhere: every file
+    under that folder with a suffix of BUNDLE_SUFFIXES (its systems, extended scenarios, FMUs,
+    skills, worlds), hidden folders and folders of results or sweeps (a metrics.json or a
+    sweep.csv in them) left out; at most BUNDLE_LIMIT bytes, else ConfigError. {"root": the
+    folder, "scenario": its path in it, "files": {relative path: bytes}}."""
+    root = Path(path).resolve().parent
+    files, total = {}, 0
+    for here, dirs, names in os.walk(root):
+        if Path(here) != root and (set(names) & set(BUNDLE_SKIP)):
+            dirs[:] = []
+            continue
+        dirs[:] = sorted(d for d in dirs if not d.startswith("."))
+        for n in sorted(names):
+            f = Path(here) / n
+            if n.startswith(".") or f.suffix.lower() not in BUNDLE_SUFFIXES or not f.is_file():
+                continue
+            total += f.stat().st_size
+            if total > BUNDLE_LIMIT:
+                raise ConfigError([Problem(path, "", f"its folder {truncated(str(root), 200)} "
+                                           f"holds more than {BUNDLE_LIMIT >> 20} MB of inputs "
+                                           "to send to a cluster's workers", "a scenario in a "
+                                           "folder of its own (its system, FMUs and files), "
+                                           "or no --scheduler (this machine's pool)")])
+            files[f.relative_to(root).as_posix()] = f.read_bytes()
+    return {"root": str(root), "scenario": Path(path).resolve().relative_to(root).as_posix(),
+            "files": files}
+
+
+def _unpacked(ref, where: Path) -> tuple[str, str | None, str | None]:
+    """(the scenario to run, the folder it was unpacked in, the client's folder it stands for)
+    of a scenario reference (:func:`scenario_ref`)."""
+    if not isinstance(ref, dict):
+        return ref, None, None
+    root = where / "bundle"
+    for rel, data in ref["files"].items():
+        target = root / rel
+        if root not in target.parents:
+            raise ValueError(f"a scenario bundle's file outside its folder: {rel!r}")
+        target.parent.mkdir(parents=True, exist_ok=True)
+        target.write_bytes(data)
+    return str(root / ref["scenario"]), str(root), ref["root"]
+
+
+REMAPPED = ("log.txt", "scenario.toml", "system.toml")  # the run folder's texts naming paths
+
+
+def run_returned(scenario, sets: list) -> tuple:
+    """One run of a sweep on a worker that shares no disk with the client: ``scenario`` a
+    built-in's name or a bundle of the user's scenario folder (:func:`scenario_ref`), unpacked
+    and run in a temporary folder of this process's own (the Dask worker's local directory,
+    if any), and returned whole: (status, metrics, wall time, memory in kB, the run folder's
+    files as {relative path: bytes}). In the texts that name paths (REMAPPED) the unpacked
+    folder's path is written as the client's, so that the folder is the one the client's
+    own pool would have written. The client writes them (:func:`write_run_folder`)."""
     where = None
     with contextlib.suppress(ImportError, ValueError):
         from distributed import get_worker
@@ -418,10 +476,16 @@ def run_returned(scenario: str, sets: list) -> tuple:
         where = worker.local_directory
         worker.log_event(_started_topic(scenario, sets), "started")  # how retries are known
     with tempfile.TemporaryDirectory(prefix="valvesim-run-", dir=where) as tmp:
+        path, unpacked, client_root = _unpacked(scenario, Path(tmp))
         out = Path(tmp) / "run"
-        status, metrics, wall, rss, _ = run_one(scenario, sets, str(out))
-        files = {p.relative_to(out).as_posix(): p.read_bytes()
-                 for p in sorted(out.rglob("*")) if p.is_file()} if out.is_dir() else {}
+        status, metrics, wall, rss, _ = run_one(path, sets, str(out))
+        files = {}
+        for p in sorted(out.rglob("*")) if out.is_dir() else []:
+            if p.is_file():
+                data = p.read_bytes()
+                if unpacked and p.name in REMAPPED and p.parent == out:
+                    data = data.replace(unpacked.encode(), client_root.encode())
+                files[p.relative_to(out).as_posix()] = data
     return status, metrics, wall, rss, files
 
 
@@ -681,9 +745,11 @@ def run_batch(jobs: list, workers: int | None = None, max_attempts: int = 2) -> 
     return [done[i] for i in range(len(jobs))]
 
 
-def _started_topic(scenario: str, sets: list) -> str:
+def _started_topic(scenario, sets: list) -> str:
     """The scheduler's event topic where each attempt at a run says it started."""
-    return "valvesim-started-" + hashlib.sha256(json.dumps([scenario, sets]).encode()).hexdigest()
+    name = scenario if isinstance(scenario, str) else scenario["root"] + "/" + \
+        scenario["scenario"]
+    return "valvesim-started-" + hashlib.sha256(json.dumps([name, sets]).encode()).hexdigest()
 
 
 def _starts(client, scenario: str, sets: list) -> int:
@@ -726,9 +792,10 @@ def _run_dask(sw, out, todo, scheduler, workers, record, attempts, counts) -> No
     try:
         futures = {}
         ref = scenario_ref(sw.scenario)
+        shipped = ref if isinstance(ref, str) else client.scatter(ref, broadcast=True)
         for run in todo:
             attempts[run.run_id] = 1
-            f = client.submit(run_returned, ref, run.sets, key=f"valvesim-{run.run_id}",
+            f = client.submit(run_returned, shipped, run.sets, key=f"valvesim-{run.run_id}",
                               pure=False)
             futures[f] = run
         for f in as_completed(futures):

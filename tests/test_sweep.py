@@ -441,6 +441,39 @@ def test_a_sweep_on_dask_workers_that_share_no_disk_gives_the_pool_s_table_and_f
     assert run_sweep(sw, tmp_path / "dask", scheduler=cluster.address)["done"] == 0
 
 
+def test_a_user_s_scenario_goes_to_workers_that_cannot_see_it_as_its_folder(
+        tmp_path, dask_cluster):
+    """A scenario of the user's (a file extending two_mass, beside a system of its own that
+    names the built-in FMUs) in a folder the workers cannot see: its folder goes to them, and
+    every run folder equals the local pool's byte for byte, its log naming the user's files;
+    a folder of results beside it is not sent."""
+    cluster = dask_cluster
+    if not cluster.isolated:
+        pytest.skip("this machine cannot hide a folder from a process (no mount namespace)")
+    mine = tmp_path / "mine"
+    (mine / "systems").mkdir(parents=True)
+    (mine / "systems" / "pair.toml").write_text(
+        (Path(__file__).parents[1] / "orchestrator" / "systems" / "two_mass.toml").read_text())
+    (mine / "scn.toml").write_text('extends = "two_mass"\nsystem = "systems/pair.toml"\n'
+                                   'duration = 1.0\n')
+    (mine / "old_results").mkdir()
+    (mine / "old_results" / "metrics.json").write_text("{}")
+    (mine / "s.toml").write_text('scenario = "scn.toml"\nreplicates = 3\n[grid]\n'
+                                 '"mass1.stiffness" = [8.0, 12.0]\n')
+    from orchestrator.sweep import scenario_bundle
+    assert sorted(scenario_bundle(mine / "scn.toml")["files"]) == \
+        ["s.toml", "scn.toml", "systems/pair.toml"]
+    sw = load_sweep(str(mine / "s.toml"))
+    c = run_sweep(sw, tmp_path / "dask", scheduler=cluster.address)
+    assert c["done"] == 6 and c["failed"] == 0, read_sweep(tmp_path / "dask")
+    run_sweep(sw, tmp_path / "pool", workers=2)
+    assert _rows_by_id(tmp_path / "dask") == _rows_by_id(tmp_path / "pool")
+    for r in read_sweep(tmp_path / "pool"):
+        got = _folder_files(tmp_path / "dask" / "runs" / r["run_id"])
+        assert got == _folder_files(tmp_path / "pool" / "runs" / r["run_id"])
+        assert str(mine / "systems" / "pair.toml").encode() in got["log.txt"]
+
+
 def _dask_sweep_killing(sw, out, cluster, times):
     """run_sweep on the Dask cluster while the workers running its runs are killed as above:
     (counts, pids killed)."""
