@@ -249,7 +249,7 @@ def test_run_with_replay_writes_the_recording_beside_the_trace(tmp_path, capsys)
 def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, shared_run):
     assert main(["replay", str(tmp_path), "--no-open"]) == 2
     err = capsys.readouterr().err
-    assert "not a results folder (no trace.csv)" in err and len(err.strip().splitlines()) == 1
+    assert "not a results folder (no trace.csv or trace.parquet)" in err and len(err.strip().splitlines()) == 1
     run = shared_run("station_keeping")
     cut = tmp_path / "cut"
     shutil.copytree(run.out, cut, ignore=shutil.ignore_patterns(".shared-run-*"))
