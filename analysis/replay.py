@@ -38,7 +38,6 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 from models.lib import arm5e
@@ -633,6 +632,7 @@ def screenshot(rrd: Path, png: Path, wait_s: float = 25.0, size=(1280, 800)) -> 
 def hull_pixels(png: Path) -> int:
     """Pixels of the lit hull's yellow in the 3-D view of a viewer screenshot (1280 x 800,
     the layout of :func:`blueprint`): how much of the scene is drawn."""
+    import cv2  # only here: this module is loaded by every valvesim command (its plugin)
     im = cv2.imread(str(png))[60:580, :760].astype(int)  # BGR
     b, g, r = im[..., 0], im[..., 1], im[..., 2]
     return int(((r > 140) & (g > 110) & (r - b > 60) & (g - b > 40) & (r > g)).sum())

@@ -14,8 +14,7 @@ from orchestrator.cli.common import fail
 from orchestrator.errors import overwrite_problem, truncated
 from orchestrator.results_reader import TRACES
 
-# analysis.replay (OpenCV, the arm's kinematics, Rerun's SDK) is imported where a replay is
-# made: this module is loaded by every valvesim command, as a plugin
+from .replay import ReplayError, describe, record, screenshot, serve, stop, viewer_command
 
 
 def _out_problem(out: Path, suffix: str, force: bool, option: str) -> str | None:
@@ -26,7 +25,6 @@ def _out_problem(out: Path, suffix: str, force: bool, option: str) -> str | None
 
 
 def cmd_replay(args) -> int:
-    from .replay import ReplayError, describe, record, screenshot, serve, stop
     folder = Path(args.results)
     out = Path(args.out) if args.out else folder / "replay.rrd"
     problem = _out_problem(out, ".rrd", args.force or not args.out, "--out")
@@ -70,7 +68,6 @@ def _open(rrd: Path) -> None:
         print(f"no screen here: open it with `rerun {rrd}`, or `valvesim replay "
               f"{rrd.parent} --web` for the web viewer", file=sys.stderr)
         return
-    from .replay import viewer_command
     subprocess.Popen([viewer_command(), str(rrd)], stdout=subprocess.DEVNULL,
                      stderr=subprocess.DEVNULL, start_new_session=True)
 
@@ -108,7 +105,6 @@ def replay_after_run(plan, out, options) -> str | None:
     """The ``valvesim.after_run`` hook: the recording of a run asked for with --replay."""
     if options is None or not getattr(options, "replay", False):
         return None
-    from .replay import ReplayError, describe, record
     try:
         return "replay: " + describe(record(out))
     except ReplayError as e:

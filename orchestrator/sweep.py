@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import ctypes
 import hashlib
 import itertools
 import json
@@ -373,7 +374,6 @@ def _die_with_parent() -> None:
     whole, SIGKILL included): no worker goes on writing a run that the sweep, started again,
     runs afresh. Elsewhere the pipe's end stops it after its run."""
     with contextlib.suppress(OSError, AttributeError):
-        import ctypes
         PR_SET_PDEATHSIG = 1
         ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
         if os.getppid() == 1:  # the parent died before prctl: go now

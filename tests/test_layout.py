@@ -20,7 +20,8 @@ PACKAGES = ("models", "orchestrator", "analysis", "valvetask", "benchmarks")
 # extra): imported where they are needed, so that `valvesim list` or a unit's FMU does not
 # pay for them
 HEAVY = {"matplotlib", "casadi", "control", "dask", "distributed", "papermill", "cv2", "scipy",
-         "pymunk", "libcosimpy", "movement_primitives", "pythonfmu3", "rerun", "playwright"}
+         "pymunk", "libcosimpy", "movement_primitives", "pythonfmu3", "rerun", "playwright",
+         "pyarrow"}
 
 
 def test_no_dead_code():

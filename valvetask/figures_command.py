@@ -3,11 +3,11 @@
 """
 from __future__ import annotations
 
+from analysis.figures import main as figures_main
+
 
 def cmd_figures(args) -> int:
-    """analysis.figures: the runs, sweeps and notebooks behind every figure (imported here:
-    this module is loaded by every valvesim command, as a plugin)."""
-    from analysis.figures import main as figures_main
+    """analysis.figures: the runs, sweeps and notebooks behind every figure."""
     argv = [args.out] + (["--quick"] if args.quick else []) + \
         (["--workers", str(args.workers)] if args.workers is not None else [])
     return figures_main(argv)

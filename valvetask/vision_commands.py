@@ -7,8 +7,10 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-# OpenCV and the vision library are imported by the commands that draw: this module is loaded
-# by every valvesim command, as a plugin
+import cv2
+
+from models.lib.vision import PRESETS, contact_sheet, make_template
+from models.vision import noise
 from orchestrator.api import FRAMES_DIR
 from orchestrator.cli.common import count_of, fail, out_file_problem, write_atomically
 from orchestrator.errors import overwrite_problem, truncated
@@ -16,9 +18,6 @@ from orchestrator.errors import overwrite_problem, truncated
 
 def cmd_frames(args) -> int:
     """A contact sheet of the frames a vision unit saved (its frames_dir)."""
-    import cv2
-
-    from models.lib.vision import contact_sheet
     folder = Path(args.frames)
     if (folder / "frames").is_dir():
         folder = folder / "frames"
@@ -56,9 +55,6 @@ def cmd_frames(args) -> int:
 
 def cmd_template(args) -> int:
     """Write the panel template of a seed (models.lib.vision.make_template) as a PNG."""
-    import cv2
-
-    from models.lib.vision import make_template
     out = Path(args.out)
     problem = out_file_problem(out, ".png", args.force, args.seed)
     if problem:
@@ -74,8 +70,6 @@ def cmd_template(args) -> int:
 def cmd_noise_model(args) -> int:
     """Measure the image mode on seeded views and write the geometric mode's noise model
     (models.vision.noise)."""
-    from models.lib.vision import PRESETS
-    from models.vision import noise  # the unit and its filter's scipy: only for this command
     out = Path(args.out)
     problem = out_file_problem(out, ".json", args.force, args.seed)
     if problem:
@@ -120,9 +114,6 @@ def contact_sheet_after_run(plan, out: Path, options=None, every: int = 8,
         files = sorted(subs[0].glob("frame_*.jpg")) if subs else []
     if not files:
         return None
-    import cv2
-
-    from models.lib.vision import contact_sheet
     picked = [(f, cv2.imread(str(f))) for f in files[::every]]
     picked = [(f, im) for f, im in picked if im is not None]
     sheet = Path(out) / "contact_sheet.png"

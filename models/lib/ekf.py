@@ -66,7 +66,6 @@ import math
 
 import cv2
 import numpy as np
-from scipy.linalg.lapack import dpotrf, dpotrs
 
 from .gnc import Rzyx, euler_zyx
 
@@ -269,6 +268,10 @@ class EKFSLAM:
 
     # ------------------------------------------------------------------ updates
     def _update(self, nu, H, R, dof: int) -> float | None:
+        # scipy.linalg takes 100 ms and more to import: paid where a filter first updates, not
+        # by every process that imports this module (every valvesim command, through the
+        # vision unit's eye-in-hand camera)
+        from scipy.linalg.lapack import dpotrf, dpotrs
         PHt = self.P @ H.T
         S = H @ PHt + R
         c, info = dpotrf(S)  # Cholesky: S is symmetric positive definite
