@@ -163,7 +163,7 @@ def _prepare(out: Path, force: bool, where: str) -> None:
                 _refuse(where, "is not a results folder" + (
                     f" (it holds {', '.join(repr(e) for e in foreign[:3])}"
                     f"{' and more' if len(foreign) > 3 else ''}, which no run writes)" if foreign
-                    else " (no metrics.json, scenario.toml or trace.csv)") +
+                    else " (no metrics.json, scenario.toml, trace.csv or trace.parquet)") +
                     ": --force replaces only results folders",
                     "a new or empty folder, or an earlier results folder")
             # the earlier run's claim, renamed to ours: of two runs replacing the folder at

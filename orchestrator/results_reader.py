@@ -20,7 +20,8 @@ class TraceError(ValueError):
 
 
 def load_trace(folder: str | Path) -> dict[str, np.ndarray]:
-    """A results folder's ``trace.csv`` as {column name: values}, ``time`` included.
+    """A results folder's trace (``trace.csv``, or ``trace.parquet`` where it has no CSV) as
+    {column name: values}, ``time`` included.
 
     Raises :class:`TraceError` naming the file and what is wrong (no header, a row of another
     length than the header, a value that is not a number)."""
@@ -83,12 +84,18 @@ def _load_parquet(path: Path) -> dict[str, np.ndarray]:
         raise TraceError(f"{path}: not a readable Parquet file: {e}") from None
     if not table.column_names or table.column_names[0] != "time":
         raise TraceError(f"{path}: the first column is not 'time'")
+    import pyarrow.types as pt
     out = {}
     for name, col in zip(table.column_names, table.columns):
-        if col.type == "string":
+        t = col.type.value_type if pt.is_dictionary(col.type) else col.type
+        if pt.is_string(t) or pt.is_large_string(t):  # polars writes large_string
             out[name] = np.array(col.to_pylist(), dtype=object)
+        elif pt.is_floating(t) or pt.is_integer(t) or pt.is_boolean(t):
+            out[name] = np.array(col.to_numpy(zero_copy_only=False), dtype=float)
         else:
-            out[name] = col.to_numpy().astype(float, copy=False)
+            raise TraceError(f"{path}: column {name[:60]!r} is of type {col.type}, neither "
+                             "numbers nor text; allowed: a trace valvesim wrote (float64 "
+                             "columns, Strings as text)")
     return out
 
 

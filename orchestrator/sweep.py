@@ -39,10 +39,12 @@ import json
 import math
 import multiprocessing as mp
 import os
+import re
 import shutil
 import signal
 import tempfile
 import time
+import uuid
 from dataclasses import dataclass, field
 from multiprocessing.connection import Connection, wait
 from pathlib import Path
@@ -57,6 +59,8 @@ from .errors import ConfigError, Problem, Problems, truncated
 from .results import finished
 
 SWEEPS_DIR = Path(__file__).resolve().parent / "sweeps"
+SCHEDULER_ADDRESS = re.compile(  # [tcp://]HOST:PORT, HOST a name, an IPv4 or an [IPv6]
+    r"(?:(?:tcp|tls|ws|wss)://)?(?:\[[0-9a-fA-F:]+\]|[^:/\s\[\]]+):\d{1,5}")
 SWEEP_SCHEMA = {"scenario": "str", "description": "str", "seed": "seed",
                 "replicates": "int>=1", "grid": "table", "random": "table"}
 DISTRIBUTIONS = ("uniform", "normal", "integers", "choice")
@@ -131,7 +135,9 @@ def load_sweep(name_or_path: str) -> Sweep:
         sc = find_scenario(s)
         if not sc.is_absolute() and (path.parent / s).exists():
             sc = path.parent / s
-        sw.scenario = sc
+        # absolute and without ..: each run's log names it so, whichever folder the sweep
+        # was started from, on the local pool and on a cluster's workers alike
+        sw.scenario = sc.resolve() if sc.exists() else sc
         if not sc.is_file():
             problems.add(path, "scenario", f"{truncated(s, 80)!r} is not a scenario file or a "
                          "built-in scenario", "a built-in scenario name (valvesim list) or a "
@@ -458,23 +464,43 @@ def _unpacked(ref, where: Path) -> tuple[str, str | None, str | None]:
     return str(root / ref["scenario"]), str(root), ref["root"]
 
 
+def check_bundle(ref: dict, sets: list) -> None:
+    """A bundle (:func:`scenario_bundle`) loads on its own, as a worker elsewhere will load it:
+    a file its scenario names outside its folder is refused here, before anything runs,
+    naming the user's own path (ConfigError), not by every worker in every run."""
+    with tempfile.TemporaryDirectory(prefix="valvesim-bundle-") as tmp:
+        path, unpacked, root = _unpacked(ref, Path(tmp))
+        try:
+            load(path, sets)
+        except ConfigError as e:
+            said = " ".join(str(e).splitlines()[1:]).strip().replace(unpacked, root)
+            raise ConfigError([Problem(Path(root) / ref["scenario"], "", "it cannot be loaded "
+                                       "from its folder alone, which is what a cluster's "
+                                       f"workers get: {truncated(said, 600)}", "a scenario "
+                                       "whose system, FMUs and files lie in its folder (no "
+                                       "absolute path, no ..), or no --scheduler (this "
+                                       "machine's pool)")]) from None
+
+
 REMAPPED = ("log.txt", "scenario.toml", "system.toml")  # the run folder's texts naming paths
 
 
-def run_returned(scenario, sets: list) -> tuple:
+def run_returned(scenario, sets: list, topic: str | None = None) -> tuple:
     """One run of a sweep on a worker that shares no disk with the client: ``scenario`` a
     built-in's name or a bundle of the user's scenario folder (:func:`scenario_ref`), unpacked
     and run in a temporary folder of this process's own (the Dask worker's local directory,
     if any), and returned whole: (status, metrics, wall time, memory in kB, the run folder's
     files as {relative path: bytes}). In the texts that name paths (REMAPPED) the unpacked
     folder's path is written as the client's, so that the folder is the one the client's
-    own pool would have written. The client writes them (:func:`write_run_folder`)."""
+    own pool would have written. The client writes them (:func:`write_run_folder`). Each
+    attempt says it started as an event of ``topic`` on the Dask scheduler, if any."""
     where = None
     with contextlib.suppress(ImportError, ValueError):
         from distributed import get_worker
         worker = get_worker()
         where = worker.local_directory
-        worker.log_event(_started_topic(scenario, sets), "started")  # how retries are known
+        if topic is not None:
+            worker.log_event(topic, "started")  # how a run's retries are known
     with tempfile.TemporaryDirectory(prefix="valvesim-run-", dir=where) as tmp:
         path, unpacked, client_root = _unpacked(scenario, Path(tmp))
         out = Path(tmp) / "run"
@@ -617,6 +643,11 @@ def run_sweep(sw: Sweep, out: Path, workers: int | None = None, progress: bool =
     one per core). A run whose worker dies is given to another worker; one that killed
     ``max_attempts`` workers is a failed row. ``on_row(counts)``, if given, is called after
     each row is written. Returns counts."""
+    if scheduler is not None and scheduler != "local" and not SCHEDULER_ADDRESS.fullmatch(
+            scheduler):  # "foo", "Local", an http:// URL: said before anything is made
+        raise ConfigError([Problem(f"--scheduler {truncated(scheduler, 100)}", "",
+                                   "not a Dask scheduler's address", "tcp://HOST:PORT of a "
+                                   "running scheduler (tls://, ws://, wss:// too), or local")])
     all_runs = runs(sw)
     first = load(sw.scenario, all_runs[0].sets)
     metric_names = ["sim_time_s", *first.metrics]
@@ -745,18 +776,11 @@ def run_batch(jobs: list, workers: int | None = None, max_attempts: int = 2) -> 
     return [done[i] for i in range(len(jobs))]
 
 
-def _started_topic(scenario, sets: list) -> str:
-    """The scheduler's event topic where each attempt at a run says it started."""
-    name = scenario if isinstance(scenario, str) else scenario["root"] + "/" + \
-        scenario["scenario"]
-    return "valvesim-started-" + hashlib.sha256(json.dumps([name, sets]).encode()).hexdigest()
-
-
-def _starts(client, scenario: str, sets: list) -> int:
-    """How many times a run was started on the cluster (the scheduler's events; 1 if it
-    cannot say)."""
+def _starts(client, topic: str) -> int:
+    """How many times a run was started on the cluster (its ``topic``'s events on the
+    scheduler; 1 if it cannot say)."""
     with contextlib.suppress(Exception):
-        return max(1, len(client.get_events(_started_topic(scenario, sets))))
+        return max(1, len(client.get_events(topic)))
     return 1
 
 
@@ -774,6 +798,9 @@ def _run_dask(sw, out, todo, scheduler, workers, record, attempts, counts) -> No
         raise ConfigError([Problem("--scheduler", "", "Dask is not installed",
                                    "pip install 'dask[distributed]', or no --scheduler (this "
                                    "machine's pool)")]) from None
+    ref = scenario_ref(sw.scenario)  # and a bundle checked, before any cluster is met
+    if isinstance(ref, dict):
+        check_bundle(ref, todo[0].sets)
     cluster = None
     with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
         if scheduler == "local":
@@ -791,19 +818,21 @@ def _run_dask(sw, out, todo, scheduler, workers, record, attempts, counts) -> No
                                            "local")]) from None
     try:
         futures = {}
-        ref = scenario_ref(sw.scenario)
         shipped = ref if isinstance(ref, str) else client.scatter(ref, broadcast=True)
+        session = uuid.uuid4().hex  # this sweep's attempts, apart from any other's on the cluster
+        topics = {}
         for run in todo:
             attempts[run.run_id] = 1
-            f = client.submit(run_returned, shipped, run.sets, key=f"valvesim-{run.run_id}",
-                              pure=False)
+            topics[run.run_id] = f"valvesim-started-{session}-{run.run_id}"
+            f = client.submit(run_returned, shipped, run.sets, topics[run.run_id],
+                              key=f"valvesim-{run.run_id}-{session}", pure=False)
             futures[f] = run
         for f in as_completed(futures):
             run = futures[f]
             try:
                 status, metrics, wall, rss, files = f.result()
                 counts["rss_kb"].append((None, rss))
-                n = _starts(client, ref, run.sets)
+                n = _starts(client, topics[run.run_id])
                 if n > 1:  # the scheduler ran it again after its worker died
                     attempts[run.run_id] = n
                     counts["retried"] += n - 1

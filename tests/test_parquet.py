@@ -80,3 +80,24 @@ def test_a_bad_format_and_a_broken_parquet_file_are_clear_errors(tmp_path):
     with pytest.raises(TraceError) as e:
         load_trace(f)
     assert str(f / PARQUET) in str(e.value)
+
+
+def test_a_parquet_trace_written_by_other_tools(tmp_path):
+    """large_string (polars) and dictionary text columns read as text, integers as floats; a
+    column of lists is refused naming the file and the column."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    f = tmp_path / "r"
+    f.mkdir()
+    pq.write_table(pa.table({"time": pa.array([0.0, 0.1]),
+                             "u.s": pa.array(["a", "b"], type=pa.large_string()),
+                             "u.d": pa.array(["x", "x"]).dictionary_encode(),
+                             "u.i": pa.array([1, 2], type=pa.int32())}), f / PARQUET)
+    y = load_trace(f)
+    assert list(y["u.s"]) == ["a", "b"] and list(y["u.d"]) == ["x", "x"]
+    assert y["u.i"].dtype == float and list(y["u.i"]) == [1.0, 2.0]
+    pq.write_table(pa.table({"time": pa.array([0.0]), "u.l": pa.array([[1.0, 2.0]])}),
+                   f / PARQUET)
+    with pytest.raises(TraceError) as e:
+        load_trace(f)
+    assert str(f / PARQUET) in str(e.value) and "'u.l'" in str(e.value)

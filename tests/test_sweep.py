@@ -439,6 +439,9 @@ def test_a_sweep_on_dask_workers_that_share_no_disk_gives_the_pool_s_table_and_f
     # the runs ran in the workers' own folders, not in the client's
     assert all(Path(d).is_dir() for d in cluster.worker_dirs)
     assert run_sweep(sw, tmp_path / "dask", scheduler=cluster.address)["done"] == 0
+    # the same sweep again into another folder, on the same scheduler: its attempts its own
+    c = run_sweep(sw, tmp_path / "again", scheduler=cluster.address)
+    assert c["retried"] == 0 and all(r["attempts"] == 1 for r in read_sweep(tmp_path / "again"))
 
 
 def test_a_user_s_scenario_goes_to_workers_that_cannot_see_it_as_its_folder(
@@ -472,6 +475,26 @@ def test_a_user_s_scenario_goes_to_workers_that_cannot_see_it_as_its_folder(
         got = _folder_files(tmp_path / "dask" / "runs" / r["run_id"])
         assert got == _folder_files(tmp_path / "pool" / "runs" / r["run_id"])
         assert str(mine / "systems" / "pair.toml").encode() in got["log.txt"]
+
+
+def test_a_user_s_scenario_naming_a_file_outside_its_folder_is_refused_before_the_cluster(
+        tmp_path):
+    """Its folder is what the workers get: a system named by ../ is refused before any
+    cluster is met, naming the user's own path, not the temporary folder's."""
+    pytest.importorskip("distributed")
+    (tmp_path / "shared").mkdir()
+    (tmp_path / "shared" / "pair.toml").write_text(
+        (Path(__file__).parents[1] / "orchestrator" / "systems" / "two_mass.toml").read_text())
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "scn.toml").write_text('extends = "two_mass"\nsystem = "../shared/pair.toml"\n')
+    (mine / "s.toml").write_text('scenario = "scn.toml"\n[grid]\n"duration" = [1.0]\n')
+    with pytest.raises(ConfigError) as e:
+        run_sweep(load_sweep(str(mine / "s.toml")), tmp_path / "out",
+                  scheduler="tcp://127.0.0.1:9")
+    text = str(e.value)
+    assert "cannot be loaded from its folder alone" in text and str(mine / "scn.toml") in text
+    assert "valvesim-bundle-" not in text
 
 
 def _dask_sweep_killing(sw, out, cluster, times):
@@ -673,6 +696,10 @@ def test_a_folder_of_another_sweep_and_a_scheduler_that_is_not_there_are_clear_e
     assert f"--scheduler tcp://127.0.0.1:{port}: no Dask scheduler answers there" in \
         str(e.value) and "allowed: tcp://HOST:PORT" in str(e.value)
     assert not (tmp_path / "d" / "runs").exists() or not any((tmp_path / "d" / "runs").iterdir())
+    for bad in ("foo", "Local", "http://127.0.0.1:8786"):  # not an address: said so, no trace
+        with pytest.raises(ConfigError) as e:
+            run_sweep(_sweep(tmp_path), tmp_path / "d", scheduler=bad)
+        assert f"--scheduler {bad}: not a Dask scheduler's address" in str(e.value)
 
 
 def test_run_batch_runs_any_list_of_runs_on_the_pool_and_answers_in_their_order(tmp_path):
