@@ -567,11 +567,13 @@ def test_ctrl_c_halfway_then_again_runs_only_the_rest_to_the_same_table(tmp_path
     assert _rows_by_id(out) == _rows_by_id(whole) and len(read_sweep(out)) == 12
 
 
-@pytest.mark.parametrize("rows_before_kill", [0, 5, 11])
+@pytest.mark.parametrize("rows_before_kill", [0, 5, 10])
 def test_a_sweep_killed_at_any_point_resumes_to_the_same_table(tmp_path, rows_before_kill):
-    """`valvesim sweep` SIGKILLed (no handler runs) once it has written 0, 5 or 11 of its 12
-    rows: its workers die with it (none goes on writing a run), and the sweep run again runs
-    only what has no row, to the uninterrupted table and a complete folder for every row."""
+    """`valvesim sweep` SIGKILLed (no handler runs) once it has written 0, 5 or 10 of its 12
+    rows (at 10 the last two runs are under way on the two workers; at 11 the twelfth, started
+    with the eleventh, may end before the kill lands): its workers die with it (none goes on
+    writing a run), and the sweep run again runs only what has no row, to the uninterrupted
+    table and a complete folder for every row."""
     import sys
     p = tmp_path / "s.toml"
     p.write_text(TWO_MASS.format(duration=3.0))
